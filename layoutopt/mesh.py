@@ -1,0 +1,417 @@
+"""Triangle mesh with validated topology and derived arrays computed once.
+
+Conventions used by every module of the package:
+
+* ``V`` is ``(n, 3)`` float64 and ``F`` is ``(m, 3)`` int64, faces counter-clockwise seen from
+  outside.
+* Local edge ``i`` of face ``f`` runs from corner ``i`` to corner ``(i + 1) % 3``, i.e. from
+  ``F[f, i]`` to ``F[f, (i + 1) % 3]``; it is opposite corner ``(i + 2) % 3``.
+* ``E`` is ``(ne, 2)`` with ``E[e, 0] < E[e, 1]``; ``FE[f, i]`` is the global edge of local edge
+  ``i``. An edge crossing ``(e, t)`` is the point ``(1 - t) V[E[e, 0]] + t V[E[e, 1]]``.
+* ``EF[e, 0]`` is the face in which edge ``e`` runs from ``E[e, 0]`` to ``E[e, 1]``, ``EF[e, 1]``
+  the face in which it runs backwards, ``-1`` on the boundary.
+* ``FF[f, i]`` is the face across local edge ``i`` (``-1`` on the boundary) and ``FFi[f, i]`` the
+  local index of the same edge in that face.
+* Face frames: ``frame[f] = (x, y, n)`` rows, ``x`` along local edge 0, ``n`` the unit normal.
+  ``V2[f]`` is ``(3, 2)``, the face's corners in its own frame with corner 0 at the origin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from .errors import MeshError
+
+
+@dataclass(frozen=True)
+class Similarity:
+    """The transform ``x -> scale * (x - center)`` applied by :meth:`TriMesh.normalize`."""
+
+    center: np.ndarray
+    scale: float
+
+    def apply(self, X: np.ndarray) -> np.ndarray:
+        """Map ``(k, 3)`` points with the transform."""
+        return (np.asarray(X, dtype=np.float64) - self.center) * self.scale
+
+    def invert(self, X: np.ndarray) -> np.ndarray:
+        """Map ``(k, 3)`` points back to the original coordinates."""
+        return np.asarray(X, dtype=np.float64) / self.scale + self.center
+
+
+class TriMesh:
+    """A validated, oriented, connected 2-manifold triangle mesh.
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+        Vertex positions.
+    F : (m, 3) array of int
+        Faces, consistently oriented.
+    name : str
+        Shown in error messages.
+    validate : bool
+        Check manifoldness, orientation, connectivity and degeneracy (raises :class:`MeshError`).
+    """
+
+    def __init__(self, V: np.ndarray, F: np.ndarray, name: str = "mesh", validate: bool = True):
+        self.V = np.ascontiguousarray(V, dtype=np.float64)
+        self.F = np.ascontiguousarray(F, dtype=np.int64)
+        self.name = name
+        self.transform = Similarity(np.zeros(3), 1.0)
+        if validate:
+            self._validate()
+
+    # ------------------------------------------------------------------ validation
+    def _fail(self, what: str) -> None:
+        raise MeshError(f"{self.name}: {what}")
+
+    def _validate(self) -> None:
+        V, F = self.V, self.F
+        if V.ndim != 2 or V.shape[1] != 3 or len(V) == 0:
+            self._fail(f"vertex array has shape {V.shape}, expected (n, 3) with n > 0")
+        if F.ndim != 2 or F.shape[1] != 3 or len(F) == 0:
+            self._fail(f"face array has shape {F.shape}, expected (m, 3) with m > 0")
+        if not np.isfinite(V).all():
+            bad = int(np.flatnonzero(~np.isfinite(V).all(axis=1))[0])
+            self._fail(f"vertex {bad} has a non-finite coordinate")
+        if F.min() < 0 or F.max() >= len(V):
+            self._fail("a face references a vertex index out of range")
+        rep = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+        if rep.any():
+            self._fail(f"face {int(np.flatnonzero(rep)[0])} repeats a vertex")
+        key = np.sort(F, axis=1)
+        _, first, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
+        if (counts > 1).any():
+            self._fail(f"face {int(first[np.flatnonzero(counts > 1)[0]])} is duplicated")
+        # An undirected edge with more than two faces is non-manifold; a directed half-edge used
+        # twice means two neighbours disagree on orientation.
+        n = len(V)
+        he = self._halfedges
+        und = np.sort(he, axis=1)
+        ucode, ucnt = np.unique(und[:, 0] * n + und[:, 1], return_counts=True)
+        if (ucnt > 2).any():
+            a, b = divmod(int(ucode[np.flatnonzero(ucnt > 2)[0]]), n)
+            self._fail(f"edge ({a}, {b}) is non-manifold: it has {int(ucnt.max())} faces")
+        dcode, dcnt = np.unique(he[:, 0] * n + he[:, 1], return_counts=True)
+        if (dcnt > 1).any():
+            a, b = divmod(int(dcode[np.flatnonzero(dcnt > 1)[0]]), n)
+            self._fail(f"faces are not consistently oriented at edge ({a}, {b})")
+        used = np.zeros(len(V), bool)
+        used[F.ravel()] = True
+        if not used.all():
+            self._fail(f"vertex {int(np.flatnonzero(~used)[0])} is not used by any face")
+        area2 = np.linalg.norm(self.face_normals_unnormalized, axis=1)
+        scale = np.linalg.norm(V.max(0) - V.min(0)) ** 2
+        deg = area2 <= 1e-14 * scale
+        if deg.any():
+            self._fail(f"face {int(np.flatnonzero(deg)[0])} is degenerate (zero area)")
+        ncomp, _ = connected_components(self._face_adjacency_matrix, directed=False)
+        if ncomp != 1:
+            self._fail(f"mesh has {ncomp} connected components, expected 1")
+        self._check_vertex_manifold()
+
+    def _check_vertex_manifold(self) -> None:
+        # The corners at a vertex must form a single fan. Corners (v, f0) and (v, f1) are linked
+        # when f0 and f1 share an edge incident to v; one component per vertex means one fan.
+        F, EF, E = self.F, self.EF, self.E
+        m = len(F)
+        keys = F.ravel() * m + np.repeat(np.arange(m), 3)
+        order = np.argsort(keys)
+        sorted_keys = keys[order]
+        inner = np.flatnonzero(EF[:, 1] >= 0)
+        rows, cols = [], []
+        for end in (0, 1):
+            v = E[inner, end]
+            rows.append(order[np.searchsorted(sorted_keys, v * m + EF[inner, 0])])
+            cols.append(order[np.searchsorted(sorted_keys, v * m + EF[inner, 1])])
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        A = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(3 * m, 3 * m))
+        _, label = connected_components(A, directed=False)
+        pairs = np.unique(np.stack([F.ravel(), label], 1), axis=0)
+        fans = np.bincount(pairs[:, 0], minlength=len(self.V))
+        if (fans > 1).any():
+            self._fail(f"vertex {int(np.flatnonzero(fans > 1)[0])} is non-manifold (several fans)")
+
+    # ------------------------------------------------------------------ construction
+    @property
+    def num_vertices(self) -> int:
+        return len(self.V)
+
+    @property
+    def num_faces(self) -> int:
+        return len(self.F)
+
+    @property
+    def num_edges(self) -> int:
+        return len(self.E)
+
+    @cached_property
+    def _halfedges(self) -> np.ndarray:
+        F = self.F
+        return np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+
+    @cached_property
+    def _edge_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        he = self._halfedges
+        und = np.sort(he, axis=1)
+        E, inv = np.unique(und, axis=0, return_inverse=True)
+        inv = inv.ravel()
+        FE = inv.reshape(-1, 3)
+        EF = -np.ones((len(E), 2), np.int64)
+        forward = he[:, 0] < he[:, 1]
+        faces = np.repeat(np.arange(len(self.F)), 3)
+        EF[inv[forward], 0] = faces[forward]
+        EF[inv[~forward], 1] = faces[~forward]
+        return E, FE, EF
+
+    @property
+    def E(self) -> np.ndarray:
+        """(ne, 2) int64 edges with ``E[e, 0] < E[e, 1]``."""
+        return self._edge_data[0]
+
+    @property
+    def FE(self) -> np.ndarray:
+        """(m, 3) int64: global edge of each local edge."""
+        return self._edge_data[1]
+
+    @property
+    def EF(self) -> np.ndarray:
+        """(ne, 2) int64: face where the edge runs forward, face where it runs backward (-1)."""
+        return self._edge_data[2]
+
+    @cached_property
+    def _ff(self) -> tuple[np.ndarray, np.ndarray]:
+        FE, EF = self.FE, self.EF
+        f = np.arange(len(self.F))[:, None]
+        other = np.where(EF[FE, 0] == f, EF[FE, 1], EF[FE, 0])
+        FFi = -np.ones_like(FE)
+        ok = other >= 0
+        # local index of the same edge in the neighbour
+        nb_edges = FE[np.where(ok, other, 0)]  # (m, 3, 3)
+        match = nb_edges == FE[:, :, None]
+        FFi[ok] = np.argmax(match, axis=2)[ok]
+        return other, FFi
+
+    @property
+    def FF(self) -> np.ndarray:
+        """(m, 3) int64: neighbouring face across each local edge, -1 on the boundary."""
+        return self._ff[0]
+
+    @property
+    def FFi(self) -> np.ndarray:
+        """(m, 3) int64: local index in ``FF[f, i]`` of the shared edge, -1 on the boundary."""
+        return self._ff[1]
+
+    @cached_property
+    def _face_adjacency_matrix(self) -> sp.csr_matrix:
+        EF = self.EF
+        inner = EF[:, 1] >= 0
+        a, b = EF[inner, 0], EF[inner, 1]
+        m = len(self.F)
+        return sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(m, m)).tocsr()
+
+    # ------------------------------------------------------------------ geometry
+    @cached_property
+    def face_normals_unnormalized(self) -> np.ndarray:
+        V, F = self.V, self.F
+        return np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+
+    @cached_property
+    def face_areas(self) -> np.ndarray:
+        """(m,) face areas."""
+        return 0.5 * np.linalg.norm(self.face_normals_unnormalized, axis=1)
+
+    @cached_property
+    def face_normals(self) -> np.ndarray:
+        """(m, 3) unit face normals."""
+        return self.face_normals_unnormalized / (2.0 * self.face_areas[:, None])
+
+    @property
+    def total_area(self) -> float:
+        return float(self.face_areas.sum())
+
+    @cached_property
+    def edge_lengths(self) -> np.ndarray:
+        """(ne,) edge lengths."""
+        return np.linalg.norm(self.V[self.E[:, 1]] - self.V[self.E[:, 0]], axis=1)
+
+    @cached_property
+    def corner_angles(self) -> np.ndarray:
+        """(m, 3) interior angle at each corner."""
+        V, F = self.V, self.F
+        P = V[F]
+        a = np.roll(P, -1, axis=1) - P
+        b = np.roll(P, 1, axis=1) - P
+        cos = np.einsum("fij,fij->fi", a, b)
+        sin = np.linalg.norm(np.cross(a, b), axis=2)
+        return np.arctan2(sin, cos)
+
+    @cached_property
+    def angle_sums(self) -> np.ndarray:
+        """(n,) total angle around each vertex."""
+        s = np.zeros(len(self.V))
+        np.add.at(s, self.F.ravel(), self.corner_angles.ravel())
+        return s
+
+    @cached_property
+    def is_boundary_vertex(self) -> np.ndarray:
+        """(n,) bool."""
+        b = np.zeros(len(self.V), bool)
+        b[self.E[self.EF[:, 1] < 0].ravel()] = True
+        return b
+
+    @cached_property
+    def angle_defects(self) -> np.ndarray:
+        """(n,) discrete Gaussian curvature: ``2 pi - angle sum`` inside, ``pi - sum`` on the boundary."""
+        full = np.where(self.is_boundary_vertex, np.pi, 2 * np.pi)
+        return full - self.angle_sums
+
+    @cached_property
+    def face_frames(self) -> np.ndarray:
+        """(m, 3, 3): rows ``x`` (along local edge 0), ``y = n x x``, ``n``."""
+        V, F = self.V, self.F
+        x = V[F[:, 1]] - V[F[:, 0]]
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        n = self.face_normals
+        y = np.cross(n, x)
+        return np.stack([x, y, n], axis=1)
+
+    @cached_property
+    def V2(self) -> np.ndarray:
+        """(m, 3, 2): corners of each face in its own frame, corner 0 at the origin."""
+        P = self.V[self.F] - self.V[self.F[:, :1]]
+        return np.einsum("fkj,fij->fik", self.face_frames[:, :2], P)
+
+    @cached_property
+    def mean_edge_length(self) -> float:
+        return float(self.edge_lengths.mean())
+
+    # ------------------------------------------------------------------ topology summary
+    @property
+    def euler_characteristic(self) -> int:
+        return len(self.V) - len(self.E) + len(self.F)
+
+    @cached_property
+    def boundary_loops(self) -> int:
+        """Number of boundary loops."""
+        be = self.E[self.EF[:, 1] < 0]
+        if len(be) == 0:
+            return 0
+        n = len(self.V)
+        A = sp.coo_matrix((np.ones(len(be)), (be[:, 0], be[:, 1])), shape=(n, n))
+        ncomp, lab = connected_components(A, directed=False)
+        return len(np.unique(lab[be[:, 0]]))
+
+    @property
+    def genus(self) -> int:
+        """Genus from ``chi = 2 - 2g - b``."""
+        return (2 - self.euler_characteristic - self.boundary_loops) // 2
+
+    # ------------------------------------------------------------------ transforms
+    def normalize(self) -> Similarity:
+        """Move the area centroid to the origin and scale to unit total area, in place.
+
+        Returns the applied :class:`Similarity`, composed with any earlier normalization so that
+        ``self.transform.apply`` maps original coordinates to the current ones.
+        """
+        P = self.V[self.F]
+        centroid = (self.face_areas[:, None] * P.mean(axis=1)).sum(0) / self.total_area
+        step = Similarity(centroid, 1.0 / np.sqrt(self.total_area))
+        self.V = step.apply(self.V)
+        self._clear_geometry()
+        prev = self.transform
+        self.transform = Similarity(prev.center + centroid / prev.scale, prev.scale * step.scale)
+        return self.transform
+
+    def _clear_geometry(self) -> None:
+        for name in (
+            "face_normals_unnormalized",
+            "face_areas",
+            "face_normals",
+            "edge_lengths",
+            "corner_angles",
+            "angle_sums",
+            "angle_defects",
+            "face_frames",
+            "V2",
+            "mean_edge_length",
+        ):
+            self.__dict__.pop(name, None)
+
+    def summary(self) -> dict:
+        """Counts shown by ``layoutopt check``."""
+        return {
+            "vertices": self.num_vertices,
+            "faces": self.num_faces,
+            "edges": self.num_edges,
+            "genus": self.genus,
+            "boundary_loops": self.boundary_loops,
+            "area": self.total_area,
+        }
+
+
+def load_mesh(path: str | Path, normalize: bool = True) -> TriMesh:
+    """Load an OBJ, OFF or PLY triangle mesh and validate it.
+
+    Parameters
+    ----------
+    path : str or Path
+        Mesh file.
+    normalize : bool
+        Apply :meth:`TriMesh.normalize` (unit area, area centroid at the origin; the paper's setup).
+
+    Raises
+    ------
+    MeshError
+        Missing or unreadable file, non-triangle faces, or failed validation.
+    """
+    import trimesh
+
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: mesh file not found")
+    try:
+        tm = trimesh.load(path, force="mesh", process=False, maintain_order=True)
+    except Exception as exc:  # trimesh raises many kinds; report one line
+        raise MeshError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from None
+    if not hasattr(tm, "faces") or len(tm.faces) == 0:
+        raise MeshError(f"{path}: file holds no triangle faces")
+    V = np.asarray(tm.vertices, dtype=np.float64)
+    F = np.asarray(tm.faces, dtype=np.int64)
+    V, F = _merge_duplicate_vertices(V, F)
+    mesh = TriMesh(V, F, name=str(path))
+    if normalize:
+        mesh.normalize()
+    return mesh
+
+
+def _merge_duplicate_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weld exactly coincident vertices (OBJ files split them at texture seams) and drop unused ones."""
+    uniq, inv = np.unique(V, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    if len(uniq) == len(V):
+        used = np.unique(F)
+        if len(used) == len(V):
+            return V, F
+    F = inv[F]
+    used = np.unique(F)
+    remap = -np.ones(len(uniq), np.int64)
+    remap[used] = np.arange(len(used))
+    return uniq[used], remap[F]
+
+
+def save_mesh(path: str | Path, V: np.ndarray, F: np.ndarray) -> None:
+    """Write a triangle or quad mesh as OBJ, atomically (temp file + rename)."""
+    from .io_utils import atomic_write_text
+
+    path = Path(path)
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(V, dtype=np.float64)]
+    lines += ["f " + " ".join(str(int(i) + 1) for i in face) for face in np.asarray(F)]
+    atomic_write_text(path, "\n".join(lines) + "\n")
