@@ -125,7 +125,7 @@ class TriMesh:
         keys = F.ravel() * m + np.repeat(np.arange(m), 3)
         order = np.argsort(keys)
         sorted_keys = keys[order]
-        inner = np.flatnonzero(EF[:, 1] >= 0)
+        inner = np.flatnonzero(~self.is_boundary_edge)
         rows, cols = [], []
         for end in (0, 1):
             v = E[inner, end]
@@ -212,7 +212,7 @@ class TriMesh:
     @cached_property
     def _face_adjacency_matrix(self) -> sp.csr_matrix:
         EF = self.EF
-        inner = EF[:, 1] >= 0
+        inner = ~self.is_boundary_edge
         a, b = EF[inner, 0], EF[inner, 1]
         m = len(self.F)
         return sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(m, m)).tocsr()
@@ -261,10 +261,15 @@ class TriMesh:
         return s
 
     @cached_property
+    def is_boundary_edge(self) -> np.ndarray:
+        """(ne,) bool: edges with a single face."""
+        return (self.EF < 0).any(axis=1)
+
+    @cached_property
     def is_boundary_vertex(self) -> np.ndarray:
         """(n,) bool."""
         b = np.zeros(len(self.V), bool)
-        b[self.E[self.EF[:, 1] < 0].ravel()] = True
+        b[self.E[self.is_boundary_edge].ravel()] = True
         return b
 
     @cached_property
@@ -301,7 +306,7 @@ class TriMesh:
     @cached_property
     def boundary_loops(self) -> int:
         """Number of boundary loops."""
-        be = self.E[self.EF[:, 1] < 0]
+        be = self.E[self.is_boundary_edge]
         if len(be) == 0:
             return 0
         n = len(self.V)

@@ -90,7 +90,9 @@ def barycentric(mesh: TriMesh, face: np.ndarray, X: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
 
 
-def locate(mesh: TriMesh, X: np.ndarray, eps: float = INSIDE_EPS) -> tuple[SurfacePoints, np.ndarray]:
+def locate(
+    mesh: TriMesh, X: np.ndarray, eps: float = INSIDE_EPS
+) -> tuple[SurfacePoints, np.ndarray]:
     """Closest surface point of each query point.
 
     Parameters
