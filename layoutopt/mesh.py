@@ -112,10 +112,10 @@ class TriMesh:
         deg = area2 <= 1e-14 * scale
         if deg.any():
             self._fail(f"face {int(np.flatnonzero(deg)[0])} is degenerate (zero area)")
+        self._check_vertex_manifold()
         ncomp, _ = connected_components(self._face_adjacency_matrix, directed=False)
         if ncomp != 1:
             self._fail(f"mesh has {ncomp} connected components, expected 1")
-        self._check_vertex_manifold()
 
     def _check_vertex_manifold(self) -> None:
         # The corners at a vertex must form a single fan. Corners (v, f0) and (v, f1) are linked

@@ -1,0 +1,286 @@
+"""Combinatorial layouts: corners, arcs sampled by valence-2 nodes, patches, rotation system.
+
+A layout is built from a *polygon cage*: polygons over node ids, oriented counter-clockwise seen
+from outside (like the target mesh's faces). Nodes of valence >= 3 are corners; valence-2 nodes
+are arc samples; an arc is a maximal chain corner - samples - corner; a patch is a polygon,
+seen as a cycle of oriented arcs. The rotation system (cyclic order of arcs at each corner) is
+implied by the patch cycles. See ``docs/contracts.md`` for the exact field conventions.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LayoutError
+
+
+class Layout:
+    """A layout (abstract 2-cell complex) whose edges may carry sample nodes.
+
+    Parameters
+    ----------
+    num_nodes : int
+        Number of nodes (corners and arc samples), ids ``0 .. num_nodes - 1``.
+    polygons : list of list of int
+        Patch boundaries as node cycles, patch on the left (counter-clockwise from outside).
+
+    Raises
+    ------
+    LayoutError
+        When the polygons do not form a connected, oriented, closed 2-manifold cell complex.
+    """
+
+    def __init__(self, num_nodes: int, polygons: list[list[int]]):
+        self.num_nodes = int(num_nodes)
+        self.polygons = [[int(v) for v in p] for p in polygons]
+        self._check_complex()
+        self._build_arcs()
+        self._build_patches()
+        self._build_rotation()
+
+    # ------------------------------------------------------------------ construction
+    def _check_complex(self) -> None:
+        n = self.num_nodes
+        if not self.polygons:
+            raise LayoutError("layout has no patches")
+        directed: dict[tuple[int, int], int] = {}
+        for pi, poly in enumerate(self.polygons):
+            if len(poly) < 2:
+                raise LayoutError(f"patch {pi} has {len(poly)} node(s); a patch needs at least 2")
+            if len(set(poly)) != len(poly):
+                raise LayoutError(f"patch {pi} visits a node twice")
+            for v in poly:
+                if not 0 <= v < n:
+                    raise LayoutError(f"patch {pi} references node {v}, outside 0..{n - 1}")
+            for a, b in zip(poly, poly[1:] + poly[:1]):
+                if (a, b) in directed:
+                    raise LayoutError(
+                        f"edge ({a}, {b}) is used twice in the same direction (patches "
+                        f"{directed[(a, b)]} and {pi}): non-manifold or inconsistently oriented"
+                    )
+                directed[(a, b)] = pi
+        for a, b in directed:
+            if (b, a) not in directed:
+                raise LayoutError(
+                    f"edge ({a}, {b}) has a patch on one side only: the cage is not closed"
+                )
+        used = np.zeros(n, bool)
+        for poly in self.polygons:
+            used[poly] = True
+        if not used.all():
+            raise LayoutError(f"node {int(np.flatnonzero(~used)[0])} belongs to no patch")
+        self._directed = directed
+        nbrs: list[list[int]] = [[] for _ in range(n)]
+        for a, b in directed:
+            nbrs[a].append(b)
+        self._neighbours = nbrs
+        self.valence = np.array([len(x) for x in nbrs], dtype=np.int64)
+        # connectivity of the node graph
+        seen = np.zeros(n, bool)
+        stack = [0]
+        seen[0] = True
+        while stack:
+            v = stack.pop()
+            for w in nbrs[v]:
+                if not seen[w]:
+                    seen[w] = True
+                    stack.append(w)
+        if not seen.all():
+            raise LayoutError("layout graph is not connected")
+        self.is_corner = self.valence >= 3
+        if not self.is_corner.any():
+            raise LayoutError("layout has no corner (no node of valence >= 3)")
+
+    def _build_arcs(self) -> None:
+        arcs: list[np.ndarray] = []
+        edge_arc: dict[tuple[int, int], tuple[int, int]] = {}  # directed edge -> (arc, sign)
+        for c in np.flatnonzero(self.is_corner):
+            for w in sorted(self._neighbours[c]):
+                if (c, w) in edge_arc:
+                    continue
+                chain = [int(c), w]
+                while not self.is_corner[chain[-1]]:
+                    a, b = self._neighbours[chain[-1]]
+                    chain.append(a if a != chain[-2] else b)
+                ai = len(arcs)
+                arcs.append(np.array(chain, dtype=np.int64))
+                for x, y in zip(chain, chain[1:]):
+                    edge_arc[(x, y)] = (ai, 1)
+                    edge_arc[(y, x)] = (ai, -1)
+        if len(edge_arc) != len(self._directed):
+            raise LayoutError("layout has a closed loop of valence-2 nodes without corners")
+        self.arcs = arcs
+        self._edge_arc = edge_arc
+        seg = [np.stack([a[:-1], a[1:]], axis=1) for a in arcs]
+        self.segments = np.concatenate(seg).astype(np.int64)
+        self.segment_arc = np.concatenate([np.full(len(s), i) for i, s in enumerate(seg)]).astype(
+            np.int64
+        )
+        starts = np.cumsum([0] + [len(s) for s in seg])
+        self.arc_segments = [np.arange(starts[i], starts[i + 1]) for i in range(len(arcs))]
+        self._segment_of_edge = {}
+        for s, (x, y) in enumerate(self.segments):
+            self._segment_of_edge[(int(x), int(y))] = (s, 1)
+            self._segment_of_edge[(int(y), int(x))] = (s, -1)
+
+    def _build_patches(self) -> None:
+        patches = []
+        for pi, poly in enumerate(self.polygons):
+            k = next((i for i, v in enumerate(poly) if self.is_corner[v]), None)
+            if k is None:
+                raise LayoutError(f"patch {pi} has no corner")
+            cyc = poly[k:] + poly[:k]
+            sides = []
+            for i in range(len(cyc)):
+                if self.is_corner[cyc[i]]:
+                    arc, sign = self._edge_arc[(cyc[i], cyc[(i + 1) % len(cyc)])]
+                    sides.append((arc, sign))
+            patches.append(sides)
+        self.patches = patches
+
+    def _build_rotation(self) -> None:
+        # A patch entered at corner c through segment i and left through segment o lies between o
+        # and i counter-clockwise, so i follows o in the counter-clockwise order around c.
+        nxt: dict[int, dict[int, int]] = {int(c): {} for c in np.flatnonzero(self.is_corner)}
+        for poly in self.polygons:
+            m = len(poly)
+            for j, c in enumerate(poly):
+                if not self.is_corner[c]:
+                    continue
+                i_seg = self._segment_of_edge[(poly[j - 1], c)][0]
+                o_seg = self._segment_of_edge[(c, poly[(j + 1) % m])][0]
+                nxt[c][o_seg] = i_seg
+        rotation = {}
+        for c, succ in nxt.items():
+            start = min(succ)
+            order = [start]
+            while succ[order[-1]] != start:
+                order.append(succ[order[-1]])
+                if len(order) > len(succ):
+                    break
+            if len(order) != self.valence[c]:
+                raise LayoutError(f"corner {c} is non-manifold: its patches form several fans")
+            rotation[c] = np.array(order, dtype=np.int64)
+        self.rotation = rotation
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def num_corners(self) -> int:
+        return int(self.is_corner.sum())
+
+    @property
+    def num_samples(self) -> int:
+        return self.num_nodes - self.num_corners
+
+    @property
+    def num_arcs(self) -> int:
+        return len(self.arcs)
+
+    @property
+    def num_patches(self) -> int:
+        return len(self.patches)
+
+    @property
+    def num_segments(self) -> int:
+        return len(self.segments)
+
+    @property
+    def euler_characteristic(self) -> int:
+        return self.num_corners - self.num_arcs + self.num_patches
+
+    @property
+    def genus(self) -> int:
+        return (2 - self.euler_characteristic) // 2
+
+    @cached_property
+    def patch_corner_counts(self) -> np.ndarray:
+        """(P,) number of corners (= arcs) on each patch boundary."""
+        return np.array([len(p) for p in self.patches], dtype=np.int64)
+
+    @property
+    def is_quad(self) -> np.ndarray:
+        """(P,) bool: patches with exactly four corners, the kind the distortion energy handles."""
+        return self.patch_corner_counts == 4
+
+    def segment_sides(self) -> np.ndarray:
+        """(S, 2) patch on the left and on the right of each segment (directed in arc order)."""
+        sides = -np.ones((self.num_arcs, 2), dtype=np.int64)
+        for p, cyc in enumerate(self.patches):
+            for arc, sign in cyc:
+                sides[arc, 0 if sign > 0 else 1] = p
+        return sides[self.segment_arc]
+
+    def summary(self) -> dict:
+        """Counts shown by ``layoutopt check``."""
+        return {
+            "corners": self.num_corners,
+            "samples": self.num_samples,
+            "arcs": self.num_arcs,
+            "patches": self.num_patches,
+            "quad_patches": int(self.is_quad.sum()),
+            "genus": self.genus,
+        }
+
+    def to_dict(self) -> dict:
+        return {"num_nodes": self.num_nodes, "polygons": self.polygons}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Layout:
+        return cls(int(data["num_nodes"]), data["polygons"])
+
+
+# ---------------------------------------------------------------------- polygon-cage OBJ
+def read_cage_obj(path: str | Path) -> tuple[np.ndarray, list[list[int]]]:
+    """Read a polygon-cage OBJ: ``v`` lines and ``f`` lines (1-based, ``i/j/k`` forms accepted).
+
+    Returns
+    -------
+    Vc : (k, 3) array
+        Cage vertex positions.
+    polys : list of list of int
+        Faces as 0-based vertex cycles.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise LayoutError(f"{path}: layout file not found")
+    verts, polys = [], []
+    with open(path) as fh:
+        for ln, line in enumerate(fh, 1):
+            parts = line.split()
+            if not parts:
+                continue
+            try:
+                if parts[0] == "v":
+                    verts.append([float(x) for x in parts[1:4]])
+                elif parts[0] == "f":
+                    idx = [int(p.split("/")[0]) for p in parts[1:]]
+                    polys.append([i - 1 if i > 0 else len(verts) + i for i in idx])
+            except ValueError:
+                raise LayoutError(f"{path}:{ln}: cannot parse {parts[0]!r} line") from None
+    if not verts or not polys:
+        raise LayoutError(f"{path}: a cage needs vertices and faces")
+    Vc = np.asarray(verts, dtype=np.float64)
+    if Vc.shape[1] != 3 or not np.isfinite(Vc).all():
+        raise LayoutError(f"{path}: vertex coordinates must be 3 finite numbers")
+    return Vc, polys
+
+
+def write_cage_obj(path: str | Path, Vc: np.ndarray, polys: list[list[int]]) -> None:
+    """Write a polygon cage as OBJ, atomically."""
+    from .io_utils import atomic_write_text
+
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(Vc, dtype=np.float64)]
+    lines += ["f " + " ".join(str(i + 1) for i in p) for p in polys]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def compact_cage(Vc: np.ndarray, polys: list[list[int]]) -> tuple[np.ndarray, list[list[int]]]:
+    """Drop cage vertices used by no face (OBJ files often carry extra points)."""
+    used = sorted({v for p in polys for v in p})
+    if len(used) == len(Vc):
+        return np.asarray(Vc), polys
+    remap = {v: i for i, v in enumerate(used)}
+    return np.asarray(Vc)[used], [[remap[v] for v in p] for p in polys]
