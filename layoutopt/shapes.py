@@ -6,7 +6,11 @@ outside) so that :class:`~layoutopt.mesh.TriMesh` accepts them as they are.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+
+from .errors import MeshError
 
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -61,6 +65,273 @@ def cylinder(
     U, Z = np.meshgrid(u, z, indexing="ij")
     V = np.stack([radius * np.cos(U), radius * np.sin(U), Z], -1).reshape(-1, 3)
     return V, _grid_faces(segments, rings + 1, wrap_u=True, wrap_v=False)
+
+
+def cube_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Integer lattice on the surface of the cube ``[0, n]^3``, shared by the six faces.
+
+    Parameters
+    ----------
+    n : int
+        Cells per cube edge.
+
+    Returns
+    -------
+    L : (6 n^2 + 2, 3) int64
+        Lattice coordinates of the distinct surface points.
+    ids : (6, n + 1, n + 1) int64
+        ``ids[s, u, v]`` is the point at parameter ``(u, v)`` of cube side ``s``. Each side is
+        parametrized so that ``d/du x d/dv`` points outward; a walk ``u+, v+, u-, v-`` around a
+        cell is therefore counter-clockwise seen from outside. Points on cube edges have one id
+        shared by the sides that meet there.
+    """
+    t = np.arange(n + 1)
+    U, W = np.meshgrid(t, t, indexing="ij")
+    sides = []
+    for axis in range(3):
+        b, c = (axis + 1) % 3, (axis + 2) % 3
+        for sign in (-1, 1):
+            P = np.zeros((n + 1, n + 1, 3), np.int64)
+            # e_b x e_c = e_axis: (u, v) -> (b, c) is outward on the + side, (c, b) on the - side.
+            P[..., axis] = n if sign > 0 else 0
+            P[..., b], P[..., c] = (U, W) if sign > 0 else (W, U)
+            sides.append(P)
+    P = np.stack(sides)
+    L, inv = np.unique(P.reshape(-1, 3), axis=0, return_inverse=True)
+    return L, inv.reshape(6, n + 1, n + 1)
+
+
+def rounded_cube(
+    subdivisions: int = 20, half_size: float = 1.0, radius: float = 0.3
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cube ``[-h, h]^3`` with edges and corners rounded to a given radius.
+
+    The surface is the set of points at distance ``radius`` from the box ``[-(h - r), h - r]^3``.
+    A subdivided cube is mapped onto it: each cube point goes to the rounded surface along the
+    direction from its closest point on the inner box. The grid coordinates are pre-warped with
+    a tangent so that samples are spaced evenly in angle along the rounded parts, which keeps
+    the triangles there close to the flat ones' shape.
+
+    Parameters
+    ----------
+    subdivisions : int
+        Grid cells per cube edge; the mesh has ``12 subdivisions^2`` faces.
+    half_size : float
+        Half the edge length of the bounding cube.
+    radius : float
+        Rounding radius, ``0 < radius <= half_size``.
+
+    Returns
+    -------
+    V : (6 s^2 + 2, 3) float64
+    F : (12 s^2, 3) int64
+    """
+    if not 0 < radius <= half_size:
+        raise MeshError(f"rounded_cube: radius {radius} must lie in (0, half_size={half_size}]")
+    n = subdivisions
+    L, ids = cube_grid(n)
+    X = (2.0 * L / n - 1.0) * half_size
+    inner = half_size - radius
+    excess = np.abs(X) - inner
+    # An excess e in (0, r] maps to r tan(pi e / (4 r)): equal steps in e become equal angles.
+    warped = inner + radius * np.tan(np.pi * np.clip(excess, 0.0, None) / (4.0 * radius))
+    X = np.where(excess > 0, np.sign(X) * warped, X)
+    Q = np.clip(X, -inner, inner)
+    D = X - Q
+    V = Q + radius * D / np.linalg.norm(D, axis=1, keepdims=True)
+    return V, _cells_to_triangles(ids)
+
+
+def genus2(
+    target_faces: int = 6000,
+    major_radius: float = 1.0,
+    minor_radius: float = 0.4,
+    separation: float = 1.1,
+    blend: float = 0.2,
+    grid_step: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Closed genus-2 surface: two tori side by side, fused by a smooth union, remeshed.
+
+    The signed distance fields of two tori around axes parallel to z, centred at
+    ``(+-separation, 0, 0)``, are combined with a polynomial smooth minimum, contoured with
+    marching cubes (libigl) and remeshed isotropically (pymeshlab).
+
+    Parameters
+    ----------
+    target_faces : int
+        Face count after remeshing (within a few percent).
+    major_radius, minor_radius : float
+        Radii of each torus.
+    separation : float
+        Half the distance between the tori's centres; must be below ``major_radius +
+        minor_radius`` (so they overlap) and above ``minor_radius`` (so each keeps its hole).
+    blend : float
+        Width of the smooth union.
+    grid_step : float, optional
+        Marching-cubes cell size; default a tenth of the minor radius.
+
+    Returns
+    -------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    """
+    import igl
+
+    from .remesh import isotropic_remesh
+
+    R, r, d = major_radius, minor_radius, separation
+    if not r < d < R + r or not 0 < r < R:
+        raise MeshError(
+            f"genus2: need 0 < minor_radius < major_radius and minor_radius < separation < "
+            f"major_radius + minor_radius, got R={R}, r={r}, separation={d}"
+        )
+    h = grid_step if grid_step is not None else r / 10.0
+    pad = 2.0 * h + blend
+    axes = [
+        np.arange(-d - R - r - pad, d + R + r + pad + h, h),
+        np.arange(-R - r - pad, R + r + pad + h, h),
+        np.arange(-r - pad, r + pad + h, h),
+    ]
+    G = np.meshgrid(*axes, indexing="ij")
+    # libigl wants x to vary fastest: index x + y nx + z nx ny.
+    P = np.stack([g.ravel(order="F") for g in G], axis=1)
+
+    def torus_sdf(cx: float) -> np.ndarray:
+        q = np.hypot(P[:, 0] - cx, P[:, 1]) - R
+        return np.hypot(q, P[:, 2]) - r
+
+    a, b = torus_sdf(-d), torus_sdf(d)
+    mix = np.clip(0.5 + 0.5 * (b - a) / blend, 0.0, 1.0)
+    S = b * (1.0 - mix) + a * mix - blend * mix * (1.0 - mix)
+    V, F, _ = igl.marching_cubes(S, P, *(len(x) for x in axes), 0.0)
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+    if _signed_volume(V, F) < 0:
+        F = F[:, ::-1].copy()
+    return isotropic_remesh(V, F, target_faces=target_faces, name="genus2")
+
+
+def noisy(
+    V: np.ndarray, F: np.ndarray, amplitude: float, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Displace vertices along their normals by uniform noise (the paper's Section 7.1 setup).
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+    F : (m, 3) array of int
+    amplitude : float
+        Displacements are drawn from ``U(-amplitude, amplitude)`` times the mean edge length.
+    seed : int
+        Random seed.
+
+    Returns
+    -------
+    V : (n, 3) float64
+        Displaced positions.
+    F : (m, 3) int64
+        The faces, unchanged.
+    """
+    from .mesh import TriMesh
+
+    mesh = TriMesh(V, F, name="noisy input")
+    N = np.zeros_like(mesh.V)
+    # Area-weighted vertex normals: the unnormalized face normal has length 2 * area.
+    for k in range(3):
+        np.add.at(N, mesh.F[:, k], mesh.face_normals_unnormalized)
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    rng = np.random.default_rng(seed)
+    h = rng.uniform(-amplitude, amplitude, len(mesh.V)) * mesh.mean_edge_length
+    return mesh.V + h[:, None] * N, mesh.F.copy()
+
+
+def bundled_bunny_path() -> str:
+    """Path of the Stanford bunny shipped with pymeshlab (closed, genus 0, 56k faces)."""
+    import pymeshlab
+
+    return os.path.join(os.path.dirname(pymeshlab.__file__), "tests", "sample_meshes", "bunny.obj")
+
+
+#: Normal-noise amplitude (times the mean edge length) of the ``noisy_*`` built-in shapes.
+NOISE_AMPLITUDE = 0.25
+
+_BASE_SHAPES = ("sphere", "rounded_cube", "torus", "genus2", "bunny")
+
+
+def builtin_names() -> list[str]:
+    """Names accepted by :func:`builtin`: the base shapes and their ``noisy_`` variants."""
+    return [*_BASE_SHAPES, *(f"noisy_{s}" for s in _BASE_SHAPES)]
+
+
+def builtin(
+    name: str, faces: int | None = None, noise: float = NOISE_AMPLITUDE, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """A built-in surface by name, for the CLI, the pipeline's defaults and tests.
+
+    ``sphere`` (icosphere, 5120 faces), ``rounded_cube`` (4800), ``torus`` (R = 1, r = 0.4, 2304,
+    the geometry :func:`layoutopt.init.procedural.torus_grid_cage` matches), ``genus2`` (6000)
+    and ``bunny`` (pymeshlab's bunny, 56k faces); ``noisy_<shape>`` adds :func:`noisy`
+    displacements to ``<shape>``. Coordinates are the generators' own (not normalized).
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`builtin_names`.
+    faces : int, optional
+        Isotropically remesh to about this many faces (before adding noise).
+    noise : float
+        Noise amplitude of the ``noisy_`` variants, times the mean edge length.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    V : (n, 3) float64
+    F : (m, 3) int64
+
+    Raises
+    ------
+    MeshError
+        Unknown name.
+    """
+    from .remesh import isotropic_remesh
+
+    base = name.removeprefix("noisy_")
+    if base not in _BASE_SHAPES:
+        raise MeshError(
+            f"unknown built-in shape {name!r}; choose one of {', '.join(builtin_names())}"
+        )
+    if base == "sphere":
+        V, F = icosphere(4)
+    elif base == "rounded_cube":
+        V, F = rounded_cube()
+    elif base == "torus":
+        V, F = torus()
+    elif base == "genus2":
+        V, F = genus2(target_faces=faces or 6000)
+    else:
+        from .mesh import load_mesh
+
+        mesh = load_mesh(bundled_bunny_path(), normalize=False)
+        V, F = mesh.V, mesh.F
+    if faces is not None and base != "genus2":
+        V, F = isotropic_remesh(V, F, target_faces=faces, name=name)
+    if base != name:
+        V, F = noisy(V, F, noise, seed)
+    return V, F
+
+
+def _signed_volume(V: np.ndarray, F: np.ndarray) -> float:
+    """Volume enclosed by a closed mesh, positive when its faces are oriented outward."""
+    return float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() / 6.0)
+
+
+def _cells_to_triangles(ids: np.ndarray) -> np.ndarray:
+    """Two triangles per cell of every side of a :func:`cube_grid` id array ``(6, n+1, n+1)``."""
+    a = ids[:, :-1, :-1].ravel()
+    b = ids[:, 1:, :-1].ravel()
+    c = ids[:, 1:, 1:].ravel()
+    d = ids[:, :-1, 1:].ravel()
+    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
 
 
 def _grid_faces(nu: int, nv: int, wrap_u: bool, wrap_v: bool) -> np.ndarray:

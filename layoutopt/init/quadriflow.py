@@ -1,0 +1,134 @@
+"""Coarse quad layouts from QuadriFlow (``pyquadriflow``, MIT): faces become patches.
+
+QuadriFlow (Huang et al. 2018) turns a triangle mesh into a pure-quad mesh with about a requested
+number of faces. Run coarsely (100 to 300 faces) its quads make a good initial layout: each quad is
+a patch, each vertex a corner. Its face count falls short of the request by up to 40% (about 20%
+typically, measured on the bunny at 100 to 300) and varies with the seed, so
+:func:`quadriflow_cage` corrects the request from the counts it got and runs again (each run takes
+a fraction of a second on a few thousand faces).
+
+A vertex of valence 2 in the quad mesh would be an arc sample of the cage, not a corner, and the
+patches next to it would have three corners; runs producing one are rejected and retried with
+another seed, like runs that fail or change the topology.
+
+Coarse QuadriFlow meshes bridge features thinner than a patch: on pymeshlab's bunny the ears get
+no corner below about 500 patches (they end up inside patches at their base). The topology stays
+right, but such a start is far from a good embedding; :func:`~layoutopt.init.cage_deviation`
+measures it (bunny, 6k faces: about 0.25 of the diagonal at 150 to 300 patches, 0.05 at 500,
+0.02 at 800; a sphere: under 0.01).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import LayoutError
+from ..mesh import TriMesh
+from .procedural import check_cage
+
+#: Relative patch-count error at which :func:`quadriflow_cage` stops correcting the request.
+ACCEPT_TOLERANCE = 0.08
+
+
+def quadriflow_cage(
+    V: np.ndarray,
+    F: np.ndarray,
+    target_patches: int,
+    seed: int = 0,
+    max_runs: int = 8,
+    name: str = "mesh",
+) -> tuple[np.ndarray, list[list[int]]]:
+    """Quad layout from a coarse QuadriFlow remesh of a closed surface.
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+        Surface vertices. QuadriFlow's time grows with the mesh: remesh large inputs to a few
+        thousand faces first (:func:`layoutopt.remesh.isotropic_remesh`).
+    F : (m, 3) array of int
+        Surface triangles, oriented outward.
+    target_patches : int
+        Requested number of quad patches.
+    seed : int
+        QuadriFlow seed of the first run; run ``i`` uses ``seed + i``.
+    max_runs : int
+        QuadriFlow runs at most. The run closest to ``target_patches`` is returned; runs stop
+        early once within :data:`ACCEPT_TOLERANCE`.
+    name : str
+        Shown in error messages.
+
+    Returns
+    -------
+    Vc : (k, 3) float64
+        Quad-mesh vertices (all corners), near the surface, in the coordinates of ``V``.
+    polys : list of list of int
+        Quads, counter-clockwise seen from outside like ``F``.
+
+    Raises
+    ------
+    LayoutError
+        No run produced a closed, manifold, pure-quad cage with the surface's genus and no
+        valence-2 vertex; the message gives the last reason.
+    """
+    from pyQuadriFlow import pyQuadriFlow
+
+    mesh = TriMesh(V, F, name=name)
+    if mesh.boundary_loops:
+        raise LayoutError(f"{name}: quadriflow_cage needs a closed surface, this one has boundary")
+    if target_patches < 6:
+        raise LayoutError(f"{name}: target_patches must be at least 6, got {target_patches}")
+    verts, tris = mesh.V.tolist(), mesh.F.tolist()
+    request, best, reason, gains = int(target_patches), None, "no run", []
+    for run in range(max_runs):
+        try:
+            out = pyQuadriFlow.pyquadriflow(
+                request, int(seed) + run, verts, tris, False, False, False, False, False
+            )
+            Vc, polys = _clean(mesh, out, name)
+        except LayoutError as exc:
+            reason = str(exc)
+            continue
+        except Exception as exc:  # the binding raises a bare Exception on internal errors
+            reason = f"{name}: QuadriFlow failed ({exc})"
+            continue
+        err = abs(len(polys) - target_patches) / target_patches
+        if best is None or err < best[0]:
+            best = (err, Vc, polys)
+        if err <= ACCEPT_TOLERANCE:
+            break
+        # The count follows the request only on average (it jumps by 20% between nearby requests
+        # or seeds), so correct with the median ratio seen so far and change the seed each run.
+        gains.append(len(polys) / request)
+        request = max(6, round(target_patches / float(np.median(gains))))
+    if best is None:
+        raise LayoutError(f"{reason} (after {max_runs} QuadriFlow runs)")
+    return best[1], best[2]
+
+
+def _clean(mesh: TriMesh, out: dict, name: str) -> tuple[np.ndarray, list[list[int]]]:
+    """QuadriFlow output as a checked cage oriented like the surface."""
+    import igl
+
+    Q = np.asarray(out["faces"], dtype=np.int64).reshape(-1, 4)
+    P = np.asarray(out["vertices"], dtype=np.float64).reshape(-1, 3)
+    if len(Q) == 0:
+        raise LayoutError(f"{name}: QuadriFlow returned no faces")
+    used = np.unique(Q)
+    remap = -np.ones(len(P), np.int64)
+    remap[used] = np.arange(len(used))
+    Vc, Q = P[used], remap[Q]
+    # Orientation: the quads' normals (cross product of the diagonals) against the normals of
+    # the surface faces closest to the quads' centres, summed with area weights.
+    C = Vc[Q]
+    nq = np.cross(C[:, 2] - C[:, 0], C[:, 3] - C[:, 1])
+    _, face, _ = igl.point_mesh_squared_distance(C.mean(axis=1), mesh.V, mesh.F)
+    if np.einsum("ij,ij->", nq, mesh.face_normals[face]) < 0:
+        Q = Q[:, ::-1]
+    polys = Q.tolist()
+    stats = check_cage(Vc, polys, genus=mesh.genus, name=f"{name}: QuadriFlow cage")
+    if stats["samples"]:
+        raise LayoutError(
+            f"{name}: QuadriFlow cage has {stats['samples']} vertices of valence 2 (patches with "
+            f"three corners)"
+        )
+    return Vc, polys

@@ -1,0 +1,351 @@
+"""Offscreen pictures (pyvista, EGL): surfaces with layouts drawn on them, and polygon meshes.
+
+Arcs are drawn as tubes lifted slightly along the surface normal so the surface does not hide
+them; corners as large spheres and arc samples as small ones; patches optionally tinted per face.
+Sizes are relative to the surface's bounding-box diagonal, so pictures look alike at any scale.
+Images are written atomically (temporary file, then rename), as pipeline outputs should be.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+# VTK picks its window class when the first render window is made; EGL renders without a display.
+os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+SURFACE_COLOR = (0.86, 0.86, 0.84)
+ARC_COLOR = (0.80, 0.10, 0.10)
+CORNER_COLOR = (0.10, 0.10, 0.10)
+SAMPLE_COLOR = (0.15, 0.30, 0.85)
+EDGE_COLOR = (0.10, 0.10, 0.10)
+BACKGROUND = (1.0, 1.0, 1.0)
+
+
+def patch_colors(labels: np.ndarray) -> np.ndarray:
+    """Categorical colours for integer labels, ``(k,)`` -> ``(k, 3)`` float RGB in ``[0, 1]``.
+
+    Hues step by the golden ratio, so labels with nearby numbers (often neighbouring patches)
+    get well separated colours; saturation alternates for a second cue.
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    uniq, inv = np.unique(labels, return_inverse=True)
+    rgb = np.array(
+        [
+            colorsys.hsv_to_rgb((0.13 + 0.618034 * i) % 1.0, 0.35 + 0.2 * (i % 2), 0.95)
+            for i in range(len(uniq))
+        ]
+    ).reshape(-1, 3)
+    return rgb[inv.ravel()]
+
+
+def render_layout(
+    V: np.ndarray,
+    F: np.ndarray,
+    polylines: Sequence[np.ndarray] = (),
+    corners: np.ndarray | None = None,
+    samples: np.ndarray | None = None,
+    face_labels: np.ndarray | None = None,
+    out: str | Path = "layout.png",
+    window_size: tuple[int, int] = (1024, 768),
+    camera: str | Sequence | None = None,
+    tube_radius: float = 0.003,
+    lift: float = 0.002,
+    arc_color: Sequence[float] = ARC_COLOR,
+) -> Path:
+    """Render a surface with arcs and nodes on it to a PNG.
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+        Surface vertices.
+    F : (m, 3) array of int
+        Surface triangles.
+    polylines : sequence of (k_i, 3) arrays
+        Arc curves (e.g. an embedding's segment paths, arc by arc).
+    corners : (c, 3) array of float, optional
+        Corner positions, drawn as large dark spheres.
+    samples : (s, 3) array of float, optional
+        Arc-sample positions, drawn as small blue spheres.
+    face_labels : (m,) array of int, optional
+        Patch label per surface face; faces are tinted with :func:`patch_colors`.
+    out : str or Path
+        PNG file to write.
+    window_size : (int, int)
+        Image width and height in pixels.
+    camera : str or sequence, optional
+        A pyvista camera position (``"xy"``, ``"iso"``, or ``[position, focal point, view up]``);
+        default an isometric view of the whole surface.
+    tube_radius : float
+        Arc tube radius relative to the bounding-box diagonal (corner spheres are 3.5 times it,
+        sample spheres 1.8 times).
+    lift : float
+        Offset of arcs and nodes along the surface normal, relative to the diagonal.
+    arc_color : (3,) floats
+        RGB of the arcs.
+
+    Returns
+    -------
+    Path
+        The written image.
+    """
+    pv = _pyvista()
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    diag = float(np.linalg.norm(V.max(0) - V.min(0)))
+    surf = _polydata(pv, V, F)
+    plotter = _plotter(pv, window_size)
+    if face_labels is not None:
+        surf.cell_data["rgb"] = (patch_colors(face_labels) * 255).astype(np.uint8)
+        plotter.add_mesh(surf, scalars="rgb", rgb=True, smooth_shading=False)
+    else:
+        plotter.add_mesh(surf, color=SURFACE_COLOR, smooth_shading=True)
+    lifted = [_lift(V, F, np.asarray(p, dtype=np.float64), lift * diag) for p in polylines]
+    lines = [p for p in lifted if len(p) >= 2]
+    if lines:
+        plotter.add_mesh(
+            _lines(pv, lines).tube(radius=tube_radius * diag, n_sides=10), color=arc_color
+        )
+    for pts, scale, color in ((samples, 1.8, SAMPLE_COLOR), (corners, 3.5, CORNER_COLOR)):
+        if pts is not None and len(pts):
+            P = _lift(V, F, np.asarray(pts, dtype=np.float64).reshape(-1, 3), lift * diag)
+            ball = pv.Sphere(
+                radius=scale * tube_radius * diag, theta_resolution=16, phi_resolution=12
+            )
+            plotter.add_mesh(
+                pv.PolyData(P).glyph(geom=ball, scale=False, orient=False), color=color
+            )
+    return _save(plotter, camera, out)
+
+
+def render_embedding(emb, out: str | Path, overlay=None, **kwargs) -> Path:
+    """Render a layout embedding: its arcs' paths and nodes on its surface.
+
+    Parameters
+    ----------
+    emb : Embedding
+        Uses ``emb.mesh`` (a :class:`~layoutopt.mesh.TriMesh`), ``emb.node_positions()``
+        ``(N, 3)``, ``emb.layout.is_corner`` ``(N,)`` and ``emb.arc_polylines()`` (one ``(k, 3)``
+        array per arc).
+    out : str or Path
+        PNG file to write.
+    overlay : optional
+        An overlay mesh with ``V``, ``F`` and ``patch_of_face`` ``(m,)``: drawn instead of the
+        surface, its faces tinted by patch.
+    **kwargs
+        Passed to :func:`render_layout` (``window_size``, ``camera``, ...).
+
+    Returns
+    -------
+    Path
+        The written image.
+    """
+    P = np.asarray(emb.node_positions(), dtype=np.float64)
+    corner = np.asarray(emb.layout.is_corner, dtype=bool)
+    if overlay is not None:
+        V, F, labels = overlay.V, overlay.F, overlay.patch_of_face
+    else:
+        V, F, labels = emb.mesh.V, emb.mesh.F, None
+    return render_layout(
+        V,
+        F,
+        emb.arc_polylines(),
+        corners=P[corner],
+        samples=P[~corner],
+        face_labels=labels,
+        out=out,
+        **kwargs,
+    )
+
+
+def render_cage(
+    V: np.ndarray,
+    F: np.ndarray,
+    Vc: np.ndarray,
+    polys: list[list[int]],
+    out: str | Path = "cage.png",
+    **kwargs,
+) -> Path:
+    """Render a polygon cage (straight edges between its vertices) over a surface.
+
+    Corners and arc samples are told apart by valence (:func:`layoutopt.init.cage_arcs`); the
+    remaining keyword arguments go to :func:`render_layout`.
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+    F : (m, 3) array of int
+    Vc : (c, 3) array of float
+        Cage vertices (near the surface).
+    polys : list of list of int
+        Cage patches.
+    out : str or Path
+        PNG file to write.
+
+    Returns
+    -------
+    Path
+        The written image.
+    """
+    from .init.procedural import cage_arcs
+
+    Vc = np.asarray(Vc, dtype=np.float64)
+    arcs = cage_arcs(polys, len(Vc))
+    is_corner = np.zeros(len(Vc), bool)
+    for a in arcs:
+        is_corner[[a[0], a[-1]]] = True
+    return render_layout(
+        V,
+        F,
+        polylines=[Vc[a] for a in arcs],
+        corners=Vc[is_corner],
+        samples=Vc[~is_corner],
+        out=out,
+        **kwargs,
+    )
+
+
+def render_mesh(
+    V: np.ndarray,
+    F: np.ndarray | Sequence[Sequence[int]],
+    out: str | Path = "mesh.png",
+    quads: tuple[np.ndarray, Sequence[Sequence[int]]] | None = None,
+    show_edges: bool = False,
+    face_values: np.ndarray | None = None,
+    cmap: str = "viridis",
+    clim: tuple[float, float] | None = None,
+    scalar_name: str = "value",
+    window_size: tuple[int, int] = (1024, 768),
+    camera: str | Sequence | None = None,
+    line_width: float = 1.5,
+) -> Path:
+    """Render a triangle or polygon mesh to a PNG, optionally with a polygon mesh's edges over it.
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+        Vertices.
+    F : (m, k) array of int or list of polygons
+        Faces: triangles, quads or mixed polygons.
+    out : str or Path
+        PNG file to write.
+    quads : (Vq (q, 3), polygons), optional
+        A polygon mesh (e.g. an extracted quad mesh) whose edges are drawn as lines, lifted
+        slightly off the surface.
+    show_edges : bool
+        Draw the edges of ``F`` itself.
+    face_values : (m,) array of float, optional
+        Per-face scalar (e.g. a quality measure) shown with ``cmap`` and a scalar bar.
+    cmap : str
+        Matplotlib colormap name for ``face_values``.
+    clim : (float, float), optional
+        Colour range of ``face_values``; default their range.
+    scalar_name : str
+        Title of the scalar bar.
+    window_size : (int, int)
+        Image width and height in pixels.
+    camera : str or sequence, optional
+        pyvista camera position; default isometric.
+    line_width : float
+        Width in pixels of drawn edges.
+
+    Returns
+    -------
+    Path
+        The written image.
+    """
+    pv = _pyvista()
+    V = np.asarray(V, dtype=np.float64)
+    mesh = _polydata(pv, V, F)
+    plotter = _plotter(pv, window_size)
+    style = dict(show_edges=show_edges, edge_color=EDGE_COLOR, line_width=line_width)
+    if face_values is not None:
+        mesh.cell_data[scalar_name] = np.asarray(face_values, dtype=np.float64)
+        plotter.add_mesh(mesh, scalars=scalar_name, cmap=cmap, clim=clim, **style)
+    else:
+        plotter.add_mesh(mesh, color=SURFACE_COLOR, **style)
+    if quads is not None:
+        Vq, polys = quads
+        Vq = np.asarray(Vq, dtype=np.float64)
+        tris = _fan_triangles(F)
+        diag = float(np.linalg.norm(V.max(0) - V.min(0)))
+        wire = _polydata(pv, _lift(V, tris, Vq, 0.002 * diag), polys).extract_all_edges()
+        plotter.add_mesh(wire, color=EDGE_COLOR, line_width=line_width)
+    return _save(plotter, camera, out)
+
+
+# ---------------------------------------------------------------------- helpers
+def _pyvista():
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    return pv
+
+
+def _plotter(pv, window_size: tuple[int, int]):
+    plotter = pv.Plotter(off_screen=True, window_size=[int(window_size[0]), int(window_size[1])])
+    plotter.set_background(BACKGROUND)
+    return plotter
+
+
+def _polydata(pv, V: np.ndarray, F) -> object:
+    """pyvista PolyData from vertices and faces given as an ``(m, k)`` array or a polygon list."""
+    if isinstance(F, np.ndarray) and F.ndim == 2:
+        cells = np.hstack([np.full((len(F), 1), F.shape[1]), F]).ravel()
+    else:
+        cells = np.concatenate([[len(p), *p] for p in F]) if len(F) else np.zeros(0)
+    return pv.PolyData(V, np.asarray(cells, dtype=np.int64))
+
+
+def _fan_triangles(F) -> np.ndarray:
+    """Triangles of a face array or polygon list (fans from each polygon's first vertex)."""
+    if isinstance(F, np.ndarray) and F.ndim == 2 and F.shape[1] == 3:
+        return F.astype(np.int64)
+    return np.array([[p[0], p[i], p[i + 1]] for p in F for i in range(1, len(p) - 1)], np.int64)
+
+
+def _lines(pv, polylines: list[np.ndarray]) -> object:
+    """One PolyData holding several polylines."""
+    pts = np.concatenate(polylines)
+    cells, start = [], 0
+    for p in polylines:
+        cells.append(np.concatenate([[len(p)], start + np.arange(len(p))]))
+        start += len(p)
+    return pv.PolyData(pts, lines=np.concatenate(cells).astype(np.int64))
+
+
+def _lift(V: np.ndarray, F: np.ndarray, P: np.ndarray, amount: float) -> np.ndarray:
+    """Move points ``(k, 3)`` by ``amount`` along the normal of their closest surface face."""
+    import igl
+
+    if len(P) == 0 or amount == 0:
+        return P
+    _, face, _ = igl.point_mesh_squared_distance(P, V, np.asarray(F, dtype=np.int64))
+    N = np.cross(V[F[face, 1]] - V[F[face, 0]], V[F[face, 2]] - V[F[face, 0]])
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    return P + amount * N
+
+
+def _save(plotter, camera, out: str | Path) -> Path:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if camera is None:
+        plotter.camera_position = "iso"
+        plotter.reset_camera()
+    else:
+        plotter.camera_position = camera
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=out.parent, prefix=f".{out.stem}.")
+    os.close(fd)
+    try:
+        plotter.screenshot(tmp, return_img=False)
+        os.replace(tmp, out)
+    finally:
+        plotter.close()
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out
