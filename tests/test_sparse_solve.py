@@ -1,0 +1,103 @@
+"""Differentiable sparse solve against dense torch solves and finite differences."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import torch
+
+from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
+
+
+def grid_laplacian_pattern(k: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Pattern (with diagonal) of a 5-point Laplacian on a ``k x k`` grid."""
+    T = sp.diags([1.0, 1.0, 1.0], [-1, 0, 1], shape=(k, k))
+    A = (sp.kron(sp.identity(k), T) + sp.kron(T, sp.identity(k))).tocoo()
+    return A.row.astype(np.int64), A.col.astype(np.int64), k * k
+
+
+def spd_values(rows, cols, n, rng, symmetric=True):
+    """Random values on the pattern: diagonally dominant, symmetric unless asked otherwise."""
+    off = rng.uniform(0.2, 1.0, len(rows))
+    if symmetric:
+        key = np.minimum(rows, cols) * n + np.maximum(rows, cols)
+        _, inv = np.unique(key, return_inverse=True)
+        off = rng.uniform(0.2, 1.0, inv.max() + 1)[inv]
+    vals = np.where(rows == cols, 0.0, -off)
+    diag = np.zeros(n)
+    np.add.at(diag, rows, off * (rows != cols))
+    return np.where(rows == cols, diag[rows] + 0.5, vals)
+
+
+def dense(values, rows, cols, n):
+    A = torch.zeros(n, n, dtype=torch.float64)
+    return A.index_put((torch.as_tensor(rows), torch.as_tensor(cols)), values)
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+@pytest.mark.parametrize("ncols", [None, 2])
+def test_forward_and_gradients_match_dense_solve(symmetric, ncols):
+    rng = np.random.default_rng(1)
+    rows, cols, n = grid_laplacian_pattern(7)
+    pattern = SparsePattern(rows, cols, n)
+    vals0 = spd_values(rows, cols, n, rng, symmetric)
+    shape = (n,) if ncols is None else (n, ncols)
+    b0 = rng.normal(size=shape)
+    weight = torch.tensor(rng.normal(size=shape))
+
+    vals = torch.tensor(vals0, requires_grad=True)
+    b = torch.tensor(b0, requires_grad=True)
+    x = sparse_solve(vals, b, pattern)
+    (x * weight).sum().backward()
+
+    vals_d = torch.tensor(vals0, requires_grad=True)
+    b_d = torch.tensor(b0, requires_grad=True)
+    x_d = torch.linalg.solve(dense(vals_d, rows, cols, n), b_d)
+    (x_d * weight).sum().backward()
+
+    assert torch.allclose(x, x_d, rtol=1e-12, atol=1e-12)
+    assert torch.allclose(b.grad, b_d.grad, rtol=1e-11, atol=1e-12)
+    assert torch.allclose(vals.grad, vals_d.grad, rtol=1e-11, atol=1e-12)
+
+
+def test_gradcheck_small_system():
+    rng = np.random.default_rng(2)
+    rows, cols, n = grid_laplacian_pattern(3)
+    pattern = SparsePattern(rows, cols, n)
+    vals = torch.tensor(spd_values(rows, cols, n, rng, symmetric=False), requires_grad=True)
+    b = torch.tensor(rng.normal(size=(n, 2)), requires_grad=True)
+    assert torch.autograd.gradcheck(lambda v, r: sparse_solve(v, r, pattern), (vals, b))
+
+
+def test_pattern_in_any_order():
+    # The values vector follows the caller's entry order, not the internal CSC order.
+    rng = np.random.default_rng(3)
+    rows, cols, n = grid_laplacian_pattern(4)
+    perm = rng.permutation(len(rows))
+    vals0 = spd_values(rows, cols, n, rng)
+    A = sp.coo_matrix((vals0, (rows, cols)), shape=(n, n)).toarray()
+    pattern = SparsePattern(rows[perm], cols[perm], n)
+    b = rng.normal(size=n)
+    x = sparse_solve(torch.tensor(vals0[perm]), torch.tensor(b), pattern)
+    assert np.allclose(A @ x.numpy(), b, atol=1e-12)
+
+
+def test_invalid_patterns_and_singular_matrix():
+    with pytest.raises(ValueError, match="more than once"):
+        SparsePattern(np.array([0, 1, 0]), np.array([0, 1, 0]), 2)
+    with pytest.raises(ValueError, match="outside"):
+        SparsePattern(np.array([0, 2]), np.array([0, 1]), 2)
+    pattern = SparsePattern(np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1]), 2)
+    with pytest.raises(SingularMatrixError):
+        sparse_solve(
+            torch.tensor([1.0, 2.0, 2.0, 4.0], dtype=torch.float64),
+            torch.ones(2, dtype=torch.float64),
+            pattern,
+        )
+
+
+def test_empty_system():
+    pattern = SparsePattern(np.zeros(0, np.int64), np.zeros(0, np.int64), 0)
+    x = sparse_solve(
+        torch.zeros(0, dtype=torch.float64), torch.zeros(0, 2, dtype=torch.float64), pattern
+    )
+    assert x.shape == (0, 2)
