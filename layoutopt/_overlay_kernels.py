@@ -1,0 +1,581 @@
+"""Numba kernels of :mod:`layoutopt.overlay`: per-face arrangement, ear clipping, patch extraction.
+
+All kernels work on flat arrays prepared by :func:`layoutopt.overlay.build`; see there for the
+meaning of every argument. Overlay edges carry global ids:
+
+* ``[0, ne + K)``: pieces of target edges. Target edge ``e`` crossed ``c_e`` times is split into
+  ``c_e + 1`` pieces with ids ``edge_ptr[e] + e + j``, ``j`` counted from ``E[e, 0]``.
+* ``[ne + K, ...)``: edges inside touched target faces (path pieces, bridges, ear-clipping
+  diagonals), ``c_f + 3 k_f`` per face (``c_f`` crossings on its sides, ``k_f`` nodes inside).
+
+Per-face status codes written by :func:`tessellate`: ``0`` fine, ``1`` two path pieces intersect
+(``fpair`` holds their global piece ids), ``2`` the triangle or edge count differs from the Euler
+count of a valid arrangement, ``3`` a degenerate polygon (fewer than 3 sides or no visible
+bridge).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+STATUS_OK = 0
+STATUS_CROSSING = 1
+STATUS_COUNT = 2
+STATUS_DEGENERATE = 3
+
+#: Ears thinner than this (twice the area over the summed squared sides) or with another vertex
+#: this close to them are clipped only when no better ear exists: that avoids slivers along
+#: straight runs through sample nodes, where rounding decides which side a vertex lies on.
+EAR_TOL = 1e-12
+
+#: Relative rounding allowance of the orientation tests between path pieces.
+COLLINEAR_TOL = 1e-13
+
+
+@njit(cache=True)
+def _orient(x, y, a, b, c):
+    """Twice the signed area of local vertices ``a, b, c`` (positive when counter-clockwise)."""
+    return (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a])
+
+
+@njit(cache=True)
+def _sgn(v, tol):
+    if v > tol:
+        return 1
+    if v < -tol:
+        return -1
+    return 0
+
+
+@njit(cache=True)
+def _intersect(x, y, a1, b1, a2, b2):
+    """Do the closed segments ``a1 b1`` and ``a2 b2`` (local vertex ids) meet, shared ends aside?
+
+    Segments that share an endpoint meet only if they overlap along a common direction. An
+    orientation within rounding of zero (``COLLINEAR_TOL`` times the coordinate scale times the
+    lengths) counts as zero: the samples of a straight arc are collinear, and rounding must not
+    make two of its segments cross.
+    """
+    if (a1 == a2 and b1 == b2) or (a1 == b2 and b1 == a2):
+        return True
+    s, p, q = -1, -1, -1
+    if a1 == a2 or a1 == b2:
+        s, p, q = a1, b1, (b2 if a1 == a2 else a2)
+    elif b1 == a2 or b1 == b2:
+        s, p, q = b1, a1, (b2 if b1 == a2 else a2)
+    if s >= 0:
+        if _orient(x, y, s, p, q) != 0.0:
+            return False
+        return (x[p] - x[s]) * (x[q] - x[s]) + (y[p] - y[s]) * (y[q] - y[s]) > 0.0
+    len1 = np.hypot(x[b1] - x[a1], y[b1] - y[a1])
+    len2 = np.hypot(x[b2] - x[a2], y[b2] - y[a2])
+    scale = 0.0
+    for v in (a1, b1, a2, b2):
+        scale = max(scale, abs(x[v]), abs(y[v]))
+    tol = COLLINEAR_TOL * (scale + len1 + len2)
+    o1 = _sgn(_orient(x, y, a1, b1, a2), tol * len1)
+    o2 = _sgn(_orient(x, y, a1, b1, b2), tol * len1)
+    o3 = _sgn(_orient(x, y, a2, b2, a1), tol * len2)
+    o4 = _sgn(_orient(x, y, a2, b2, b1), tol * len2)
+    # an endpoint on the other segment's line meets it only inside that segment (CLRS)
+    if o1 == 0 and _within(x, y, a1, b1, a2):
+        return True
+    if o2 == 0 and _within(x, y, a1, b1, b2):
+        return True
+    if o3 == 0 and _within(x, y, a2, b2, a1):
+        return True
+    if o4 == 0 and _within(x, y, a2, b2, b1):
+        return True
+    return o1 * o2 < 0 and o3 * o4 < 0
+
+
+@njit(cache=True)
+def _within(x, y, a, b, c):
+    """Is ``c``, taken to lie on the line ``a b``, inside the segment (dominant-axis projection)?"""
+    if abs(x[b] - x[a]) >= abs(y[b] - y[a]):
+        return min(x[a], x[b]) <= x[c] <= max(x[a], x[b])
+    return min(y[a], y[b]) <= y[c] <= max(y[a], y[b])
+
+
+@njit(cache=True)
+def _find(parent, v):
+    while parent[v] != v:
+        parent[v] = parent[parent[v]]
+        v = parent[v]
+    return v
+
+
+@njit(cache=True)
+def _ear_clip(
+    m, poly_v, poly_e, x, y, mask, gid, nxt, prv, leid, obase, cap, written, dbase,
+    out_tri, out_eid,
+):  # fmt: skip
+    """Triangulate the counter-clockwise polygon ``poly_v[:m]`` (local vertex ids) by ear clipping.
+
+    ``poly_e[k]`` is the overlay edge id of the side from vertex ``k`` to ``k + 1``. Among the valid
+    ears the best-shaped one is clipped first (``EAR_TOL`` sets the preference order). Three
+    vertices on one side of the target face (``mask``) never form an ear: they are collinear by
+    construction, whatever rounding says. If rounding leaves no valid ear, the most convex
+    candidate is clipped, so that a polygon of ``m`` vertices always gives ``m - 2`` triangles.
+    Diagonals get ids ``dbase, dbase + 1, ...``.
+
+    Returns the number of triangles written so far and the next free diagonal id.
+    """
+    for k in range(m):
+        nxt[k] = (k + 1) % m
+        prv[k] = (k - 1 + m) % m
+        leid[k] = poly_e[k]
+    rem = m
+    start = 0
+    while rem > 3:
+        best = -1
+        best_level = 0
+        best_q = -np.inf
+        k = start
+        for _ in range(rem):
+            a = prv[k]
+            c = nxt[k]
+            va, vb, vc = poly_v[a], poly_v[k], poly_v[c]
+            if va != vc and (mask[va] & mask[vb] & mask[vc]) == 0:
+                cr = _orient(x, y, va, vb, vc)
+                l2 = (
+                    (x[vb] - x[va]) ** 2
+                    + (y[vb] - y[va]) ** 2
+                    + (x[vc] - x[vb]) ** 2
+                    + (y[vc] - y[vb]) ** 2
+                    + (x[va] - x[vc]) ** 2
+                    + (y[va] - y[vc]) ** 2
+                )
+                q = cr / l2
+                # level 2: a well-shaped ear clear of every other vertex by a margin; level 1: a
+                # convex ear with no other vertex in it; level 0: the most convex candidate.
+                level = 0
+                if cr > 0.0:
+                    tol = EAR_TOL * l2 if q > EAR_TOL else 0.0
+                    level = 2 if q > EAR_TOL else 1
+                    j = nxt[c]
+                    while j != a and level > 0:
+                        vj = poly_v[j]
+                        if vj != va and vj != vb and vj != vc:
+                            o1 = _orient(x, y, va, vb, vj)
+                            o2 = _orient(x, y, vb, vc, vj)
+                            o3 = _orient(x, y, vc, va, vj)
+                            if o1 >= 0.0 and o2 >= 0.0 and o3 >= 0.0:
+                                level = 0
+                            elif level == 2 and o1 >= -tol and o2 >= -tol and o3 >= -tol:
+                                level = 1
+                        j = nxt[j]
+                if level > best_level or (level == best_level and q > best_q):
+                    best_level = level
+                    best_q = q
+                    best = k
+            k = nxt[k]
+        if best < 0:
+            best = start
+        a = prv[best]
+        c = nxt[best]
+        if written < cap:
+            r = obase + written
+            out_tri[r, 0] = gid[poly_v[a]]
+            out_tri[r, 1] = gid[poly_v[best]]
+            out_tri[r, 2] = gid[poly_v[c]]
+            out_eid[r, 0] = leid[a]
+            out_eid[r, 1] = leid[best]
+            out_eid[r, 2] = dbase
+        written += 1
+        leid[a] = dbase
+        dbase += 1
+        nxt[a] = c
+        prv[c] = a
+        rem -= 1
+        start = a
+    a = prv[start]
+    c = nxt[start]
+    if written < cap:
+        r = obase + written
+        out_tri[r, 0] = gid[poly_v[a]]
+        out_tri[r, 1] = gid[poly_v[start]]
+        out_tri[r, 2] = gid[poly_v[c]]
+        out_eid[r, 0] = leid[a]
+        out_eid[r, 1] = leid[start]
+        out_eid[r, 2] = leid[c]
+    written += 1
+    return written, dbase
+
+
+@njit(cache=True)
+def tessellate(
+    F, FE, E, V2, edge_ptr, cross_sorted, t, node_bary, nbase_cross, nbase_node, nv_total,
+    tfaces, pptr, pu, pw, pid, tri_start, tri_cap, int_ptr, max_v, max_e,
+    out_tri, out_eid, piece_eid, fstatus, fpair,
+):  # fmt: skip
+    """Split every touched target face along its path pieces and triangulate the polygons.
+
+    Parameters
+    ----------
+    F, FE, E, V2 : target mesh arrays (see :mod:`layoutopt.mesh`).
+    edge_ptr : (ne + 1,) CSR of crossings per target edge; ``cross_sorted`` (K,) flat crossing
+        ids by edge, ascending ``t`` within an edge.
+    t : (K,) crossing parameters; ``node_bary`` (N, 3) node barycentrics in their faces.
+    nbase_cross, nbase_node : overlay id of crossing 0 and of node 0; ``nv_total`` overlay vertices.
+    tfaces : (T,) touched target faces; pieces ``pptr[i]:pptr[i+1]`` lie in ``tfaces[i]``, from
+        overlay vertex ``pu`` to ``pw``, global piece id ``pid``.
+    tri_start, tri_cap : (T,) first output row and number of rows of each touched face;
+        ``int_ptr`` (T + 1,) its inner edge ids.
+    max_v, max_e : scratch sizes (local vertices, local edges).
+    out_tri, out_eid : outputs, overlay faces and their edge ids (rows left unwritten stay -1).
+    piece_eid : (P,) output, overlay edge id of each piece.
+    fstatus, fpair : (T,), (T, 2) outputs, see the module docstring.
+    """
+    g2l = np.full(nv_total, -1, np.int64)
+    lx = np.empty(max_v)
+    ly = np.empty(max_v)
+    lgid = np.empty(max_v, np.int64)
+    lmask = np.empty(max_v, np.int64)
+    parent = np.empty(max_v, np.int64)
+    vptr = np.empty(max_v + 1, np.int64)
+    vcur = np.empty(max_v, np.int64)
+    ea = np.empty(max_e, np.int64)
+    eb = np.empty(max_e, np.int64)
+    eeid = np.empty(max_e, np.int64)
+    hang = np.empty(2 * max_e)
+    vlist = np.empty(2 * max_e, np.int64)
+    hpos = np.empty(2 * max_e, np.int64)
+    hnext = np.empty(2 * max_e, np.int64)
+    hvis = np.empty(2 * max_e, np.bool_)
+    poly_v = np.empty(2 * max_e, np.int64)
+    poly_e = np.empty(2 * max_e, np.int64)
+    nxt = np.empty(2 * max_e, np.int64)
+    prv = np.empty(2 * max_e, np.int64)
+    leid = np.empty(2 * max_e, np.int64)
+
+    for fi in range(tfaces.shape[0]):
+        f = tfaces[fi]
+        nvl = 0
+        nel = 0
+        # ---- boundary cycle: corner i, then the crossings of local edge i in its direction
+        for i in range(3):
+            i1 = (i + 1) % 3
+            a = F[f, i]
+            lgid[nvl] = a
+            lx[nvl] = V2[f, i, 0]
+            ly[nvl] = V2[f, i, 1]
+            lmask[nvl] = (1 << i) | (1 << ((i + 2) % 3))
+            g2l[a] = nvl
+            corner = nvl
+            nvl += 1
+            e = FE[f, i]
+            fwd = E[e, 0] == a
+            s0 = edge_ptr[e]
+            nc = edge_ptr[e + 1] - s0
+            dx = V2[f, i1, 0] - V2[f, i, 0]
+            dy = V2[f, i1, 1] - V2[f, i, 1]
+            for r in range(nc):
+                if fwd:
+                    k = cross_sorted[s0 + r]
+                    s = t[k]
+                else:
+                    k = cross_sorted[s0 + nc - 1 - r]
+                    s = 1.0 - t[k]
+                g = nbase_cross + k
+                lgid[nvl] = g
+                lx[nvl] = V2[f, i, 0] + s * dx
+                ly[nvl] = V2[f, i, 1] + s * dy
+                lmask[nvl] = 1 << i
+                g2l[g] = nvl
+                nvl += 1
+            for r in range(nc + 1):
+                eeid[corner + r] = s0 + e + (r if fwd else nc - r)
+        nb = nvl
+        for j in range(nb):
+            ea[j] = j
+            eb[j] = (j + 1) % nb
+        nel = nb
+        # ---- nodes and path pieces
+        dcur = int_ptr[fi]
+        for j in range(pptr[fi], pptr[fi + 1]):
+            for g in (pu[j], pw[j]):
+                if g2l[g] < 0:
+                    nd = g - nbase_node
+                    lgid[nvl] = g
+                    lx[nvl] = (
+                        node_bary[nd, 0] * V2[f, 0, 0]
+                        + node_bary[nd, 1] * V2[f, 1, 0]
+                        + node_bary[nd, 2] * V2[f, 2, 0]
+                    )
+                    ly[nvl] = (
+                        node_bary[nd, 0] * V2[f, 0, 1]
+                        + node_bary[nd, 1] * V2[f, 1, 1]
+                        + node_bary[nd, 2] * V2[f, 2, 1]
+                    )
+                    lmask[nvl] = 0
+                    g2l[g] = nvl
+                    nvl += 1
+            ea[nel] = g2l[pu[j]]
+            eb[nel] = g2l[pw[j]]
+            eeid[nel] = dcur
+            piece_eid[pid[j]] = dcur
+            dcur += 1
+            nel += 1
+        # ---- arcs crossing: any two pieces of this face that meet
+        p0 = nb
+        for q1 in range(p0, nel):
+            for q2 in range(q1 + 1, nel):
+                if fstatus[fi] == STATUS_OK and _intersect(lx, ly, ea[q1], eb[q1], ea[q2], eb[q2]):
+                    fstatus[fi] = STATUS_CROSSING
+                    fpair[fi, 0] = pid[pptr[fi] + q1 - p0]
+                    fpair[fi, 1] = pid[pptr[fi] + q2 - p0]
+        # ---- bridge components that do not touch the boundary (layout parts inside the face)
+        for v in range(nvl):
+            parent[v] = v
+        for q in range(nel):
+            ra, rb = _find(parent, ea[q]), _find(parent, eb[q])
+            if ra != rb:
+                parent[ra] = rb
+        while True:
+            r0 = _find(parent, 0)
+            hole = -1
+            for v in range(nvl):
+                if _find(parent, v) != r0:
+                    hole = v
+                    break
+            if hole < 0:
+                break
+            rh = _find(parent, hole)
+            best = np.inf
+            bp, bq = -1, -1
+            fp, fq = -1, -1
+            for p in range(nvl):
+                if _find(parent, p) != rh:
+                    continue
+                for q in range(nvl):
+                    if _find(parent, q) == rh:
+                        continue
+                    d2 = (lx[p] - lx[q]) ** 2 + (ly[p] - ly[q]) ** 2
+                    if d2 >= best:
+                        continue
+                    if fp < 0:
+                        fp, fq = p, q
+                    visible = True
+                    for qq in range(nel):
+                        if ea[qq] == p or eb[qq] == p or ea[qq] == q or eb[qq] == q:
+                            continue
+                        if _intersect(lx, ly, p, q, ea[qq], eb[qq]):
+                            visible = False
+                            break
+                    if visible:
+                        best = d2
+                        bp, bq = p, q
+            if bp < 0:
+                bp, bq = fp, fq
+                if fstatus[fi] == STATUS_OK:
+                    fstatus[fi] = STATUS_DEGENERATE
+            ea[nel] = bp
+            eb[nel] = bq
+            eeid[nel] = dcur
+            dcur += 1
+            nel += 1
+            parent[_find(parent, bp)] = _find(parent, bq)
+        # ---- half-edges sorted counter-clockwise around each local vertex
+        nh = 2 * nel
+        for v in range(nvl + 1):
+            vptr[v] = 0
+        for q in range(nel):
+            vptr[ea[q] + 1] += 1
+            vptr[eb[q] + 1] += 1
+        for v in range(nvl):
+            vptr[v + 1] += vptr[v]
+            vcur[v] = vptr[v]
+        for h in range(nh):
+            q = h >> 1
+            o, d = (ea[q], eb[q]) if (h & 1) == 0 else (eb[q], ea[q])
+            if o < nb:
+                # At a boundary vertex the order is forced: the outgoing counter-clockwise
+                # side first, then the inner edges by angle from it, the clockwise side last.
+                if q < nb:
+                    hang[h] = -1.0 if (h & 1) == 0 else 10.0
+                else:
+                    o1 = (o + 1) % nb
+                    ux, uy = lx[o1] - lx[o], ly[o1] - ly[o]
+                    wx, wy = lx[d] - lx[o], ly[d] - ly[o]
+                    ang = np.arctan2(ux * wy - uy * wx, ux * wx + uy * wy)
+                    hang[h] = min(max(ang, 0.0), np.pi)
+            else:
+                hang[h] = np.arctan2(ly[d] - ly[o], lx[d] - lx[o])
+            vlist[vcur[o]] = h
+            vcur[o] += 1
+        for v in range(nvl):
+            for i in range(vptr[v] + 1, vptr[v + 1]):
+                h = vlist[i]
+                j = i - 1
+                while j >= vptr[v] and hang[vlist[j]] > hang[h]:
+                    vlist[j + 1] = vlist[j]
+                    j -= 1
+                vlist[j + 1] = h
+            for i in range(vptr[v], vptr[v + 1]):
+                hpos[vlist[i]] = i - vptr[v]
+        for h in range(nh):
+            q = h >> 1
+            d = eb[q] if (h & 1) == 0 else ea[q]
+            tw = h ^ 1
+            deg = vptr[d + 1] - vptr[d]
+            hnext[h] = vlist[vptr[d] + (hpos[tw] - 1 + deg) % deg]
+        # ---- walk the inner faces of the arrangement and triangulate them
+        for h in range(nh):
+            hvis[h] = False
+        for q in range(nb):
+            hvis[2 * q + 1] = True  # outside of the target face
+        cap = tri_cap[fi]
+        written = 0
+        for h0 in range(nh):
+            if hvis[h0]:
+                continue
+            m = 0
+            h = h0
+            while not hvis[h]:
+                hvis[h] = True
+                q = h >> 1
+                poly_v[m] = ea[q] if (h & 1) == 0 else eb[q]
+                poly_e[m] = eeid[q]
+                m += 1
+                h = hnext[h]
+            if m < 3 or h != h0:
+                if fstatus[fi] == STATUS_OK:
+                    fstatus[fi] = STATUS_DEGENERATE
+                if m < 3:
+                    continue
+            written, dcur = _ear_clip(
+                m, poly_v, poly_e, lx, ly, lmask, lgid, nxt, prv, leid, tri_start[fi], cap,
+                written, dcur, out_tri, out_eid,
+            )  # fmt: skip
+        if (written != cap or dcur != int_ptr[fi + 1]) and fstatus[fi] == STATUS_OK:
+            fstatus[fi] = STATUS_COUNT
+        for v in range(nvl):
+            g2l[lgid[v]] = -1
+
+
+@njit(cache=True)
+def extract_patches(tri, teid, n_edges, is_arc, nv):
+    """Flood-fill overlay faces across non-arc edges and measure each region's topology.
+
+    Parameters
+    ----------
+    tri : (nf, 3) overlay faces; ``teid`` (nf, 3) overlay edge id of each local edge.
+    n_edges : number of overlay edge ids; ``is_arc`` (n_edges,) bool; ``nv`` overlay vertices.
+
+    Returns
+    -------
+    comp : (nf,) region of each face, numbered by first face.
+    ncomp : number of regions.
+    nface, ncut, ninner, nloops : (ncomp,) per region: faces, cut half-edges (arc or surface
+        boundary), vertices with no cut edge, boundary loops. The region cut open along its arcs
+        has Euler characteristic ``ninner + ncut / 2 - nface / 2``.
+    EFo : (n_edges, 2) face on each side of an edge (side 1 holds the face in which the edge runs
+        from the larger to the smaller vertex id), ``-1`` when absent.
+    bad_edge : an edge used twice on one side (non-manifold overlay), or ``-1``.
+    """
+    nf = tri.shape[0]
+    EFo = np.full((n_edges, 2), -1, np.int64)
+    ELo = np.full((n_edges, 2), -1, np.int64)
+    bad_edge = -1
+    for f in range(nf):
+        for i in range(3):
+            u, w = tri[f, i], tri[f, (i + 1) % 3]
+            s = 1 if u > w else 0
+            e = teid[f, i]
+            if EFo[e, s] >= 0:
+                if bad_edge < 0:
+                    bad_edge = e
+            else:
+                EFo[e, s] = f
+                ELo[e, s] = i
+    cut = np.empty(n_edges, np.bool_)
+    for e in range(n_edges):
+        cut[e] = is_arc[e] or EFo[e, 0] < 0 or EFo[e, 1] < 0
+    parent = np.arange(nf)
+    for e in range(n_edges):
+        if not cut[e]:
+            ra, rb = _find(parent, EFo[e, 0]), _find(parent, EFo[e, 1])
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+    comp = np.empty(nf, np.int64)
+    root_id = np.full(nf, -1, np.int64)
+    ncomp = 0
+    for f in range(nf):
+        r = _find(parent, f)
+        if root_id[r] < 0:
+            root_id[r] = ncomp
+            ncomp += 1
+        comp[f] = root_id[r]
+    nface = np.zeros(ncomp, np.int64)
+    ncut = np.zeros(ncomp, np.int64)
+    ninner = np.zeros(ncomp, np.int64)
+    nloops = np.zeros(ncomp, np.int64)
+    vcut = np.zeros(nv, np.bool_)
+    vface = np.full(nv, -1, np.int64)
+    for f in range(nf):
+        nface[comp[f]] += 1
+        for i in range(3):
+            vface[tri[f, i]] = f
+            if cut[teid[f, i]]:
+                ncut[comp[f]] += 1
+                vcut[tri[f, i]] = True
+                vcut[tri[f, (i + 1) % 3]] = True
+    for v in range(nv):
+        if vface[v] >= 0 and not vcut[v]:
+            ninner[comp[vface[v]]] += 1
+    if bad_edge >= 0:
+        return comp, ncomp, nface, ncut, ninner, nloops, EFo, bad_edge
+    # Next cut half-edge along a region's boundary: rotate around the head vertex through the
+    # region's faces until a cut edge is met.
+    bnext = np.full(3 * nf, -1, np.int64)
+    for f in range(nf):
+        for i in range(3):
+            if not cut[teid[f, i]]:
+                continue
+            g = 3 * f + (i + 1) % 3
+            steps = 0
+            while not cut[teid[g // 3, g % 3]] and steps <= nf:
+                gf, gi = g // 3, g % 3
+                e = teid[gf, gi]
+                s = 1 if tri[gf, gi] > tri[gf, (gi + 1) % 3] else 0
+                g = 3 * EFo[e, 1 - s] + (ELo[e, 1 - s] + 1) % 3
+                steps += 1
+            bnext[3 * f + i] = g
+    seen = np.zeros(3 * nf, np.bool_)
+    for h in range(3 * nf):
+        if bnext[h] < 0 or seen[h]:
+            continue
+        nloops[comp[h // 3]] += 1
+        g = h
+        while not seen[g]:
+            seen[g] = True
+            g = bnext[g]
+    return comp, ncomp, nface, ncut, ninner, nloops, EFo, bad_edge
+
+
+@njit(cache=True)
+def face_stats(V, tri, tgt, target_area, target_normal, tiny_ratio):
+    """Tiny and flipped overlay faces.
+
+    Returns the number of faces with less than ``tiny_ratio`` of their target face's area, the
+    number whose normal does not point like the target face's (``<= 0``), and the smallest area
+    ratio.
+    """
+    tiny = 0
+    flipped = 0
+    min_ratio = np.inf
+    for f in range(tri.shape[0]):
+        a, b, c = tri[f, 0], tri[f, 1], tri[f, 2]
+        ux, uy, uz = V[b, 0] - V[a, 0], V[b, 1] - V[a, 1], V[b, 2] - V[a, 2]
+        wx, wy, wz = V[c, 0] - V[a, 0], V[c, 1] - V[a, 1], V[c, 2] - V[a, 2]
+        nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        g = tgt[f]
+        ratio = 0.5 * np.sqrt(nx * nx + ny * ny + nz * nz) / target_area[g]
+        if ratio < tiny_ratio:
+            tiny += 1
+        if nx * target_normal[g, 0] + ny * target_normal[g, 1] + nz * target_normal[g, 2] <= 0.0:
+            flipped += 1
+        min_ratio = min(min_ratio, ratio)
+    return tiny, flipped, min_ratio
