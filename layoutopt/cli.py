@@ -1,4 +1,4 @@
-"""Command line: ``layoutopt check | render``.
+"""Command line: ``layoutopt check | render | optimize``.
 
 Bad input (missing file, unreadable or non-manifold mesh, a layout that is not a valid cell
 complex or whose genus differs from the surface's, an invalid embedding) prints one line on
@@ -27,15 +27,21 @@ def _load(args: argparse.Namespace):
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .validity import check_embedding
+    from .objective import Objective
 
     mesh, layout, emb = _load(args)
-    verdict = check_embedding(emb)
-    report = {
-        "surface": mesh.summary(),
-        "layout": layout.summary(),
-        "embedding": verdict,
+    ev = Objective(mesh).evaluate(emb, grad=False)
+    paths = emb.paths
+    verdict = {
+        "valid": ev.valid,
+        "reason": ev.reason,
+        "energy": ev.energy if ev.valid else None,
+        "segments": layout.num_segments,
+        "edge_crossings": int(len(paths.edges)),
+        "vertex_passages": int((paths.vertex >= 0).sum()),
+        "flipped_faces": int(ev.stats.get("flipped", 0)),
     }
+    report = {"surface": mesh.summary(), "layout": layout.summary(), "embedding": verdict}
     if args.json:
         print(json.dumps(report, indent=1))
     else:
@@ -54,11 +60,29 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from .render import render_embedding
+    from .run import render
 
     _, _, emb = _load(args)
-    render_embedding(emb, Path(args.out))
+    render(emb, Path(args.out))
     print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from .run import optimize_run
+
+    optimize_run(
+        mesh_path=args.mesh,
+        layout_path=args.layout,
+        out=Path(args.out),
+        iterations=args.iterations,
+        w_align=args.w_align,
+        seed=args.seed,
+        perturb=args.perturb,
+        resume=args.resume,
+        progress=not args.quiet,
+        pictures=not args.no_pictures,
+    )
     return 0
 
 
@@ -79,6 +103,19 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--layout", required=True)
     r.add_argument("--out", required=True, help="output PNG")
     r.set_defaults(func=cmd_render)
+
+    o = sub.add_parser("optimize", help="optimize the embedding; write results to a folder")
+    o.add_argument("--mesh", required=True)
+    o.add_argument("--layout", required=True, help="polygon-cage OBJ or embedding JSON")
+    o.add_argument("--out", required=True, help="output folder")
+    o.add_argument("--iterations", type=int, default=200)
+    o.add_argument("--w-align", type=float, default=0.1, help="alignment weight (0 disables it)")
+    o.add_argument("--seed", type=int, default=0, help="seed of --perturb")
+    o.add_argument("--perturb", type=float, default=0.0, help="random initial node displacement")
+    o.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")
+    o.set_defaults(func=cmd_optimize)
     return p
 
 

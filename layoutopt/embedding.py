@@ -48,6 +48,7 @@ class Embedding:
         self.nodes = nodes
         self.sleeves = [np.asarray(s, dtype=np.int64) for s in sleeves]
         self._paths = None
+        self._overlay = None
         self._check()
 
     def _check(self) -> None:
@@ -93,6 +94,16 @@ class Embedding:
                 self.mesh, self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self.sleeves
             )
         return self._paths
+
+    @property
+    def overlay(self):
+        """:class:`layoutopt.overlay.Overlay` of the layout and the mesh (computed once, then cached)."""
+        if self._overlay is None:
+            from .overlay import build
+
+            p = self.paths
+            self._overlay = build(self.mesh, self.layout, self.nodes, p.offsets, p.edges, p.t)
+        return self._overlay
 
     def node_positions(self) -> np.ndarray:
         """(N, 3) node positions."""

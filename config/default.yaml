@@ -1,0 +1,18 @@
+# Default pipeline run on built-in data (generated shapes and pymeshlab's bundled bunny).
+# Each shape: a mesh source (builtin:<name> or a file path), the remeshing target, and how the
+# initial layout is made. Outputs go to <results>/<shape>/.
+results: results
+
+shapes:
+  bunny:
+    source: builtin:bunny
+    faces: 6000
+    layout: {method: quadriflow, patches: 150, seed: 0}
+  sphere:
+    source: builtin:sphere
+    faces: 3000
+    layout: {method: cube, k: 1, perturb: 0.25, seed: 1}
+  torus:
+    source: builtin:torus
+    faces: 3000
+    layout: {method: torus_grid, k: 6, seed: 0}

@@ -1,0 +1,197 @@
+"""The objective of the optimization and its gradient w.r.t. every node's tangent displacement.
+
+The chain (paper Sections 4-5, DESIGN section 6): node tangent displacements ``d`` (N, 2) in each
+node's face frame -> barycentrics -> node positions and crossing parameters ``t`` (line-line
+intersections in the unfolded sleeves, see ``docs/contracts.md``) -> overlay vertex positions ->
+energy terms. The combinatorics (sleeves, overlay) are fixed at ``d = 0``; the gradient is the
+exact derivative of the energy for that combinatorics.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from .embedding import Embedding
+from .errors import EmbeddingError
+from .mesh import TriMesh
+
+
+@dataclass
+class ObjectiveWeights:
+    """Weights of ``E = w_dist E_dist + w_align E_align`` (paper Section 7 defaults)."""
+
+    w_dist: float = 1.0
+    w_iso: float = 0.5
+    w_area: float = 0.5
+    w_align: float = 0.0
+    min_side: float = 0.02
+    kind: str = "distortion"  # or "hencky" (Section 7.2 ablation)
+
+
+@dataclass
+class Evaluation:
+    """One evaluation of an embedding."""
+
+    valid: bool
+    reason: str = ""
+    energy: float = float("inf")
+    terms: dict = field(default_factory=dict)
+    grad: np.ndarray | None = None
+    stats: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=lambda: {"embed": 0.0, "eval": 0.0, "backprop": 0.0})
+    overlay: object = None
+
+
+def bary_jacobians(mesh: TriMesh, faces: np.ndarray) -> np.ndarray:
+    """(k, 3, 2): derivative of a point's barycentrics w.r.t. a displacement in its face frame."""
+    V2 = mesh.V2[faces]
+    A = np.stack([V2[:, 1], V2[:, 2]], axis=2)  # columns p1, p2 (corner 0 at the origin)
+    Ainv = np.linalg.inv(A)
+    return np.concatenate([-Ainv.sum(axis=1, keepdims=True), Ainv], axis=1)
+
+
+def overlay_positions(emb: Embedding, overlay, d: torch.Tensor) -> torch.Tensor:
+    """(nv, 3) overlay vertex positions as a differentiable function of node displacements ``d``."""
+    mesh, paths = emb.mesh, emb.paths
+    nodes = emb.nodes
+    V = torch.as_tensor(mesh.V)
+    M = torch.as_tensor(bary_jacobians(mesh, nodes.face))
+    bary = torch.as_tensor(nodes.bary) + torch.einsum("nij,nj->ni", M, d)
+    corners = V[torch.as_tensor(mesh.F[nodes.face])]  # (N, 3, 3)
+    node_pos = torch.einsum("ni,nij->nj", bary, corners)
+
+    seg = emb.layout.segments
+    k_seg = np.repeat(np.arange(len(seg)), np.diff(paths.offsets))
+    a2 = torch.einsum("si,sij->sj", bary[seg[:, 0]], torch.as_tensor(paths.A2))
+    b2 = torch.einsum("si,sij->sj", bary[seg[:, 1]], torch.as_tensor(paths.B2))
+    P = torch.where(torch.as_tensor(paths.from_a)[:, None], a2[k_seg], torch.as_tensor(paths.P))
+    Q = torch.where(torch.as_tensor(paths.to_b)[:, None], b2[k_seg], torch.as_tensor(paths.Q))
+    E2 = torch.as_tensor(paths.E2)
+    E0, E1 = E2[:, 0], E2[:, 1]
+    D = Q - P
+
+    def cross(u: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        return u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+
+    t = cross(P - E0, D) / cross(E1 - E0, D)
+    fixed = torch.as_tensor(paths.vertex >= 0)
+    t = torch.where(fixed, torch.as_tensor(paths.t), t)
+    e = mesh.E[paths.edges]
+    cross_pos = (1 - t)[:, None] * V[e[:, 0]] + t[:, None] * V[e[:, 1]]
+
+    kind, ref = overlay.vkind, overlay.vref
+    X = torch.empty((len(kind), 3), dtype=torch.float64)
+    for k, src in ((0, V), (1, cross_pos), (2, node_pos)):
+        sel = np.flatnonzero(kind == k)
+        X = X.index_copy(0, torch.as_tensor(sel), src[torch.as_tensor(ref[sel])])
+    return X
+
+
+def arc_edge_faces(overlay) -> np.ndarray:
+    """(na,) target face of each overlay arc edge (the target face of an overlay face beside it)."""
+    Fo = overlay.F
+    n = len(overlay.V)
+    he = np.stack([Fo, np.roll(Fo, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = np.minimum(he[:, 0], he[:, 1]) * n + np.maximum(he[:, 0], he[:, 1])
+    order = np.argsort(key, kind="stable")
+    ae = overlay.arc_edges
+    q = np.minimum(ae[:, 0], ae[:, 1]) * n + np.maximum(ae[:, 0], ae[:, 1])
+    pos = np.searchsorted(key[order], q)
+    return overlay.face_of_target[order[pos] // 3]
+
+
+class Objective:
+    """Evaluates the weighted energy of embeddings of one mesh.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    weights : ObjectiveWeights
+    field : Rosy4Field, optional
+        Direction field for the alignment term; computed from curvature when ``w_align > 0``.
+    """
+
+    def __init__(self, mesh: TriMesh, weights: ObjectiveWeights | None = None, field=None):
+        self.mesh = mesh
+        self.weights = weights or ObjectiveWeights()
+        self._field = field
+
+    @property
+    def field(self):
+        if self._field is None:
+            from .directions import rosy4_field
+
+            self._field = rosy4_field(self.mesh)
+        return self._field
+
+    def evaluate(self, emb: Embedding, grad: bool = True) -> Evaluation:
+        """Build the overlay, check validity, evaluate the energy and (optionally) its gradient."""
+        t0 = time.perf_counter()
+        overlay = emb.overlay
+        t1 = time.perf_counter()
+        seconds = {"embed": t1 - t0, "eval": 0.0, "backprop": 0.0}
+        if not overlay.is_valid:
+            return Evaluation(False, overlay.reason, seconds=seconds, overlay=overlay)
+        w = self.weights
+        d = torch.zeros((emb.layout.num_nodes, 2), dtype=torch.float64, requires_grad=grad)
+        try:
+            X = overlay_positions(emb, overlay, d)
+            terms = {}
+            total = torch.zeros((), dtype=torch.float64)
+            stats: dict = {}
+            n_patches = emb.layout.num_patches
+            if w.w_dist > 0:
+                if w.kind == "hencky":
+                    from .energy.hencky import hencky_energy
+
+                    e_dist, stats = hencky_energy(
+                        X,
+                        overlay.F,
+                        overlay.patch_of_face,
+                        overlay.corner_mask,
+                        num_patches=n_patches,
+                    )
+                else:
+                    from .energy.distortion import distortion_energy
+
+                    e_dist, stats = distortion_energy(
+                        X,
+                        overlay.F,
+                        overlay.patch_of_face,
+                        overlay.corner_mask,
+                        w.w_iso,
+                        w.w_area,
+                        w.min_side,
+                        num_patches=n_patches,
+                    )
+                terms["dist"] = float(e_dist)
+                total = total + w.w_dist * e_dist
+            if w.w_align > 0:
+                from .energy.alignment import alignment_energy
+
+                e_align = alignment_energy(
+                    X,
+                    overlay.arc_edges,
+                    arc_edge_faces(overlay),
+                    self.mesh.face_frames,
+                    self.field.z,
+                )
+                terms["align"] = float(e_align)
+                total = total + w.w_align * e_align
+        except EmbeddingError as exc:
+            return Evaluation(False, str(exc), seconds=seconds, overlay=overlay)
+        t2 = time.perf_counter()
+        seconds["eval"] = t2 - t1
+        g = None
+        if grad:
+            total.backward()
+            g = d.grad.numpy().copy()
+            seconds["backprop"] = time.perf_counter() - t2
+        energy = float(total)
+        if not np.isfinite(energy):
+            return Evaluation(False, "energy is not finite", seconds=seconds, overlay=overlay)
+        return Evaluation(True, "", energy, terms, g, stats, seconds, overlay)

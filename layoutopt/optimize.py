@@ -1,0 +1,243 @@
+"""Embedding optimization on the surface (paper Section 6, DESIGN section 7).
+
+Surface VectorAdam per node: the first moment lives in the tangent plane of the node's face and is
+parallel-transported with the node when it crosses faces; the second moment is a scalar (the
+squared length of the gradient), which makes the update rotation-equivariant (VectorAdam, Ling
+et al. 2022). The step size warms up geometrically after every (re)start. Arcs are resampled at
+iterations 5, 20, 35, ... with the interval growing by 15 each time (paper Section 7), which
+resets the optimizer state. An update that makes the embedding invalid is undone and retried
+with half the step (backtracking, which the paper leaves to future work), so no accepted iterate
+is ever invalid.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .embedding import Embedding
+from .errors import EmbeddingError
+from .io_utils import atomic_write_json
+from .objective import Objective, ObjectiveWeights
+
+
+@dataclass
+class OptimizerConfig:
+    """Parameters of :func:`optimize` (defaults from the paper's Section 7 and DESIGN 9b)."""
+
+    iterations: int = 200
+    step_max: float = 1.5e-3
+    step_start: float = 5e-4
+    step_growth: float = 1.15
+    beta1: float = 0.9
+    beta2: float = 0.9
+    eps: float = 1e-8
+    resample_first: int = 5
+    resample_growth: int = 15
+    sample_spacing: float = 0.03
+    collapse_length: float = 0.01
+    max_backtracks: int = 8
+    tolerance: float = 1e-7
+    patience: int = 10
+    checkpoint_every: int = 10
+    weights: ObjectiveWeights = field(default_factory=ObjectiveWeights)
+
+
+@dataclass
+class AdamState:
+    """Per-node moments: ``m`` (N, 2) in each node's face frame, ``v`` (N,) scalar."""
+
+    m: np.ndarray
+    v: np.ndarray
+    t: int = 0
+
+    @classmethod
+    def zeros(cls, n: int) -> AdamState:
+        return cls(np.zeros((n, 2)), np.zeros(n), 0)
+
+    def direction(self, grad: np.ndarray, cfg: OptimizerConfig) -> np.ndarray:
+        """Advance the moments with ``grad`` (N, 2) and return the descent direction (N, 2)."""
+        self.t += 1
+        self.m = cfg.beta1 * self.m + (1 - cfg.beta1) * grad
+        self.v = cfg.beta2 * self.v + (1 - cfg.beta2) * np.einsum("ij,ij->i", grad, grad)
+        m_hat = self.m / (1 - cfg.beta1**self.t)
+        v_hat = self.v / (1 - cfg.beta2**self.t)
+        return -m_hat / (np.sqrt(v_hat)[:, None] + cfg.eps)
+
+
+@dataclass
+class Schedule:
+    """Step size and resampling bookkeeping; part of a checkpoint."""
+
+    iteration: int = 0
+    step: float = 0.0
+    next_resample: int = 0
+    interval: int = 0
+    best_energy: float = float("inf")
+    stall: int = 0
+
+
+class Optimizer:
+    """Runs the optimization loop; holds the current embedding, its evaluation and the history.
+
+    Parameters
+    ----------
+    embedding : Embedding
+        A *valid* initial embedding (checked; an invalid one raises :class:`EmbeddingError`).
+    config : OptimizerConfig
+    objective : Objective, optional
+        Built from ``config.weights`` when omitted.
+    """
+
+    def __init__(
+        self,
+        embedding: Embedding,
+        config: OptimizerConfig | None = None,
+        objective: Objective | None = None,
+    ):
+        self.config = config or OptimizerConfig()
+        self.objective = objective or Objective(embedding.mesh, self.config.weights)
+        self.embedding = embedding
+        self.current = self.objective.evaluate(embedding)
+        if not self.current.valid:
+            raise EmbeddingError(f"initial embedding is invalid: {self.current.reason}")
+        self.adam = AdamState.zeros(embedding.layout.num_nodes)
+        cfg = self.config
+        self.schedule = Schedule(0, cfg.step_start, cfg.resample_first, cfg.resample_first)
+        self.history: list[dict] = []
+
+    # ------------------------------------------------------------------ one iteration
+    def step(self) -> dict:
+        """One iteration: maybe resample, then an Adam update with backtracking."""
+        cfg, sch = self.config, self.schedule
+        t_embed = 0.0
+        if sch.iteration == sch.next_resample:
+            t0 = time.perf_counter()
+            self._resample()
+            t_embed += time.perf_counter() - t0
+        ev = self.current
+        direction = self.adam.direction(ev.grad, cfg)
+        step = sch.step
+        accepted = False
+        retries = 0
+        t_eval = t_back = 0.0
+        for retries in range(cfg.max_backtracks + 1):
+            t0 = time.perf_counter()
+            cand, m_moved = self.embedding.moved_with_transport(step * direction, self.adam.m)
+            t_embed += time.perf_counter() - t0
+            cand_ev = self.objective.evaluate(cand)
+            t_embed += cand_ev.seconds["embed"]
+            t_eval += cand_ev.seconds["eval"]
+            t_back += cand_ev.seconds["backprop"]
+            if cand_ev.valid:
+                accepted = True
+                break
+            step *= 0.5
+        if accepted:
+            self.embedding, self.current = cand, cand_ev
+            self.adam.m = m_moved
+            sch.step = min(cfg.step_max, max(step, sch.step) * cfg.step_growth)
+        else:
+            # Keep the iterate; shrink the step so the next attempt starts smaller.
+            sch.step = step
+        record = {
+            "iteration": sch.iteration,
+            "energy": self.current.energy,
+            "terms": dict(self.current.terms),
+            "step": step,
+            "accepted": accepted,
+            "retries": retries,
+            "nodes": self.embedding.layout.num_nodes,
+            "flipped_faces": self.current.stats.get("flipped", 0),
+            "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
+        }
+        self.history.append(record)
+        self._update_convergence(ev.energy)
+        sch.iteration += 1
+        return record
+
+    def _update_convergence(self, previous: float) -> None:
+        sch, cfg = self.schedule, self.config
+        e = self.current.energy
+        if e < sch.best_energy * (1 - cfg.tolerance):
+            sch.best_energy = e
+            sch.stall = 0
+        else:
+            sch.stall += 1
+
+    @property
+    def converged(self) -> bool:
+        return self.schedule.stall >= self.config.patience
+
+    def _resample(self) -> None:
+        from .resample import resample
+
+        cfg, sch = self.config, self.schedule
+        emb = resample(self.embedding, cfg.sample_spacing, cfg.collapse_length)
+        ev = self.objective.evaluate(emb)
+        if ev.valid:
+            self.embedding, self.current = emb, ev
+            self.adam = AdamState.zeros(emb.layout.num_nodes)
+            sch.step = cfg.step_start
+        sch.interval += cfg.resample_growth
+        sch.next_resample += sch.interval
+
+    # ------------------------------------------------------------------ driving
+    def run(
+        self, iterations: int | None = None, checkpoint: Path | None = None, progress=None
+    ) -> list[dict]:
+        """Iterate until ``iterations`` (total, counting resumed ones) or convergence."""
+        total = self.config.iterations if iterations is None else iterations
+        while self.schedule.iteration < total and not self.converged:
+            rec = self.step()
+            if progress is not None:
+                progress(rec)
+            if (
+                checkpoint is not None
+                and self.schedule.iteration % self.config.checkpoint_every == 0
+            ):
+                self.save_checkpoint(checkpoint)
+        if checkpoint is not None:
+            self.save_checkpoint(checkpoint)
+        return self.history
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_checkpoint(self, folder: Path) -> None:
+        """Write the embedding and the optimizer state, each atomically (state last)."""
+        folder = Path(folder)
+        self.embedding.save(folder / "checkpoint_embedding.json")
+        atomic_write_json(
+            folder / "checkpoint_state.json",
+            {
+                "adam": {"m": self.adam.m.tolist(), "v": self.adam.v.tolist(), "t": self.adam.t},
+                "schedule": asdict(self.schedule),
+                "history": self.history,
+            },
+        )
+
+    @classmethod
+    def resume(cls, folder: Path, mesh, config: OptimizerConfig | None = None) -> Optimizer:
+        """Continue from :meth:`save_checkpoint` output (same config gives the same run)."""
+        import json
+
+        folder = Path(folder)
+        emb = Embedding.load(folder / "checkpoint_embedding.json", mesh)
+        state_path = folder / "checkpoint_state.json"
+        if not state_path.is_file():
+            raise EmbeddingError(f"{state_path}: checkpoint state not found")
+        state = json.loads(state_path.read_text())
+        opt = cls(emb, config)
+        a = state["adam"]
+        opt.adam = AdamState(
+            np.array(a["m"], dtype=np.float64).reshape(-1, 2),
+            np.array(a["v"], dtype=np.float64),
+            int(a["t"]),
+        )
+        if len(opt.adam.v) != emb.layout.num_nodes:
+            raise EmbeddingError(f"{state_path}: optimizer state does not match the embedding")
+        opt.schedule = Schedule(**state["schedule"])
+        opt.history = state["history"]
+        return opt

@@ -1,0 +1,144 @@
+"""Arc resampling and sample collapse (paper Section 6, "Arc Resampling").
+
+New samples are placed at uniform arc length along each arc's current piecewise-geodesic
+embedding; the sleeves of the new segments are cut from the arc's concatenated sleeve, so the
+homotopy class of every arc is kept exactly. Corners never move and never merge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .embedding import Embedding
+from .layout import Layout
+from .surface_point import SurfacePoints, barycentric, push_inside
+
+
+def _arc_geometry(emb: Embedding, arc: int) -> tuple[np.ndarray, np.ndarray]:
+    """Polyline points (p+1, 3) of an arc and the face (p,) each of its p pieces lies in."""
+    paths = emb.paths
+    pts, faces = [], []
+    for j, s in enumerate(emb.layout.arc_segments[arc]):
+        path = paths.path(int(s))
+        P = path.points3d()
+        pts.append(P if j == 0 else P[1:])
+        faces.append(path.faces)
+    return np.concatenate(pts), np.concatenate(faces)
+
+
+def _dedupe(faces: np.ndarray) -> np.ndarray:
+    keep = np.ones(len(faces), bool)
+    keep[1:] = faces[1:] != faces[:-1]
+    return faces[keep]
+
+
+def resample(
+    emb: Embedding, spacing: float, collapse_length: float = 0.0, min_segments: int = 2
+) -> Embedding:
+    """Return an embedding whose arcs carry uniformly spaced samples.
+
+    Parameters
+    ----------
+    emb : Embedding
+    spacing : float
+        Target distance between consecutive nodes along an arc (unit-area surface: about 0.03).
+    collapse_length : float
+        Arcs get no more samples than keep segments at least this long, down to ``min_segments``.
+    min_segments : int
+        Every arc is split into at least this many segments. With at least one sample per arc,
+        two arcs never join the same pair of nodes directly (a :class:`Layout` has no multi-edges).
+    """
+    mesh, lay = emb.mesh, emb.layout
+    corners = np.flatnonzero(lay.is_corner)
+    new_id = {int(c): i for i, c in enumerate(corners)}
+    faces_out = [emb.nodes.face[corners]]
+    bary_out = [emb.nodes.bary[corners]]
+    n_nodes = len(corners)
+    arc_chains, arc_sleeves = [], []
+    for a in range(lay.num_arcs):
+        P, pf = _arc_geometry(emb, a)
+        seg_len = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        L = cum[-1]
+        n_seg = max(min_segments, int(round(L / spacing)))
+        if collapse_length > 0:
+            n_seg = max(min_segments, min(n_seg, int(L // collapse_length)))
+        targets = L * np.arange(1, n_seg) / n_seg
+        piece = np.clip(np.searchsorted(cum, targets, side="right") - 1, 0, len(pf) - 1)
+        w = (targets - cum[piece]) / np.maximum(seg_len[piece], 1e-300)
+        X = (1 - w)[:, None] * P[piece] + w[:, None] * P[piece + 1]
+        face = pf[piece]
+        bary = push_inside(np.clip(barycentric(mesh, face, X), 0.0, 1.0))
+        chain = lay.arcs[a]
+        ids = list(range(n_nodes, n_nodes + len(targets)))
+        n_nodes += len(targets)
+        faces_out.append(face)
+        bary_out.append(bary)
+        arc_chains.append([new_id[int(chain[0])], *ids, new_id[int(chain[-1])]])
+        cuts = np.concatenate([[0], piece, [len(pf) - 1]])
+        arc_sleeves.append([_dedupe(pf[cuts[i] : cuts[i + 1] + 1]) for i in range(len(cuts) - 1)])
+    nodes = SurfacePoints(np.concatenate(faces_out), np.concatenate(bary_out))
+    return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves)
+
+
+def collapse_short_segments(emb: Embedding, threshold: float) -> Embedding:
+    """Remove samples whose distance along the arc to a neighbour is below ``threshold``.
+
+    Corners are never removed, and every arc keeps at least one sample (its middle one) so that
+    no two arcs join the same pair of nodes directly. Returns ``emb`` itself when nothing collapses.
+    """
+    lay = emb.layout
+    lengths = emb.paths.lengths
+    drop = np.zeros(lay.num_nodes, bool)
+    for a in range(lay.num_arcs):
+        chain, segs = lay.arcs[a], lay.arc_segments[a]
+        acc = 0.0
+        for j in range(1, len(chain) - 1):
+            acc += lengths[segs[j - 1]]
+            if acc < threshold or (j == len(chain) - 2 and lengths[segs[j]] < threshold):
+                drop[chain[j]] = True
+            else:
+                acc = 0.0
+        if len(chain) > 2 and drop[chain[1:-1]].all():
+            drop[chain[len(chain) // 2]] = False
+    if not drop.any():
+        return emb
+    keep = np.flatnonzero(~drop)
+    new_id = {int(v): i for i, v in enumerate(keep)}
+    arc_chains, arc_sleeves = [], []
+    for a in range(lay.num_arcs):
+        chain, segs = lay.arcs[a], lay.arc_segments[a]
+        kept = [j for j in range(len(chain)) if not drop[chain[j]]]
+        arc_chains.append([new_id[int(chain[j])] for j in kept])
+        sleeves = []
+        for j0, j1 in zip(kept[:-1], kept[1:]):
+            parts = [emb.sleeves[int(s)] for s in segs[j0:j1]]
+            sleeves.append(_dedupe(np.concatenate(parts)))
+        arc_sleeves.append(sleeves)
+    return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves)
+
+
+def _rebuild(
+    emb: Embedding,
+    nodes: SurfacePoints,
+    n_nodes: int,
+    arc_chains: list[list[int]],
+    arc_sleeves: list[list[np.ndarray]],
+) -> Embedding:
+    """New layout from the same patches with new arc chains, sleeves matched by node pair."""
+    lay = emb.layout
+    polygons = []
+    for cycle in lay.patches:
+        poly: list[int] = []
+        for arc, sign in cycle:
+            chain = arc_chains[arc] if sign > 0 else arc_chains[arc][::-1]
+            poly += chain[:-1]
+        polygons.append(poly)
+    sleeve_of = {}
+    for chain, sleeves in zip(arc_chains, arc_sleeves):
+        for (x, y), sl in zip(zip(chain[:-1], chain[1:]), sleeves):
+            sleeve_of[(x, y)] = sl
+            sleeve_of[(y, x)] = sl[::-1]
+    layout = Layout(n_nodes, polygons)
+    sleeves = [sleeve_of[(int(a), int(b))] for a, b in layout.segments]
+    return Embedding(emb.mesh, layout, nodes, sleeves)

@@ -1,0 +1,94 @@
+"""One optimization run from files to a results folder (what ``layoutopt optimize`` does)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .embedding import Embedding, load_layout
+from .io_utils import atomic_write_json
+from .layout import write_cage_obj
+from .mesh import load_mesh
+from .objective import ObjectiveWeights
+from .optimize import Optimizer, OptimizerConfig
+
+
+def perturbed(emb: Embedding, amount: float, seed: int) -> Embedding:
+    """Move every node by a random tangent vector of length up to ``amount`` (unit-area units)."""
+    rng = np.random.default_rng(seed)
+    n = emb.layout.num_nodes
+    ang = rng.uniform(0, 2 * np.pi, n)
+    r = amount * rng.uniform(0, 1, n)
+    return emb.moved(np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1))
+
+
+def write_results(emb: Embedding, folder: Path, name: str) -> None:
+    """Embedding JSON and the layout as a cage OBJ (nodes in the mesh's original coordinates)."""
+    emb.save(folder / f"{name}.json")
+    X = emb.mesh.transform.invert(emb.node_positions())
+    write_cage_obj(folder / f"{name}.obj", X, emb.layout.polygons)
+
+
+def render(emb: Embedding, out: Path) -> None:
+    """Picture of the embedding; patches are coloured when its overlay is valid."""
+    from .render import render_embedding
+
+    render_embedding(emb, out, emb.overlay if emb.overlay.is_valid else None)
+
+
+def optimize_run(
+    mesh_path: str | Path,
+    layout_path: str | Path,
+    out: Path,
+    iterations: int = 200,
+    w_align: float = 0.1,
+    seed: int = 0,
+    perturb: float = 0.0,
+    resume: bool = False,
+    progress: bool = True,
+    pictures: bool = True,
+    config: OptimizerConfig | None = None,
+) -> Optimizer:
+    """Optimize an embedding and write everything into ``out``.
+
+    ``out`` receives ``initial.json/.obj``, ``optimized.json/.obj`` (embedding state and cage),
+    ``overlay.obj`` (overlay with patch labels), ``history.json`` and, with ``pictures``,
+    ``before.png`` and ``after.png``. Checkpoints (``checkpoint_*.json``) are written during the
+    run; ``resume`` continues from them.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    mesh = load_mesh(mesh_path)
+    cfg = config or OptimizerConfig(
+        iterations=iterations, weights=ObjectiveWeights(w_align=w_align)
+    )
+    if resume and (out / "checkpoint_state.json").is_file():
+        opt = Optimizer.resume(out, mesh, cfg)
+    else:
+        _, emb = load_layout(layout_path, mesh)
+        if perturb > 0:
+            emb = perturbed(emb, perturb, seed)
+        opt = Optimizer(emb, cfg)
+        write_results(opt.embedding, out, "initial")
+        if pictures:
+            render(opt.embedding, out / "before.png")
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.iterations, initial=opt.schedule.iteration, unit="it", leave=False)
+
+    def tick(rec: dict) -> None:
+        bar.update(1)
+        bar.set_postfix(E=f"{rec['energy']:.5g}", step=f"{rec['step']:.1e}")
+
+    opt.run(checkpoint=out, progress=tick if bar is not None else None)
+    if bar is not None:
+        bar.close()
+    write_results(opt.embedding, out, "optimized")
+    opt.current.overlay.save_obj(out / "overlay.obj")
+    atomic_write_json(out / "history.json", opt.history)
+    if pictures:
+        render(opt.embedding, out / "after.png")
+    return opt

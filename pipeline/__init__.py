@@ -1,0 +1,1 @@
+"""Thin Snakemake-facing scripts, one per rule; each reads and writes only files."""

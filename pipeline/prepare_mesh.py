@@ -1,0 +1,50 @@
+"""Rule ``mesh``: a built-in shape or a mesh file, isotropically remeshed, written as OBJ.
+
+The output stays in the source's own coordinates; every consumer normalizes on load (unit area,
+area centroid at the origin), so cages made for the original coordinates keep fitting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from layoutopt import shapes
+from layoutopt.errors import LayoutoptError
+from layoutopt.mesh import TriMesh, load_mesh, save_mesh
+from layoutopt.remesh import isotropic_remesh
+
+
+def prepare(source: str, faces: int | None, noise: float, seed: int):
+    """``source`` is ``builtin:<name>`` or a mesh file path."""
+    if source.startswith("builtin:"):
+        return shapes.builtin(source.removeprefix("builtin:"), faces=faces, seed=seed)
+    mesh = load_mesh(source, normalize=False)
+    V, F = mesh.V, mesh.F
+    if faces:
+        V, F = isotropic_remesh(V, F, target_faces=faces, name=source)
+    if noise > 0:
+        V, F = shapes.noisy(V, F, noise, seed)
+    return V, F
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--source", required=True, help="builtin:<name> or a mesh file")
+    p.add_argument("--faces", type=int, default=None, help="remesh to about this many faces")
+    p.add_argument("--noise", type=float, default=0.0, help="normal noise (times mean edge length)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    try:
+        V, F = prepare(a.source, a.faces, a.noise, a.seed)
+        TriMesh(V, F, name=a.source)  # validate before writing
+        save_mesh(a.out, V, F)
+    except LayoutoptError as exc:
+        print(f"prepare_mesh: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
