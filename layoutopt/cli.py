@@ -39,7 +39,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         "segments": layout.num_segments,
         "edge_crossings": int(len(paths.edges)),
         "vertex_passages": int((paths.vertex >= 0).sum()),
-        "flipped_faces": int(ev.stats.get("flipped", 0)),
+        "flipped_faces": int(ev.stats.get("flipped_faces", 0)),
     }
     report = {"surface": mesh.summary(), "layout": layout.summary(), "embedding": verdict}
     if args.json:

@@ -37,50 +37,41 @@ class Embedding:
     layout : Layout
     nodes : SurfacePoints
         ``layout.num_nodes`` points.
-    sleeves : list of (k_s,) int arrays
-        Per segment (``layout.segments`` order) the faces from its first node's face to its
-        second node's face, consecutive faces adjacent.
+    sleeves : list of (k_s,) int arrays, or CSR ``(faces, offsets)``, optional
+        Per segment (``layout.segments`` order) a face walk from its first node's face to its
+        second node's face (consecutive faces adjacent); the geodesic engine shortens it.
+    paths : PathSet, optional
+        Already shortened paths of the segments (instead of ``sleeves``).
     """
 
-    def __init__(self, mesh: TriMesh, layout: Layout, nodes: SurfacePoints, sleeves: list):
+    def __init__(
+        self, mesh: TriMesh, layout: Layout, nodes: SurfacePoints, sleeves=None, paths=None
+    ):
+        if (sleeves is None) == (paths is None):
+            raise ValueError("give exactly one of sleeves and paths")
         self.mesh = mesh
         self.layout = layout
         self.nodes = nodes
-        self.sleeves = [np.asarray(s, dtype=np.int64) for s in sleeves]
-        self._paths = None
+        self._sleeves = sleeves
+        self._paths = paths
         self._overlay = None
-        self._check()
+        self._check_nodes()
 
-    def _check(self) -> None:
+    def _check_nodes(self) -> None:
         mesh, lay, nodes = self.mesh, self.layout, self.nodes
         if len(nodes) != lay.num_nodes:
             raise EmbeddingError(
                 f"embedding has {len(nodes)} node points for {lay.num_nodes} nodes"
             )
-        if len(self.sleeves) != lay.num_segments:
-            raise EmbeddingError(
-                f"embedding has {len(self.sleeves)} sleeves for {lay.num_segments} segments"
-            )
         if nodes.face.min() < 0 or nodes.face.max() >= mesh.num_faces:
             raise EmbeddingError("a node's face index is outside the mesh")
-        if not np.isfinite(nodes.bary).all():
+        finite = np.isfinite(nodes.bary).all(axis=1)
+        if not finite.all():
             raise EmbeddingError(
-                f"node {int(np.flatnonzero(~np.isfinite(nodes.bary).all(1))[0])} has a non-finite coordinate"
+                f"node {int(np.flatnonzero(~finite)[0])} has a non-finite coordinate"
             )
         if (nodes.bary < 0).any() or np.abs(nodes.bary.sum(1) - 1).max() > 1e-9:
             raise EmbeddingError("node barycentric coordinates must be >= 0 and sum to 1")
-        FF = mesh.FF
-        for s, (sleeve, (a, b)) in enumerate(zip(self.sleeves, lay.segments)):
-            if len(sleeve) == 0 or sleeve[0] != nodes.face[a] or sleeve[-1] != nodes.face[b]:
-                raise EmbeddingError(
-                    f"sleeve of segment {s} does not start and end at its nodes' faces"
-                )
-            if sleeve.min() < 0 or sleeve.max() >= mesh.num_faces:
-                raise EmbeddingError(f"sleeve of segment {s} has a face index outside the mesh")
-            if len(sleeve) > 1 and not (FF[sleeve[:-1]] == sleeve[1:, None]).any(axis=1).all():
-                raise EmbeddingError(
-                    f"sleeve of segment {s} has two consecutive faces that are not adjacent"
-                )
 
     # ------------------------------------------------------------------ derived
     @property
@@ -90,10 +81,19 @@ class Embedding:
             from .geodesic import shortest_paths
 
             seg = self.layout.segments
+            if len(self._sleeves) != len(seg) and not isinstance(self._sleeves, tuple):
+                raise EmbeddingError(
+                    f"embedding has {len(self._sleeves)} sleeves for {len(seg)} segments"
+                )
             self._paths = shortest_paths(
-                self.mesh, self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self.sleeves
+                self.mesh, self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self._sleeves
             )
         return self._paths
+
+    @property
+    def sleeves(self) -> list[np.ndarray]:
+        """Per segment the faces of its (shortened) sleeve."""
+        return self.paths.sleeves()
 
     @property
     def overlay(self):
@@ -104,6 +104,56 @@ class Embedding:
             p = self.paths
             self._overlay = build(self.mesh, self.layout, self.nodes, p.offsets, p.edges, p.t)
         return self._overlay
+
+    def moved(self, deltas: np.ndarray) -> Embedding:
+        """Embedding with every node moved by a tangent vector (see :meth:`moved_with_transport`)."""
+        return self.moved_with_transport(deltas)[0]
+
+    def moved_with_transport(
+        self, deltas: np.ndarray, vectors: np.ndarray | None = None
+    ) -> tuple[Embedding, np.ndarray | None]:
+        """Move nodes along straightest geodesics; keep every segment's homotopy class.
+
+        Parameters
+        ----------
+        deltas : (N, 2) array
+            Displacement of each node in its face's frame.
+        vectors : (N, 2) array, optional
+            Tangent vectors at the old nodes (e.g. the optimizer's first moments), returned
+            parallel-transported to the new nodes' frames along the same walks.
+
+        Returns
+        -------
+        Embedding, (N, 2) array or None
+        """
+        from .geodesic import update_paths
+        from .trace import trace_many
+
+        deltas = np.asarray(deltas, dtype=np.float64)
+        if deltas.shape != (self.layout.num_nodes, 2) or not np.isfinite(deltas).all():
+            raise EmbeddingError(
+                f"node moves must be finite with shape ({self.layout.num_nodes}, 2)"
+            )
+        walks = trace_many(self.mesh, self.nodes, deltas)
+        if walks.hit_boundary.any():
+            raise EmbeddingError(
+                f"node {int(np.flatnonzero(walks.hit_boundary)[0])} ran into the surface boundary"
+            )
+        seg = self.layout.segments
+        nodes = walks.end
+        paths = update_paths(
+            self.mesh, self.paths, nodes[seg[:, 0]], nodes[seg[:, 1]], walks, seg[:, 0], seg[:, 1]
+        )
+        carried = None
+        if vectors is not None:
+            # Parallel transport is a rotation: the one that takes each delta to its transported
+            # copy (identity for nodes that did not move).
+            d, e = deltas, walks.vectors
+            ang = np.arctan2(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0], np.einsum("ij,ij->i", d, e))
+            c, s = np.cos(ang), np.sin(ang)
+            v = np.asarray(vectors, dtype=np.float64)
+            carried = np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
+        return Embedding(self.mesh, self.layout, nodes, paths=paths), carried
 
     def node_positions(self) -> np.ndarray:
         """(N, 3) node positions."""
@@ -159,7 +209,11 @@ class Embedding:
         try:
             layout = Layout.from_dict(data["layout"])
             nodes = SurfacePoints(np.array(data["nodes"]["face"]), np.array(data["nodes"]["bary"]))
-            return cls(mesh, layout, nodes, data["sleeves"])
+            emb = cls(mesh, layout, nodes, [np.asarray(x, dtype=np.int64) for x in data["sleeves"]])
+            emb.paths  # noqa: B018  (validates the sleeves now, with this file's name on errors)
+            return emb
+        except EmbeddingError as exc:
+            raise EmbeddingError(f"{path}: {exc}") from None
         except (KeyError, TypeError, ValueError) as exc:
             raise EmbeddingError(
                 f"{path}: malformed embedding ({type(exc).__name__}: {exc})"

@@ -168,7 +168,7 @@ class Objective:
                         w.min_side,
                         num_patches=n_patches,
                     )
-                terms["dist"] = float(e_dist)
+                terms["dist"] = e_dist.item()
                 total = total + w.w_dist * e_dist
             if w.w_align > 0:
                 from .energy.alignment import alignment_energy
@@ -180,7 +180,7 @@ class Objective:
                     self.mesh.face_frames,
                     self.field.z,
                 )
-                terms["align"] = float(e_align)
+                terms["align"] = e_align.item()
                 total = total + w.w_align * e_align
         except EmbeddingError as exc:
             return Evaluation(False, str(exc), seconds=seconds, overlay=overlay)
@@ -191,7 +191,7 @@ class Objective:
             total.backward()
             g = d.grad.numpy().copy()
             seconds["backprop"] = time.perf_counter() - t2
-        energy = float(total)
+        energy = total.item()
         if not np.isfinite(energy):
             return Evaluation(False, "energy is not finite", seconds=seconds, overlay=overlay)
         return Evaluation(True, "", energy, terms, g, stats, seconds, overlay)

@@ -122,9 +122,10 @@ class Optimizer:
         direction = self.adam.direction(ev.grad, cfg)
         step = sch.step
         accepted = False
-        retries = 0
+        retries = -1
         t_eval = t_back = 0.0
-        for retries in range(cfg.max_backtracks + 1):
+        while not accepted and retries < cfg.max_backtracks:
+            retries += 1
             t0 = time.perf_counter()
             cand, m_moved = self.embedding.moved_with_transport(step * direction, self.adam.m)
             t_embed += time.perf_counter() - t0
@@ -132,14 +133,13 @@ class Optimizer:
             t_embed += cand_ev.seconds["embed"]
             t_eval += cand_ev.seconds["eval"]
             t_back += cand_ev.seconds["backprop"]
-            if cand_ev.valid:
-                accepted = True
-                break
-            step *= 0.5
+            accepted = cand_ev.valid
+            if not accepted:
+                step *= 0.5
         if accepted:
             self.embedding, self.current = cand, cand_ev
             self.adam.m = m_moved
-            sch.step = min(cfg.step_max, max(step, sch.step) * cfg.step_growth)
+            sch.step = min(cfg.step_max, step * cfg.step_growth)
         else:
             # Keep the iterate; shrink the step so the next attempt starts smaller.
             sch.step = step
@@ -151,15 +151,16 @@ class Optimizer:
             "accepted": accepted,
             "retries": retries,
             "nodes": self.embedding.layout.num_nodes,
-            "flipped_faces": self.current.stats.get("flipped", 0),
+            "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
         }
         self.history.append(record)
-        self._update_convergence(ev.energy)
+        self._update_convergence()
         sch.iteration += 1
         return record
 
-    def _update_convergence(self, previous: float) -> None:
+    def _update_convergence(self) -> None:
+        """Count iterations without a relative improvement of the best energy by ``tolerance``."""
         sch, cfg = self.schedule, self.config
         e = self.current.energy
         if e < sch.best_energy * (1 - cfg.tolerance):

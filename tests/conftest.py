@@ -1,0 +1,38 @@
+"""Shared fixtures: small embedded layouts built from the package's own generators."""
+
+import numpy as np
+import pytest
+
+from layoutopt import TriMesh, shapes
+from layoutopt.embedding import embed_cage
+from layoutopt.init.procedural import cube_cage, perturb_cage, torus_grid_cage
+
+
+def normalized(V, F) -> TriMesh:
+    mesh = TriMesh(V, F)
+    mesh.normalize()
+    return mesh
+
+
+@pytest.fixture(scope="session")
+def sphere_mesh() -> TriMesh:
+    return normalized(*shapes.icosphere(3))
+
+
+@pytest.fixture(scope="session")
+def sphere_cube(sphere_mesh):
+    """A perturbed cube layout (one sample per arc) on a 1280-face sphere."""
+    Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=sphere_mesh.V)
+    Vc = perturb_cage(Vc, polys, 0.3, seed=1)
+    return embed_cage(sphere_mesh, Vc, polys, transform=False)
+
+
+@pytest.fixture(scope="session")
+def torus_grid():
+    """A 4 x 3 grid layout with two samples per arc on a torus."""
+    V, F = shapes.torus(48, 24)
+    mesh = TriMesh(V, F)
+    Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
+    layout, emb = embed_cage(mesh, mesh.transform.apply(Vc), polys, transform=False)
+    return layout, emb
+

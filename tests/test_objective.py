@@ -1,0 +1,75 @@
+"""Objective: the exact gradient of the whole chain (nodes -> paths -> overlay -> energy)
+against central finite differences of *moved* embeddings, where the combinatorics stay put."""
+
+import numpy as np
+import pytest
+
+from layoutopt import load_mesh, shapes
+from layoutopt.embedding import embed_cage
+from layoutopt.init.quadriflow import quadriflow_cage
+from layoutopt.mesh import TriMesh
+from layoutopt.objective import Objective, ObjectiveWeights
+from layoutopt.remesh import isotropic_remesh
+
+H = 1e-6
+
+
+def same_combinatorics(a, b) -> bool:
+    pa, pb = a.paths, b.paths
+    oa, ob = a.overlay, b.overlay
+    return (
+        np.array_equal(a.nodes.face, b.nodes.face)
+        and np.array_equal(pa.edges, pb.edges)
+        and np.array_equal(pa.vertex, pb.vertex)
+        and np.array_equal(oa.F, ob.F)
+        and np.array_equal(oa.vkind, ob.vkind)
+    )
+
+
+def check_gradient(emb, weights, nodes, min_checked):
+    obj = Objective(emb.mesh, weights)
+    ev = obj.evaluate(emb)
+    assert ev.valid, ev.reason
+    checked = 0
+    for i in nodes:
+        for j in range(2):
+            D = np.zeros((emb.layout.num_nodes, 2))
+            D[i, j] = H
+            plus, minus = emb.moved(D), emb.moved(-D)
+            if not (same_combinatorics(emb, plus) and same_combinatorics(emb, minus)):
+                continue
+            fd = (obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy) / (2 * H)
+            g = ev.grad[i, j]
+            assert abs(fd - g) <= 1e-5 * max(abs(g), abs(fd)) + 1e-8, (i, j, fd, g)
+            checked += 1
+    assert checked >= min_checked
+
+
+def test_gradient_perturbed_cube_on_sphere(sphere_cube):
+    _, emb = sphere_cube
+    check_gradient(emb, ObjectiveWeights(), range(emb.layout.num_nodes), 10)
+
+
+def test_gradient_torus_grid_with_alignment(torus_grid):
+    _, emb = torus_grid
+    nodes = np.random.default_rng(0).choice(emb.layout.num_nodes, 15, replace=False)
+    check_gradient(emb, ObjectiveWeights(w_align=0.1), nodes, 8)
+
+
+@pytest.mark.slow
+def test_gradient_quadriflow_layout_on_bunny():
+    import pymeshlab  # noqa: F401  (the bunny ships with it)
+
+    bunny = load_mesh(shapes.bundled_bunny_path(), normalize=False)
+    V, F = isotropic_remesh(bunny.V, bunny.F, target_faces=6000)
+    mesh = TriMesh(V, F)
+    mesh.normalize()
+    Vc, polys = quadriflow_cage(mesh.V, mesh.F, 150)
+    _, emb = embed_cage(mesh, Vc, polys, transform=False)
+    nodes = np.random.default_rng(1).choice(emb.layout.num_nodes, 12, replace=False)
+    check_gradient(emb, ObjectiveWeights(), nodes, 8)
+
+
+def test_hencky_gradient(sphere_cube):
+    _, emb = sphere_cube
+    check_gradient(emb, ObjectiveWeights(kind="hencky"), range(0, emb.layout.num_nodes, 2), 5)

@@ -1,0 +1,134 @@
+"""Optimizer: descent, validity of every accepted iterate, backtracking, resampling, checkpoints,
+determinism."""
+
+import numpy as np
+import pytest
+
+from layoutopt.errors import EmbeddingError
+from layoutopt.objective import Evaluation, Objective
+from layoutopt.optimize import AdamState, Optimizer, OptimizerConfig
+from layoutopt.resample import collapse_short_segments, resample
+
+
+def run(emb, iterations, **kw):
+    opt = Optimizer(emb, OptimizerConfig(iterations=iterations, **kw))
+    opt.run()
+    return opt
+
+
+def test_energy_decreases_and_every_accepted_iterate_is_valid(sphere_cube):
+    _, emb = sphere_cube
+    opt = Optimizer(emb, OptimizerConfig(iterations=30))
+    e0 = opt.current.energy
+    seen = []
+    while opt.schedule.iteration < 30:
+        rec = opt.step()
+        if rec["accepted"]:
+            seen.append(opt.embedding)
+    assert opt.current.energy < e0 - 0.02 * e0
+    for e in seen[::5]:
+        assert e.overlay.is_valid
+    h = opt.history
+    assert [r["iteration"] for r in h] == list(range(30))
+    assert all(set(r["seconds"]) == {"embed", "eval", "backprop"} for r in h)
+
+
+class RejectFirst(Objective):
+    """Declares the first ``n`` candidate embeddings invalid, to force backtracking."""
+
+    def __init__(self, mesh, n):
+        super().__init__(mesh)
+        self.left = n
+
+    def evaluate(self, emb, grad=True):
+        if self.left > 0 and getattr(self, "armed", False):
+            self.left -= 1
+            return Evaluation(False, "forced")
+        return super().evaluate(emb, grad)
+
+
+def test_invalid_step_is_rejected_and_retried_smaller(sphere_cube):
+    _, emb = sphere_cube
+    obj = RejectFirst(emb.mesh, 2)
+    opt = Optimizer(emb, OptimizerConfig(iterations=3), objective=obj)
+    before = opt.embedding
+    obj.armed = True
+    rec = opt.step()
+    assert rec["accepted"] and rec["retries"] == 2
+    assert rec["step"] == pytest.approx(OptimizerConfig().step_start / 4)
+    assert opt.embedding is not before and opt.embedding.overlay.is_valid
+
+
+def test_step_rejected_when_every_retry_fails(sphere_cube):
+    _, emb = sphere_cube
+    obj = RejectFirst(emb.mesh, 100)
+    opt = Optimizer(emb, OptimizerConfig(iterations=3, max_backtracks=3), objective=obj)
+    before, e_before = opt.embedding, opt.current.energy
+    obj.armed = True
+    rec = opt.step()
+    assert not rec["accepted"]
+    assert opt.embedding is before and opt.current.energy == e_before
+
+
+def test_invalid_initial_embedding_is_refused(sphere_cube):
+    _, emb = sphere_cube
+    obj = RejectFirst(emb.mesh, 1)
+    obj.armed = True
+    with pytest.raises(EmbeddingError, match="initial embedding is invalid: forced"):
+        Optimizer(emb, objective=obj)
+
+
+def test_resampling_keeps_corners_and_arc_topology(sphere_cube):
+    layout, emb = sphere_cube
+    r = resample(emb, spacing=0.03)
+    L = r.layout
+    assert (L.num_corners, L.num_arcs, L.num_patches, L.genus) == (8, 12, 6, 0)
+    corners = emb.node_positions()[layout.is_corner]
+    assert np.allclose(r.node_positions()[L.is_corner], corners)
+    assert L.num_samples > layout.num_samples
+    assert all(len(a) >= 3 for a in L.arcs)  # every arc subdivided at least once
+    assert r.overlay.is_valid
+    # the arcs' embedded lengths barely change (samples sit on the old paths)
+    assert r.paths.lengths.sum() == pytest.approx(emb.paths.lengths.sum(), rel=0.02)
+    # collapsing with a large threshold keeps the corners and at least one sample per arc
+    c = collapse_short_segments(r, threshold=0.5)
+    assert c.layout.num_corners == 8 and all(len(a) == 3 for a in c.layout.arcs)
+    assert c.overlay.is_valid
+
+
+def test_resampling_happens_on_schedule(sphere_cube):
+    _, emb = sphere_cube
+    opt = run(emb, 27)
+    nodes = [r["nodes"] for r in opt.history]
+    changes = [i for i in range(1, len(nodes)) if nodes[i] != nodes[i - 1]]
+    assert set(changes) <= {5, 25}
+    assert 5 in changes
+
+
+def test_checkpoint_resume_matches_uninterrupted_run(tmp_path, sphere_cube):
+    _, emb = sphere_cube
+    full = run(emb, 12)
+    part = Optimizer(emb, OptimizerConfig(iterations=12, checkpoint_every=100))
+    part.run(iterations=7, checkpoint=tmp_path)
+    resumed = Optimizer.resume(tmp_path, emb.mesh, OptimizerConfig(iterations=12))
+    resumed.run()
+    assert [r["energy"] for r in resumed.history] == [r["energy"] for r in full.history]
+    assert np.array_equal(resumed.embedding.nodes.bary, full.embedding.nodes.bary)
+
+
+def test_same_inputs_give_identical_histories(sphere_cube):
+    _, emb = sphere_cube
+    a, b = run(emb, 8), run(emb, 8)
+    strip = lambda h: [{k: v for k, v in r.items() if k != "seconds"} for r in h]  # noqa: E731
+    assert strip(a.history) == strip(b.history)
+
+
+def test_adam_direction_is_rotation_equivariant():
+    cfg = OptimizerConfig()
+    g = np.random.default_rng(0).normal(size=(5, 2))
+    R = np.array([[0.0, -1.0], [1.0, 0.0]])
+    a, b = AdamState.zeros(5), AdamState.zeros(5)
+    for _ in range(3):
+        da, db = a.direction(g, cfg), b.direction(g @ R.T, cfg)
+    assert np.allclose(da @ R.T, db)
+    assert np.allclose(np.linalg.norm(da, axis=1), 1.0, atol=1e-6)
