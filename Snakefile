@@ -28,9 +28,17 @@ def mesh_args(wildcards):
     return " ".join(args)
 
 
+def optimize_args(wildcards):
+    opt = SHAPES[wildcards.shape].get("optimize", {})
+    return (
+        f"--iterations {opt.get('iterations', config.get('iterations', 200))} "
+        f"--w-align {opt.get('w_align', config.get('w_align', 0.1))}"
+    )
+
+
 rule all:
     input:
-        expand(f"{OUT}/{{shape}}/check.json", shape=SHAPES),
+        f"{OUT}/summary.json",
         expand(f"{OUT}/{{shape}}/initial.png", shape=SHAPES),
 
 
@@ -97,3 +105,45 @@ rule render_initial:
         mem_mb=2000,
     shell:
         "layoutopt render --mesh {input.mesh} --layout {input.layout} --out {output} 2> {log}"
+
+
+rule optimize:
+    input:
+        mesh=f"{OUT}/{{shape}}/mesh.obj",
+        layout=f"{OUT}/{{shape}}/layout_initial.obj",
+        check=f"{OUT}/{{shape}}/check.json",
+    output:
+        embedding=f"{OUT}/{{shape}}/optimized/optimized.json",
+        cage=f"{OUT}/{{shape}}/optimized/optimized.obj",
+        overlay=f"{OUT}/{{shape}}/optimized/overlay.obj",
+        history=f"{OUT}/{{shape}}/optimized/history.json",
+        before=f"{OUT}/{{shape}}/optimized/before.png",
+        after=f"{OUT}/{{shape}}/optimized/after.png",
+    params:
+        args=optimize_args,
+        folder=lambda wildcards: f"{OUT}/{wildcards.shape}/optimized",
+    log:
+        f"{OUT}/{{shape}}/logs/optimize.log",
+    benchmark:
+        f"{OUT}/{{shape}}/benchmarks/optimize.tsv"
+    threads: 1
+    resources:
+        mem_mb=4000,
+    shell:
+        "layoutopt optimize --mesh {input.mesh} --layout {input.layout} --out {params.folder}"
+        " {params.args} --quiet 2> {log}"
+
+
+rule summary:
+    input:
+        checks=expand(f"{OUT}/{{shape}}/check.json", shape=SHAPES),
+        histories=expand(f"{OUT}/{{shape}}/optimized/history.json", shape=SHAPES),
+    output:
+        f"{OUT}/summary.json",
+    params:
+        shapes=" ".join(SHAPES),
+    threads: 1
+    resources:
+        mem_mb=500,
+    shell:
+        "python -m pipeline.summarize --results {OUT} --shapes {params.shapes} --out {output}"

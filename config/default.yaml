@@ -2,6 +2,9 @@
 # Each shape: a mesh source (builtin:<name> or a file path), the remeshing target, and how the
 # initial layout is made. Outputs go to <results>/<shape>/.
 results: results
+# optimizer defaults (per-shape `optimize:` entries override them)
+iterations: 150
+w_align: 0.1
 
 shapes:
   bunny:

@@ -102,7 +102,9 @@ class Embedding:
             from .overlay import build
 
             p = self.paths
-            self._overlay = build(self.mesh, self.layout, self.nodes, p.offsets, p.edges, p.t)
+            self._overlay = build(
+                self.mesh, self.layout, self.nodes, p.offsets, p.edges, p.t, vertex=p.vertex
+            )
         return self._overlay
 
     def moved(self, deltas: np.ndarray) -> Embedding:
@@ -144,15 +146,7 @@ class Embedding:
         paths = update_paths(
             self.mesh, self.paths, nodes[seg[:, 0]], nodes[seg[:, 1]], walks, seg[:, 0], seg[:, 1]
         )
-        carried = None
-        if vectors is not None:
-            # Parallel transport is a rotation: the one that takes each delta to its transported
-            # copy (identity for nodes that did not move).
-            d, e = deltas, walks.vectors
-            ang = np.arctan2(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0], np.einsum("ij,ij->i", d, e))
-            c, s = np.cos(ang), np.sin(ang)
-            v = np.asarray(vectors, dtype=np.float64)
-            carried = np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
+        carried = None if vectors is None else walks.transport(vectors)
         return Embedding(self.mesh, self.layout, nodes, paths=paths), carried
 
     def node_positions(self) -> np.ndarray:
@@ -261,7 +255,10 @@ def embed_cage(
         w = np.linspace(0.0, 1.0, n)[:, None]
         line = (1 - w) * X[a] + w * X[b]
         line[0], line[-1] = P[a], P[b]
-        sleeves.append(sleeve_from_polyline(mesh, line))
+        # Pin the ends to the nodes' faces: a point pushed inside by a hair may locate across an edge.
+        sleeves.append(
+            sleeve_from_polyline(mesh, line, first_face=nodes.face[a], last_face=nodes.face[b])
+        )
     return layout, Embedding(mesh, layout, nodes, sleeves)
 
 

@@ -41,7 +41,7 @@ class OptimizerConfig:
     collapse_length: float = 0.01
     max_backtracks: int = 8
     tolerance: float = 1e-7
-    patience: int = 10
+    patience: int = 30
     checkpoint_every: int = 10
     weights: ObjectiveWeights = field(default_factory=ObjectiveWeights)
 
@@ -183,6 +183,8 @@ class Optimizer:
             self.embedding, self.current = emb, ev
             self.adam = AdamState.zeros(emb.layout.num_nodes)
             sch.step = cfg.step_start
+            # The energy jumps with the new discretization: restart the convergence test.
+            sch.best_energy, sch.stall = ev.energy, 0
         sch.interval += cfg.resample_growth
         sch.next_resample += sch.interval
 

@@ -1,6 +1,5 @@
 """Shared fixtures: small embedded layouts built from the package's own generators."""
 
-import numpy as np
 import pytest
 
 from layoutopt import TriMesh, shapes
@@ -29,10 +28,9 @@ def sphere_cube(sphere_mesh):
 
 @pytest.fixture(scope="session")
 def torus_grid():
-    """A 4 x 3 grid layout with two samples per arc on a torus."""
-    V, F = shapes.torus(48, 24)
+    """A 4 x 3 grid layout with two samples per arc on a torus (corners off the mesh vertices)."""
+    V, F = shapes.torus(45, 22)
     mesh = TriMesh(V, F)
     Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
     layout, emb = embed_cage(mesh, mesh.transform.apply(Vc), polys, transform=False)
     return layout, emb
-

@@ -1,0 +1,59 @@
+"""Rule ``summary``: one JSON (and a printed table) over all shapes: counts, energy before and
+after, iterations, and seconds per iteration split into embedding, evaluation and backpropagation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from layoutopt.io_utils import atomic_write_json
+
+
+def summarize(results: Path, shapes: list[str]) -> dict:
+    rows = {}
+    for shape in shapes:
+        check = json.loads((results / shape / "check.json").read_text())
+        history = json.loads((results / shape / "optimized" / "history.json").read_text())
+        n = len(history)
+        seconds = {k: sum(r["seconds"][k] for r in history) for k in ("embed", "eval", "backprop")}
+        total = sum(seconds.values())
+        rows[shape] = {
+            "faces": check["surface"]["faces"],
+            "patches": check["layout"]["patches"],
+            # check.json holds the distortion term alone; compare like with like
+            "distortion_initial": check["embedding"]["energy"],
+            "distortion_final": history[-1]["terms"]["dist"]
+            if history
+            else check["embedding"]["energy"],
+            "energy_final": history[-1]["energy"] if history else None,
+            "iterations": n,
+            "rejected_steps": sum(not r["accepted"] for r in history),
+            "seconds_per_iteration": total / n if n else 0.0,
+            "share": {k: (v / total if total else 0.0) for k, v in seconds.items()},
+        }
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--results", required=True, type=Path)
+    p.add_argument("--shapes", nargs="+", required=True)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    rows = summarize(a.results, a.shapes)
+    atomic_write_json(a.out, rows)
+    print(
+        f"{'shape':<12}{'faces':>7}{'patches':>8}{'dist before':>13}{'dist after':>12}{'iters':>6}{'s/iter':>8}"
+    )
+    for name, r in rows.items():
+        print(
+            f"{name:<12}{r['faces']:>7}{r['patches']:>8}{r['distortion_initial']:>13.5g}"
+            f"{r['distortion_final']:>12.5g}{r['iterations']:>6}{r['seconds_per_iteration']:>8.3f}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
