@@ -53,7 +53,8 @@ def optimize_run(
     """Optimize an embedding and write everything into ``out``.
 
     ``out`` receives ``initial.json/.obj``, ``optimized.json/.obj`` (embedding state and cage),
-    ``overlay.obj`` (overlay with patch labels), ``history.json`` and, with ``pictures``,
+    ``overlay.obj`` (overlay with patch labels), ``history.json``, ``direction_field.json``
+    (singularities of the alignment field, when ``w_align > 0``) and, with ``pictures``,
     ``before.png`` and ``after.png``. Checkpoints (``checkpoint_*.json``) are written during the
     run; ``resume`` continues from them.
     """
@@ -86,6 +87,17 @@ def optimize_run(
     opt.run(checkpoint=out, progress=tick if bar is not None else None)
     if bar is not None:
         bar.close()
+    if cfg.weights.w_align > 0:
+        vertices, indices = opt.objective.field.singularities()
+        atomic_write_json(
+            out / "direction_field.json",
+            {
+                "singularities": len(vertices),
+                "total_index": float(indices.sum()),
+                "vertices": vertices.tolist(),
+                "indices": indices.tolist(),
+            },
+        )
     write_results(opt.embedding, out, "optimized")
     opt.current.overlay.save_obj(out / "overlay.obj")
     atomic_write_json(out / "history.json", opt.history)
