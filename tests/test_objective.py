@@ -38,7 +38,9 @@ def check_gradient(emb, weights, nodes, min_checked):
             plus, minus = emb.moved(D), emb.moved(-D)
             if not (same_combinatorics(emb, plus) and same_combinatorics(emb, minus)):
                 continue
-            fd = (obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy) / (2 * H)
+            fd = (
+                obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy
+            ) / (2 * H)
             g = ev.grad[i, j]
             assert abs(fd - g) <= 1e-5 * max(abs(g), abs(fd)) + 1e-8, (i, j, fd, g)
             checked += 1
@@ -73,3 +75,13 @@ def test_gradient_quadriflow_layout_on_bunny():
 def test_hencky_gradient(sphere_cube):
     _, emb = sphere_cube
     check_gradient(emb, ObjectiveWeights(kind="hencky"), range(0, emb.layout.num_nodes, 2), 5)
+
+
+def test_public_distortion_api(sphere_cube):
+    from layoutopt.energy import distortion
+
+    layout, emb = sphere_cube
+    value, grad = distortion(emb.mesh, layout, emb)
+    ev = Objective(emb.mesh).evaluate(emb)
+    assert value == ev.energy and grad.shape == (layout.num_nodes, 2)
+    assert np.array_equal(grad, ev.grad)

@@ -1,14 +1,56 @@
 """Objective functions on the overlay (paper, Section 5) and their differentiable parts."""
 
+from __future__ import annotations
+
+import numpy as np
+
+from .alignment import alignment_energy
 from .distortion import HarmonicMap, PatchSystem, distortion_energy
 from .hencky import hencky, hencky_energy
 from .sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
+
+
+def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.ndarray | None]:
+    """Distortion energy of an embedding and its gradient w.r.t. the nodes' tangent displacements.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    layout : Layout
+        Must be ``embedding.layout``.
+    embedding : Embedding
+    grad : bool
+        Also return the gradient.
+
+    Returns
+    -------
+    value : float
+    grad : (num_nodes, 2) array or None
+        In each node's face frame (``mesh.face_frames[face, :2]``).
+
+    Raises
+    ------
+    EmbeddingError
+        The embedding is invalid (the reason is in the message).
+    """
+    from ..errors import EmbeddingError
+    from ..objective import Objective
+
+    if layout is not embedding.layout:
+        raise EmbeddingError("the layout is not the embedding's layout")
+    ev = Objective(mesh).evaluate(embedding, grad=grad)
+    if not ev.valid:
+        raise EmbeddingError(f"invalid embedding: {ev.reason}")
+    return ev.energy, ev.grad
+
 
 __all__ = [
     "HarmonicMap",
     "PatchSystem",
     "SingularMatrixError",
     "SparsePattern",
+    "alignment_energy",
+    "distortion",
     "distortion_energy",
     "hencky",
     "hencky_energy",
