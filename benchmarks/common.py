@@ -1,0 +1,240 @@
+"""Shared setup of the benchmark scripts: the remeshed bunny with a QuadriFlow layout, timers, JSON.
+
+The benchmark case follows the paper's setup (Section 7): pymeshlab's bundled bunny, isotropically
+remeshed, normalized to unit area with its area centroid at the origin, and a coarse QuadriFlow
+quad mesh as the initial layout (as in the paper's Table 1, bunny: 6,000 faces, 148 patches).
+Resampling it once at the optimizer's spacing puts samples on the arcs, so the overlay and the
+energy have the size they have during the optimization.
+
+Import it from a script in this folder (``python benchmarks/bench_*.py`` puts the folder on
+``sys.path``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from layoutopt import TriMesh, load_mesh
+from layoutopt.embedding import Embedding, embed_cage
+
+#: Folder of the default JSON outputs (git-ignored).
+RESULTS = Path(__file__).resolve().parent / "results"
+
+#: The reference implementation's runtimes (paper, Table 1; C++, LibTorch, 12 cores).
+#: Per model: faces, patches, seconds per iteration, and the shares (%) of embedding,
+#: evaluation and backpropagation in the total runtime.
+REFERENCE = {
+    "bunny": {
+        "faces": 6000,
+        "patches": 148,
+        "s_per_iter": 16.0,
+        "embed_pct": 20.8,
+        "eval_pct": 4.2,
+        "backprop_pct": 68.2,
+    },
+    "spot": {
+        "faces": 17018,
+        "patches": 206,
+        "s_per_iter": 58.8,
+        "embed_pct": 44.8,
+        "eval_pct": 2.8,
+        "backprop_pct": 47.2,
+    },
+}
+
+
+@dataclass
+class BunnyCase:
+    """A remeshed, normalized bunny with an embedded QuadriFlow layout.
+
+    Attributes
+    ----------
+    mesh : TriMesh
+        Unit area, area centroid at the origin.
+    initial : Embedding
+        The QuadriFlow cage embedded by closest points and projected sleeves (arcs without
+        samples).
+    embedding : Embedding
+        ``initial`` resampled at ``spacing`` (what the optimizer works on after iteration 5).
+    spacing : float
+        Sample spacing used for ``embedding``.
+    setup_seconds : dict
+        Wall time of ``remesh``, ``quadriflow``, ``embed`` and ``resample``.
+    """
+
+    mesh: TriMesh
+    initial: Embedding
+    embedding: Embedding
+    spacing: float
+    setup_seconds: dict
+
+
+def bunny_mesh(faces: int) -> TriMesh:
+    """pymeshlab's bundled bunny isotropically remeshed to about ``faces`` faces, normalized.
+
+    Parameters
+    ----------
+    faces : int
+        Target face count of :func:`layoutopt.remesh.isotropic_remesh`.
+
+    Returns
+    -------
+    TriMesh
+        Unit total area, area centroid at the origin.
+    """
+    from layoutopt.remesh import isotropic_remesh
+    from layoutopt.shapes import bundled_bunny_path
+
+    raw = load_mesh(bundled_bunny_path(), normalize=False)
+    V, F = isotropic_remesh(raw.V, raw.F, target_faces=faces, name="bunny")
+    mesh = TriMesh(V, F, name="bunny")
+    mesh.normalize()
+    return mesh
+
+
+def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, seed: int = 0):
+    """Build the benchmark case (see the module docstring).
+
+    Parameters
+    ----------
+    faces : int
+        Target face count of the remeshed bunny.
+    patches : int
+        Target patch count of the QuadriFlow layout.
+    spacing : float
+        Arc sample spacing of the resampled embedding (unit-area units; the optimizer's default).
+    seed : int
+        QuadriFlow seed.
+
+    Returns
+    -------
+    BunnyCase
+    """
+    from layoutopt.init import quadriflow_cage
+    from layoutopt.resample import resample
+
+    sec = {}
+    t0 = time.perf_counter()
+    mesh = bunny_mesh(faces)
+    t1 = time.perf_counter()
+    Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, seed=seed, name="bunny")
+    t2 = time.perf_counter()
+    _, initial = embed_cage(mesh, Vc, polys, transform=False)
+    initial.paths  # noqa: B018  (shorten the projected sleeves now, inside the timed setup)
+    t3 = time.perf_counter()
+    emb = resample(initial, spacing)
+    emb.paths  # noqa: B018
+    t4 = time.perf_counter()
+    sec.update(remesh=t1 - t0, quadriflow=t2 - t1, embed=t3 - t2, resample=t4 - t3)
+    return BunnyCase(mesh, initial, emb, spacing, sec)
+
+
+def describe(emb: Embedding) -> dict:
+    """Sizes of an embedding: mesh faces, patches, nodes, segments, path crossings."""
+    lay = emb.layout
+    return {
+        "mesh_faces": emb.mesh.num_faces,
+        "mesh_vertices": emb.mesh.num_vertices,
+        "patches": lay.num_patches,
+        "arcs": lay.num_arcs,
+        "nodes": lay.num_nodes,
+        "corners": int(np.count_nonzero(lay.is_corner)),
+        "segments": int(len(lay.segments)),
+        "crossings": int(len(emb.paths.edges)),
+    }
+
+
+def timed(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tuple[dict, object]:
+    """Median, min and max wall time of ``fn()`` over ``repeats`` runs after ``warmup`` runs.
+
+    Returns
+    -------
+    stats : dict
+        ``median``, ``min``, ``max`` (seconds) and ``repeats``.
+    out : object
+        The result of the last call.
+    """
+    out = None
+    for _ in range(warmup):
+        out = fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return summarize(times), out
+
+
+def summarize(times: list[float]) -> dict:
+    """Median, min and max of a list of durations (seconds)."""
+    a = np.asarray(times, dtype=np.float64)
+    return {
+        "median": float(np.median(a)),
+        "min": float(a.min()),
+        "max": float(a.max()),
+        "repeats": len(a),
+    }
+
+
+def set_threads(n: int | None) -> int:
+    """Set torch's intra-op threads (``None`` keeps torch's default); return the count in use.
+
+    The objective's tensors are small (tens of thousands of entries), so torch's OpenMP threads
+    gain little; on a machine whose cores are busy with other processes they lose a lot (a
+    thread that waits for a descheduled partner), which is why the scripts default to one.
+    """
+    import torch
+
+    if n is not None:
+        torch.set_num_threads(int(n))
+    return torch.get_num_threads()
+
+
+def machine() -> dict:
+    """What the figures were measured on (the machine is shared: load average included)."""
+    import torch
+
+    return {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "load_average": list(os.getloadavg()),
+    }
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write ``data`` as indented JSON, creating the folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1, default=_jsonable) + "\n")
+
+
+def _jsonable(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
+
+def table(rows: list[tuple], header: tuple) -> str:
+    """Plain-text table with left-aligned first column and right-aligned others."""
+    cells = [tuple(str(c) for c in header)] + [tuple(str(c) for c in r) for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+
+    def fmt(r: tuple) -> str:
+        return "  ".join(
+            c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))
+        )
+
+    lines = [fmt(cells[0]), "  ".join("-" * w for w in widths)]
+    return "\n".join(lines + [fmt(r) for r in cells[1:]])
