@@ -3,11 +3,13 @@
 Surface VectorAdam per node: the first moment lives in the tangent plane of the node's face and is
 parallel-transported with the node when it crosses faces; the second moment is a scalar (the
 squared length of the gradient), which makes the update rotation-equivariant (VectorAdam, Ling
-et al. 2022). The step size warms up geometrically after every (re)start. Arcs are resampled at
-iterations 5, 20, 35, ... with the interval growing by 15 each time (paper Section 7), which
-resets the optimizer state. An update that makes the embedding invalid is undone and retried
-with half the step (backtracking, which the paper leaves to future work), so no accepted iterate
-is ever invalid.
+et al. 2022). The step size warms up geometrically after every (re)start. Arcs are resampled
+first at iteration 5, then after intervals of 20, 35, 50, ... (the interval grows by 15 after
+each resampling, paper Section 7: iterations 5, 25, 60, 110, ...), which resets the optimizer
+state. Between resamplings, samples that come too close to a neighbour or double back are
+collapsed. An update that makes the embedding invalid, or raises the energy by more than
+``max_energy_increase``, is undone and retried with half the step (backtracking, which the paper
+leaves to future work), so no accepted iterate is ever invalid.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from .embedding import Embedding
 from .errors import EmbeddingError
 from .io_utils import atomic_write_json
 from .objective import Objective, ObjectiveWeights
+from .resample import collapse_samples, resample
 
 
 @dataclass
@@ -39,6 +42,8 @@ class OptimizerConfig:
     resample_growth: int = 15
     sample_spacing: float = 0.03
     collapse_length: float = 0.01
+    spike_angle: float = 30.0
+    max_energy_increase: float = 0.25
     max_backtracks: int = 8
     tolerance: float = 1e-7
     patience: int = 30
@@ -114,10 +119,13 @@ class Optimizer:
         """One iteration: maybe resample, then an Adam update with backtracking."""
         cfg, sch = self.config, self.schedule
         t_embed = 0.0
-        if sch.iteration == sch.next_resample:
-            t0 = time.perf_counter()
+        t0 = time.perf_counter()
+        resampled = sch.iteration == sch.next_resample
+        if resampled:
             self._resample()
-            t_embed += time.perf_counter() - t0
+        else:
+            self._collapse()
+        t_embed += time.perf_counter() - t0
         ev = self.current
         direction = self.adam.direction(ev.grad, cfg)
         step = sch.step
@@ -133,7 +141,9 @@ class Optimizer:
             t_embed += cand_ev.seconds["embed"]
             t_eval += cand_ev.seconds["eval"]
             t_back += cand_ev.seconds["backprop"]
-            accepted = cand_ev.valid
+            # Adam may climb a little, but a jump means the step folded the patch geometry
+            # (e.g. a vertex whose patch neighbours all lie on one side): treat it as invalid.
+            accepted = cand_ev.valid and cand_ev.energy <= (1 + cfg.max_energy_increase) * ev.energy
             if not accepted:
                 step *= 0.5
         if accepted:
@@ -150,6 +160,7 @@ class Optimizer:
             "step": step,
             "accepted": accepted,
             "retries": retries,
+            "resampled": resampled,
             "nodes": self.embedding.layout.num_nodes,
             "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
@@ -173,9 +184,18 @@ class Optimizer:
     def converged(self) -> bool:
         return self.schedule.stall >= self.config.patience
 
-    def _resample(self) -> None:
-        from .resample import resample
+    def _collapse(self) -> None:
+        """Drop samples that got too close to a neighbour or doubled back; keep their moments."""
+        cfg = self.config
+        emb, keep = collapse_samples(self.embedding, cfg.collapse_length, cfg.spike_angle)
+        if emb is self.embedding:
+            return
+        ev = self.objective.evaluate(emb)
+        if ev.valid:
+            self.embedding, self.current = emb, ev
+            self.adam = AdamState(self.adam.m[keep], self.adam.v[keep], self.adam.t)
 
+    def _resample(self) -> None:
         cfg, sch = self.config, self.schedule
         emb = resample(self.embedding, cfg.sample_spacing, cfg.collapse_length)
         ev = self.objective.evaluate(emb)

@@ -81,41 +81,77 @@ def resample(
     return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves)
 
 
-def collapse_short_segments(emb: Embedding, threshold: float) -> Embedding:
-    """Remove samples whose distance along the arc to a neighbour is below ``threshold``.
+def sample_turn_angles(emb: Embedding) -> np.ndarray:
+    """(N,) angle in degrees between the two directions in which an arc leaves each sample node
+    (180 for a straight arc, near 0 where the arc doubles back on itself); NaN at corners."""
+    lay, paths = emb.layout, emb.paths
+    P = emb.node_positions()
+    C = paths.crossing_points()
+    seg, off = lay.segments, paths.offsets
+    has = off[1:] > off[:-1]
+    after_a = np.where(has[:, None], C[np.minimum(off[:-1], len(C) - 1)], P[seg[:, 1]])
+    before_b = np.where(has[:, None], C[np.maximum(off[1:] - 1, 0)], P[seg[:, 0]])
+    angle = np.full(lay.num_nodes, np.nan)
+    for chain, segs in zip(lay.arcs, lay.arc_segments):
+        if len(segs) < 2:
+            continue
+        n = chain[1:-1]
+        u = before_b[segs[:-1]] - P[n]
+        w = after_a[segs[1:]] - P[n]
+        cos = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1))
+        angle[n] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return angle
 
-    Corners are never removed, and every arc keeps at least one sample (its middle one) so that
-    no two arcs join the same pair of nodes directly. Returns ``emb`` itself when nothing collapses.
+
+def collapse_samples(
+    emb: Embedding, min_length: float, min_angle: float = 0.0
+) -> tuple[Embedding, np.ndarray]:
+    """Remove samples closer than ``min_length`` (along the arc) to a neighbour, and samples where
+    the arc turns back on itself (turn angle below ``min_angle`` degrees).
+
+    Both make arcs cross after the next update (paper Section 6: "we remove sample nodes whose
+    geodesic distance to an adjacent node falls below a threshold"); a doubled-back sample also
+    has a huge gradient that stalls the step size of every other node. Corners are never
+    removed, and every arc keeps at least one sample (its middle one) so that no two arcs join
+    the same pair of nodes directly.
+
+    Returns
+    -------
+    Embedding
+        ``emb`` itself when nothing collapses.
+    keep : (N',) int array
+        Old ids of the kept nodes, in their new order.
     """
     lay = emb.layout
     lengths = emb.paths.lengths
     drop = np.zeros(lay.num_nodes, bool)
+    if min_angle > 0:
+        drop |= sample_turn_angles(emb) < min_angle
     for a in range(lay.num_arcs):
         chain, segs = lay.arcs[a], lay.arc_segments[a]
         acc = 0.0
         for j in range(1, len(chain) - 1):
             acc += lengths[segs[j - 1]]
-            if acc < threshold or (j == len(chain) - 2 and lengths[segs[j]] < threshold):
+            if acc < min_length or (j == len(chain) - 2 and lengths[segs[j]] < min_length):
                 drop[chain[j]] = True
-            else:
+            elif not drop[chain[j]]:
                 acc = 0.0
         if len(chain) > 2 and drop[chain[1:-1]].all():
             drop[chain[len(chain) // 2]] = False
-    if not drop.any():
-        return emb
     keep = np.flatnonzero(~drop)
+    if not drop.any():
+        return emb, keep
     new_id = {int(v): i for i, v in enumerate(keep)}
+    sleeves = emb.sleeves
     arc_chains, arc_sleeves = [], []
     for a in range(lay.num_arcs):
         chain, segs = lay.arcs[a], lay.arc_segments[a]
         kept = [j for j in range(len(chain)) if not drop[chain[j]]]
         arc_chains.append([new_id[int(chain[j])] for j in kept])
-        sleeves = []
-        for j0, j1 in zip(kept[:-1], kept[1:]):
-            parts = [emb.sleeves[int(s)] for s in segs[j0:j1]]
-            sleeves.append(_dedupe(np.concatenate(parts)))
-        arc_sleeves.append(sleeves)
-    return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves)
+        arc_sleeves.append(
+            [_dedupe(np.concatenate([sleeves[int(s)] for s in segs[j0:j1]])) for j0, j1 in zip(kept[:-1], kept[1:])]
+        )
+    return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves), keep
 
 
 def _rebuild(

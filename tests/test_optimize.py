@@ -7,7 +7,7 @@ import pytest
 from layoutopt.errors import EmbeddingError
 from layoutopt.objective import Evaluation, Objective
 from layoutopt.optimize import AdamState, Optimizer, OptimizerConfig
-from layoutopt.resample import collapse_short_segments, resample
+from layoutopt.resample import collapse_samples, resample, sample_turn_angles
 
 
 def run(emb, iterations, **kw):
@@ -91,18 +91,19 @@ def test_resampling_keeps_corners_and_arc_topology(sphere_cube):
     # the arcs' embedded lengths barely change (samples sit on the old paths)
     assert r.paths.lengths.sum() == pytest.approx(emb.paths.lengths.sum(), rel=0.02)
     # collapsing with a large threshold keeps the corners and at least one sample per arc
-    c = collapse_short_segments(r, threshold=0.5)
+    c, keep = collapse_samples(r, min_length=0.5)
     assert c.layout.num_corners == 8 and all(len(a) == 3 for a in c.layout.arcs)
     assert c.overlay.is_valid
+    assert np.array_equal(c.nodes.bary, r.nodes.bary[keep])
+    assert collapse_samples(c, min_length=1e-6)[0] is c
 
 
 def test_resampling_happens_on_schedule(sphere_cube):
     _, emb = sphere_cube
     opt = run(emb, 27)
+    assert [r["iteration"] for r in opt.history if r["resampled"]] == [5, 25]
     nodes = [r["nodes"] for r in opt.history]
-    changes = [i for i in range(1, len(nodes)) if nodes[i] != nodes[i - 1]]
-    assert set(changes) <= {5, 25}
-    assert 5 in changes
+    assert nodes[5] > nodes[4]  # the first resampling adds samples
 
 
 def test_checkpoint_resume_matches_uninterrupted_run(tmp_path, sphere_cube):
@@ -132,3 +133,21 @@ def test_adam_direction_is_rotation_equivariant():
         da, db = a.direction(g, cfg), b.direction(g @ R.T, cfg)
     assert np.allclose(da @ R.T, db)
     assert np.allclose(np.linalg.norm(da, axis=1), 1.0, atol=1e-6)
+
+
+def test_doubled_back_sample_is_collapsed(sphere_cube):
+    _, emb = sphere_cube
+    r = resample(emb, spacing=0.05)
+    ang = sample_turn_angles(r)
+    assert np.isnan(ang[r.layout.is_corner]).all()
+    assert np.nanmin(ang) > 120  # the initial arcs are nearly straight
+    # move the arc's first sample back past its corner: the arc then doubles back there
+    prev, node, nxt = r.layout.arcs[0][:3]
+    P = r.node_positions()
+    back = r.mesh.face_frames[r.nodes.face[node], :2] @ (P[prev] - P[nxt])
+    d = np.zeros((r.layout.num_nodes, 2))
+    d[node] = back / np.linalg.norm(back) * 1.3 * np.linalg.norm(P[node] - P[prev])
+    folded = r.moved(d)
+    assert sample_turn_angles(folded)[node] < 30
+    fixed, keep = collapse_samples(folded, min_length=0.0, min_angle=30)
+    assert node not in keep and fixed.layout.num_nodes == r.layout.num_nodes - 1
