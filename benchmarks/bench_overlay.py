@@ -4,7 +4,8 @@ Cases:
 
 * ``bunny`` (default): pymeshlab's bunny remeshed to about ``--faces`` faces and normalized, a
   QuadriFlow layout of about ``--patches`` quads, embedded with geodesic paths and resampled
-  at ``--spacing`` (unit-area units), the state the optimizer rebuilds the overlay from.
+  at ``--spacing`` (unit-area units), the state the optimizer rebuilds the overlay from (vertex
+  passages snapped, as :attr:`Embedding.overlay` does).
 * ``synthetic`` (no geodesic engine): an icosphere and a cube-sphere grid layout, ``6 n^2``
   quads whose arcs are central projections of a rotated cube's grid lines, i.e. cuts of the
   mesh by planes through its centre (straight pieces in every face).
@@ -138,7 +139,7 @@ def synthetic_case(subdiv: int, grid: int, samples: int, seed: int = 1):
     layout = Layout(len(pos), polys)
     dirs = pos @ Rotation.random(random_state=seed).as_matrix().T
     nodes = ray_hits(mesh, dirs / np.linalg.norm(dirs, axis=1, keepdims=True))
-    return mesh, layout, nodes, cut_paths(mesh, layout.segments, nodes)
+    return mesh, layout, nodes, (*cut_paths(mesh, layout.segments, nodes), None)
 
 
 def bunny_case(faces: int, patches: int, spacing: float):
@@ -152,7 +153,7 @@ def bunny_case(faces: int, patches: int, spacing: float):
     _, emb = embed_cage(mesh, Vc, polys, transform=False)
     emb = resample(emb, spacing)
     p = emb.paths
-    return mesh, emb.layout, emb.nodes, (p.offsets, p.edges, p.t)
+    return mesh, emb.layout, emb.nodes, (p.offsets, p.edges, p.t, p.vertex)
 
 
 def main() -> None:
@@ -170,21 +171,22 @@ def main() -> None:
 
     t0 = time.perf_counter()
     if args.case == "bunny":
-        mesh, layout, nodes, (offsets, edges, t) = bunny_case(
+        mesh, layout, nodes, (offsets, edges, t, vertex) = bunny_case(
             args.faces, args.patches, args.spacing
         )
         case = "bunny, QuadriFlow layout, geodesic paths, resampled"
     else:
-        mesh, layout, nodes, (offsets, edges, t) = synthetic_case(
+        mesh, layout, nodes, (offsets, edges, t, vertex) = synthetic_case(
             args.subdiv, args.grid, args.samples
         )
         case = "icosphere, cube-sphere grid layout, plane-cut arcs"
     setup = time.perf_counter() - t0
-    ov = overlay.build(mesh, layout, nodes, offsets, edges, t)  # compile / load the numba cache
+    # compile / load the numba cache
+    ov = overlay.build(mesh, layout, nodes, offsets, edges, t, vertex=vertex)
     times = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        ov = overlay.build(mesh, layout, nodes, offsets, edges, t)
+        ov = overlay.build(mesh, layout, nodes, offsets, edges, t, vertex=vertex)
         times.append(time.perf_counter() - t0)
     med = float(np.median(times))
     result = {
@@ -193,6 +195,7 @@ def main() -> None:
         "patches": layout.num_patches,
         "segments": int(len(layout.segments)),
         "crossings": int(len(edges)),
+        "vertex_passages_flagged": 0 if vertex is None else int((vertex >= 0).sum()),
         "overlay_faces": ov.num_faces,
         "valid": ov.is_valid,
         "reason": ov.reason,

@@ -3,10 +3,15 @@
 All kernels work on flat arrays prepared by :func:`layoutopt.overlay.build`; see there for the
 meaning of every argument. Overlay edges carry global ids:
 
-* ``[0, ne + K)``: pieces of target edges. Target edge ``e`` crossed ``c_e`` times is split into
-  ``c_e + 1`` pieces with ids ``edge_ptr[e] + e + j``, ``j`` counted from ``E[e, 0]``.
-* ``[ne + K, ...)``: edges inside touched target faces (path pieces, bridges, ear-clipping
+* ``[0, ne + K')``: pieces of target edges (``K'`` crossings that are not snapped onto a target
+  vertex). Target edge ``e`` crossed ``c_e`` times is split into ``c_e + 1`` pieces with ids
+  ``edge_ptr[e] + e + j``, ``j`` counted from ``E[e, 0]``. A path piece that runs along a target
+  edge (between two snapped vertex passages, say) is one of these and never reaches the kernels.
+* ``[ne + K', ...)``: edges inside touched target faces (path pieces, bridges, ear-clipping
   diagonals), ``c_f + 3 k_f`` per face (``c_f`` crossings on its sides, ``k_f`` nodes inside).
+
+Path pieces inside a face run between nodes, crossings on its sides and its corners (a piece that
+ends at a vertex passage ends at the corner).
 
 Per-face status codes written by :func:`tessellate`: ``0`` fine, ``1`` two path pieces intersect
 (``fpair`` holds their global piece ids), ``2`` the triangle or edge count differs from the Euler
@@ -107,20 +112,57 @@ def _find(parent, v):
 
 
 @njit(cache=True)
+def _side_tri(va, vb, vc, varc, gid, nbase_node, arc_ends):
+    """Do the local vertices ``va, vb, vc`` lie on one arc?
+
+    ``varc`` is the arc of each local vertex: ``-1`` off the arcs, ``-2`` a layout corner (on the
+    arcs that end there, ``arc_ends``). Such a triangle lies on one side of its patch: the harmonic
+    map sends it onto a segment of the rectangle's edge (a *side face*).
+    """
+    arc = -1
+    for v in (va, vb, vc):
+        if varc[v] == -1:
+            return False
+        if varc[v] >= 0:
+            if arc < 0:
+                arc = varc[v]
+            elif varc[v] != arc:
+                return False
+    if arc < 0:
+        return False
+    for v in (va, vb, vc):
+        if varc[v] == -2:
+            node = gid[v] - nbase_node
+            if arc_ends[arc, 0] != node and arc_ends[arc, 1] != node:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _side_ear(k, poly_v, prv, nxt, varc, gid, nbase_node, arc_ends):
+    """Is the ear at polygon vertex ``k`` a side face (:func:`_side_tri`)?"""
+    return _side_tri(poly_v[prv[k]], poly_v[k], poly_v[nxt[k]], varc, gid, nbase_node, arc_ends)
+
+
+@njit(cache=True)
 def _ear_clip(
-    m, poly_v, poly_e, x, y, mask, gid, nxt, prv, leid, obase, cap, written, dbase,
-    out_tri, out_eid,
+    m, poly_v, poly_e, x, y, mask, varc, gid, nbase_node, arc_ends, nxt, prv, leid, obase, cap,
+    written, dbase, out_tri, out_eid,
 ):  # fmt: skip
     """Triangulate the counter-clockwise polygon ``poly_v[:m]`` (local vertex ids) by ear clipping.
 
-    ``poly_e[k]`` is the overlay edge id of the side from vertex ``k`` to ``k + 1``. Among the valid
-    ears the best-shaped one is clipped first (``EAR_TOL`` sets the preference order). Three
-    vertices on one side of the target face (``mask``) never form an ear: they are collinear by
-    construction, whatever rounding says. If rounding leaves no valid ear, the most convex
-    candidate is clipped, so that a polygon of ``m`` vertices always gives ``m - 2`` triangles.
-    Diagonals get ids ``dbase, dbase + 1, ...``.
+    ``poly_e[k]`` is the overlay edge id of the side from vertex ``k`` to ``k + 1``. Among the
+    valid ears the best-shaped one is clipped first (``EAR_TOL`` sets the preference order),
+    except that an ear whose three vertices lie on one arc (``varc``, see :func:`_side_tri`)
+    comes after every other valid ear, and valid ears next to such an ear come before all others:
+    clipping there gives the side ear's tip a new neighbour. Three vertices on one side
+    of the target face (``mask``) never form an ear: they are collinear by construction, whatever
+    rounding says. If rounding leaves no valid ear, the most convex candidate is clipped, so that a
+    polygon of ``m`` vertices always gives ``m - 2`` triangles. Diagonals get ids
+    ``dbase, dbase + 1, ...``.
 
-    Returns the number of triangles written so far and the next free diagonal id.
+    Returns the number of triangles written so far, the next free diagonal id and the number of
+    triangles with their three vertices on one arc (side ears clipped for want of another ear).
     """
     for k in range(m):
         nxt[k] = (k + 1) % m
@@ -128,6 +170,7 @@ def _ear_clip(
         leid[k] = poly_e[k]
     rem = m
     start = 0
+    forced = 0
     while rem > 3:
         best = -1
         best_level = 0
@@ -166,6 +209,21 @@ def _ear_clip(
                             elif level == 2 and o1 >= -tol and o2 >= -tol and o3 >= -tol:
                                 level = 1
                         j = nxt[j]
+                # Valid side ears rank 1-2, other valid ears 3-4, and 5-6 when the ear at a
+                # neighbour is a side ear: clipping here changes that ear (greedy clipping of, say,
+                # the corner ear of the quad crossing - node - crossing - corner would leave the
+                # side triangle last). Invalid candidates stay 0.
+                # (a tip off the arcs, varc == -1, makes no side ear: the tests are skipped)
+                if level > 0 and (
+                    varc[vb] == -1
+                    or not _side_ear(k, poly_v, prv, nxt, varc, gid, nbase_node, arc_ends)
+                ):
+                    level += 2
+                    if (varc[va] != -1 or varc[vc] != -1) and (
+                        _side_ear(a, poly_v, prv, nxt, varc, gid, nbase_node, arc_ends)
+                        or _side_ear(c, poly_v, prv, nxt, varc, gid, nbase_node, arc_ends)
+                    ):
+                        level += 2
                 if level > best_level or (level == best_level and q > best_q):
                     best_level = level
                     best_q = q
@@ -173,6 +231,8 @@ def _ear_clip(
             k = nxt[k]
         if best < 0:
             best = start
+        if _side_ear(best, poly_v, prv, nxt, varc, gid, nbase_node, arc_ends):
+            forced += 1
         a = prv[best]
         c = nxt[best]
         if written < cap:
@@ -192,6 +252,8 @@ def _ear_clip(
         start = a
     a = prv[start]
     c = nxt[start]
+    if _side_tri(poly_v[a], poly_v[start], poly_v[c], varc, gid, nbase_node, arc_ends):
+        forced += 1
     if written < cap:
         r = obase + written
         out_tri[r, 0] = gid[poly_v[a]]
@@ -201,38 +263,46 @@ def _ear_clip(
         out_eid[r, 1] = leid[start]
         out_eid[r, 2] = leid[c]
     written += 1
-    return written, dbase
+    return written, dbase, forced
 
 
 @njit(cache=True)
 def tessellate(
-    F, FE, E, V2, edge_ptr, cross_sorted, t, node_bary, nbase_cross, nbase_node, nv_total,
-    tfaces, pptr, pu, pw, pid, tri_start, tri_cap, int_ptr, max_v, max_e,
-    out_tri, out_eid, piece_eid, fstatus, fpair,
+    F, FE, E, V2, edge_ptr, cross_sorted, t, cross_vid, node_bary, nbase_node, nv_total,
+    vertex_arc, cross_arc, node_arc, arc_ends, tfaces, pptr, pu, pw, pid, tri_start, tri_cap,
+    int_ptr, max_v, max_e, out_tri, out_eid, piece_eid, fstatus, fpair, fside,
 ):  # fmt: skip
     """Split every touched target face along its path pieces and triangulate the polygons.
 
     Parameters
     ----------
     F, FE, E, V2 : target mesh arrays (see :mod:`layoutopt.mesh`).
-    edge_ptr : (ne + 1,) CSR of crossings per target edge; ``cross_sorted`` (K,) flat crossing
-        ids by edge, ascending ``t`` within an edge.
-    t : (K,) crossing parameters; ``node_bary`` (N, 3) node barycentrics in their faces.
-    nbase_cross, nbase_node : overlay id of crossing 0 and of node 0; ``nv_total`` overlay vertices.
+    edge_ptr : (ne + 1,) CSR of the (not snapped) crossings per target edge; ``cross_sorted``
+        (K',) their flat crossing ids by edge, ascending ``t`` within an edge.
+    t, cross_vid : (K,) crossing parameters and overlay vertex ids, by flat crossing id.
+    node_bary : (N, 3) node barycentrics in their faces.
+    nbase_node : overlay id of node 0; ``nv_total`` overlay vertices.
+    vertex_arc, cross_arc, node_arc : (n,), (K,), (N,) the arc each target vertex (snapped
+        passages), crossing and node lies on: ``-1`` none, ``-2`` a layout corner, which lies on
+        the arcs ``a`` with ``arc_ends[a, 0]`` or ``arc_ends[a, 1]`` (first and last node) equal
+        to it.
     tfaces : (T,) touched target faces; pieces ``pptr[i]:pptr[i+1]`` lie in ``tfaces[i]``, from
-        overlay vertex ``pu`` to ``pw``, global piece id ``pid``.
+        overlay vertex ``pu`` to ``pw`` (a node, a crossing on a side or a corner), global piece id
+        ``pid``.
     tri_start, tri_cap : (T,) first output row and number of rows of each touched face;
         ``int_ptr`` (T + 1,) its inner edge ids.
     max_v, max_e : scratch sizes (local vertices, local edges).
     out_tri, out_eid : outputs, overlay faces and their edge ids (rows left unwritten stay -1).
     piece_eid : (P,) output, overlay edge id of each piece.
     fstatus, fpair : (T,), (T, 2) outputs, see the module docstring.
+    fside : (T,) output, triangles with their three vertices on one arc (see :func:`_ear_clip`).
     """
     g2l = np.full(nv_total, -1, np.int64)
     lx = np.empty(max_v)
     ly = np.empty(max_v)
     lgid = np.empty(max_v, np.int64)
     lmask = np.empty(max_v, np.int64)
+    lvarc = np.empty(max_v, np.int64)
     parent = np.empty(max_v, np.int64)
     vptr = np.empty(max_v + 1, np.int64)
     vcur = np.empty(max_v, np.int64)
@@ -262,6 +332,7 @@ def tessellate(
             lx[nvl] = V2[f, i, 0]
             ly[nvl] = V2[f, i, 1]
             lmask[nvl] = (1 << i) | (1 << ((i + 2) % 3))
+            lvarc[nvl] = vertex_arc[a]
             g2l[a] = nvl
             corner = nvl
             nvl += 1
@@ -278,11 +349,12 @@ def tessellate(
                 else:
                     k = cross_sorted[s0 + nc - 1 - r]
                     s = 1.0 - t[k]
-                g = nbase_cross + k
+                g = cross_vid[k]
                 lgid[nvl] = g
                 lx[nvl] = V2[f, i, 0] + s * dx
                 ly[nvl] = V2[f, i, 1] + s * dy
                 lmask[nvl] = 1 << i
+                lvarc[nvl] = cross_arc[k]
                 g2l[g] = nvl
                 nvl += 1
             for r in range(nc + 1):
@@ -296,7 +368,12 @@ def tessellate(
         dcur = int_ptr[fi]
         for j in range(pptr[fi], pptr[fi + 1]):
             for g in (pu[j], pw[j]):
-                if g2l[g] < 0:
+                if g2l[g] < 0 and g < nbase_node:
+                    # a corner or crossing that is not on this face's boundary: bad input
+                    if fstatus[fi] == STATUS_OK:
+                        fstatus[fi] = STATUS_DEGENERATE
+                    g2l[g] = 0
+                elif g2l[g] < 0:
                     nd = g - nbase_node
                     lgid[nvl] = g
                     lx[nvl] = (
@@ -310,6 +387,7 @@ def tessellate(
                         + node_bary[nd, 2] * V2[f, 2, 1]
                     )
                     lmask[nvl] = 0
+                    lvarc[nvl] = node_arc[nd]
                     g2l[g] = nvl
                     nvl += 1
             ea[nel] = g2l[pu[j]]
@@ -445,14 +523,19 @@ def tessellate(
                     fstatus[fi] = STATUS_DEGENERATE
                 if m < 3:
                     continue
-            written, dcur = _ear_clip(
-                m, poly_v, poly_e, lx, ly, lmask, lgid, nxt, prv, leid, tri_start[fi], cap,
-                written, dcur, out_tri, out_eid,
+            written, dcur, forced = _ear_clip(
+                m, poly_v, poly_e, lx, ly, lmask, lvarc, lgid, nbase_node, arc_ends, nxt, prv,
+                leid, tri_start[fi], cap, written, dcur, out_tri, out_eid,
             )  # fmt: skip
+            fside[fi] += forced
         if (written != cap or dcur != int_ptr[fi + 1]) and fstatus[fi] == STATUS_OK:
             fstatus[fi] = STATUS_COUNT
         for v in range(nvl):
             g2l[lgid[v]] = -1
+        for j in range(pptr[fi], pptr[fi + 1]):
+            # endpoints of bad input that never became local vertices
+            g2l[pu[j]] = -1
+            g2l[pw[j]] = -1
 
 
 @njit(cache=True)

@@ -9,16 +9,39 @@ graph are walked (next half-edge by angular order) and triangulated by ear clipp
 is one overlay vertex shared by both faces of its edge, so the overlay is a manifold mesh of the
 surface's topology. The per-face work runs in numba (:mod:`layoutopt._overlay_kernels`).
 
+*Vertex passages.* Where a path passes through a (saddle) target vertex ``v`` the geodesic engine
+reports the crossings of the edges at ``v`` on the sleeve's side, ``T_EPS`` off ``v`` and flagged
+with ``v`` (``vertex``, ``docs/contracts.md``). Kept as crossings they leave ``v`` about 1e-11
+from the arc, with slivers of area ratio 1e-18 around it that ruin the harmonic map of the patch
+(Laplacian condition about 1e10). So :func:`build` snaps every such run of crossings onto ``v``:
+the overlay vertex is ``v`` itself (a constant ``MESH_VERTEX``), the pieces inside the fan of the
+passage have length zero and disappear (those faces stay whole), and the pieces next to it run
+from a crossing or node to the face corner ``v``. A piece between two passages (or a passage and
+a crossing of an edge at it) runs along a target edge: it is that target edge (piece), not part of
+a face's arrangement. Two passages at one vertex mean that the arcs touch there: invalid. One
+exception: a node that sits on a target vertex (a cage corner placed there and pushed
+``INSIDE_EPS`` into a face) starts several of its segments with a run at that vertex; snapped,
+their first pieces would coincide, so such runs stay crossings.
+
+*Side faces.* A triangle whose three vertices lie on one arc lies on one side of its patch and
+maps onto a segment of the rectangle's edge in the harmonic map (zero uv area; the distortion
+energy leaves it out). The ear clipping clips such ears only when a polygon leaves no other ear
+(never inserting Steiner points), and :func:`side_faces` / ``stats`` report the ones left: a
+polygon that is such a triangle by itself, e.g. where a sample node lies next to a target edge
+whose two ends are vertex passages of its arc.
+
 Patches are the regions of a flood fill across non-arc edges, each named by the patch on the left
 of its bounding arcs (``docs/contracts.md``). An embedding is valid when no two arcs meet away from
 their shared nodes, the cyclic order of arcs at every corner is the layout's rotation, and the
 regions are the layout's patches, one to one, each a disk. :func:`build` never raises on an invalid
 embedding: it reports the first failure in :attr:`Overlay.reason`, one line, in this order:
-malformed input, crossing arcs, a failed tessellation, cyclic order, region count, region labels,
-disks.
+malformed input, crossing arcs (inside a target face, then along a target edge), touching arcs
+(two passages at one target vertex), a failed tessellation, cyclic order, region count, region
+labels, disks.
 
-Overlay vertices are numbered target vertices first (``n``), then crossings in flat order (``K``),
-then nodes (``N``): ``vref`` is the index inside each block.
+Overlay vertices are numbered target vertices first (``n``), then the ``K'`` crossings that are not
+snapped onto a target vertex, in flat order, then nodes (``N``): ``vref`` is the target vertex id,
+the flat crossing index (into the ``K`` crossings given to :func:`build`) and the node id.
 """
 
 from __future__ import annotations
@@ -50,15 +73,19 @@ class Overlay:
     F : (nf, 3) int64
         Faces, counter-clockwise seen from outside like the target mesh, grouped by target face.
     vkind, vref : (nv,) int64
-        Vertex provenance: ``0`` target vertex, ``1`` crossing (flat crossing index), ``2`` node.
+        Vertex provenance: ``0`` target vertex, ``1`` crossing (flat crossing index; snapped vertex
+        passages are target vertices and have none), ``2`` node.
     face_of_target : (nf,) int64
         Target face containing each overlay face.
     face_edges : (nf, 3) int64
         Overlay edge id of local edge ``i`` (``F[f, i] -> F[f, (i + 1) % 3]``) of each face.
     arc_edges : (na, 2) int64
-        Overlay edges along the arcs, directed like their segment, in segment order.
+        Overlay edges along the arcs, directed like their segment, in segment order (one per face a
+        segment runs through; none inside the fan of a snapped vertex passage).
     arc_edge_segment, arc_edge_id, arc_edge_face : (na,) int64
-        Segment, overlay edge id and target face of each arc edge.
+        Segment, overlay edge id and target face of each arc edge (a piece that runs along a
+        target edge has that edge's piece id, below ``ne + K'``; ``-1`` where another arc crosses
+        it there, in an invalid overlay).
     patch_of_face : (nf,) int64
         Layout patch of each face, ``-1`` where the embedding is invalid and no label applies.
     corner_mask : (nv,) bool
@@ -70,7 +97,11 @@ class Overlay:
     reason : str
         Empty when valid, else one line naming the failure and where it is.
     stats : dict
-        Counts: vertices, faces, touched target faces, crossings, tiny and flipped faces.
+        Counts: vertices, faces, touched target faces, crossings (overlay vertices), tiny and
+        flipped faces, the smallest area ratio to the target face; ``snapped_crossings``,
+        ``vertex_passages``, ``passages_at_nodes`` (runs kept as crossings, see the module
+        docstring), ``pieces_along_edges``; ``side_faces`` (faces with their three vertices on
+        one arc, left where the ear clipping found no other ear; :func:`side_faces` lists them).
     """
 
     V: np.ndarray
@@ -132,6 +163,7 @@ def build(
     offsets: np.ndarray,
     edges: np.ndarray,
     t: np.ndarray,
+    vertex: np.ndarray | None = None,
 ) -> Overlay:
     """Overlay of an embedded layout: tessellation, provenance, patches and validity.
 
@@ -140,8 +172,8 @@ def build(
     mesh : TriMesh
         Target surface.
     layout : Layout
-        Uses ``num_nodes``, ``segments (S, 2)``, ``segment_arc (S,)``, ``arcs``, ``patches`` and
-        ``rotation`` (``docs/contracts.md``).
+        Uses ``num_nodes``, ``is_corner``, ``segments (S, 2)``, ``segment_arc (S,)``, ``arcs``,
+        ``patches`` and ``rotation`` (``docs/contracts.md``).
     nodes : SurfacePoints
         ``N = layout.num_nodes`` node positions, strictly inside their faces.
     offsets : (S + 1,) int
@@ -151,6 +183,10 @@ def build(
         Crossed target edges.
     t : (K,) float
         Crossing parameters in ``(0, 1)``: the point ``(1 - t) V[E[e, 0]] + t V[E[e, 1]]``.
+    vertex : (K,) int, optional
+        Vertex passages (:attr:`PathSet.vertex`): a crossing with ``vertex[k] >= 0`` stands for
+        the path passing through that target vertex, an end of ``edges[k]``. It is snapped onto
+        the vertex (see the module docstring); ``None`` snaps nothing.
 
     Returns
     -------
@@ -160,7 +196,7 @@ def build(
         target mesh itself, without arcs.
     """
     try:
-        P = _Pieces(mesh, layout, nodes, offsets, edges, t)
+        P = _Pieces(mesh, layout, nodes, offsets, edges, t, vertex)
     except _Malformed as exc:
         return _bare_overlay(mesh, layout, f"malformed input: {exc}")
     return _assemble(mesh, layout, nodes, P)
@@ -170,11 +206,16 @@ def build(
 class _Pieces:
     """Path pieces (one straight piece per face a segment passes through), checked for consistency.
 
-    Segment ``s`` has ``cnt[s] + 1`` pieces, ids ``pstart[s] ..``; piece ``j`` runs from overlay
-    vertex ``pu`` to ``pw`` inside target face ``pface``.
+    Segment ``s`` has ``cnt[s] + 1`` raw pieces, one per sleeve face. With vertex passages snapped
+    onto their vertices, the pieces inside the fan of a passage have length zero and are dropped;
+    the others are kept, in segment order: piece ``j`` runs from overlay vertex ``pu`` to ``pw``
+    inside target face ``pface``, and ``first[s]`` / ``last[s]`` are the pieces at the segment's
+    nodes (never dropped, nodes are strictly inside faces). Pieces with ``along >= 0`` run along
+    that target edge (both ends on it); they are target-edge pieces of the overlay, not part of
+    any face's arrangement.
     """
 
-    def __init__(self, mesh, layout, nodes, offsets, edges, t):
+    def __init__(self, mesh, layout, nodes, offsets, edges, t, vertex):
         n, m, ne = mesh.num_vertices, mesh.num_faces, mesh.num_edges
         segments = np.asarray(layout.segments)
         if segments.ndim != 2 or segments.shape[1] != 2 or segments.dtype.kind not in "iu":
@@ -207,7 +248,26 @@ class _Pieces:
         offsets = offsets.astype(np.int64)
         edges = edges.astype(np.int64)
         segments = segments.astype(np.int64)
+        kseg = np.repeat(np.arange(S), np.diff(offsets))
+        if vertex is None:
+            vertex = -np.ones(K, np.int64)
+        else:
+            vertex = np.asarray(vertex)
+            if vertex.shape != (K,) or (K and vertex.dtype.kind not in "iu"):
+                raise _Malformed(f"vertex has shape {vertex.shape}, expected ({K},) int")
+            vertex = vertex.astype(np.int64)
+            if K and (vertex.min() < -1 or vertex.max() >= n):
+                raise _Malformed(f"a vertex passage is outside -1..{n - 1}")
+            flagged = np.flatnonzero(vertex >= 0)
+            off_edge = ~(mesh.E[edges[flagged]] == vertex[flagged, None]).any(axis=1)
+            if off_edge.any():
+                k = int(flagged[np.flatnonzero(off_edge)[0]])
+                raise _Malformed(
+                    f"segment {kseg[k]}: its crossing {k - offsets[kseg[k]]} passes through target "
+                    f"vertex {vertex[k]}, which is not an end of its edge {edges[k]}"
+                )
 
+        # ---- raw pieces (one per sleeve face) and their faces, which checks the sleeves
         cnt = np.diff(offsets)
         pstart = offsets[:-1] + np.arange(S)
         pseg = np.repeat(np.arange(S), cnt + 1)
@@ -215,10 +275,6 @@ class _Pieces:
         first, last = j == 0, j == cnt[pseg]
         kprev, knext = offsets[pseg] + j - 1, offsets[pseg] + j
         a, b = segments[pseg, 0], segments[pseg, 1]
-        nbase_node = n + K
-        self.pu = np.where(first, nbase_node + a, n + kprev)
-        self.pw = np.where(last, nbase_node + b, n + knext)
-
         EF = mesh.EF
         pface = np.where(first, nodes.face[a], nodes.face[b])
         single = first & last
@@ -243,7 +299,6 @@ class _Pieces:
                     f"{e1[i]} and {e2[i]} do not bound one face"
                 )
             pface[mid] = common
-        kseg = np.repeat(np.arange(S), cnt)
         before = pface[np.arange(K) + kseg]
         after = pface[np.arange(K) + kseg + 1]
         ef = EF[edges]
@@ -257,30 +312,165 @@ class _Pieces:
                 f"segment {s}: its crossing {k - offsets[s]} on target edge {edges[k]} does not "
                 f"join its faces {before[k]} and {after[k]}"
             )
+
+        # ---- vertex passages: runs of crossings flagged with one vertex, in one segment
+        flagged = vertex >= 0
+        any_flagged = bool(flagged.any())
+        same_prev = np.r_[
+            False, flagged[1:] & (vertex[1:] == vertex[:-1]) & (kseg[1:] == kseg[:-1])
+        ]
+        same_next = np.r_[same_prev[1:], False]
+        run_start = np.flatnonzero(flagged & ~same_prev)
+        run_end = np.flatnonzero(flagged & ~same_next)
+        run_of = np.cumsum(flagged & ~same_prev) - 1  # run of each flagged crossing
+        rv, rs = vertex[run_start], kseg[run_start]
+        # A node that sits on a target vertex (a cage corner placed there, pushed INSIDE_EPS into
+        # a face) starts several segments with a run at that vertex. Snapped, their first pieces
+        # would coincide; these runs stay crossings, T_EPS off the vertex.
+        at_a = run_start == offsets[rs]
+        at_b = run_end == offsets[rs + 1] - 1
+        key = np.concatenate(
+            [segments[rs[at_a], 0] * n + rv[at_a], segments[rs[at_b], 1] * n + rv[at_b]]
+        )
+        key_run = np.concatenate([np.flatnonzero(at_a), np.flatnonzero(at_b)])
+        _, inv, kcount = np.unique(key, return_inverse=True, return_counts=True)
+        node_at_vertex = np.zeros(len(run_start), bool)
+        node_at_vertex[key_run[kcount[inv] > 1]] = True
+        self.runs_at_nodes = int(node_at_vertex.sum())
+
+        # ---- overlay vertices: snapped crossings are their target vertex
+        snapped = flagged.copy()
+        snapped[flagged] = ~node_at_vertex[run_of[flagged]]
+        kept_cross = np.flatnonzero(~snapped)
+        K1 = len(kept_cross)
+        cross_vid = np.where(snapped, vertex, n + np.cumsum(~snapped) - 1)
+        nbase_node = n + K1
+        # index K (one past the end) stands for "no crossing" at the ends of a segment
+        cvx = np.append(cross_vid, -1)
+        pu = np.where(first, nbase_node + a, cvx[kprev])
+        pw = np.where(last, nbase_node + b, cvx[knext])
+        keep = np.flatnonzero(pu != pw)  # pieces inside a passage's fan have length zero
+        new_id = np.cumsum(pu != pw) - 1
+        self.first = new_id[pstart]
+        self.last = new_id[pstart + cnt]
+        pu, pw, pseg, pface = pu[keep], pw[keep], pseg[keep], pface[keep]
+
+        # ---- each target vertex carries at most one snapped passage, else the arcs touch there
+        live = np.flatnonzero(~node_at_vertex)
+        order = live[np.lexsort((live, rv[live]))]
+        dup = np.flatnonzero(rv[order[1:]] == rv[order[:-1]])
+        self.touch = None
+        if len(dup):
+            i = dup[0]
+            self.touch = (int(rv[order[i]]), int(rs[order[i]]), int(rs[order[i + 1]]))
+
+        # ---- pieces along a target edge: both ends on one side of their face
+        self.along = -np.ones(len(pu), np.int64)
+        if any_flagged:
+            self._find_along(mesh, edges, pu, pw, pface, kept_cross, nbase_node)
+
         self.segments, self.offsets, self.edges, self.t = segments, offsets, edges, t
-        self.cnt, self.pstart, self.pseg, self.pface = cnt, pstart, pseg, pface
-        self.n, self.K, self.N, self.S = n, K, N, S
+        self.vertex, self.snapped, self.kept_cross, self.kseg = vertex, snapped, kept_cross, kseg
+        self.cross_vid, self.nbase_node = cross_vid, nbase_node
+        self.pu, self.pw, self.pseg, self.pface = pu, pw, pseg, pface
+        self.n, self.K, self.K1, self.N, self.S = n, K, K1, N, S
+
+    def _find_along(self, mesh, edges, pu, pw, pface, kept_cross, nbase_node):
+        """Set :attr:`along` for pieces whose ends are two face corners, or a corner and a
+        crossing of an edge at it (only snapped passages put pieces' ends on corners)."""
+        n, K1, E = mesh.num_vertices, len(kept_cross), mesh.E
+        is_v_u, is_v_w = pu < n, pw < n
+        is_c_u = ~is_v_u & (pu < nbase_node)
+        is_c_w = ~is_v_w & (pw < nbase_node)
+        flat_u = kept_cross[np.clip(pu - n, 0, max(K1 - 1, 0))] if K1 else np.zeros_like(pu)
+        flat_w = kept_cross[np.clip(pw - n, 0, max(K1 - 1, 0))] if K1 else np.zeros_like(pw)
+        along = self.along
+        vv = np.flatnonzero(is_v_u & is_v_w)
+        if len(vv):
+            fe = mesh.FE[pface[vv]]
+            ends = E[fe]
+            u, w = pu[vv, None], pw[vv, None]
+            hit = ((ends[..., 0] == u) & (ends[..., 1] == w)) | (
+                (ends[..., 0] == w) & (ends[..., 1] == u)
+            )
+            along[vv] = fe[np.arange(len(vv)), np.argmax(hit, axis=1)]
+        for v_end, c_end, flat, vid in (
+            (is_v_u, is_c_w, flat_w, pu),
+            (is_v_w, is_c_u, flat_u, pw),
+        ):
+            vc = np.flatnonzero(v_end & c_end)
+            e = edges[flat[vc]]
+            on = (E[e] == vid[vc, None]).any(axis=1)
+            along[vc[on]] = e[on]
 
 
 # ---------------------------------------------------------------------------- assembly
 def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overlay:
-    n, K, N = P.n, P.K, P.N
+    n, K1, N = P.n, P.K1, P.N
     m, ne = mesh.num_faces, mesh.num_edges
-    FE = mesh.FE
+    FE, E = mesh.FE, mesh.E
+    arc_of_seg = np.asarray(layout.segment_arc, np.int64)
+    npieces = len(P.pu)
+    # the arc each overlay vertex lies on (-1 none, -2 a corner), for the side-face rule
+    cross_arc = arc_of_seg[P.kseg]
+    vertex_arc = -np.ones(n, np.int64)
+    vertex_arc[P.vertex[P.snapped]] = cross_arc[P.snapped]
+    # a sample lies on the arc of its segments, a corner on the arcs that start or end there
+    # (segments run arc by arc, in arc order)
+    node_arc = -np.ones(N, np.int64)
+    node_arc[P.segments[:, 0]] = arc_of_seg
+    node_arc[P.segments[:, 1]] = arc_of_seg
+    node_arc[np.asarray(layout.is_corner, bool)] = -2
+    num_arcs = len(layout.arcs)
+    first_seg = np.searchsorted(arc_of_seg, np.arange(num_arcs))
+    last_seg = np.searchsorted(arc_of_seg, np.arange(num_arcs), side="right") - 1
+    arc_ends = np.stack([P.segments[first_seg, 0], P.segments[last_seg, 1]], axis=1)
 
-    ncross = np.bincount(P.edges, minlength=ne)
+    # ---- target edges split at the crossings that stay crossings
+    kc = P.kept_cross
+    ncross = np.bincount(P.edges[kc], minlength=ne)
     edge_ptr = np.zeros(ne + 1, np.int64)
     np.cumsum(ncross, out=edge_ptr[1:])
-    cross_sorted = np.lexsort((P.t, P.edges)).astype(np.int64)
+    cross_sorted = kc[np.lexsort((P.t[kc], P.edges[kc]))].astype(np.int64)
     c_f = ncross[FE].sum(axis=1)
+
+    # ---- pieces along target edges are target-edge pieces: the one between their two ends
+    piece_eid = np.full(npieces, -1, np.int64)
+    run_clash = None
+    alg = np.flatnonzero(P.along >= 0)
+    if len(alg):
+        e = P.along[alg]
+        rank = np.empty(P.K, np.int64)
+        rank[cross_sorted] = np.arange(K1) - edge_ptr[P.edges[cross_sorted]]
+
+        def position(vid):
+            # 0 at E[e, 0], r + 1 at the edge's r-th crossing, ncross + 1 at E[e, 1]
+            at_v = vid < n
+            k = P.kept_cross[np.where(at_v, 0, vid - n)] if K1 else np.zeros_like(vid)
+            return np.where(at_v, np.where(vid == E[e, 0], 0, ncross[e] + 1), rank[k] + 1)
+
+        pu_pos, pw_pos = position(P.pu[alg]), position(P.pw[alg])
+        lo = np.minimum(pu_pos, pw_pos)
+        gap = np.abs(pu_pos - pw_pos) != 1
+        if gap.any():
+            # another arc crosses the target edge between the piece's ends
+            i = int(np.flatnonzero(gap)[0])
+            other = cross_sorted[edge_ptr[e[i]] + lo[i]]
+            run_clash = (int(P.pseg[alg[i]]), int(P.kseg[other]), int(P.pface[alg[i]]))
+        eid = edge_ptr[e] + e + lo
+        piece_eid[alg[~gap]] = eid[~gap]
+
+    # ---- faces split by inner pieces (or whose sides hold crossings)
     used = np.zeros(N, bool)
     used[P.segments.ravel()] = True
     k_f = np.bincount(nodes.face[used], minlength=m)
-
-    porder = np.argsort(P.pface, kind="stable")
-    tfaces, pcount = np.unique(P.pface[porder], return_counts=True)
+    inner = np.flatnonzero(P.along < 0)
+    porder = inner[np.argsort(P.pface[inner], kind="stable")]
     touched = np.zeros(m, bool)
-    touched[tfaces] = True
+    touched[P.pface[inner]] = True
+    touched |= c_f > 0
+    tfaces = np.flatnonzero(touched)
+    pcount = np.bincount(P.pface[inner], minlength=m)[tfaces]
     # A valid arrangement in a face with c crossings on its sides and k nodes inside is a
     # triangulated disk: 1 + c + 2k triangles and c + 3k inner edges (Euler).
     ntri = np.where(touched, 1 + c_f + 2 * k_f, 1)
@@ -297,38 +487,41 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
     ninner = c_f[tfaces] + 3 * k_f[tfaces]
     int_ptr = np.zeros(len(tfaces) + 1, np.int64)
     np.cumsum(ninner, out=int_ptr[1:])
-    int_ptr += ne + K
+    int_ptr += ne + K1
     n_edges = int(int_ptr[-1])
     pptr = np.zeros(len(tfaces) + 1, np.int64)
     np.cumsum(pcount, out=pptr[1:])
     nb_f = 3 + c_f[tfaces]
     max_v = int((nb_f + k_f[tfaces]).max(initial=3))
     max_e = int((nb_f + pcount + k_f[tfaces]).max(initial=3))
-    piece_eid = np.full(K + P.S, -1, np.int64)
     fstatus = np.zeros(len(tfaces), np.int64)
     fpair = -np.ones((len(tfaces), 2), np.int64)
+    fside = np.zeros(len(tfaces), np.int64)
     kern.tessellate(
-        mesh.F, FE, mesh.E, mesh.V2, edge_ptr, cross_sorted, P.t, nodes.bary, n, n + K, n + K + N,
+        mesh.F, FE, E, mesh.V2, edge_ptr, cross_sorted, P.t, P.cross_vid, nodes.bary,
+        P.nbase_node, P.nbase_node + N, vertex_arc, cross_arc, node_arc, arc_ends,
         tfaces.astype(np.int64), pptr, P.pu[porder], P.pw[porder], porder.astype(np.int64),
-        tri_ptr[tfaces], ntri[tfaces], int_ptr, max_v, max_e, tri, teid, piece_eid, fstatus, fpair,
+        tri_ptr[tfaces], ntri[tfaces], int_ptr, max_v, max_e, tri, teid, piece_eid, fstatus,
+        fpair, fside,
     )  # fmt: skip
     face_of_target = np.repeat(np.arange(m), ntri)
     written = tri[:, 0] >= 0
     if not written.all():
         tri, teid, face_of_target = tri[written], teid[written], face_of_target[written]
 
-    E = mesh.E
+    kt = P.t[kc]
     V = np.concatenate(
         [
             mesh.V,
-            (1.0 - P.t)[:, None] * mesh.V[E[P.edges, 0]] + P.t[:, None] * mesh.V[E[P.edges, 1]],
+            (1.0 - kt)[:, None] * mesh.V[E[P.edges[kc], 0]]
+            + kt[:, None] * mesh.V[E[P.edges[kc], 1]],
             nodes.positions(mesh),
         ]
     )
-    vkind = np.repeat(np.array([MESH_VERTEX, CROSSING, NODE]), [n, K, N])
-    vref = np.concatenate([np.arange(n), np.arange(K), np.arange(N)])
+    vkind = np.repeat(np.array([MESH_VERTEX, CROSSING, NODE]), [n, K1, N])
+    vref = np.concatenate([np.arange(n), kc, np.arange(N)])
     corner_mask = np.zeros(len(V), bool)
-    corner_mask[n + K :] = np.asarray(layout.is_corner, bool)
+    corner_mask[P.nbase_node :] = np.asarray(layout.is_corner, bool)
     num_patches = len(layout.patches)
     ov = Overlay(
         V=V,
@@ -348,13 +541,26 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
         is_valid=False,
         reason="",
     )
-    ov.stats = _stats(mesh, ov, len(tfaces), K)
+    # side faces: the kernel counts the ones it had to write; a target face left whole is one
+    # when its three corners are vertex passages of one arc
+    va = vertex_arc[mesh.F[untouched]]
+    whole_side = int(((va[:, 0] >= 0) & (va[:, 0] == va[:, 1]) & (va[:, 0] == va[:, 2])).sum())
+    ov.stats = _stats(mesh, ov, len(tfaces), K1, P, int(fside.sum()) + whole_side)
 
     bad = np.flatnonzero(fstatus != kern.STATUS_OK)
     crossing = np.flatnonzero(fstatus == kern.STATUS_CROSSING)
     if len(crossing):
         i = crossing[0]
-        ov.reason = _crossing_reason(layout, P, int(tfaces[i]), *fpair[i])
+        s1, s2 = (int(P.pseg[q]) for q in fpair[i])
+        ov.reason = _crossing_reason(layout, s1, s2, f"in target face {tfaces[i]}")
+        return ov
+    if run_clash is not None:
+        s1, s2, face = run_clash
+        ov.reason = _crossing_reason(layout, s1, s2, f"on a side of target face {face}")
+        return ov
+    if P.touch is not None:
+        v, s1, s2 = P.touch
+        ov.reason = _touch_reason(layout, v, s1, s2)
         return ov
     if len(bad):
         ov.reason = (
@@ -396,11 +602,18 @@ def _bare_overlay(mesh: TriMesh, layout, reason: str) -> Overlay:
     return ov
 
 
-def _stats(mesh: TriMesh, ov: Overlay, touched: int, crossings: int) -> dict:
+def _stats(
+    mesh: TriMesh,
+    ov: Overlay,
+    touched: int,
+    crossings: int,
+    P: _Pieces | None = None,
+    side: int = 0,
+) -> dict:
     tiny, flipped, min_ratio = kern.face_stats(
         ov.V, ov.F, ov.face_of_target, mesh.face_areas, mesh.face_normals, TINY_AREA_RATIO
     )
-    return {
+    out = {
         "vertices": ov.num_vertices,
         "faces": ov.num_faces,
         "touched_faces": touched,
@@ -408,25 +621,80 @@ def _stats(mesh: TriMesh, ov: Overlay, touched: int, crossings: int) -> dict:
         "tiny_faces": int(tiny),
         "flipped_faces": int(flipped),
         "min_area_ratio": float(min(min_ratio, 1.0)),
+        "snapped_crossings": 0,
+        "vertex_passages": 0,
+        "passages_at_nodes": 0,
+        "pieces_along_edges": 0,
+        "side_faces": side,
     }
+    if P is not None:
+        out["snapped_crossings"] = int(P.snapped.sum())
+        out["passages_at_nodes"] = P.runs_at_nodes
+        out["vertex_passages"] = int(np.count_nonzero(ov.vkind[ov.arc_edges[:, 1]] == MESH_VERTEX))
+        out["pieces_along_edges"] = int(np.count_nonzero(P.along >= 0))
+    return out
+
+
+def side_faces(ov: Overlay, layout) -> np.ndarray:
+    """Overlay faces whose three vertices lie on one arc (corners count on each of their arcs).
+
+    Such a face lies on one side of its patch and maps onto a segment of the rectangle's edge in
+    the harmonic map (zero uv area, see :mod:`layoutopt.energy.distortion`). The triangulation
+    avoids them where a polygon leaves a choice; ``stats["side_faces"]`` counts the ones left
+    (this function finds them from the arcs alone, for checks and reports).
+    """
+    if not len(ov.arc_edges):
+        return np.zeros(0, np.int64)
+    na = len(layout.arcs)
+    arc = np.asarray(layout.segment_arc, np.int64)[ov.arc_edge_segment]
+    # sorted codes vertex * na + arc of every (vertex, arc it lies on)
+    code = np.unique(np.concatenate([ov.arc_edges[:, 0] * na + arc, ov.arc_edges[:, 1] * na + arc]))
+    on_arc = np.zeros(ov.num_vertices, bool)
+    on_arc[code // na] = True
+    cand = np.flatnonzero(on_arc[ov.F].all(axis=1))
+    if not len(cand):
+        return cand
+    v0 = ov.F[cand, 0]
+    lo = np.searchsorted(code, v0 * na)
+    cnt = np.searchsorted(code, (v0 + 1) * na) - lo
+    face = np.repeat(cand, cnt)
+    a = code[np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum())] % na
+
+    def has(v):
+        q = v * na + a
+        pos = np.minimum(np.searchsorted(code, q), len(code) - 1)
+        return code[pos] == q
+
+    return np.unique(face[has(ov.F[face, 1]) & has(ov.F[face, 2])])
 
 
 # ---------------------------------------------------------------------------- validity
-def _crossing_reason(layout, P: _Pieces, face: int, p1: int, p2: int) -> str:
-    s1, s2 = int(P.pseg[p1]), int(P.pseg[p2])
+def _crossing_reason(layout, s1: int, s2: int, where: str) -> str:
     a1, a2 = int(layout.segment_arc[s1]), int(layout.segment_arc[s2])
     if s1 == s2:
-        return f"arcs cross: segment {s1} (arc {a1}) crosses itself in target face {face}"
+        return f"arcs cross: segment {s1} (arc {a1}) crosses itself {where}"
     if a1 == a2:
         return (
             f"arcs cross: arc {a1} crosses itself (segments {min(s1, s2)} and {max(s1, s2)}) "
-            f"in target face {face}"
+            f"{where}"
         )
     if s1 > s2:
         s1, s2, a1, a2 = s2, s1, a2, a1
-    return (
-        f"arcs cross: segments {s1} (arc {a1}) and {s2} (arc {a2}) intersect in target face {face}"
-    )
+    return f"arcs cross: segments {s1} (arc {a1}) and {s2} (arc {a2}) intersect {where}"
+
+
+def _touch_reason(layout, v: int, s1: int, s2: int) -> str:
+    """Two vertex passages at one target vertex: the arcs touch (or cross) there."""
+    a1, a2 = int(layout.segment_arc[s1]), int(layout.segment_arc[s2])
+    if s1 > s2:
+        s1, s2, a1, a2 = s2, s1, a2, a1
+    if s1 == s2:
+        return f"arcs touch: segment {s1} (arc {a1}) passes through target vertex {v} twice"
+    if a1 == a2:
+        return (
+            f"arcs touch: arc {a1} passes through target vertex {v} twice (segments {s1} and {s2})"
+        )
+    return f"arcs touch: segments {s1} (arc {a1}) and {s2} (arc {a2}) both pass through target vertex {v}"
 
 
 def _rotation_reason(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> str:
@@ -443,21 +711,26 @@ def _rotation_reason(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) ->
     if not (starts_here | (ends[:, 1] == flat_c)).all():
         i = int(np.flatnonzero(~(starts_here | (ends[:, 1] == flat_c)))[0])
         return f"malformed layout: rotation of corner {flat_c[i]} lists segment {flat_seg[i]}"
-    piece = np.where(starts_here, P.pstart[flat_seg], P.pstart[flat_seg] + P.cnt[flat_seg])
+    piece = np.where(starts_here, P.first[flat_seg], P.last[flat_seg])
     other = np.where(starts_here, P.pw[piece], P.pu[piece])
     face = nodes.face[flat_c]
     node_xy = nodes.local2d(mesh)
     o2 = np.empty((len(flat_c), 2))
-    at_node = other >= P.n + P.K
-    o2[at_node] = node_xy[other[at_node] - P.n - P.K]
-    k = other[~at_node] - P.n
-    e, f = P.edges[k], face[~at_node]
-    Ff = mesh.F[f]
-    i0 = np.argmax(Ff == mesh.E[e, 0][:, None], axis=1)
-    i1 = np.argmax(Ff == mesh.E[e, 1][:, None], axis=1)
-    V2f = mesh.V2[f]
-    r = np.arange(len(f))
-    o2[~at_node] = (1.0 - P.t[k])[:, None] * V2f[r, i0] + P.t[k][:, None] * V2f[r, i1]
+    r = np.arange(len(face))
+    V2f = mesh.V2[face]
+    Ff = mesh.F[face]
+    # the first piece ends at a node, a crossing on a side of the corner's face or a face corner
+    at_node = other >= P.nbase_node
+    at_vertex = other < P.n
+    at_cross = ~at_node & ~at_vertex
+    o2[at_node] = node_xy[other[at_node] - P.nbase_node]
+    iv = np.argmax(Ff == other[:, None], axis=1)
+    o2[at_vertex] = V2f[r, iv][at_vertex]
+    k = P.kept_cross[other[at_cross] - P.n]
+    e, rc = P.edges[k], r[at_cross]
+    i0 = np.argmax(Ff[rc] == mesh.E[e, 0][:, None], axis=1)
+    i1 = np.argmax(Ff[rc] == mesh.E[e, 1][:, None], axis=1)
+    o2[at_cross] = (1.0 - P.t[k])[:, None] * V2f[rc, i0] + P.t[k][:, None] * V2f[rc, i1]
     d = o2 - node_xy[flat_c]
     grp = np.repeat(np.arange(len(corners)), lens)
     measured = flat_seg[np.lexsort((np.arctan2(d[:, 1], d[:, 0]), grp))]

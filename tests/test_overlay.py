@@ -7,6 +7,9 @@ straight inside every face:
   straight lines of the chart, traced face by face;
 * convex meshes around the origin (sphere, subdivided box): cuts by planes through the origin,
   which is how the cube's edges project centrally onto the surface.
+
+The last sections use real embeddings (cages from :mod:`layoutopt.init`, geodesic paths with
+vertex passages) and the distortion energy on their overlays.
 """
 
 from __future__ import annotations
@@ -290,8 +293,12 @@ def assert_manifold(V, F, chi):
     assert nv - len(codes) + len(F) == chi
 
 
-def check_overlay(mesh, ov, nodes, offsets, edges, t, chi):
-    """Area, containment, provenance, manifoldness and arc-edge chains of an overlay."""
+def check_overlay(mesh, ov, nodes, offsets, edges, t, chi, vertex=None):
+    """Area, containment, provenance, manifoldness and arc-edge chains of an overlay.
+
+    With ``vertex`` (vertex passages), flagged crossings may be snapped: then they are no overlay
+    vertex and their segment's arc runs through the flagged target vertex.
+    """
     F, V = ov.F, ov.V
     A = face_areas(V, F)
     per_face = np.bincount(ov.face_of_target, weights=A, minlength=mesh.num_faces)
@@ -305,17 +312,31 @@ def check_overlay(mesh, ov, nodes, offsets, edges, t, chi):
     signed = np.einsum("ij,ij->i", cr, mesh.face_normals[ov.face_of_target])
     big = A > 1e-9 * mesh.face_areas[ov.face_of_target]
     assert (signed[big] > 0).all()
-    # provenance
+    # provenance: target vertices, the crossings that stay crossings (flat order), nodes
     n, K = mesh.num_vertices, len(edges)
-    np.testing.assert_array_equal(ov.vkind, np.repeat([0, 1, 2], [n, K, len(nodes)]))
+    K1 = int((ov.vkind == 1).sum())
+    np.testing.assert_array_equal(ov.vkind, np.repeat([0, 1, 2], [n, K1, len(nodes)]))
+    np.testing.assert_array_equal(ov.vref[:n], np.arange(n))
+    np.testing.assert_array_equal(ov.vref[n + K1 :], np.arange(len(nodes)))
+    kept = ov.vref[n : n + K1]
+    gone = np.setdiff1d(np.arange(K), kept)
+    assert (np.diff(kept) > 0).all()
+    if vertex is None:
+        assert len(gone) == 0
+    else:
+        assert (vertex[gone] >= 0).all(), "only vertex passages are snapped"
+        kseg = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+        on_arc = {(int(s), int(v)) for s, uv in zip(ov.arc_edge_segment, ov.arc_edges) for v in uv}
+        assert all((int(kseg[k]), int(vertex[k])) in on_arc for k in gone)
     np.testing.assert_array_equal(ov.V[:n], mesh.V)
-    E = mesh.E[edges]
+    E = mesh.E[edges[kept]]
+    tk = t[kept]
     np.testing.assert_allclose(
-        ov.V[n : n + K],
-        (1 - t)[:, None] * mesh.V[E[:, 0]] + t[:, None] * mesh.V[E[:, 1]],
+        ov.V[n : n + K1],
+        (1 - tk)[:, None] * mesh.V[E[:, 0]] + tk[:, None] * mesh.V[E[:, 1]],
         atol=1e-15,
     )
-    np.testing.assert_allclose(ov.V[n + K :], nodes.positions(mesh), atol=1e-15)
+    np.testing.assert_allclose(ov.V[n + K1 :], nodes.positions(mesh), atol=1e-15)
     assert_manifold(V, F, chi)
     # arc edges: overlay edges, chained from segments[s, 0] to segments[s, 1]
     nv = len(V)
@@ -323,6 +344,13 @@ def check_overlay(mesh, ov, nodes, offsets, edges, t, chi):
     dcodes = set((he[:, 0] * nv + he[:, 1]).tolist())
     ae = ov.arc_edges
     assert all(a * nv + b in dcodes and b * nv + a in dcodes for a, b in ae)
+    assert (ae[:, 0] != ae[:, 1]).all()
+    seg = ov.arc_edge_segment
+    assert (np.diff(seg) >= 0).all()
+    same = seg[1:] == seg[:-1]
+    np.testing.assert_array_equal(ae[1:, 0][same], ae[:-1, 1][same])
+    assert (ov.vkind[ae[np.r_[True, ~same], 0]] == 2).all()  # segments run node to node
+    assert (ov.vkind[ae[np.r_[~same, True], 1]] == 2).all()
     return A
 
 
@@ -366,6 +394,8 @@ def test_plane_tessellation_and_patches(nx, k, jitter):
     assert abs(area[outer] - (mesh.total_area + shoelace(corner[SCHLEGEL[outer]]))) < 1e-12
     assert ov.corner_mask.sum() == 8
     assert ov.stats["flipped_faces"] == 0
+    # straight arcs through their samples: no ear of three samples / crossings of one arc
+    assert ov.stats["side_faces"] == 0 == len(overlay.side_faces(ov, layout))
 
 
 def test_plane_case_exercises_shared_faces_and_edges():
@@ -390,6 +420,7 @@ def test_cube_layout_on_convex_mesh(which):
     np.testing.assert_array_equal(ov.patch_euler, np.ones(6))
     np.testing.assert_array_equal(ov.patch_loops, np.ones(6))
     assert_left_labels(ov, layout)
+    assert ov.stats["side_faces"] == 0 == len(overlay.side_faces(ov, layout))
     # Independent labels: the arcs are central projections of the rotated cube's edges, so a
     # face belongs to the cube face whose axis dominates its centroid in the cube's frame.
     C = ov.V[ov.F].mean(axis=1) @ rot.as_matrix()
@@ -514,6 +545,53 @@ def test_slivers_are_kept_and_counted():
         ).sum()
     )
     assert ov.reason.startswith("patch 5 is not a disk")
+
+
+def flag_passages(mesh, edges, t, tol=1e-11):
+    """Vertex passages the way the geodesic engine reports them: crossings closer than ``tol`` to
+    an end of their edge are flagged with that vertex and moved ``T_EPS`` off it."""
+    from layoutopt.geodesic import T_EPS
+
+    t = t.copy()
+    vertex = -np.ones(len(t), np.int64)
+    lo, hi = t < tol, t > 1 - tol
+    vertex[lo], vertex[hi] = mesh.E[edges[lo], 0], mesh.E[edges[hi], 1]
+    t[lo], t[hi] = T_EPS, 1 - T_EPS
+    return t, vertex
+
+
+def test_vertex_passage_is_snapped():
+    """The sliver case with its crossings next to the vertex flagged as a passage: the arc runs
+    through the vertex and the slivers are gone."""
+    mesh = TriMesh(*shapes.plane(6, 6))
+    UV = mesh.V[mesh.F][:, :, :2]
+    v = np.array([0.5, 0.5])
+    corner = schlegel_pos(0.2, 0.8, 0.35, 0.65) + [0.013, 0.0]
+    corner[4] = v + [-0.15, -0.05 - 1e-13]
+    corner[5] = v + [0.15, 0.05 - 1e-13]
+    polys, recipe = subdivide(SCHLEGEL, 8, 1)
+    pos = recipe_positions(recipe, corner)
+    layout = Layout(len(pos), polys)
+    fb = [locate_chart(UV, q) for q in pos]
+    nodes = SurfacePoints([x[0] for x in fb], [x[1] for x in fb])
+    offsets, edges, t = flat_paths(mesh, UV, layout, nodes, pos)
+    t, vertex = flag_passages(mesh, edges, t)
+    vid = int(np.flatnonzero(np.all(np.abs(mesh.V[:, :2] - v) < 1e-12, axis=1))[0])
+    assert set(vertex[vertex >= 0].tolist()) == {vid}
+    plain = overlay.build(mesh, layout, nodes, offsets, edges, t)
+    ov = overlay.build(mesh, layout, nodes, offsets, edges, t, vertex=vertex)
+    check_overlay(mesh, ov, nodes, offsets, edges, t, chi=1, vertex=vertex)
+    assert ov.reason == plain.reason  # the plane's outer patch is an annulus either way
+    assert ov.stats["snapped_crossings"] == (vertex >= 0).sum()
+    assert ov.stats["vertex_passages"] == 1
+    # the arc of the inner bottom side enters and leaves the vertex, in segment order
+    s = int(np.flatnonzero((layout.segments == [4, 5]).all(1))[0])
+    chain = ov.arc_edges[ov.arc_edge_segment == s]
+    assert vid in chain[:, 1] and vid in chain[:, 0]
+    assert np.flatnonzero(chain[:, 1] == vid)[0] + 1 == np.flatnonzero(chain[:, 0] == vid)[0]
+    assert plain.stats["tiny_faces"] > 0 and plain.stats["min_area_ratio"] < 1e-12
+    assert ov.stats["tiny_faces"] == 0 and ov.stats["min_area_ratio"] > 1e-6
+    np.testing.assert_array_equal(ov.patch_euler, plain.patch_euler)
 
 
 # ---- invalid embeddings
@@ -662,11 +740,14 @@ def test_invalid_inconsistent_labels():
         ("sleeve", "do not bound one face"),
         ("node_face", "node face id is outside"),
         ("no_crossing", "crosses no edge"),
+        ("vertex_shape", "vertex has shape"),
+        ("vertex_off_edge", "which is not an end of its edge"),
     ],
 )
 def test_malformed_inputs_are_reported(breakage, expected):
     mesh, layout, nodes, (offsets, edges, t), _ = plane_case(8, 3)
     offsets, edges, t, nodes = offsets.copy(), edges.copy(), t.copy(), nodes.copy()
+    vertex = None
     if breakage == "offsets":
         offsets = offsets[:-1]
     elif breakage == "edge_range":
@@ -683,7 +764,12 @@ def test_malformed_inputs_are_reported(breakage, expected):
         edges = np.delete(edges, np.arange(offsets[s], offsets[s + 1]))
         t = np.delete(t, np.arange(offsets[s], offsets[s + 1]))
         offsets[s + 1 :] -= offsets[s + 1] - offsets[s]
-    ov = overlay.build(mesh, layout, nodes, offsets, edges, t)
+    elif breakage == "vertex_shape":
+        vertex = -np.ones(len(t) - 1, np.int64)
+    elif breakage == "vertex_off_edge":
+        vertex = -np.ones(len(t), np.int64)
+        vertex[4] = next(v for v in range(mesh.num_vertices) if v not in mesh.E[edges[4]])
+    ov = overlay.build(mesh, layout, nodes, offsets, edges, t, vertex=vertex)
     assert not ov.is_valid
     assert ov.reason.startswith("malformed input: ")
     assert expected in ov.reason
@@ -726,6 +812,7 @@ def embedded(shape, cage):
     return mesh, layout, emb
 
 
+@pytest.mark.parametrize("snap", [False, True])
 @pytest.mark.parametrize(
     "shape,chi,cage",
     [
@@ -733,7 +820,7 @@ def embedded(shape, cage):
         ("torus", 0, "torus"),
     ],
 )
-def test_geodesic_embedding(shape, chi, cage):
+def test_geodesic_embedding(shape, chi, cage, snap):
     from layoutopt.init import cube_cage, torus_grid_cage
 
     if cage == "cube":
@@ -746,17 +833,25 @@ def test_geodesic_embedding(shape, chi, cage):
 
     mesh, layout, emb = embedded(shape, make)
     p = emb.paths
-    ov = overlay.build(mesh, layout, emb.nodes, p.offsets, p.edges, p.t)
+    vertex = p.vertex if snap else None
+    ov = overlay.build(mesh, layout, emb.nodes, p.offsets, p.edges, p.t, vertex=vertex)
     assert ov.is_valid, ov.reason
-    check_overlay(mesh, ov, emb.nodes, p.offsets, p.edges, p.t, chi=chi)
+    check_overlay(mesh, ov, emb.nodes, p.offsets, p.edges, p.t, chi=chi, vertex=vertex)
     np.testing.assert_array_equal(ov.patch_euler, np.ones(layout.num_patches))
     np.testing.assert_array_equal(ov.patch_loops, np.ones(layout.num_patches))
     assert_left_labels(ov, layout)
-    # every face of the sleeve of a segment holds that segment's arc edges
+    # every face of the sleeve of a segment holds that segment's arc edges, in order (snapped
+    # passages skip the faces of their fans)
     for s in range(0, len(layout.segments), 7):
-        np.testing.assert_array_equal(ov.arc_edge_face[ov.arc_edge_segment == s], p.sleeve(s))
-    # vertex passages leave slivers next to mesh vertices: counted, not dropped
-    if (p.vertex >= 0).any():
+        faces = ov.arc_edge_face[ov.arc_edge_segment == s]
+        sleeve = p.sleeve(s)
+        if snap:
+            rest = iter(sleeve.tolist())
+            assert all(f in rest for f in faces.tolist())  # a subsequence
+        else:
+            np.testing.assert_array_equal(faces, sleeve)
+    # unsnapped vertex passages leave slivers next to mesh vertices: counted, not dropped
+    if (p.vertex >= 0).any() and not snap:
         assert ov.stats["tiny_faces"] > 0
 
 
@@ -796,3 +891,317 @@ def test_geodesic_embedding_with_a_sample_moved_across_an_arc():
     s1, a1, s2, a2, face = map(int, hit.groups())
     assert 0 in (a1, a2)
     assert face in p.sleeve(s1) and face in p.sleeve(s2)
+
+
+# ---- vertex passages and side faces on real embeddings (the acceptance cases)
+
+#: Nodes closer than this (in barycentrics) to a target vertex or edge: cage corners and samples
+#: that the initialization placed on the mesh's vertices and edges (pushed INSIDE_EPS inside).
+DEGENERATE_BARY = 1e-8
+
+
+@pytest.fixture(scope="module")
+def real_embeddings():
+    """The cube cage on a 5120-face icosphere and the 4 x 3 grid on a 64 x 32 torus.
+
+    Both have vertex passages. Their cages also put nodes on target vertices and edges: the cube's
+    corners land on icosphere vertices, the grid's samples on the torus's meridian edges.
+    """
+    from layoutopt.embedding import embed_cage
+    from layoutopt.init.procedural import cube_cage, torus_grid_cage
+
+    sphere = TriMesh(*shapes.icosphere(4))
+    torus = TriMesh(*shapes.torus(64, 32))
+    out = {}
+    for name, mesh, (Vc, polys) in (
+        ("sphere", sphere, cube_cage(k=2, samples_per_arc=2, fit_to=sphere.V)),
+        ("torus", torus, torus_grid_cage(4, 3, samples_per_arc=2)),
+    ):
+        layout, emb = embed_cage(mesh, Vc, polys, transform=False)
+        out[name] = (mesh, layout, emb)
+    return out
+
+
+def pushed_inside(emb, eps=1e-4):
+    """The embedding with every node at least ``eps`` (barycentric) inside its face."""
+    from layoutopt.embedding import Embedding
+
+    b = np.maximum(emb.nodes.bary, eps)
+    b /= b.sum(axis=1, keepdims=True)
+    return Embedding(emb.mesh, emb.layout, SurfacePoints(emb.nodes.face.copy(), b), emb.sleeves)
+
+
+def area_ratios(mesh, ov):
+    return face_areas(ov.V, ov.F) / mesh.face_areas[ov.face_of_target]
+
+
+def near_degenerate_nodes(mesh, emb, ov, radius=1e-6):
+    """Overlay faces with a vertex within ``radius`` mean edge lengths of a node that lies on a
+    target vertex or edge (``DEGENERATE_BARY``)."""
+    from scipy.spatial import cKDTree
+
+    b = emb.nodes.bary
+    bad = emb.node_positions()[b.min(axis=1) < DEGENERATE_BARY]
+    if not len(bad):
+        return np.zeros(len(ov.F), bool)
+    d, _ = cKDTree(bad).query(ov.V)
+    return (d < radius * mesh.mean_edge_length)[ov.F].any(axis=1)
+
+
+def point_edge_distances(X, T):
+    """(k, 3) distances of the points ``X`` (k, 3) to the three edges of the triangles ``T``."""
+    A, B = T, np.roll(T, -1, axis=1)
+    AB, AX = B - A, X[:, None, :] - A
+    s = np.clip(np.einsum("kij,kij->ki", AX, AB) / np.einsum("kij,kij->ki", AB, AB), 0, 1)
+    return np.linalg.norm(AX - s[..., None] * AB, axis=2)
+
+
+def distortion_at(emb, ov, system, d):
+    """Distortion energy (Objective's default weights) of the overlay with node displacements
+    ``d``, on the overlay's combinatorics."""
+    import torch
+
+    from layoutopt.objective import ObjectiveWeights, overlay_positions
+
+    w = ObjectiveWeights()
+    X = overlay_positions(emb, ov, torch.as_tensor(d, dtype=torch.float64))
+    return float(system.distortion(X, w.w_iso, w.w_area, w.min_side)[0])
+
+
+@pytest.mark.parametrize("name,chi", [("sphere", 2), ("torus", 0)])
+def test_real_embedding_passages(real_embeddings, name, chi):
+    """(a) Invariants with snapped vertex passages; snapped vertices are the arcs' vertices."""
+    import torch
+
+    from layoutopt.objective import overlay_positions
+
+    mesh, layout, emb = real_embeddings[name]
+    p = emb.paths
+    ov = emb.overlay
+    assert ov.is_valid, ov.reason
+    assert (p.vertex >= 0).any()
+    check_overlay(mesh, ov, emb.nodes, p.offsets, p.edges, p.t, chi=chi, vertex=p.vertex)
+    np.testing.assert_array_equal(ov.patch_euler, np.ones(layout.num_patches))
+    np.testing.assert_array_equal(ov.patch_loops, np.ones(layout.num_patches))
+    assert_left_labels(ov, layout)
+    assert ov.stats["snapped_crossings"] > 0 and ov.stats["vertex_passages"] > 0
+    # every snapped target vertex lies on exactly one arc, passed through once
+    on_arc = ov.arc_edges[ov.vkind[ov.arc_edges[:, 1]] == 0, 1]
+    assert len(on_arc) == ov.stats["vertex_passages"] == len(np.unique(on_arc))
+    # pieces along target edges are target-edge pieces of the overlay (ids below the inner ones),
+    # and lie on an edge of their target face
+    K1 = int((ov.vkind == 1).sum())
+    along = np.flatnonzero(ov.arc_edge_id < mesh.num_edges + K1)
+    assert len(along) == ov.stats["pieces_along_edges"]
+    if name == "torus":
+        assert len(along) > 0  # the meridian arcs run along mesh edges
+    T = mesh.V[mesh.F[ov.arc_edge_face[along]]]  # (k, 3, 3) target triangles
+    d_u = point_edge_distances(ov.V[ov.arc_edges[along, 0]], T)
+    d_w = point_edge_distances(ov.V[ov.arc_edges[along, 1]], T)
+    assert (np.maximum(d_u, d_w).min(axis=1) < 1e-12).all()
+    # the objective's differentiable positions reproduce the overlay
+    X = overlay_positions(emb, ov, torch.zeros((layout.num_nodes, 2), dtype=torch.float64))
+    np.testing.assert_array_equal(X.numpy(), ov.V)
+
+
+@pytest.mark.parametrize("name", ["sphere", "torus"])
+def test_real_embedding_area_ratios(real_embeddings, name):
+    """(b) Away from nodes that sit on target vertices or edges no sliver is left; unsnapped, the
+    torus's passages leave mesh vertices 1e-11 from the arcs (area ratios about 1e-18)."""
+    mesh, layout, emb = real_embeddings[name]
+    p = emb.paths
+    ov = emb.overlay
+    plain = overlay.build(mesh, layout, emb.nodes, p.offsets, p.edges, p.t)
+    r, r_plain = area_ratios(mesh, ov), area_ratios(mesh, plain)
+    away = ~near_degenerate_nodes(mesh, emb, ov)
+    away_plain = ~near_degenerate_nodes(mesh, emb, plain)
+    assert r[away].min() > 1e-10, r[away].min()
+    assert ov.stats["tiny_faces"] == (r < overlay.TINY_AREA_RATIO).sum()
+    if name == "torus":
+        assert r_plain[away_plain].min() < 1e-15  # what the snapping removed
+    # the smallest faces are 1e-9-scale geometry around nodes on target vertices
+    assert ov.stats["min_area_ratio"] == pytest.approx(r.min(), rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ["sphere", "torus"])
+def test_real_embedding_side_faces(real_embeddings, name):
+    """Side faces are only left where a polygon of the arrangement is the triangle itself."""
+    from layoutopt.energy.distortion import PatchSystem
+
+    mesh, layout, emb = real_embeddings[name]
+    ov = emb.overlay
+    system = PatchSystem(
+        ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
+    )
+    side = np.sort(system.side_faces)
+    np.testing.assert_array_equal(side, overlay.side_faces(ov, layout))
+    assert len(side) == ov.stats["side_faces"]
+    if name == "sphere":
+        assert len(side) == 0
+    # every edge of a remaining side face is an arc edge or on its target face's boundary:
+    # the face is a whole polygon of the arrangement, no triangulation avoids it
+    K1 = int((ov.vkind == 1).sum())
+    fe = ov.face_edges[side]
+    assert (np.isin(fe, ov.arc_edge_id) | (fe < mesh.num_edges + K1)).all()
+    assert (np.isin(fe, ov.arc_edge_id).sum(axis=1) >= 2).all()
+
+
+def test_real_embedding_energy(real_embeddings):
+    """(c) O(1) distortion with passages snapped (about 0.6 per patch on the sphere, 1.6 on the
+    torus with its nodes off the mesh edges); unsnapped, the torus's is about 4e9."""
+    from layoutopt.energy.distortion import PatchSystem
+    from layoutopt.objective import Objective
+
+    mesh, layout, emb = real_embeddings["sphere"]
+    ev = Objective(mesh).evaluate(emb, grad=False)
+    assert ev.valid, ev.reason
+    assert 1 < ev.energy < 2 * layout.num_patches, ev.energy
+
+    mesh, layout, emb = real_embeddings["torus"]
+    moved = pushed_inside(emb)
+    ev = Objective(mesh).evaluate(moved, grad=False)
+    assert ev.valid, ev.reason
+    assert 1 < ev.energy < 2 * layout.num_patches, ev.energy
+    p = moved.paths
+    plain = overlay.build(mesh, layout, moved.nodes, p.offsets, p.edges, p.t)
+    system = PatchSystem(plain.F, plain.patch_of_face, plain.corner_mask, plain.num_vertices)
+    assert distortion_at(moved, plain, system, np.zeros((layout.num_nodes, 2))) > 1e6
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="nodes 1e-9 from a mesh edge whose arc then runs along that edge leave a needle "
+    "with a 180-degree angle in a patch: its cotangent weight (-1e8) pins an interior vertex to "
+    "the patch boundary (E about 2.8e5); see the nodes-pushed-inside case for the rest",
+)
+def test_real_embedding_energy_torus_as_initialized(real_embeddings):
+    from layoutopt.objective import Objective
+
+    mesh, layout, emb = real_embeddings["torus"]
+    ev = Objective(mesh).evaluate(emb, grad=False)
+    assert ev.valid and ev.energy < 2 * layout.num_patches, ev.energy
+
+
+def check_fd(emb, ov, grad, picks, h=1e-6, resolvable_only=False):
+    """Central differences of the distortion on the overlay's own combinatorics against ``grad``
+    at ``picks`` ((node, component) pairs); returns the number of comparisons made.
+
+    With ``resolvable_only`` a pair is compared only where the differences at ``h`` and ``2 h``
+    agree to 1e-6 (the energy is smooth at that scale): 1e-9-scale geometry around nodes on target
+    vertices makes the evaluation noisy (about 1e-11 relative) for some nodes.
+    """
+    from layoutopt.energy.distortion import PatchSystem
+
+    system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices)
+    d0 = np.zeros((emb.layout.num_nodes, 2))
+
+    def fd(i, j, step):
+        d = d0.copy()
+        d[i, j] = step
+        return (distortion_at(emb, ov, system, d) - distortion_at(emb, ov, system, -d)) / (2 * step)
+
+    checked = 0
+    for i, j in picks:
+        f1 = fd(i, j, h)
+        if resolvable_only:
+            f2 = fd(i, j, 2 * h)
+            if abs(f1 - f2) > 1e-6 * max(abs(f1), abs(f2)) + 1e-9:
+                continue
+        g = grad[i, j]
+        assert abs(f1 - g) <= 1e-5 * max(abs(g), abs(f1)) + 1e-8, (i, j, f1, g)
+        checked += 1
+    return checked
+
+
+def test_real_embedding_gradient_sphere(real_embeddings):
+    """(d) The gradient w.r.t. node tangent displacements against central differences on the same
+    overlay, where the differences resolve it (13 of the 31 components tried at h = 1e-6)."""
+    from layoutopt.objective import Objective
+
+    mesh, layout, emb = real_embeddings["sphere"]
+    ev = Objective(mesh).evaluate(emb)
+    assert ev.valid, ev.reason
+    ov = emb.overlay
+    picks = [(i, 0) for i in range(0, layout.num_nodes, 4)]
+    assert check_fd(emb, ov, ev.grad, picks, resolvable_only=True) >= 4
+
+
+def test_real_embedding_gradient_torus(real_embeddings):
+    """(d) On the torus with its nodes 1e-4 inside their faces (passages and pieces along edges
+    remain), at the nodes of patches without a node on a mesh edge: there the energy is
+    well-conditioned. (As initialized, needles with cotangent weights of -1e8 make it noisy at
+    1e-6 relative: no step size resolves it.)"""
+    from layoutopt.objective import Objective
+
+    mesh, layout, emb0 = real_embeddings["torus"]
+    emb = pushed_inside(emb0)
+    ev = Objective(mesh).evaluate(emb)
+    assert ev.valid, ev.reason
+    ov = emb.overlay
+    assert ov.stats["vertex_passages"] > 0 and ov.stats["pieces_along_edges"] > 0
+    degenerate = emb0.nodes.bary.min(axis=1) < DEGENERATE_BARY
+    clean = np.array(
+        [not any(degenerate[layout.arcs[a]].any() for a, _ in cyc) for cyc in layout.patches]
+    )
+    sides = layout.segment_sides()
+    ok = np.ones(layout.num_nodes, bool)
+    for s, (a, b) in enumerate(layout.segments):
+        if not clean[sides[s]].all():
+            ok[a] = ok[b] = False
+    nodes = np.flatnonzero(ok)[:4]
+    assert len(nodes) == 4
+    assert check_fd(emb, ov, ev.grad, [(i, j) for i in nodes for j in range(2)]) == 8
+
+
+def test_touching_arcs_are_invalid(real_embeddings):
+    """A second arc through a snapped vertex touches the first there."""
+    mesh, layout, emb = real_embeddings["torus"]
+    p = emb.paths
+    ov = emb.overlay
+    snapped = np.setdiff1d(np.flatnonzero(p.vertex >= 0), ov.vref[ov.vkind == 1])
+    arc = layout.segment_arc
+    # a crossing of another arc on an edge at a snapped vertex, flagged as a passage there too
+    # (the geometry is not changed: the reason comes before any tessellation check)
+    v, s1, k = next(
+        (int(p.vertex[k0]), int(p.segment[k0]), int(k))
+        for k0 in snapped
+        for k in np.flatnonzero(p.vertex < 0)
+        if p.vertex[k0] in mesh.E[p.edges[k]]
+        and arc[p.segment[k]] != arc[p.segment[k0]]
+        # not next to a node (runs of two segments of one node at its vertex stay crossings)
+        and p.offsets[p.segment[k]] < k < p.offsets[p.segment[k] + 1] - 1
+    )
+    vertex = p.vertex.copy()
+    vertex[k] = v
+    bad = overlay.build(mesh, layout, emb.nodes, p.offsets, p.edges, p.t, vertex=vertex)
+    lo, hi = sorted((s1, int(p.segment[k])))
+    assert bad.reason == (
+        f"arcs touch: segments {lo} (arc {arc[lo]}) and {hi} (arc {arc[hi]}) both pass through "
+        f"target vertex {v}"
+    )
+
+
+def test_nodes_on_target_vertices_keep_their_passages_as_crossings():
+    """Grid corners on torus vertices: several segments of a corner start with a passage at its
+    vertex; snapped, their first pieces would coincide, so they stay crossings."""
+    from layoutopt.embedding import embed_cage
+    from layoutopt.init.procedural import torus_grid_cage
+
+    mesh = TriMesh(*shapes.torus(48, 24))
+    Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
+    layout, emb = embed_cage(mesh, Vc, polys, transform=False)
+    p = emb.paths
+    ov = emb.overlay
+    assert ov.is_valid, ov.reason
+    assert ov.stats["passages_at_nodes"] > 0
+    check_overlay(mesh, ov, emb.nodes, p.offsets, p.edges, p.t, chi=0, vertex=p.vertex)
+    kept = ov.vref[ov.vkind == 1]
+    flagged_kept = kept[p.vertex[kept] >= 0]
+    assert len(flagged_kept) > 0
+    # each such crossing belongs to a segment that starts or ends at a node on its vertex
+    seg = layout.segments[p.segment[flagged_kept]]
+    b = emb.nodes.bary
+    corner_v = mesh.F[emb.nodes.face, np.argmax(b, axis=1)]
+    at_v = (1 - b.max(axis=1)) < DEGENERATE_BARY
+    v = p.vertex[flagged_kept]
+    assert (((corner_v[seg] == v[:, None]) & at_v[seg]).any(axis=1)).all()
