@@ -17,7 +17,7 @@ from .errors import EmbeddingError, LayoutError
 from .io_utils import atomic_write_json
 from .layout import Layout, compact_cage, read_cage_obj
 from .mesh import TriMesh
-from .surface_point import SurfacePoints, locate
+from .surface_point import NODE_MARGIN, SurfacePoints, locate
 
 FORMAT = "layoutopt-embedding"
 VERSION = 1
@@ -244,7 +244,7 @@ def embed_cage(
         raise LayoutError(
             f"layout genus {layout.genus} differs from the surface's genus {mesh.genus}"
         )
-    nodes, _ = locate(mesh, X)
+    nodes, _ = locate(mesh, X, eps=NODE_MARGIN)
     if _cage_orientation(mesh, X, polys, nodes) < 0:
         layout = Layout(len(X), [p[::-1] for p in polys])
     P = nodes.positions(mesh)

@@ -11,7 +11,7 @@ import numpy as np
 
 from .embedding import Embedding
 from .layout import Layout
-from .surface_point import SurfacePoints, barycentric, push_inside
+from .surface_point import NODE_MARGIN, SurfacePoints, barycentric, push_inside
 
 
 def _arc_geometry(emb: Embedding, arc: int) -> tuple[np.ndarray, np.ndarray]:
@@ -68,7 +68,7 @@ def resample(
         w = (targets - cum[piece]) / np.maximum(seg_len[piece], 1e-300)
         X = (1 - w)[:, None] * P[piece] + w[:, None] * P[piece + 1]
         face = pf[piece]
-        bary = push_inside(np.clip(barycentric(mesh, face, X), 0.0, 1.0))
+        bary = push_inside(np.clip(barycentric(mesh, face, X), 0.0, 1.0), NODE_MARGIN)
         chain = lay.arcs[a]
         ids = list(range(n_nodes, n_nodes + len(targets)))
         n_nodes += len(targets)

@@ -16,6 +16,12 @@ from .mesh import TriMesh
 #: Minimum barycentric coordinate of a point kept inside its face.
 INSIDE_EPS = 1e-9
 
+#: Minimum barycentric coordinate of a node *placed* by the library (cage projection,
+#: resampling). A node 1e-9 from an edge makes overlay needles whose cotangent weights (~1e8) pin
+#: interior vertices onto patch boundaries; 1e-3 keeps the harmonic map well conditioned and
+#: moves the node by at most a thousandth of an edge.
+NODE_MARGIN = 1e-3
+
 
 @dataclass
 class SurfacePoints:

@@ -26,23 +26,36 @@ def same_combinatorics(a, b) -> bool:
     )
 
 
+def central_difference(obj, emb, i, j, h):
+    """Central difference of the energy along node ``i``'s tangent axis ``j``, or None when the
+    move changes the combinatorics (then the energy is not the same smooth function)."""
+    D = np.zeros((emb.layout.num_nodes, 2))
+    D[i, j] = h
+    plus, minus = emb.moved(D), emb.moved(-D)
+    if not (same_combinatorics(emb, plus) and same_combinatorics(emb, minus)):
+        return None
+    return (obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy) / (2 * h)
+
+
 def check_gradient(emb, weights, nodes, min_checked):
+    """Exact gradient vs central differences at h = 1e-6, Richardson-extrapolated with h / 2:
+    nodes near slivers make the energy strongly curved, and the O(h^2) term of a plain central
+    difference would dominate the comparison there. The gate is 1e-5 relative, plus the round-off
+    floor of a difference quotient (ten ulps of the energy over the step)."""
     obj = Objective(emb.mesh, weights)
     ev = obj.evaluate(emb)
     assert ev.valid, ev.reason
+    floor = 10 * np.finfo(float).eps * abs(ev.energy) / (H / 2)
     checked = 0
     for i in nodes:
         for j in range(2):
-            D = np.zeros((emb.layout.num_nodes, 2))
-            D[i, j] = H
-            plus, minus = emb.moved(D), emb.moved(-D)
-            if not (same_combinatorics(emb, plus) and same_combinatorics(emb, minus)):
+            fd1 = central_difference(obj, emb, i, j, H)
+            fd2 = central_difference(obj, emb, i, j, H / 2)
+            if fd1 is None or fd2 is None:
                 continue
-            fd = (
-                obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy
-            ) / (2 * H)
+            fd = (4 * fd2 - fd1) / 3
             g = ev.grad[i, j]
-            assert abs(fd - g) <= 1e-5 * max(abs(g), abs(fd)) + 1e-8, (i, j, fd, g)
+            assert abs(fd - g) <= 1e-5 * max(abs(g), abs(fd)) + floor, (i, j, fd, g)
             checked += 1
     assert checked >= min_checked
 
