@@ -132,10 +132,15 @@ class Optimizer:
         accepted = False
         retries = -1
         t_eval = t_back = 0.0
+        # Nodes held in place for this iteration: the ends of segments that crossed or touched
+        # another arc in a rejected candidate. Holding them, rather than shrinking every node's
+        # step, keeps one stuck sample from freezing the whole layout.
+        hold = np.zeros(len(direction), bool)
         while not accepted and retries < cfg.max_backtracks:
             retries += 1
             t0 = time.perf_counter()
-            cand, m_moved = self.embedding.moved_with_transport(step * direction, self.adam.m)
+            move = np.where(hold[:, None], 0.0, step * direction)
+            cand, m_moved = self.embedding.moved_with_transport(move, self.adam.m)
             t_embed += time.perf_counter() - t0
             cand_ev = self.objective.evaluate(cand)
             t_embed += cand_ev.seconds["embed"]
@@ -145,7 +150,11 @@ class Optimizer:
             # (e.g. a vertex whose patch neighbours all lie on one side): treat it as invalid.
             accepted = cand_ev.valid and cand_ev.energy <= (1 + cfg.max_energy_increase) * ev.energy
             if not accepted:
-                step *= 0.5
+                culprits = self._conflict_nodes(cand_ev)
+                if len(culprits) and not hold[culprits].all():
+                    hold[culprits] = True
+                else:
+                    step *= 0.5
         if accepted:
             self.embedding, self.current = cand, cand_ev
             self.adam.m = m_moved
@@ -160,6 +169,7 @@ class Optimizer:
             "step": step,
             "accepted": accepted,
             "retries": retries,
+            "held_nodes": int(hold.sum()),
             "resampled": resampled,
             "nodes": self.embedding.layout.num_nodes,
             "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
@@ -169,6 +179,11 @@ class Optimizer:
         self._update_convergence()
         sch.iteration += 1
         return record
+
+    def _conflict_nodes(self, ev) -> np.ndarray:
+        """Ends of the segments named by a crossing or touching failure (empty otherwise)."""
+        segs = getattr(ev.overlay, "conflict_segments", np.zeros(0, np.int64))
+        return np.unique(self.embedding.layout.segments[segs]) if len(segs) else segs
 
     def _update_convergence(self) -> None:
         """Count iterations without a relative improvement of the best energy by ``tolerance``."""

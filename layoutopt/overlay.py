@@ -96,6 +96,9 @@ class Overlay:
     is_valid : bool
     reason : str
         Empty when valid, else one line naming the failure and where it is.
+    conflict_segments : (k,) int64
+        The segments named by a crossing or touching failure (empty otherwise), so an optimizer
+        can hold back just the nodes involved.
     stats : dict
         Counts: vertices, faces, touched target faces, crossings (overlay vertices), tiny and
         flipped faces, the smallest area ratio to the target face; ``snapped_crossings``,
@@ -121,6 +124,7 @@ class Overlay:
     is_valid: bool
     reason: str
     stats: dict = field(default_factory=dict)
+    conflict_segments: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def num_vertices(self) -> int:
@@ -553,14 +557,17 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
         i = crossing[0]
         s1, s2 = (int(P.pseg[q]) for q in fpair[i])
         ov.reason = _crossing_reason(layout, s1, s2, f"in target face {tfaces[i]}")
+        ov.conflict_segments = np.array([s1, s2], np.int64)
         return ov
     if run_clash is not None:
         s1, s2, face = run_clash
         ov.reason = _crossing_reason(layout, s1, s2, f"on a side of target face {face}")
+        ov.conflict_segments = np.array([s1, s2], np.int64)
         return ov
     if P.touch is not None:
         v, s1, s2 = P.touch
         ov.reason = _touch_reason(layout, v, s1, s2)
+        ov.conflict_segments = np.array([s1, s2], np.int64)
         return ov
     if len(bad):
         ov.reason = (

@@ -149,7 +149,10 @@ def collapse_samples(
         kept = [j for j in range(len(chain)) if not drop[chain[j]]]
         arc_chains.append([new_id[int(chain[j])] for j in kept])
         arc_sleeves.append(
-            [_dedupe(np.concatenate([sleeves[int(s)] for s in segs[j0:j1]])) for j0, j1 in zip(kept[:-1], kept[1:])]
+            [
+                _dedupe(np.concatenate([sleeves[int(s)] for s in segs[j0:j1]]))
+                for j0, j1 in zip(kept[:-1], kept[1:])
+            ]
         )
     return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves), keep
 

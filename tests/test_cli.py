@@ -139,7 +139,9 @@ def test_optimize_writes_results_and_resumes(files, tmp_path):
 
 def test_optimize_with_alignment_reports_field_singularities(files, tmp_path):
     args = ["optimize", "--mesh", str(files / "sphere.obj"), "--layout", str(files / "cube.obj")]
-    assert main([*args, "--out", str(tmp_path), "--iterations", "2", "--quiet", "--no-pictures"]) == 0
+    assert (
+        main([*args, "--out", str(tmp_path), "--iterations", "2", "--quiet", "--no-pictures"]) == 0
+    )
     field = json.loads((tmp_path / "direction_field.json").read_text())
     assert field["total_index"] == pytest.approx(2.0)  # Poincare-Hopf on a sphere
     hist = json.loads((tmp_path / "history.json").read_text())
@@ -155,7 +157,9 @@ def test_invalid_initial_embedding_is_reported_not_optimized(files, tmp_path, ca
     Vc[[0, 7]] = Vc[[7, 0]]
     write_cage_obj(tmp_path / "bad.obj", Vc, polys)
     args = ["optimize", "--mesh", str(files / "sphere.obj"), "--layout", str(tmp_path / "bad.obj")]
-    code = main([*args, "--out", str(tmp_path / "run"), "--iterations", "2", "--quiet", "--no-pictures"])
+    code = main(
+        [*args, "--out", str(tmp_path / "run"), "--iterations", "2", "--quiet", "--no-pictures"]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "initial embedding is invalid" in err and err.count("\n") == 1
     assert not (tmp_path / "run" / "optimized.json").exists()

@@ -34,7 +34,9 @@ def central_difference(obj, emb, i, j, h):
     plus, minus = emb.moved(D), emb.moved(-D)
     if not (same_combinatorics(emb, plus) and same_combinatorics(emb, minus)):
         return None
-    return (obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy) / (2 * h)
+    return (obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy) / (
+        2 * h
+    )
 
 
 def check_gradient(emb, weights, nodes, min_checked):

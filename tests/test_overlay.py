@@ -905,9 +905,10 @@ def real_embeddings():
     """The cube cage on a 5120-face icosphere and the 4 x 3 grid on a 64 x 32 torus.
 
     Both have vertex passages. Their cages also put nodes on target vertices and edges: the cube's
-    corners land on icosphere vertices, the grid's samples on the torus's meridian edges.
+    corners land on icosphere vertices, the grid's samples on the torus's meridian edges. The
+    nodes are re-projected with the tight INSIDE_EPS margin (``embed_cage`` itself keeps nodes
+    NODE_MARGIN inside), so the overlay meets the degenerate positions moves can produce.
     """
-    from layoutopt.embedding import embed_cage
     from layoutopt.init.procedural import cube_cage, torus_grid_cage
 
     sphere = TriMesh(*shapes.icosphere(4))
@@ -917,9 +918,20 @@ def real_embeddings():
         ("sphere", sphere, cube_cage(k=2, samples_per_arc=2, fit_to=sphere.V)),
         ("torus", torus, torus_grid_cage(4, 3, samples_per_arc=2)),
     ):
-        layout, emb = embed_cage(mesh, Vc, polys, transform=False)
-        out[name] = (mesh, layout, emb)
+        out[name] = (mesh, *tight_embedding(mesh, Vc, polys))
     return out
+
+
+def tight_embedding(mesh, Vc, polys):
+    """``embed_cage`` with the nodes re-projected at the tight INSIDE_EPS margin (on vertices and
+    edges where the cage touches them)."""
+    from layoutopt.embedding import Embedding, embed_cage
+    from layoutopt.surface_point import locate
+
+    layout, emb = embed_cage(mesh, Vc, polys, transform=False)
+    tight, _ = locate(mesh, Vc)
+    assert np.array_equal(tight.face, emb.nodes.face)
+    return layout, Embedding(mesh, layout, tight, emb.sleeves)
 
 
 def pushed_inside(emb, eps=1e-4):
@@ -1068,16 +1080,18 @@ def test_real_embedding_energy(real_embeddings):
     assert distortion_at(moved, plain, system, np.zeros((layout.num_nodes, 2))) > 1e6
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="nodes 1e-9 from a mesh edge whose arc then runs along that edge leave a needle "
-    "with a 180-degree angle in a patch: its cotangent weight (-1e8) pins an interior vertex to "
-    "the patch boundary (E about 2.8e5); see the nodes-pushed-inside case for the rest",
-)
-def test_real_embedding_energy_torus_as_initialized(real_embeddings):
+def test_real_embedding_energy_torus(real_embeddings):
+    """Nodes 1e-9 from a mesh edge whose arc then runs along that edge leave a needle with a
+    180-degree angle: its cotangent weight (-1e8) pins an interior vertex to the patch boundary
+    (E about 2.8e5). ``embed_cage`` keeps nodes NODE_MARGIN inside their faces, which avoids it."""
+    from layoutopt.embedding import embed_cage
+    from layoutopt.init.procedural import torus_grid_cage
     from layoutopt.objective import Objective
 
-    mesh, layout, emb = real_embeddings["torus"]
+    mesh, layout, tight = real_embeddings["torus"]
+    assert Objective(mesh).evaluate(tight, grad=False).energy > 1e4
+    Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
+    layout, emb = embed_cage(mesh, Vc, polys, transform=False)
     ev = Objective(mesh).evaluate(emb, grad=False)
     assert ev.valid and ev.energy < 2 * layout.num_patches, ev.energy
 
@@ -1184,12 +1198,11 @@ def test_touching_arcs_are_invalid(real_embeddings):
 def test_nodes_on_target_vertices_keep_their_passages_as_crossings():
     """Grid corners on torus vertices: several segments of a corner start with a passage at its
     vertex; snapped, their first pieces would coincide, so they stay crossings."""
-    from layoutopt.embedding import embed_cage
     from layoutopt.init.procedural import torus_grid_cage
 
     mesh = TriMesh(*shapes.torus(48, 24))
     Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
-    layout, emb = embed_cage(mesh, Vc, polys, transform=False)
+    layout, emb = tight_embedding(mesh, Vc, polys)
     p = emb.paths
     ov = emb.overlay
     assert ov.is_valid, ov.reason
