@@ -12,7 +12,6 @@ Import it from a script in this folder (``python benchmarks/bench_*.py`` puts th
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
@@ -22,8 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from layoutopt import TriMesh, load_mesh
+from evaluation.demos import bunny_mesh
+from layoutopt import TriMesh
 from layoutopt.embedding import Embedding, embed_cage
+from layoutopt.io_utils import atomic_write_json
 
 #: Folder of the default JSON outputs (git-ignored).
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -75,29 +76,6 @@ class BunnyCase:
     embedding: Embedding
     spacing: float
     setup_seconds: dict
-
-
-def bunny_mesh(faces: int) -> TriMesh:
-    """pymeshlab's bundled bunny isotropically remeshed to about ``faces`` faces, normalized.
-
-    Parameters
-    ----------
-    faces : int
-        Target face count of :func:`layoutopt.remesh.isotropic_remesh`.
-
-    Returns
-    -------
-    TriMesh
-        Unit total area, area centroid at the origin.
-    """
-    from layoutopt.remesh import isotropic_remesh
-    from layoutopt.shapes import bundled_bunny_path
-
-    raw = load_mesh(bundled_bunny_path(), normalize=False)
-    V, F = isotropic_remesh(raw.V, raw.F, target_faces=faces, name="bunny")
-    mesh = TriMesh(V, F, name="bunny")
-    mesh.normalize()
-    return mesh
 
 
 def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, seed: int = 0):
@@ -212,18 +190,8 @@ def machine() -> dict:
 
 
 def write_json(path: Path, data: dict) -> None:
-    """Write ``data`` as indented JSON, creating the folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1, default=_jsonable) + "\n")
-
-
-def _jsonable(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+    """Write ``data`` as indented JSON, atomically, creating the folder."""
+    atomic_write_json(path, data, allow_nan=True)
 
 
 def table(rows: list[tuple], header: tuple) -> str:

@@ -41,7 +41,6 @@ extra threads only add synchronization; 0 keeps torch's default).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -51,6 +50,7 @@ import numpy as np
 from layoutopt import TriMesh
 from layoutopt.embedding import Embedding, embed_cage
 from layoutopt.errors import EmbeddingError, LayoutError
+from layoutopt.io_utils import atomic_write_json
 from layoutopt.objective import Objective, ObjectiveWeights
 from layoutopt.optimize import Optimizer, OptimizerConfig
 
@@ -95,13 +95,9 @@ def normalized_mesh(V: np.ndarray, F: np.ndarray, name: str = "mesh") -> TriMesh
 
 def bunny_mesh(faces: int) -> TriMesh:
     """pymeshlab's bundled bunny isotropically remeshed to about ``faces`` faces, normalized."""
-    from layoutopt import load_mesh
-    from layoutopt.remesh import isotropic_remesh
-    from layoutopt.shapes import bundled_bunny_path
+    from layoutopt.shapes import builtin
 
-    raw = load_mesh(bundled_bunny_path(), normalize=False)
-    V, F = isotropic_remesh(raw.V, raw.F, target_faces=faces, name="bunny")
-    return normalized_mesh(V, F, "bunny")
+    return normalized_mesh(*builtin("bunny", faces=faces), "bunny")
 
 
 def valid_start(
@@ -683,24 +679,10 @@ def run_demos(
         r = DEMOS[name](out, **params[name], pictures=pictures, progress=progress)
         r["wall_seconds"] = time.perf_counter() - t0
         results[name] = r
-        _write(out / "demos.json", results)
+        atomic_write_json(out / "demos.json", results, allow_nan=True)
     results["load_average"] = list(os.getloadavg())
-    _write(out / "demos.json", results)
+    atomic_write_json(out / "demos.json", results, allow_nan=True)
     return results
-
-
-def _write(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=_jsonable) + "\n")
-    tmp.replace(path)
-
-
-def _jsonable(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serializable: {type(x).__name__}")
 
 
 def report(results: dict) -> str:
