@@ -153,7 +153,7 @@ def test_perturb_cage_moves_corners_and_carries_samples():
 def test_check_cage_rejects_inconsistent_orientation():
     Vc, polys = cube_cage()
     polys[2] = polys[2][::-1]
-    with pytest.raises(LayoutError, match="same way"):
+    with pytest.raises(LayoutError, match="same direction"):
         check_cage(Vc, polys)
 
 
@@ -165,9 +165,9 @@ def test_check_cage_rejects_open_cage():
 
 def test_check_cage_rejects_unused_vertex_and_bad_polygon():
     Vc, polys = cube_cage()
-    with pytest.raises(LayoutError, match="in no patch"):
+    with pytest.raises(LayoutError, match="belongs to no patch"):
         check_cage(np.vstack([Vc, [[5.0, 5.0, 5.0]]]), polys)
-    with pytest.raises(LayoutError, match="distinct"):
+    with pytest.raises(LayoutError, match="visits a node twice"):
         check_cage(Vc, [*polys[:-1], [0, 1, 0, 2]])
 
 
@@ -175,7 +175,7 @@ def test_check_cage_rejects_components_and_pinched_vertex():
     Vc, polys = cube_cage()
     n = len(Vc)
     two = [*polys, *([v + n for v in p] for p in polys)]
-    with pytest.raises(LayoutError, match="components"):
+    with pytest.raises(LayoutError, match="not connected"):
         check_cage(np.vstack([Vc, Vc + 3.0]), two)
     # Glue the second cube's vertex 0 onto the first's: one vertex, two fans of patches.
     glued = [*polys, *([0 if v == 0 else v + n - 1 for v in p] for p in polys)]
@@ -190,7 +190,7 @@ def test_check_cage_genus_mismatch_and_cornerless_loop():
         check_cage(Vc, polys, genus=1)
     # Two patches glued along one loop: every vertex has valence 2, so no arc has a corner.
     ring = np.stack([np.cos(np.arange(5)), np.sin(np.arange(5)), np.zeros(5)], axis=1)
-    with pytest.raises(LayoutError, match="without a corner"):
+    with pytest.raises(LayoutError, match="no corner"):
         check_cage(ring, [[0, 1, 2, 3, 4], [4, 3, 2, 1, 0]])
 
 

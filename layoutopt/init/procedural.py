@@ -9,10 +9,9 @@ the arc between two corners. Positions are rough: the caller projects them onto 
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from ..errors import LayoutError
+from ..layout import Layout
 from ..shapes import cube_grid
 
 
@@ -152,54 +151,19 @@ def perturb_cage(
 
 
 def cage_arcs(polys: list[list[int]], num_vertices: int) -> list[np.ndarray]:
-    """Split a cage's edge graph into arcs: chains from corner to corner through valence-2 vertices.
-
-    Parameters
-    ----------
-    polys : list of list of int
-        Cage patches.
-    num_vertices : int
-        Number of cage vertices.
+    """A cage's arcs: chains from corner to corner through valence-2 vertices (:class:`Layout`).
 
     Returns
     -------
     list of (l,) int64 arrays
-        One chain per arc, corner ... corner, each arc once (in the direction of the first patch
-        edge that reaches it).
+        One chain per arc, corner ... corner.
 
     Raises
     ------
     LayoutError
-        A loop of valence-2 vertices without a corner.
+        The cage is not a valid layout (see :class:`~layoutopt.layout.Layout`).
     """
-    nbrs: list[set[int]] = [set() for _ in range(num_vertices)]
-    for p in polys:
-        for a, b in zip(p, p[1:] + p[:1]):
-            nbrs[a].add(b)
-            nbrs[b].add(a)
-    valence = np.array([len(s) for s in nbrs])
-    seen: set[tuple[int, int]] = set()
-    arcs = []
-    for c in np.flatnonzero(valence >= 3):
-        for w in sorted(nbrs[c]):
-            if (c, w) in seen:
-                continue
-            chain = [int(c), w]
-            while valence[chain[-1]] == 2:
-                nxt = next(x for x in nbrs[chain[-1]] if x != chain[-2])
-                chain.append(nxt)
-            seen.add((chain[0], chain[1]))
-            seen.add((chain[-1], chain[-2]))
-            arcs.append(np.array(chain, dtype=np.int64))
-    on_arc = np.zeros(num_vertices, bool)
-    for a in arcs:
-        on_arc[a] = True
-    loose = np.flatnonzero((valence == 2) & ~on_arc)
-    if len(loose):
-        raise LayoutError(
-            f"cage vertex {int(loose[0])} lies on a loop of valence-2 vertices without a corner"
-        )
-    return arcs
+    return Layout(num_vertices, polys).arcs
 
 
 def cage_deviation(V: np.ndarray, F: np.ndarray, Vc: np.ndarray, polys: list[list[int]]) -> float:
@@ -237,6 +201,9 @@ def check_cage(
 ) -> dict[str, int]:
     """Check that a cage is a closed, oriented, connected cell complex; count its parts.
 
+    The checks are :class:`~layoutopt.layout.Layout`'s (closed, oriented, manifold at every
+    corner, connected, no corner-free loop), plus the vertex array's shape and the genus.
+
     Parameters
     ----------
     Vc : (c, 3) array of float
@@ -257,77 +224,29 @@ def check_cage(
     Raises
     ------
     LayoutError
-        Bad indices, short or self-touching polygons, unused vertices, an edge not shared by
-        exactly two patches in opposite directions, a vertex with several fans, several components,
-        a corner-free loop of samples, or a genus other than ``genus``.
+        Whatever :class:`Layout` rejects, or a genus other than ``genus``; prefixed by ``name``.
     """
     Vc = np.asarray(Vc)
-    nv = len(Vc)
     if Vc.ndim != 2 or Vc.shape[1] != 3:
         raise LayoutError(f"{name}: vertex array has shape {Vc.shape}, expected (k, 3)")
-    half: dict[tuple[int, int], tuple[int, int]] = {}
-    used = np.zeros(nv, bool)
-    for f, p in enumerate(polys):
-        if len(p) < 3 or len(set(p)) != len(p):
-            raise LayoutError(f"{name}: patch {f} has {len(p)} vertices, {len(set(p))} distinct")
-        if min(p) < 0 or max(p) >= nv:
-            raise LayoutError(f"{name}: patch {f} references a vertex out of range")
-        used[p] = True
-        for i, (a, b) in enumerate(zip(p, p[1:] + p[:1])):
-            if (a, b) in half:
-                raise LayoutError(
-                    f"{name}: edge ({a}, {b}) runs the same way in patches {half[(a, b)][0]} and "
-                    f"{f} (inconsistent orientation or non-manifold)"
-                )
-            half[(a, b)] = (f, i)
-    if not used.all():
-        raise LayoutError(f"{name}: vertex {int(np.flatnonzero(~used)[0])} is in no patch")
-    for a, b in half:
-        if (b, a) not in half:
-            raise LayoutError(f"{name}: edge ({a}, {b}) has one patch; a cage must be closed")
-    # Around vertex v, the corner of patch f at v is followed by the corner of the patch across
-    # f's edge leaving v; v is manifold when these steps visit all its corners in one cycle.
-    corners_at = np.bincount([v for p in polys for v in p], minlength=nv)
-    cycles = np.zeros(nv, np.int64)
-    visited: set[tuple[int, int]] = set()
-    for f, p in enumerate(polys):
-        for i in range(len(p)):
-            if (f, i) in visited:
-                continue
-            v = p[i]
-            cycles[v] += 1
-            g, j = f, i
-            while (g, j) not in visited:
-                visited.add((g, j))
-                q = polys[g]
-                g, j = half[(q[(j + 1) % len(q)], v)]
-                j = (j + 1) % len(polys[g])
-    if (cycles > 1).any():
-        v = int(np.flatnonzero(cycles > 1)[0])
-        raise LayoutError(f"{name}: vertex {v} is non-manifold ({int(cycles[v])} fans of patches)")
-    edges = np.array([e for e in half if e[0] < e[1]], dtype=np.int64)
-    A = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(nv, nv))
-    ncomp, _ = connected_components(A, directed=False)
-    if ncomp != 1:
-        raise LayoutError(f"{name}: cage has {ncomp} connected components, expected 1")
-    chi = nv - len(edges) + len(polys)
-    g = (2 - chi) // 2
-    if genus is not None and g != genus:
+    try:
+        layout = Layout(len(Vc), polys)
+    except LayoutError as exc:
+        raise LayoutError(f"{name}: {exc}") from None
+    chi = layout.euler_characteristic
+    if genus is not None and layout.genus != genus:
         raise LayoutError(
-            f"{name}: cage has genus {g} (Euler characteristic {chi}), the surface {genus}"
+            f"{name}: cage has genus {layout.genus} (Euler characteristic {chi}), the surface {genus}"
         )
-    arcs = cage_arcs(polys, nv)
-    # In a closed manifold cage a vertex has as many patches as edges: that count is its valence.
-    n_corners = int((corners_at >= 3).sum())
     return {
-        "vertices": nv,
-        "edges": len(edges),
-        "faces": len(polys),
+        "vertices": len(Vc),
+        "edges": layout.num_segments,
+        "faces": layout.num_patches,
         "euler": chi,
-        "genus": g,
-        "corners": n_corners,
-        "samples": nv - n_corners,
-        "arcs": len(arcs),
+        "genus": layout.genus,
+        "corners": layout.num_corners,
+        "samples": layout.num_samples,
+        "arcs": layout.num_arcs,
     }
 
 
