@@ -27,8 +27,8 @@ maps onto a segment of the rectangle's edge whatever the positions: its Jacobian
 construction and ``1 / s_min^2`` infinite. Such a face has only boundary vertices, so it plays no
 part in the harmonic map; it is left out of the energy sum and reported (``side_faces``, their ids
 and total 3D area) rather than skipped silently as the reference implementation did (DESIGN.md 9b).
-A triangulation that never clips the ear at a non-corner vertex whose two polygon edges are arc
-edges has none.
+The overlay's ear clipping avoids them where the polygon has another ear; the few it cannot avoid
+(a polygon made of two arc edges and a piece of a face edge) are the ones counted here.
 
 Per patch (Section 5.1), evaluated for all patches at once:
 
