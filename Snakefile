@@ -30,9 +30,12 @@ def mesh_args(wildcards):
 
 def optimize_args(wildcards):
     opt = SHAPES[wildcards.shape].get("optimize", {})
+    def get(key, default):
+        return opt.get(key, config.get(key, default))
+
     return (
-        f"--iterations {opt.get('iterations', config.get('iterations', 200))} "
-        f"--w-align {opt.get('w_align', config.get('w_align', 0.1))}"
+        f"--iterations {get('iterations', 200)} --w-align {get('w_align', 0.1)} "
+        f"--sample-spacing {get('sample_spacing', 0.03)}"
     )
 
 

@@ -5,6 +5,7 @@ results: results
 # optimizer defaults (per-shape `optimize:` entries override them)
 iterations: 150
 w_align: 0.1
+sample_spacing: 0.03
 
 shapes:
   bunny:

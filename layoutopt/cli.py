@@ -77,6 +77,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         out=Path(args.out),
         iterations=args.iterations,
         w_align=args.w_align,
+        sample_spacing=args.sample_spacing,
         seed=args.seed,
         perturb=args.perturb,
         resume=args.resume,
@@ -110,6 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--out", required=True, help="output folder")
     o.add_argument("--iterations", type=int, default=200)
     o.add_argument("--w-align", type=float, default=0.1, help="alignment weight (0 disables it)")
+    o.add_argument(
+        "--sample-spacing",
+        type=float,
+        default=0.03,
+        help="arc resampling spacing (unit-area surface)",
+    )
     o.add_argument("--seed", type=int, default=0, help="seed of --perturb")
     o.add_argument("--perturb", type=float, default=0.0, help="random initial node displacement")
     o.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")

@@ -43,6 +43,7 @@ def optimize_run(
     out: Path,
     iterations: int = 200,
     w_align: float = 0.1,
+    sample_spacing: float = 0.03,
     seed: int = 0,
     perturb: float = 0.0,
     resume: bool = False,
@@ -62,7 +63,9 @@ def optimize_run(
     out.mkdir(parents=True, exist_ok=True)
     mesh = load_mesh(mesh_path)
     cfg = config or OptimizerConfig(
-        iterations=iterations, weights=ObjectiveWeights(w_align=w_align)
+        iterations=iterations,
+        sample_spacing=sample_spacing,
+        weights=ObjectiveWeights(w_align=w_align),
     )
     if resume and (out / "checkpoint_state.json").is_file():
         opt = Optimizer.resume(out, mesh, cfg)
