@@ -195,19 +195,19 @@ class Embedding:
             raise EmbeddingError(f"{path}: not a {FORMAT} file")
         if data.get("version") != VERSION:
             raise EmbeddingError(f"{path}: unsupported version {data.get('version')!r}")
-        m = data["mesh"]
-        if (m["vertices"], m["faces"]) != (mesh.num_vertices, mesh.num_faces) or m[
-            "fingerprint"
-        ] != mesh_fingerprint(mesh):
-            raise EmbeddingError(f"{path}: embedding was made for a different mesh")
         try:
+            m = data["mesh"]
+            if (m["vertices"], m["faces"]) != (mesh.num_vertices, mesh.num_faces) or m[
+                "fingerprint"
+            ] != mesh_fingerprint(mesh):
+                raise EmbeddingError("embedding was made for a different mesh")
             layout = Layout.from_dict(data["layout"])
             nodes = SurfacePoints(np.array(data["nodes"]["face"]), np.array(data["nodes"]["bary"]))
             emb = cls(mesh, layout, nodes, [np.asarray(x, dtype=np.int64) for x in data["sleeves"]])
             emb.paths  # noqa: B018  (validates the sleeves now, with this file's name on errors)
             return emb
-        except EmbeddingError as exc:
-            raise EmbeddingError(f"{path}: {exc}") from None
+        except (EmbeddingError, LayoutError) as exc:
+            raise type(exc)(f"{path}: {exc}") from None
         except (KeyError, TypeError, ValueError) as exc:
             raise EmbeddingError(
                 f"{path}: malformed embedding ({type(exc).__name__}: {exc})"
@@ -237,6 +237,11 @@ def embed_cage(
     """
     from .geodesic import sleeve_from_polyline
 
+    if mesh.boundary_loops:
+        raise LayoutError(
+            f"{mesh.name}: surface has {mesh.boundary_loops} boundary loop(s); layouts on surfaces "
+            "with boundary are not supported yet (closed surfaces only)"
+        )
     Vc, polys = compact_cage(Vc, polys)
     X = mesh.transform.apply(Vc) if transform else np.asarray(Vc, dtype=np.float64)
     layout = Layout(len(X), polys)

@@ -67,11 +67,23 @@ def test_json_errors_name_the_problem(tmp_path, sphere_cube, sphere_mesh):
     other = TriMesh(*shapes.icosphere(2))
     with pytest.raises(EmbeddingError, match="different mesh"):
         Embedding.load(tmp_path / "e.json", other)
+    (tmp_path / "partial.json").write_text(
+        json.dumps({"format": "layoutopt-embedding", "version": 1})
+    )
+    with pytest.raises(EmbeddingError, match="partial.json: malformed embedding"):
+        Embedding.load(tmp_path / "partial.json", sphere_mesh)
     data = json.loads((tmp_path / "e.json").read_text())
     data["sleeves"][3] = data["sleeves"][3][:1] + data["sleeves"][5][-1:]
     (tmp_path / "broken.json").write_text(json.dumps(data))
     with pytest.raises(EmbeddingError, match="broken.json"):
         Embedding.load(tmp_path / "broken.json", sphere_mesh)
+
+
+def test_surface_with_boundary_is_rejected():
+    mesh = TriMesh(*shapes.plane(6, 6))
+    Vc, polys = cube_cage(k=1, fit_to=np.vstack([mesh.V, mesh.V + [0, 0, 1]]))
+    with pytest.raises(LayoutError, match="1 boundary loop"):
+        embed_cage(mesh, Vc, polys, transform=False)
 
 
 def test_genus_mismatch_is_rejected(sphere_mesh):
