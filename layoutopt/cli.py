@@ -130,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except LayoutoptError as exc:
+    except (LayoutoptError, OSError) as exc:
+        # OSError: an unwritable output folder, a full disk, a file that is a folder...
         print(f"layoutopt: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
