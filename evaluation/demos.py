@@ -336,11 +336,9 @@ def _top_patches(opt: Optimizer, k: int = 3) -> list[dict]:
 
 
 def _render(emb: Embedding, path: Path, **kwargs) -> str:
-    from layoutopt.render import render_embedding
+    from layoutopt.run import render
 
-    ov = emb.overlay
-    render_embedding(emb, path, ov if ov.is_valid else None, **kwargs)
-    return path.name
+    return render(emb, path, **kwargs).name
 
 
 def _header(summary: dict) -> str:

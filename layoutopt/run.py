@@ -30,11 +30,14 @@ def write_results(emb: Embedding, folder: Path, name: str) -> None:
     write_cage_obj(folder / f"{name}.obj", X, emb.layout.polygons)
 
 
-def render(emb: Embedding, out: Path) -> None:
-    """Picture of the embedding; patches are coloured when its overlay is valid."""
+def render(emb: Embedding, out: Path, **kwargs) -> Path:
+    """Picture of the embedding; patches are coloured when its overlay is valid.
+
+    ``kwargs`` go to :func:`layoutopt.render.render_layout` (``window_size``, ``camera``, ...).
+    """
     from .render import render_embedding
 
-    render_embedding(emb, out, emb.overlay if emb.overlay.is_valid else None)
+    return render_embedding(emb, out, emb.overlay if emb.overlay.is_valid else None, **kwargs)
 
 
 def optimize_run(
