@@ -81,10 +81,6 @@ class Embedding:
             from .geodesic import shortest_paths
 
             seg = self.layout.segments
-            if len(self._sleeves) != len(seg) and not isinstance(self._sleeves, tuple):
-                raise EmbeddingError(
-                    f"embedding has {len(self._sleeves)} sleeves for {len(seg)} segments"
-                )
             self._paths = shortest_paths(
                 self.mesh, self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self._sleeves
             )
@@ -153,14 +149,20 @@ class Embedding:
         """(N, 3) node positions."""
         return self.nodes.positions(self.mesh)
 
+    def arc_geometry(self, arc: int) -> tuple[np.ndarray, np.ndarray]:
+        """Polyline (p+1, 3) of an arc through its nodes and path crossings, and the face (p,)
+        each of its p straight pieces lies in."""
+        pts, faces = [], []
+        for j, s in enumerate(self.layout.arc_segments[arc]):
+            path = self.paths.path(int(s))
+            P = path.points3d()
+            pts.append(P if j == 0 else P[1:])
+            faces.append(path.faces)
+        return np.concatenate(pts), np.concatenate(faces)
+
     def arc_polylines(self) -> list[np.ndarray]:
         """Per arc the (k, 3) polyline through its nodes and path crossings."""
-        out = []
-        paths = self.paths
-        for segs in self.layout.arc_segments:
-            pts = [paths.path(int(s)).points3d() for s in segs]
-            out.append(np.concatenate([pts[0]] + [p[1:] for p in pts[1:]]))
-        return out
+        return [self.arc_geometry(a)[0] for a in range(self.layout.num_arcs)]
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict:

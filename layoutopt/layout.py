@@ -123,8 +123,8 @@ class Layout:
         self.arc_segments = [np.arange(starts[i], starts[i + 1]) for i in range(len(arcs))]
         self._segment_of_edge = {}
         for s, (x, y) in enumerate(self.segments):
-            self._segment_of_edge[(int(x), int(y))] = (s, 1)
-            self._segment_of_edge[(int(y), int(x))] = (s, -1)
+            self._segment_of_edge[(int(x), int(y))] = s
+            self._segment_of_edge[(int(y), int(x))] = s
 
     def _build_patches(self) -> None:
         patches = []
@@ -150,8 +150,8 @@ class Layout:
             for j, c in enumerate(poly):
                 if not self.is_corner[c]:
                     continue
-                i_seg = self._segment_of_edge[(poly[j - 1], c)][0]
-                o_seg = self._segment_of_edge[(c, poly[(j + 1) % m])][0]
+                i_seg = self._segment_of_edge[(poly[j - 1], c)]
+                o_seg = self._segment_of_edge[(c, poly[(j + 1) % m])]
                 nxt[c][o_seg] = i_seg
         rotation = {}
         for c, succ in nxt.items():

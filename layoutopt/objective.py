@@ -91,19 +91,6 @@ def overlay_positions(emb: Embedding, overlay, d: torch.Tensor) -> torch.Tensor:
     return X
 
 
-def arc_edge_faces(overlay) -> np.ndarray:
-    """(na,) target face of each overlay arc edge (the target face of an overlay face beside it)."""
-    Fo = overlay.F
-    n = len(overlay.V)
-    he = np.stack([Fo, np.roll(Fo, -1, axis=1)], axis=2).reshape(-1, 2)
-    key = np.minimum(he[:, 0], he[:, 1]) * n + np.maximum(he[:, 0], he[:, 1])
-    order = np.argsort(key, kind="stable")
-    ae = overlay.arc_edges
-    q = np.minimum(ae[:, 0], ae[:, 1]) * n + np.maximum(ae[:, 0], ae[:, 1])
-    pos = np.searchsorted(key[order], q)
-    return overlay.face_of_target[order[pos] // 3]
-
-
 class Objective:
     """Evaluates the weighted energy of embeddings of one mesh.
 
@@ -176,7 +163,7 @@ class Objective:
                 e_align = alignment_energy(
                     X,
                     overlay.arc_edges,
-                    arc_edge_faces(overlay),
+                    overlay.arc_edge_face,
                     self.mesh.face_frames,
                     self.field.z,
                 )

@@ -14,18 +14,6 @@ from .layout import Layout
 from .surface_point import NODE_MARGIN, SurfacePoints, barycentric, push_inside
 
 
-def _arc_geometry(emb: Embedding, arc: int) -> tuple[np.ndarray, np.ndarray]:
-    """Polyline points (p+1, 3) of an arc and the face (p,) each of its p pieces lies in."""
-    paths = emb.paths
-    pts, faces = [], []
-    for j, s in enumerate(emb.layout.arc_segments[arc]):
-        path = paths.path(int(s))
-        P = path.points3d()
-        pts.append(P if j == 0 else P[1:])
-        faces.append(path.faces)
-    return np.concatenate(pts), np.concatenate(faces)
-
-
 def _dedupe(faces: np.ndarray) -> np.ndarray:
     keep = np.ones(len(faces), bool)
     keep[1:] = faces[1:] != faces[:-1]
@@ -56,7 +44,7 @@ def resample(
     n_nodes = len(corners)
     arc_chains, arc_sleeves = [], []
     for a in range(lay.num_arcs):
-        P, pf = _arc_geometry(emb, a)
+        P, pf = emb.arc_geometry(a)
         seg_len = np.linalg.norm(np.diff(P, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg_len)])
         L = cum[-1]
