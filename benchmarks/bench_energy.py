@@ -40,11 +40,11 @@ import common
 import numpy as np
 import torch
 
-from layoutopt import overlay as overlay_mod
-from layoutopt.embedding import Embedding
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.embedding.trace import trace_many
 from layoutopt.energy.distortion import PatchSystem, face_geometry
-from layoutopt.objective import Objective, ObjectiveWeights, overlay_positions
-from layoutopt.trace import trace_many
+from layoutopt.energy.objective import Objective, ObjectiveWeights, overlay_positions
+from layoutopt.overlay import overlay as overlay_mod
 
 #: Overlay + energy + gradient of one evaluation should take less than this (seconds).
 TARGET_SECONDS = 0.2

@@ -3,11 +3,11 @@
 Builds ``--segments`` random short segments (endpoints at straightest-geodesic distance up to
 ``--max-length`` on the unit-area bunny remeshed to about ``--faces`` faces), then times
 
-* ``walks``: the Steiner-graph A* walks that start :func:`layoutopt.geodesic.sleeves_between`,
-* ``shorten``: :func:`layoutopt.geodesic.shortest_paths` from those walks (funnel + flip-out),
-* ``sleeves``: :func:`layoutopt.geodesic.sleeves_between` (walks, flip-out, vertex hops),
+* ``walks``: the Steiner-graph A* walks that start :func:`layoutopt.embedding.geodesic.sleeves_between`,
+* ``shorten``: :func:`layoutopt.embedding.geodesic.shortest_paths` from those walks (funnel + flip-out),
+* ``sleeves``: :func:`layoutopt.embedding.geodesic.sleeves_between` (walks, flip-out, vertex hops),
 * ``trace``: tracing every endpoint by a small random step (``--step``),
-* ``update``: :func:`layoutopt.geodesic.update_paths` after those moves (the optimizer's call).
+* ``update``: :func:`layoutopt.embedding.geodesic.update_paths` after those moves (the optimizer's call).
 
 Each figure is the median of ``--repeats`` runs (after one warm-up run that also compiles or
 loads the numba kernels). Prints a table and writes JSON (default
@@ -30,16 +30,16 @@ from pathlib import Path
 import numpy as np
 
 from layoutopt import SurfacePoints, TriMesh, load_mesh
-from layoutopt import _geodesic_kernels as K
-from layoutopt import geodesic as G
-from layoutopt.trace import trace_many
+from layoutopt.embedding import _geodesic_kernels as K
+from layoutopt.embedding import geodesic as G
+from layoutopt.embedding.trace import trace_many
 
 
 def bunny(faces: int) -> TriMesh:
     """pymeshlab's bunny, normalized and remeshed to about ``faces`` faces, normalized again."""
     import pymeshlab
 
-    from layoutopt.remesh import isotropic_remesh
+    from layoutopt.surface.remesh import isotropic_remesh
 
     path = os.path.join(os.path.dirname(pymeshlab.__file__), "tests", "sample_meshes", "bunny.obj")
     m0 = load_mesh(path)

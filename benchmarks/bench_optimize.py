@@ -8,8 +8,8 @@ that the measured iterations work on sampled arcs from the start):
 * ``17k``: the bunny remeshed to about 17,000 faces, about 200 patches (Table 1's largest model,
   spot: 17,018 faces, 206 patches, 58.8 s per iteration); target < 1 s per iteration.
 
-Each case runs :class:`~layoutopt.optimize.Optimizer` with the default
-:class:`~layoutopt.optimize.OptimizerConfig` for ``--warmup`` iterations (numba kernels loaded,
+Each case runs :class:`~layoutopt.optimize.optimizer.Optimizer` with the default
+:class:`~layoutopt.optimize.optimizer.OptimizerConfig` for ``--warmup`` iterations (numba kernels loaded,
 caches warm), then measures ``--iterations`` more, which include the resamplings at iterations 5
 and 20 of the schedule. Reported: the median and mean wall time of :meth:`Optimizer.step`, the
 median of each part of the history's ``seconds`` (``embed``: node moves, geodesic updates,
@@ -35,7 +35,7 @@ from pathlib import Path
 import common
 import numpy as np
 
-from layoutopt.optimize import Optimizer, OptimizerConfig
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 
 #: name -> (target faces, target patches, target seconds per iteration, Table 1 model).
 CASES = {

@@ -29,10 +29,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from layoutopt import overlay, shapes
-from layoutopt.layout import Layout
-from layoutopt.mesh import TriMesh
-from layoutopt.surface_point import SurfacePoints
+from layoutopt.layout.layout import Layout
+from layoutopt.overlay import overlay
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import SurfacePoints
 
 
 def cube_grid_polygons(n: int) -> tuple[np.ndarray, list[list[int]]]:
@@ -143,9 +144,9 @@ def synthetic_case(subdiv: int, grid: int, samples: int, seed: int = 1):
 
 
 def bunny_case(faces: int, patches: int, spacing: float):
-    from layoutopt.embedding import embed_cage
-    from layoutopt.init import quadriflow_cage
-    from layoutopt.resample import resample
+    from layoutopt.embedding.embedding import embed_cage
+    from layoutopt.embedding.resample import resample
+    from layoutopt.layout.init import quadriflow_cage
 
     mesh = TriMesh(*shapes.builtin("bunny", faces=faces), name="bunny")
     mesh.normalize()

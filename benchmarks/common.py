@@ -23,8 +23,8 @@ import numpy as np
 
 from evaluation.demos import bunny_mesh
 from layoutopt import TriMesh
-from layoutopt.embedding import Embedding, embed_cage
-from layoutopt.io_utils import atomic_write_json
+from layoutopt.embedding.embedding import Embedding, embed_cage
+from layoutopt.io import atomic_write_json
 
 #: Folder of the default JSON outputs (git-ignored).
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -96,8 +96,8 @@ def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, see
     -------
     BunnyCase
     """
-    from layoutopt.init import quadriflow_cage
-    from layoutopt.resample import resample
+    from layoutopt.embedding.resample import resample
+    from layoutopt.layout.init import quadriflow_cage
 
     sec = {}
     t0 = time.perf_counter()

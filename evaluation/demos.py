@@ -1,13 +1,13 @@
 """Optimizer demonstrations (paper Sections 7.1 and 7.7): JSON summaries and before/after pictures.
 
-Three demonstrations, each run by the :class:`~layoutopt.optimize.Optimizer` with the default
-:class:`~layoutopt.optimize.OptimizerConfig` (``w_align = 0`` unless noted):
+Three demonstrations, each run by the :class:`~layoutopt.optimize.optimizer.Optimizer` with the default
+:class:`~layoutopt.optimize.optimizer.OptimizerConfig` (``w_align = 0`` unless noted):
 
 a. :func:`sphere_cube_demo`: a cube layout (one patch per cube side, a few samples per arc) on a
    sphere from a strongly perturbed start. The optimum of the distortion energy on a sphere is the
    cube inscribed in it, up to rotation: the 8 corners are matched to the cube's vertices by the
    layout's combinatorics (corner ``i`` of the layout is vertex ``i`` of the cage that
-   :func:`~layoutopt.init.cube_cage` built; resampling keeps the corners first, in order), the best
+   :func:`~layoutopt.layout.init.cube_cage` built; resampling keeps the corners first, in order), the best
    rotation is fitted (Kabsch, on the corner directions from the sphere's centre) and the largest
    angle between a corner and its rotated cube vertex is reported before and after. The run has
    no early stop; the iteration at which the optimizer's own convergence test (``patience``) would
@@ -48,11 +48,11 @@ from pathlib import Path
 import numpy as np
 
 from layoutopt import TriMesh
-from layoutopt.embedding import Embedding, embed_cage
+from layoutopt.embedding.embedding import Embedding, embed_cage
+from layoutopt.energy.objective import Objective, ObjectiveWeights
 from layoutopt.errors import EmbeddingError, LayoutError
-from layoutopt.io_utils import atomic_write_json
-from layoutopt.objective import Objective, ObjectiveWeights
-from layoutopt.optimize import Optimizer, OptimizerConfig
+from layoutopt.io import atomic_write_json
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 
 #: Largest corner deviation (degrees) at which demo (a) counts as converged to the cube.
 CUBE_TOLERANCE_DEG = 2.0
@@ -95,7 +95,7 @@ def normalized_mesh(V: np.ndarray, F: np.ndarray, name: str = "mesh") -> TriMesh
 
 def bunny_mesh(faces: int) -> TriMesh:
     """pymeshlab's bundled bunny isotropically remeshed to about ``faces`` faces, normalized."""
-    from layoutopt.shapes import builtin
+    from layoutopt.surface.shapes import builtin
 
     return normalized_mesh(*builtin("bunny", faces=faces), "bunny")
 
@@ -108,7 +108,7 @@ def valid_start(
     seed: int,
     tries: int = 10,
 ) -> tuple[Embedding, int]:
-    """Embed a cage perturbed by :func:`~layoutopt.init.perturb_cage`; the first valid seed wins.
+    """Embed a cage perturbed by :func:`~layoutopt.layout.init.perturb_cage`; the first valid seed wins.
 
     A strong perturbation can tangle the arcs; seeds ``seed, seed + 1, ...`` are tried in turn.
 
@@ -122,7 +122,7 @@ def valid_start(
     EmbeddingError
         No valid embedding within ``tries`` seeds.
     """
-    from layoutopt.init import perturb_cage
+    from layoutopt.layout.init import perturb_cage
 
     reason = ""
     for s in range(seed, seed + tries):
@@ -336,7 +336,7 @@ def _top_patches(opt: Optimizer, k: int = 3) -> list[dict]:
 
 
 def _render(emb: Embedding, path: Path, **kwargs) -> str:
-    from layoutopt.run import render
+    from layoutopt.optimize.run import render
 
     return render(emb, path, **kwargs).name
 
@@ -375,7 +375,7 @@ def sphere_cube_demo(
     samples_per_arc : int
         Samples per arc of the initial cage (the optimizer resamples at its spacing later).
     perturb : float
-        :func:`~layoutopt.init.perturb_cage` amount (corner moves relative to the arc chord).
+        :func:`~layoutopt.layout.init.perturb_cage` amount (corner moves relative to the arc chord).
     iterations : int
         Iterations run (no early stop, see the module docstring).
     seed : int
@@ -394,8 +394,8 @@ def sphere_cube_demo(
         Setup, the run summary, and the corner deviations ``before``, ``at_convergence_test``,
         ``after`` and ``at_min_energy`` (each with ``max_deg``), and ``within_tolerance``.
     """
-    from layoutopt.init import cube_cage
-    from layoutopt.shapes import icosphere
+    from layoutopt.layout.init import cube_cage
+    from layoutopt.surface.shapes import icosphere
 
     mesh = normalized_mesh(*icosphere(subdivisions), name="sphere")
     Vc, polys = cube_cage(k=1, samples_per_arc=samples_per_arc, fit_to=mesh.V)
@@ -466,11 +466,11 @@ def rounded_cube_demo(
     faces : int or None
         Isotropic remeshing target (``None``: keep the generator's ``12 subdivisions^2`` faces).
     subdivisions : int
-        :func:`~layoutopt.shapes.rounded_cube` grid cells per cube edge.
+        :func:`~layoutopt.surface.shapes.rounded_cube` grid cells per cube edge.
     k : int
         Patches per cube edge.
     perturb : float
-        :func:`~layoutopt.init.perturb_cage` amount of the start (0: the projected cage).
+        :func:`~layoutopt.layout.init.perturb_cage` amount of the start (0: the projected cage).
     iterations : int
         Iteration cap; the optimizer's convergence test may stop earlier.
     seed : int
@@ -483,9 +483,9 @@ def rounded_cube_demo(
         Setup, the run summary, patch areas before and after, ``no_collapse`` and
         ``energy_dropped``.
     """
-    from layoutopt.init import cube_cage
-    from layoutopt.remesh import isotropic_remesh
-    from layoutopt.shapes import rounded_cube
+    from layoutopt.layout.init import cube_cage
+    from layoutopt.surface.remesh import isotropic_remesh
+    from layoutopt.surface.shapes import rounded_cube
 
     V, F = rounded_cube(subdivisions=subdivisions)
     if faces is not None:
@@ -554,7 +554,7 @@ def bunny_demo(
     dict
         Setup (faces, patches, setup seconds) and the run summary.
     """
-    from layoutopt.init import quadriflow_cage
+    from layoutopt.layout.init import quadriflow_cage
 
     t0 = time.perf_counter()
     mesh = bunny_mesh(faces)

@@ -1,10 +1,10 @@
 """layoutopt: embedding optimization of layouts on triangle meshes via distortion minimization."""
 
-from .embedding import Embedding, load_layout
-from .errors import EmbeddingError, LayoutError, LayoutoptError, MeshError
-from .layout import Layout
-from .mesh import TriMesh, load_mesh
-from .surface_point import SurfacePoints, locate
+from layoutopt.embedding.embedding import Embedding, load_layout
+from layoutopt.errors import EmbeddingError, LayoutError, LayoutoptError, MeshError
+from layoutopt.layout.layout import Layout
+from layoutopt.surface.mesh import TriMesh, load_mesh
+from layoutopt.surface.points import SurfacePoints, locate
 
 __all__ = [
     "Embedding",

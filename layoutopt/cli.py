@@ -12,14 +12,14 @@ import json
 import sys
 from pathlib import Path
 
-from .errors import LayoutoptError
+from layoutopt.errors import LayoutoptError
 
 EXIT_BAD_INPUT = 2
 
 
 def _load(args: argparse.Namespace):
-    from .embedding import load_layout
-    from .mesh import load_mesh
+    from layoutopt.embedding.embedding import load_layout
+    from layoutopt.surface.mesh import load_mesh
 
     mesh = load_mesh(args.mesh)
     layout, emb = load_layout(args.layout, mesh)
@@ -27,7 +27,7 @@ def _load(args: argparse.Namespace):
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .objective import Objective
+    from layoutopt.energy.objective import Objective
 
     mesh, layout, emb = _load(args)
     ev = Objective(mesh).evaluate(emb, grad=False)
@@ -60,7 +60,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from .run import render
+    from layoutopt.optimize.run import render
 
     _, _, emb = _load(args)
     render(emb, Path(args.out))
@@ -69,7 +69,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
-    from .run import optimize_run
+    from layoutopt.optimize.run import optimize_run
 
     optimize_run(
         mesh_path=args.mesh,

@@ -129,7 +129,7 @@ def render_embedding(emb, out: str | Path, overlay=None, **kwargs) -> Path:
     Parameters
     ----------
     emb : Embedding
-        Uses ``emb.mesh`` (a :class:`~layoutopt.mesh.TriMesh`), ``emb.node_positions()``
+        Uses ``emb.mesh`` (a :class:`~layoutopt.surface.mesh.TriMesh`), ``emb.node_positions()``
         ``(N, 3)``, ``emb.layout.is_corner`` ``(N,)`` and ``emb.arc_polylines()`` (one ``(k, 3)``
         array per arc).
     out : str or Path
@@ -173,7 +173,7 @@ def render_cage(
 ) -> Path:
     """Render a polygon cage (straight edges between its vertices) over a surface.
 
-    Corners and arc samples are told apart by valence (:func:`layoutopt.init.cage_arcs`); the
+    Corners and arc samples are told apart by valence (:func:`layoutopt.layout.init.cage_arcs`); the
     remaining keyword arguments go to :func:`render_layout`.
 
     Parameters
@@ -192,7 +192,7 @@ def render_cage(
     Path
         The written image.
     """
-    from .init.procedural import cage_arcs
+    from layoutopt.layout.init.procedural import cage_arcs
 
     Vc = np.asarray(Vc, dtype=np.float64)
     arcs = cage_arcs(polys, len(Vc))

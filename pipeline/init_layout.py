@@ -9,10 +9,10 @@ import argparse
 import sys
 
 from layoutopt.errors import LayoutoptError
-from layoutopt.init.procedural import cube_cage, perturb_cage, torus_grid_cage
-from layoutopt.init.quadriflow import quadriflow_cage
-from layoutopt.layout import write_cage_obj
-from layoutopt.mesh import load_mesh
+from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
+from layoutopt.layout.init.quadriflow import quadriflow_cage
+from layoutopt.layout.layout import write_cage_obj
+from layoutopt.surface.mesh import load_mesh
 
 
 def make_cage(mesh_path: str, method: str, patches: int, k: int, perturb: float, seed: int):

@@ -9,10 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from layoutopt import shapes
 from layoutopt.errors import LayoutoptError
-from layoutopt.mesh import TriMesh, load_mesh, save_mesh
-from layoutopt.remesh import isotropic_remesh
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import TriMesh, load_mesh, save_mesh
+from layoutopt.surface.remesh import isotropic_remesh
 
 
 def prepare(source: str, faces: int | None, noise: float, seed: int):

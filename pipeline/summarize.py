@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from layoutopt.io_utils import atomic_write_json
+from layoutopt.io import atomic_write_json
 
 
 def summarize(results: Path, shapes: list[str]) -> dict:

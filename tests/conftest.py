@@ -2,9 +2,10 @@
 
 import pytest
 
-from layoutopt import TriMesh, shapes
-from layoutopt.embedding import embed_cage
-from layoutopt.init.procedural import cube_cage, perturb_cage, torus_grid_cage
+from layoutopt import TriMesh
+from layoutopt.embedding.embedding import embed_cage
+from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
+from layoutopt.surface import shapes
 
 
 def normalized(V, F) -> TriMesh:

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from layoutopt import TriMesh, shapes
-from layoutopt.directions import rosy4_field
+from layoutopt import TriMesh
 from layoutopt.energy.alignment import alignment_energy
+from layoutopt.surface import shapes
+from layoutopt.surface.directions import rosy4_field
 
 
 def constant_plane_field(angle: float):

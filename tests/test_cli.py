@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from layoutopt import shapes
 from layoutopt.cli import main
-from layoutopt.init.procedural import cube_cage, torus_grid_cage
-from layoutopt.layout import write_cage_obj
-from layoutopt.mesh import save_mesh
+from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
+from layoutopt.layout.layout import write_cage_obj
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import save_mesh
 from pipeline import init_layout, prepare_mesh
 
 
@@ -150,7 +150,7 @@ def test_optimize_with_alignment_reports_field_singularities(files, tmp_path):
 
 def test_invalid_initial_embedding_is_reported_not_optimized(files, tmp_path, capsys):
     # a cage whose corners are scrambled crosses its own arcs on the surface
-    from layoutopt.layout import read_cage_obj
+    from layoutopt.layout.layout import read_cage_obj
 
     Vc, polys = read_cage_obj(files / "cube.obj")
     Vc = Vc.copy()

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from evaluation import demos
-from layoutopt.init import cube_cage
-from layoutopt.shapes import icosphere
+from layoutopt.layout.init import cube_cage
+from layoutopt.surface.shapes import icosphere
 
 
 def check_run(run: dict, iterations: int) -> None:

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from layoutopt import MeshError, TriMesh, load_mesh, shapes
-from layoutopt.directions import (
+from layoutopt import MeshError, TriMesh, load_mesh
+from layoutopt.surface import shapes
+from layoutopt.surface.directions import (
     connection_laplacian,
     curvature_guide,
     rosy4_field,

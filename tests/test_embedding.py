@@ -5,12 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from layoutopt import Embedding, TriMesh, load_layout, shapes
-from layoutopt.embedding import embed_cage
+from layoutopt import Embedding, TriMesh, load_layout
+from layoutopt.embedding.embedding import embed_cage
 from layoutopt.errors import EmbeddingError, LayoutError
-from layoutopt.init.procedural import cube_cage, torus_grid_cage
-from layoutopt.layout import write_cage_obj
-from layoutopt.mesh import save_mesh
+from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
+from layoutopt.layout.layout import write_cage_obj
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import save_mesh
 
 
 def test_cube_cage_on_a_sphere(sphere_mesh):

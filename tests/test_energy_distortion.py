@@ -9,7 +9,7 @@ import trimesh
 
 from layoutopt.energy.distortion import DEGENERATE_TOL, PatchSystem, distortion_energy
 from layoutopt.errors import EmbeddingError
-from layoutopt.shapes import plane, torus
+from layoutopt.surface.shapes import plane, torus
 
 # ---------------------------------------------------------------------------- test inputs
 

@@ -10,10 +10,11 @@ import igl
 import numpy as np
 import pytest
 
-from layoutopt import EmbeddingError, SurfacePoints, TriMesh, load_mesh, shapes
-from layoutopt import geodesic as G
-from layoutopt.surface_point import locate
-from layoutopt.trace import trace_many
+from layoutopt import EmbeddingError, SurfacePoints, TriMesh, load_mesh
+from layoutopt.embedding import geodesic as G
+from layoutopt.embedding.trace import trace_many
+from layoutopt.surface import shapes
+from layoutopt.surface.points import locate
 
 # ---------------------------------------------------------------------------- helpers
 
@@ -141,7 +142,7 @@ def bunny():
     import pymeshlab
 
     path = os.path.join(os.path.dirname(pymeshlab.__file__), "tests", "sample_meshes", "bunny.obj")
-    from layoutopt.remesh import isotropic_remesh
+    from layoutopt.surface.remesh import isotropic_remesh
 
     m0 = load_mesh(path)
     V, F = isotropic_remesh(m0.V, m0.F, target_faces=5000)

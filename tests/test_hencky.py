@@ -8,8 +8,8 @@ from scipy.integrate import quad
 from layoutopt.energy.distortion import PatchSystem
 from layoutopt.energy.hencky import hencky, hencky_energy
 from layoutopt.errors import EmbeddingError
-from layoutopt.mesh import TriMesh
-from layoutopt.shapes import plane, torus
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.shapes import plane, torus
 
 
 def latlong_sphere(n: int, m: int) -> tuple[np.ndarray, np.ndarray]:

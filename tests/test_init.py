@@ -6,9 +6,9 @@ import igl
 import numpy as np
 import pytest
 
-from layoutopt import load_mesh, shapes
+from layoutopt import load_mesh
 from layoutopt.errors import LayoutError
-from layoutopt.init import (
+from layoutopt.layout.init import (
     cage_arcs,
     cage_deviation,
     check_cage,
@@ -17,8 +17,9 @@ from layoutopt.init import (
     quadriflow_cage,
     torus_grid_cage,
 )
-from layoutopt.mesh import TriMesh
-from layoutopt.remesh import isotropic_remesh
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.remesh import isotropic_remesh
 
 
 def polygon_counts(num_vertices, polys):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from layoutopt.errors import LayoutError
-from layoutopt.layout import Layout, read_cage_obj, write_cage_obj
+from layoutopt.layout.layout import Layout, read_cage_obj, write_cage_obj
 
 CUBE_V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) - 0.5
 CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from layoutopt import MeshError, TriMesh, load_mesh, shapes
-from layoutopt.mesh import save_mesh
+from layoutopt import MeshError, TriMesh, load_mesh
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import save_mesh
 
 
 def sphere():

@@ -4,12 +4,13 @@ against central finite differences of *moved* embeddings, where the combinatoric
 import numpy as np
 import pytest
 
-from layoutopt import load_mesh, shapes
-from layoutopt.embedding import embed_cage
-from layoutopt.init.quadriflow import quadriflow_cage
-from layoutopt.mesh import TriMesh
-from layoutopt.objective import Objective, ObjectiveWeights
-from layoutopt.remesh import isotropic_remesh
+from layoutopt import load_mesh
+from layoutopt.embedding.embedding import embed_cage
+from layoutopt.energy.objective import Objective, ObjectiveWeights
+from layoutopt.layout.init.quadriflow import quadriflow_cage
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.remesh import isotropic_remesh
 
 H = 1e-6
 

@@ -4,10 +4,10 @@ determinism."""
 import numpy as np
 import pytest
 
+from layoutopt.embedding.resample import collapse_samples, resample, sample_turn_angles
+from layoutopt.energy.objective import Evaluation, Objective
 from layoutopt.errors import EmbeddingError
-from layoutopt.objective import Evaluation, Objective
-from layoutopt.optimize import AdamState, Optimizer, OptimizerConfig
-from layoutopt.resample import collapse_samples, resample, sample_turn_angles
+from layoutopt.optimize.optimizer import AdamState, Optimizer, OptimizerConfig
 
 
 def run(emb, iterations, **kw):

@@ -8,7 +8,7 @@ straight inside every face:
 * convex meshes around the origin (sphere, subdivided box): cuts by planes through the origin,
   which is how the cube's edges project centrally onto the surface.
 
-The last sections use real embeddings (cages from :mod:`layoutopt.init`, geodesic paths with
+The last sections use real embeddings (cages from :mod:`layoutopt.layout.init`, geodesic paths with
 vertex passages) and the distortion energy on their overlays.
 """
 
@@ -22,11 +22,12 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from layoutopt import overlay, shapes
 from layoutopt.errors import MeshError
-from layoutopt.layout import Layout
-from layoutopt.mesh import TriMesh
-from layoutopt.surface_point import SurfacePoints, barycentric
+from layoutopt.layout.layout import Layout
+from layoutopt.overlay import overlay
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import SurfacePoints, barycentric
 
 # ---------------------------------------------------------------------------- helpers
 
@@ -550,7 +551,7 @@ def test_slivers_are_kept_and_counted():
 def flag_passages(mesh, edges, t, tol=1e-11):
     """Vertex passages the way the geodesic engine reports them: crossings closer than ``tol`` to
     an end of their edge are flagged with that vertex and moved ``T_EPS`` off it."""
-    from layoutopt.geodesic import T_EPS
+    from layoutopt.embedding.geodesic import T_EPS
 
     t = t.copy()
     vertex = -np.ones(len(t), np.int64)
@@ -803,7 +804,7 @@ def test_save_obj(tmp_path):
 
 
 def embedded(shape, cage):
-    from layoutopt.embedding import embed_cage
+    from layoutopt.embedding.embedding import embed_cage
 
     mesh = TriMesh(*shapes.builtin(shape))
     mesh.normalize()
@@ -821,7 +822,7 @@ def embedded(shape, cage):
     ],
 )
 def test_geodesic_embedding(shape, chi, cage, snap):
-    from layoutopt.init import cube_cage, torus_grid_cage
+    from layoutopt.layout.init import cube_cage, torus_grid_cage
 
     if cage == "cube":
         make = lambda mesh: cube_cage(k=2, samples_per_arc=3, fit_to=mesh.V)  # noqa: E731
@@ -857,10 +858,10 @@ def test_geodesic_embedding(shape, chi, cage, snap):
 
 def test_geodesic_embedding_with_a_sample_moved_across_an_arc():
     """A real embedding made invalid by moving one sample over a neighbouring arc."""
-    from layoutopt.embedding import Embedding
-    from layoutopt.geodesic import sleeve_from_polyline
-    from layoutopt.init import cube_cage
-    from layoutopt.surface_point import locate
+    from layoutopt.embedding.embedding import Embedding
+    from layoutopt.embedding.geodesic import sleeve_from_polyline
+    from layoutopt.layout.init import cube_cage
+    from layoutopt.surface.points import locate
 
     mesh, layout, emb = embedded("rounded_cube", lambda m: cube_cage(1, 3, fit_to=m.V))
     arc0 = layout.arcs[0]
@@ -909,7 +910,7 @@ def real_embeddings():
     nodes are re-projected with the tight INSIDE_EPS margin (``embed_cage`` itself keeps nodes
     NODE_MARGIN inside), so the overlay meets the degenerate positions moves can produce.
     """
-    from layoutopt.init.procedural import cube_cage, torus_grid_cage
+    from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
 
     sphere = TriMesh(*shapes.icosphere(4))
     torus = TriMesh(*shapes.torus(64, 32))
@@ -925,8 +926,8 @@ def real_embeddings():
 def tight_embedding(mesh, Vc, polys):
     """``embed_cage`` with the nodes re-projected at the tight INSIDE_EPS margin (on vertices and
     edges where the cage touches them)."""
-    from layoutopt.embedding import Embedding, embed_cage
-    from layoutopt.surface_point import locate
+    from layoutopt.embedding.embedding import Embedding, embed_cage
+    from layoutopt.surface.points import locate
 
     layout, emb = embed_cage(mesh, Vc, polys, transform=False)
     tight, _ = locate(mesh, Vc)
@@ -936,7 +937,7 @@ def tight_embedding(mesh, Vc, polys):
 
 def pushed_inside(emb, eps=1e-4):
     """The embedding with every node at least ``eps`` (barycentric) inside its face."""
-    from layoutopt.embedding import Embedding
+    from layoutopt.embedding.embedding import Embedding
 
     b = np.maximum(emb.nodes.bary, eps)
     b /= b.sum(axis=1, keepdims=True)
@@ -973,7 +974,7 @@ def distortion_at(emb, ov, system, d):
     ``d``, on the overlay's combinatorics."""
     import torch
 
-    from layoutopt.objective import ObjectiveWeights, overlay_positions
+    from layoutopt.energy.objective import ObjectiveWeights, overlay_positions
 
     w = ObjectiveWeights()
     X = overlay_positions(emb, ov, torch.as_tensor(d, dtype=torch.float64))
@@ -985,7 +986,7 @@ def test_real_embedding_passages(real_embeddings, name, chi):
     """(a) Invariants with snapped vertex passages; snapped vertices are the arcs' vertices."""
     import torch
 
-    from layoutopt.objective import overlay_positions
+    from layoutopt.energy.objective import overlay_positions
 
     mesh, layout, emb = real_embeddings[name]
     p = emb.paths
@@ -1062,7 +1063,7 @@ def test_real_embedding_energy(real_embeddings):
     """(c) O(1) distortion with passages snapped (about 0.6 per patch on the sphere, 1.6 on the
     torus with its nodes off the mesh edges); unsnapped, the torus's is about 4e9."""
     from layoutopt.energy.distortion import PatchSystem
-    from layoutopt.objective import Objective
+    from layoutopt.energy.objective import Objective
 
     mesh, layout, emb = real_embeddings["sphere"]
     ev = Objective(mesh).evaluate(emb, grad=False)
@@ -1084,9 +1085,9 @@ def test_real_embedding_energy_torus(real_embeddings):
     """Nodes 1e-9 from a mesh edge whose arc then runs along that edge leave a needle with a
     180-degree angle: its cotangent weight (-1e8) pins an interior vertex to the patch boundary
     (E about 2.8e5). ``embed_cage`` keeps nodes NODE_MARGIN inside their faces, which avoids it."""
-    from layoutopt.embedding import embed_cage
-    from layoutopt.init.procedural import torus_grid_cage
-    from layoutopt.objective import Objective
+    from layoutopt.embedding.embedding import embed_cage
+    from layoutopt.energy.objective import Objective
+    from layoutopt.layout.init.procedural import torus_grid_cage
 
     mesh, layout, tight = real_embeddings["torus"]
     assert Objective(mesh).evaluate(tight, grad=False).energy > 1e4
@@ -1130,7 +1131,7 @@ def check_fd(emb, ov, grad, picks, h=1e-6, resolvable_only=False):
 def test_real_embedding_gradient_sphere(real_embeddings):
     """(d) The gradient w.r.t. node tangent displacements against central differences on the same
     overlay, where the differences resolve it (13 of the 31 components tried at h = 1e-6)."""
-    from layoutopt.objective import Objective
+    from layoutopt.energy.objective import Objective
 
     mesh, layout, emb = real_embeddings["sphere"]
     ev = Objective(mesh).evaluate(emb)
@@ -1145,7 +1146,7 @@ def test_real_embedding_gradient_torus(real_embeddings):
     remain), at the nodes of patches without a node on a mesh edge: there the energy is
     well-conditioned. (As initialized, needles with cotangent weights of -1e8 make it noisy at
     1e-6 relative: no step size resolves it.)"""
-    from layoutopt.objective import Objective
+    from layoutopt.energy.objective import Objective
 
     mesh, layout, emb0 = real_embeddings["torus"]
     emb = pushed_inside(emb0)
@@ -1198,7 +1199,7 @@ def test_touching_arcs_are_invalid(real_embeddings):
 def test_nodes_on_target_vertices_keep_their_passages_as_crossings():
     """Grid corners on torus vertices: several segments of a corner start with a passage at its
     vertex; snapped, their first pieces would coincide, so they stay crossings."""
-    from layoutopt.init.procedural import torus_grid_cage
+    from layoutopt.layout.init.procedural import torus_grid_cage
 
     mesh = TriMesh(*shapes.torus(48, 24))
     Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from layoutopt import remesh, shapes
 from layoutopt.errors import MeshError
-from layoutopt.mesh import TriMesh
+from layoutopt.surface import remesh, shapes
+from layoutopt.surface.mesh import TriMesh
 
 
 @pytest.mark.parametrize(

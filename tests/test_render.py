@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from layoutopt import render, shapes
-from layoutopt.init import cube_cage, quadriflow_cage
+from layoutopt import render
+from layoutopt.layout.init import cube_cage, quadriflow_cage
+from layoutopt.surface import shapes
 
 
 def load(path):
@@ -125,7 +126,7 @@ def test_render_mesh_quads_and_values(tmp_path):
 def test_render_embedding_uses_embedding_interface(sphere, tmp_path):
     from types import SimpleNamespace
 
-    from layoutopt.mesh import TriMesh
+    from layoutopt.surface.mesh import TriMesh
 
     V, F = sphere
     nodes = np.array(

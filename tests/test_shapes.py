@@ -7,9 +7,9 @@ import os
 import numpy as np
 import pytest
 
-from layoutopt import shapes
 from layoutopt.errors import MeshError
-from layoutopt.mesh import TriMesh
+from layoutopt.surface import shapes
+from layoutopt.surface.mesh import TriMesh
 
 
 def signed_volume(V, F):

@@ -3,8 +3,9 @@
 import igl
 import numpy as np
 
-from layoutopt import SurfacePoints, TriMesh, locate, shapes
-from layoutopt.surface_point import INSIDE_EPS, barycentric, push_inside
+from layoutopt import SurfacePoints, TriMesh, locate
+from layoutopt.surface import shapes
+from layoutopt.surface.points import INSIDE_EPS, barycentric, push_inside
 
 
 def test_locate_agrees_with_igl_closest_points():

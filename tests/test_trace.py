@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from layoutopt import EmbeddingError, SurfacePoints, TriMesh, shapes
-from layoutopt import geodesic as G
-from layoutopt.surface_point import INSIDE_EPS, locate
-from layoutopt.trace import STOP_BOUNDARY, STOP_DONE, trace, trace_many
+from layoutopt import EmbeddingError, SurfacePoints, TriMesh
+from layoutopt.embedding import geodesic as G
+from layoutopt.embedding.trace import STOP_BOUNDARY, STOP_DONE, trace, trace_many
+from layoutopt.surface import shapes
+from layoutopt.surface.points import INSIDE_EPS, locate
 
 
 def to3d(mesh, face, vec):

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .alignment import alignment_energy
-from .distortion import HarmonicMap, PatchSystem, distortion_energy
-from .hencky import hencky, hencky_energy
-from .sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
+from layoutopt.energy.alignment import alignment_energy
+from layoutopt.energy.distortion import HarmonicMap, PatchSystem, distortion_energy
+from layoutopt.energy.hencky import hencky, hencky_energy
+from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
 
 
 def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.ndarray | None]:
@@ -33,8 +33,8 @@ def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.nd
     EmbeddingError
         The embedding is invalid (the reason is in the message).
     """
-    from ..errors import EmbeddingError
-    from ..objective import Objective
+    from layoutopt.energy.objective import Objective
+    from layoutopt.errors import EmbeddingError
 
     if layout is not embedding.layout:
         raise EmbeddingError("the layout is not the embedding's layout")

@@ -3,7 +3,7 @@
 Each overlay edge that comes from a layout arc lies inside one target face ``f``. Its direction,
 expressed in ``f``'s frame (angle 0 along local edge 0, see :attr:`TriMesh.face_frames`) as a unit
 complex number and raised to the 4th power, is ``z``; the field's 4th power there is ``z*(f)``
-(:mod:`layoutopt.directions`, after Knoeppel et al. 2013). The energy is the length-weighted mean
+(:mod:`layoutopt.surface.directions`, after Knoeppel et al. 2013). The energy is the length-weighted mean
 
     ``E_align = sum_e |e| |z_e - z*(f_e)|^2 / sum_e |e|``.
 
@@ -51,7 +51,7 @@ def alignment_energy(
     frames : (m, 3, 3) float64, numpy or torch
         Target face frames (rows ``x``, ``y``, ``n``), :attr:`TriMesh.face_frames`.
     z_star : (m,) complex, numpy or torch
-        Field 4th powers in face frames, e.g. :attr:`layoutopt.directions.Rosy4Field.z`.
+        Field 4th powers in face frames, e.g. :attr:`layoutopt.surface.directions.Rosy4Field.z`.
 
     Returns
     -------

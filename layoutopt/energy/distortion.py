@@ -6,7 +6,7 @@ built):
 * ``X (nv, 3)`` float64 torch tensor: overlay vertex positions; the caller builds ``X`` as a
   differentiable function of the embedding's variables, and the energy is differentiable in ``X``.
 * ``Fo (nf, 3)`` int64: overlay faces, consistently oriented (counter-clockwise seen from outside,
-  the mesh convention of :mod:`layoutopt.mesh`).
+  the mesh convention of :mod:`layoutopt.surface.mesh`).
 * ``patch_of_face (nf,)`` int64 in ``[0, P)``: patch label of each face; every label must occur.
 * ``corner_mask (nv,)`` bool: overlay vertices that are layout corners (valence >= 3 nodes).
 
@@ -72,8 +72,8 @@ import torch
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..errors import EmbeddingError
-from .sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
+from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
+from layoutopt.errors import EmbeddingError
 
 #: A face is degenerate when twice its area is at most this times its squared longest edge.
 DEGENERATE_TOL = 1e-12

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .distortion import PatchSystem, face_geometry
+from layoutopt.energy.distortion import PatchSystem, face_geometry
 
 
 def hencky(system: PatchSystem, X: torch.Tensor) -> tuple[torch.Tensor, dict]:

@@ -24,7 +24,7 @@ import scipy.sparse.linalg as sla
 import torch
 from torch.autograd.function import once_differentiable
 
-from ..errors import LayoutoptError
+from layoutopt.errors import LayoutoptError
 
 
 class SparsePattern:

@@ -19,7 +19,7 @@ inside it.
   barycentrics follow ``docs/contracts.md`` ("Paths"): a line-line intersection in the unfolded
   plane whose endpoints are affine in the barycentrics (paper Appendix A).
 
-The combinatorial loops run in numba kernels (:mod:`layoutopt._geodesic_kernels`) over flat
+The combinatorial loops run in numba kernels (:mod:`layoutopt.embedding._geodesic_kernels`) over flat
 arrays; :class:`PathSet` keeps the results of many segments in CSR form.
 """
 
@@ -33,10 +33,10 @@ from functools import cached_property
 
 import numpy as np
 
-from . import _geodesic_kernels as K
-from .errors import EmbeddingError
-from .mesh import TriMesh
-from .surface_point import SurfacePoints, locate
+from layoutopt.embedding import _geodesic_kernels as K
+from layoutopt.errors import EmbeddingError
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import SurfacePoints, locate
 
 #: Minimum distance of a crossing from the ends of its edge, in edge parameter. A crossing at a
 #: mesh vertex (a vertex passage, or a straight piece through a vertex) is moved this far along
@@ -650,7 +650,7 @@ def update_sleeve(
         The old sleeve.
     walk_a, walk_b : (w,) int array, optional
         Faces crossed by the start / end node, from its old face to its new one
-        (:func:`layoutopt.trace.trace`); None if it did not move.
+        (:func:`layoutopt.embedding.trace.trace`); None if it did not move.
 
     Returns
     -------
@@ -698,7 +698,7 @@ def update_paths(
     a, b : SurfacePoints
         ``S`` new start and end points.
     walks : TraceSet or tuple (faces, offsets)
-        Face walks in CSR form, e.g. of the nodes (:func:`layoutopt.trace.trace_many`).
+        Face walks in CSR form, e.g. of the nodes (:func:`layoutopt.embedding.trace.trace_many`).
     walk_a, walk_b : (S,) int array
         Walk of each segment's start / end node in ``walks``; -1 if the node did not move.
         With nodes traced once each: ``walk_a = segments[:, 0]``, ``walk_b = segments[:, 1]``.

@@ -51,8 +51,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import MeshError
-from .mesh import TriMesh
+from layoutopt.errors import MeshError
+from layoutopt.surface.mesh import TriMesh
 
 #: Symmetry order of the field: four directions, 90 degrees apart.
 N_SYM = 4

@@ -1,7 +1,7 @@
 """Numba kernels of the geodesic engine and the tracer (flat arrays, no Python objects).
 
-The public wrappers live in :mod:`layoutopt.geodesic` and :mod:`layoutopt.trace`; the conventions
-(local edges, ``FF``/``FFi``, ``V2`` face frames) are those of :mod:`layoutopt.mesh`.
+The public wrappers live in :mod:`layoutopt.embedding.geodesic` and :mod:`layoutopt.embedding.trace`; the conventions
+(local edges, ``FF``/``FFi``, ``V2`` face frames) are those of :mod:`layoutopt.surface.mesh`.
 
 A sleeve of ``k + 1`` faces has ``k`` *portals* (the shared edges). Unfolded into the plane of its
 first face, portal ``i`` has a left end ``L_i`` and a right end ``R_i`` seen by a traveller going
@@ -52,7 +52,7 @@ OI_EDGE, OI_VERTEX, OI_FROM_A, OI_TO_B = 0, 1, 2, 3
 
 
 def pack_mesh(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(MI, MF, VD)`` of a :class:`~layoutopt.mesh.TriMesh` (layouts in the module docstring)."""
+    """``(MI, MF, VD)`` of a :class:`~layoutopt.surface.mesh.TriMesh` (layouts in the module docstring)."""
     MI = np.ascontiguousarray(np.concatenate([mesh.F, mesh.FF, mesh.FFi, mesh.FE], axis=1))
     MF = np.ascontiguousarray(
         np.concatenate([mesh.V2.reshape(-1, 6), mesh.corner_angles], axis=1), dtype=np.float64
@@ -565,7 +565,7 @@ def shorten_batch(sl_faces, sl_off, a_bary, b_bary, MI, MF, VD, E, t_eps, flip_t
 
     Parameters are the sleeves as CSR (``sl_faces``, ``sl_off (S+1,)``), the endpoint
     barycentrics ``(S, 3)`` (with respect to the first and last sleeve face), the packed mesh and
-    its edges ``E``. Returns the flat :class:`~layoutopt.geodesic.PathSet` data: ``faces``,
+    its edges ``E``. Returns the flat :class:`~layoutopt.embedding.geodesic.PathSet` data: ``faces``,
     ``offsets`` (crossings), ``OF``, ``OI``, ``SF`` (layouts in the module docstring) and
     ``status (S,)``.
     """

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import EmbeddingError, LayoutError
-from .io_utils import atomic_write_json
-from .layout import Layout, compact_cage, read_cage_obj
-from .mesh import TriMesh
-from .surface_point import NODE_MARGIN, SurfacePoints, locate
+from layoutopt.errors import EmbeddingError, LayoutError
+from layoutopt.io import atomic_write_json
+from layoutopt.layout.layout import Layout, compact_cage, read_cage_obj
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, locate
 
 FORMAT = "layoutopt-embedding"
 VERSION = 1
@@ -76,9 +76,9 @@ class Embedding:
     # ------------------------------------------------------------------ derived
     @property
     def paths(self):
-        """:class:`layoutopt.geodesic.PathSet` of all segments (computed once, then cached)."""
+        """:class:`layoutopt.embedding.geodesic.PathSet` of all segments (computed once, then cached)."""
         if self._paths is None:
-            from .geodesic import shortest_paths
+            from layoutopt.embedding.geodesic import shortest_paths
 
             seg = self.layout.segments
             self._paths = shortest_paths(
@@ -95,7 +95,7 @@ class Embedding:
     def overlay(self):
         """:class:`layoutopt.overlay.Overlay` of the layout and the mesh (computed once, then cached)."""
         if self._overlay is None:
-            from .overlay import build
+            from layoutopt.overlay.overlay import build
 
             p = self.paths
             self._overlay = build(
@@ -124,8 +124,8 @@ class Embedding:
         -------
         Embedding, (N, 2) array or None
         """
-        from .geodesic import update_paths
-        from .trace import trace_many
+        from layoutopt.embedding.geodesic import update_paths
+        from layoutopt.embedding.trace import trace_many
 
         deltas = np.asarray(deltas, dtype=np.float64)
         if deltas.shape != (self.layout.num_nodes, 2) or not np.isfinite(deltas).all():
@@ -237,7 +237,7 @@ def embed_cage(
     transform : bool
         Apply ``mesh.transform`` (the normalization) to the cage first.
     """
-    from .geodesic import sleeve_from_polyline
+    from layoutopt.embedding.geodesic import sleeve_from_polyline
 
     if mesh.boundary_loops:
         raise LayoutError(

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import LayoutError
+from layoutopt.errors import LayoutError
 
 
 class Layout:
@@ -270,7 +270,7 @@ def read_cage_obj(path: str | Path) -> tuple[np.ndarray, list[list[int]]]:
 
 def write_cage_obj(path: str | Path, Vc: np.ndarray, polys: list[list[int]]) -> None:
     """Write a polygon cage as OBJ, atomically."""
-    from .io_utils import atomic_write_text
+    from layoutopt.io import atomic_write_text
 
     lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(Vc, dtype=np.float64)]
     lines += ["f " + " ".join(str(i + 1) for i in p) for p in polys]

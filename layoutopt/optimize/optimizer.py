@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .embedding import Embedding
-from .errors import EmbeddingError
-from .io_utils import atomic_write_json
-from .objective import Objective, ObjectiveWeights
-from .resample import collapse_samples, resample
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.embedding.resample import collapse_samples, resample
+from layoutopt.energy.objective import Objective, ObjectiveWeights
+from layoutopt.errors import EmbeddingError
+from layoutopt.io import atomic_write_json
 
 
 @dataclass

@@ -13,7 +13,7 @@ another seed, like runs that fail or change the topology.
 
 Coarse QuadriFlow meshes bridge features thinner than a patch: on pymeshlab's bunny the ears get
 no corner below about 500 patches (they end up inside patches at their base). The topology stays
-right, but such a start is far from a good embedding; :func:`~layoutopt.init.cage_deviation`
+right, but such a start is far from a good embedding; :func:`~layoutopt.layout.init.cage_deviation`
 measures it (bunny, 6k faces: about 0.25 of the diagonal at 150 to 300 patches, 0.05 at 500,
 0.02 at 800; a sphere: under 0.01).
 """
@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import LayoutError
-from ..mesh import TriMesh
-from .procedural import check_cage
+from layoutopt.errors import LayoutError
+from layoutopt.layout.init.procedural import check_cage
+from layoutopt.surface.mesh import TriMesh
 
 #: Relative patch-count error at which :func:`quadriflow_cage` stops correcting the request.
 ACCEPT_TOLERANCE = 0.08
@@ -44,7 +44,7 @@ def quadriflow_cage(
     ----------
     V : (n, 3) array of float
         Surface vertices. QuadriFlow's time grows with the mesh: remesh large inputs to a few
-        thousand faces first (:func:`layoutopt.remesh.isotropic_remesh`).
+        thousand faces first (:func:`layoutopt.surface.remesh.isotropic_remesh`).
     F : (m, 3) array of int
         Surface triangles, oriented outward.
     target_patches : int

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .embedding import Embedding
-from .layout import Layout
-from .surface_point import NODE_MARGIN, SurfacePoints, barycentric, push_inside
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.layout.layout import Layout
+from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, barycentric, push_inside
 
 
 def _dedupe(faces: np.ndarray) -> np.ndarray:

@@ -1,11 +1,11 @@
 """Layout initialization: procedural cages and QuadriFlow coarse quad cages.
 
 Every initializer returns a polygon cage ``(Vc (k, 3) float64, polys: list[list[int]])`` in the
-coordinates of the mesh it was given (see :mod:`layoutopt.init.procedural` for the format);
+coordinates of the mesh it was given (see :mod:`layoutopt.layout.init.procedural` for the format);
 :mod:`layoutopt.layout` turns a cage into a layout and an initial embedding.
 """
 
-from .procedural import (
+from layoutopt.layout.init.procedural import (
     cage_arcs,
     cage_deviation,
     check_cage,
@@ -13,7 +13,7 @@ from .procedural import (
     perturb_cage,
     torus_grid_cage,
 )
-from .quadriflow import quadriflow_cage
+from layoutopt.layout.init.quadriflow import quadriflow_cage
 
 __all__ = [
     "cage_arcs",

@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .embedding import Embedding, load_layout
-from .io_utils import atomic_write_json
-from .layout import write_cage_obj
-from .mesh import load_mesh
-from .objective import ObjectiveWeights
-from .optimize import Optimizer, OptimizerConfig
+from layoutopt.embedding.embedding import Embedding, load_layout
+from layoutopt.energy.objective import ObjectiveWeights
+from layoutopt.io import atomic_write_json
+from layoutopt.layout.layout import write_cage_obj
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.surface.mesh import load_mesh
 
 
 def perturbed(emb: Embedding, amount: float, seed: int) -> Embedding:
@@ -35,7 +35,7 @@ def render(emb: Embedding, out: Path, **kwargs) -> Path:
 
     ``kwargs`` go to :func:`layoutopt.render.render_layout` (``window_size``, ``camera``, ...).
     """
-    from .render import render_embedding
+    from layoutopt.render import render_embedding
 
     return render_embedding(emb, out, emb.overlay if emb.overlay.is_valid else None, **kwargs)
 

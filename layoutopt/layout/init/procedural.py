@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import LayoutError
-from ..layout import Layout
-from ..shapes import cube_grid
+from layoutopt.errors import LayoutError
+from layoutopt.layout.layout import Layout
+from layoutopt.surface.shapes import cube_grid
 
 
 def cube_cage(
@@ -65,7 +65,7 @@ def torus_grid_cage(
     minor_radius: float = 0.4,
     samples_per_arc: int = 0,
 ) -> tuple[np.ndarray, list[list[int]]]:
-    """``n x m`` grid of quad patches on the torus of :func:`layoutopt.shapes.torus`.
+    """``n x m`` grid of quad patches on the torus of :func:`layoutopt.surface.shapes.torus`.
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def torus_grid_cage(
     m : int
         Patches around the tube, at least 3.
     major_radius, minor_radius : float
-        Torus radii, as in :func:`layoutopt.shapes.torus`.
+        Torus radii, as in :func:`layoutopt.surface.shapes.torus`.
     samples_per_arc : int
         Valence-2 vertices evenly spaced (in angle) along every arc.
 

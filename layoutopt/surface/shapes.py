@@ -1,7 +1,7 @@
 """Procedural surfaces generated on demand (built-in data for defaults, tests and benchmarks).
 
 Every generator returns ``(V, F)`` with faces oriented outward (counter-clockwise seen from
-outside) so that :class:`~layoutopt.mesh.TriMesh` accepts them as they are.
+outside) so that :class:`~layoutopt.surface.mesh.TriMesh` accepts them as they are.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import os
 
 import numpy as np
 
-from .errors import MeshError
+from layoutopt.errors import MeshError
 
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -177,7 +177,7 @@ def genus2(
     """
     import igl
 
-    from .remesh import isotropic_remesh
+    from layoutopt.surface.remesh import isotropic_remesh
 
     R, r, d = major_radius, minor_radius, separation
     if not r < d < R + r or not 0 < r < R:
@@ -231,7 +231,7 @@ def noisy(
     F : (m, 3) int64
         The faces, unchanged.
     """
-    from .mesh import TriMesh
+    from layoutopt.surface.mesh import TriMesh
 
     mesh = TriMesh(V, F, name="noisy input")
     N = np.zeros_like(mesh.V)
@@ -268,7 +268,7 @@ def builtin(
     """A built-in surface by name, for the CLI, the pipeline's defaults and tests.
 
     ``sphere`` (icosphere, 5120 faces), ``rounded_cube`` (4800), ``torus`` (R = 1, r = 0.4, 2304,
-    the geometry :func:`layoutopt.init.procedural.torus_grid_cage` matches), ``genus2`` (6000)
+    the geometry :func:`layoutopt.layout.init.procedural.torus_grid_cage` matches), ``genus2`` (6000)
     and ``bunny`` (pymeshlab's bunny, 56k faces); ``noisy_<shape>`` adds :func:`noisy`
     displacements to ``<shape>``. Coordinates are the generators' own (not normalized).
 
@@ -293,7 +293,7 @@ def builtin(
     MeshError
         Unknown name.
     """
-    from .remesh import isotropic_remesh
+    from layoutopt.surface.remesh import isotropic_remesh
 
     base = name.removeprefix("noisy_")
     if base not in _BASE_SHAPES:
@@ -309,7 +309,7 @@ def builtin(
     elif base == "genus2":
         V, F = genus2(target_faces=faces or 6000)
     else:
-        from .mesh import load_mesh
+        from layoutopt.surface.mesh import load_mesh
 
         mesh = load_mesh(bundled_bunny_path(), normalize=False)
         V, F = mesh.V, mesh.F

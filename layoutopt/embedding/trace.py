@@ -5,7 +5,7 @@ A node at a surface point moves along a tangent vector (a 2-vector in its face's
 next face across the shared edge. The same unfolding rotates the vector into every next face's
 frame, which is the discrete Levi-Civita parallel transport the optimizer uses for its moments.
 The faces crossed are returned too: they extend the sleeves of the node's segments so their
-homotopy class is kept (:func:`layoutopt.geodesic.update_paths`).
+homotopy class is kept (:func:`layoutopt.embedding.geodesic.update_paths`).
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _geodesic_kernels as K
-from .errors import EmbeddingError
-from .mesh import TriMesh
-from .surface_point import INSIDE_EPS, SurfacePoints, push_inside
+from layoutopt.embedding import _geodesic_kernels as K
+from layoutopt.errors import EmbeddingError
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import INSIDE_EPS, SurfacePoints, push_inside
 
 #: A crossing closer than this (edge parameter) to a vertex is moved to this distance along the
 #: edge: the deterministic perturbation that decides on which side of a vertex the curve goes.

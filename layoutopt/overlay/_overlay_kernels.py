@@ -276,7 +276,7 @@ def tessellate(
 
     Parameters
     ----------
-    F, FE, E, V2 : target mesh arrays (see :mod:`layoutopt.mesh`).
+    F, FE, E, V2 : target mesh arrays (see :mod:`layoutopt.surface.mesh`).
     edge_ptr : (ne + 1,) CSR of the (not snapped) crossings per target edge; ``cross_sorted``
         (K',) their flat crossing ids by edge, ascending ``t`` within an edge.
     t, cross_vid : (K,) crossing parameters and overlay vertex ids, by flat crossing id.

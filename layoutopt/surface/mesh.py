@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .errors import MeshError
+from layoutopt.errors import MeshError
 
 
 @dataclass(frozen=True)
@@ -414,7 +414,7 @@ def _merge_duplicate_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray,
 
 def save_mesh(path: str | Path, V: np.ndarray, F: np.ndarray) -> None:
     """Write a triangle or quad mesh as OBJ, atomically (temp file + rename)."""
-    from .io_utils import atomic_write_text
+    from layoutopt.io import atomic_write_text
 
     path = Path(path)
     lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(V, dtype=np.float64)]

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from .embedding import Embedding
-from .errors import EmbeddingError
-from .mesh import TriMesh
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.errors import EmbeddingError
+from layoutopt.surface.mesh import TriMesh
 
 
 @dataclass
@@ -110,7 +110,7 @@ class Objective:
     @property
     def field(self):
         if self._field is None:
-            from .directions import rosy4_field
+            from layoutopt.surface.directions import rosy4_field
 
             self._field = rosy4_field(self.mesh)
         return self._field
@@ -133,7 +133,7 @@ class Objective:
             n_patches = emb.layout.num_patches
             if w.w_dist > 0:
                 if w.kind == "hencky":
-                    from .energy.hencky import hencky_energy
+                    from layoutopt.energy.hencky import hencky_energy
 
                     e_dist, stats = hencky_energy(
                         X,
@@ -143,7 +143,7 @@ class Objective:
                         num_patches=n_patches,
                     )
                 else:
-                    from .energy.distortion import distortion_energy
+                    from layoutopt.energy.distortion import distortion_energy
 
                     e_dist, stats = distortion_energy(
                         X,
@@ -158,7 +158,7 @@ class Objective:
                 terms["dist"] = e_dist.item()
                 total = total + w.w_dist * e_dist
             if w.w_align > 0:
-                from .energy.alignment import alignment_energy
+                from layoutopt.energy.alignment import alignment_energy
 
                 e_align = alignment_energy(
                     X,

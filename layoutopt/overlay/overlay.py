@@ -51,9 +51,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _overlay_kernels as kern
-from .mesh import TriMesh
-from .surface_point import SurfacePoints
+from layoutopt.overlay import _overlay_kernels as kern
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import SurfacePoints
 
 #: Vertex kinds in :attr:`Overlay.vkind`.
 MESH_VERTEX, CROSSING, NODE = 0, 1, 2
@@ -139,7 +139,7 @@ class Overlay:
 
         Faces without a label go to ``g unlabeled``; the validity verdict is a leading comment.
         """
-        from .io_utils import atomic_write_text
+        from layoutopt.io import atomic_write_text
 
         verdict = "valid" if self.is_valid else f"invalid: {self.reason}"
         lines = [f"# layoutopt overlay, {verdict}"]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import TriMesh
+from layoutopt.surface.mesh import TriMesh
 
 #: Minimum barycentric coordinate of a point kept inside its face.
 INSIDE_EPS = 1e-9

@@ -1,6 +1,6 @@
 """Isotropic remeshing and decimation with pymeshlab, guarded against topology changes.
 
-Both functions take and return ``(V, F)`` arrays in the conventions of :mod:`layoutopt.mesh` and
+Both functions take and return ``(V, F)`` arrays in the conventions of :mod:`layoutopt.surface.mesh` and
 check that the number of connected components, the genus and the number of boundary loops of the
 result equal those of the input: remeshing a thin part or a small handle away would silently change
 which layouts fit the surface, so it raises :class:`~layoutopt.errors.MeshError` instead.
@@ -12,8 +12,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .errors import MeshError
-from .mesh import TriMesh
+from layoutopt.errors import MeshError
+from layoutopt.surface.mesh import TriMesh
 
 #: Relative face-count error above which :func:`isotropic_remesh` retries with a corrected length.
 FACE_COUNT_TOLERANCE = 0.05
