@@ -42,9 +42,11 @@ import torch
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.trace import trace_many
-from layoutopt.energy.distortion import PatchSystem, face_geometry
-from layoutopt.energy.objective import Objective, ObjectiveWeights, overlay_positions
+from layoutopt.energy.distortion import distortion
+from layoutopt.energy.objective import Objective, ObjectiveWeights
+from layoutopt.energy.patches import PatchSystem, face_geometry
 from layoutopt.overlay import overlay as overlay_mod
+from layoutopt.overlay.positions import overlay_positions
 
 #: Overlay + energy + gradient of one evaluation should take less than this (seconds).
 TARGET_SECONDS = 0.2
@@ -76,7 +78,7 @@ def time_energy_and_gradient(emb: Embedding, ov, weights: ObjectiveWeights, repe
         t1 = time.perf_counter()
         system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, len(X), emb.layout.num_patches)
         t2 = time.perf_counter()
-        e, _ = system.distortion(X, w.w_iso, w.w_area, w.min_side)
+        e, _ = distortion(system, X, w.w_iso, w.w_area, w.min_side)
         total = w.w_dist * e
         t3 = time.perf_counter()
         total.backward()

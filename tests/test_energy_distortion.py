@@ -7,7 +7,8 @@ import pytest
 import torch
 import trimesh
 
-from layoutopt.energy.distortion import DEGENERATE_TOL, PatchSystem, distortion_energy
+from layoutopt.energy.distortion import distortion, distortion_energy
+from layoutopt.energy.patches import DEGENERATE_TOL, PatchSystem
 from layoutopt.errors import EmbeddingError
 from layoutopt.surface.shapes import plane, torus
 
@@ -74,7 +75,7 @@ def reference_energy(V, F, uv_corner, w_iso, w_area):
 
 
 def energy_fn(system, **kw):
-    return lambda X: system.distortion(X, **kw)[0]
+    return lambda X: distortion(system, X, **kw)[0]
 
 
 # ---------------------------------------------------------------------------- flat analytic cases
@@ -102,7 +103,7 @@ def test_flat_2x2_grid_each_patch_is_a_translated_square():
     V[inside, :2] += rng.uniform(-0.3 / 8, 0.3 / 8, (inside.sum(), 2))
     system = PatchSystem(F, label, corner)
     assert system.num_patches == 4
-    E, st = system.distortion(torch.tensor(V))
+    E, st = distortion(system, torch.tensor(V))
     assert E.item() == pytest.approx(0.5 * 2 * total_area(V, F), abs=1e-12)
     assert np.allclose(st["W"], 0.5, atol=1e-14) and np.allclose(st["H"], 0.5, atol=1e-14)
     for p in range(4):
@@ -156,7 +157,7 @@ def test_cube_sphere_six_quad_disks():
     system = PatchSystem(F, label, corner)
     assert system.num_patches == 6 and corner.sum() == 8
     assert (np.bincount(system.copy_patch[system.corners.ravel()]) == 4).all()
-    E, st = system.distortion(torch.tensor(V))
+    E, st = distortion(system, torch.tensor(V))
     # Each side is a chord polygon of the arc between two cube corners, angle arccos(1/3).
     arc = np.arccos(1.0 / 3.0)
     assert np.allclose(st["W"], st["W"][0], rtol=1e-12) and np.allclose(st["H"], st["W"][0])
@@ -179,7 +180,7 @@ def test_harmonic_map_and_energy_match_independent_references(case):
     V, F, label, corner = CASES[case]()
     V = V + np.random.default_rng(7).normal(0, 0.003, V.shape)
     system = PatchSystem(F, label, corner)
-    E, st = system.distortion(torch.tensor(V), w_iso=0.4, w_area=0.7)
+    E, st = distortion(system, torch.tensor(V), w_iso=0.4, w_area=0.7)
     uv, cv = st["uv"], system.copy_vertex
     for p in range(system.num_patches):
         c = np.flatnonzero(system.copy_patch == p)
@@ -235,7 +236,7 @@ def test_gradient_matches_finite_differences(case, min_side):
     rng = np.random.default_rng(11)
     V = V + rng.normal(0, 0.01, V.shape)  # off symmetric (conformal) configurations
     system = PatchSystem(F, label, corner)
-    _, st = system.distortion(torch.tensor(V), min_side=min_side)
+    _, st = distortion(system, torch.tensor(V), min_side=min_side)
     if min_side > 1:
         assert len(st["clamped_patches"]) == system.num_patches  # the clamp is exercised
     finite_difference_check(energy_fn(system, min_side=min_side), V, rng)
@@ -273,7 +274,7 @@ def test_flipped_faces_are_counted():
     corner = np.zeros(9, bool)
     corner[[0, 2, 6, 8]] = True
     system = PatchSystem(F, np.zeros(len(F), np.int64), corner)
-    E, st = system.distortion(torch.tensor(V))
+    E, st = distortion(system, torch.tensor(V))
     q = st["uv"][system.face_copies]
     e1, e2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
     signed = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
@@ -311,7 +312,7 @@ def test_system_reuse_matches_fresh_evaluation():
     rng = np.random.default_rng(3)
     for _ in range(2):
         X = V + rng.normal(0, 0.01, V.shape)
-        E1, _ = system.distortion(torch.tensor(X))
+        E1, _ = distortion(system, torch.tensor(X))
         E2, _ = distortion_energy(torch.tensor(X), F, label, corner)
         assert E1.item() == E2.item()
 
@@ -375,6 +376,6 @@ def test_bad_positions_are_rejected():
     V, F, label, corner = flat_grid(4, 2)
     system = PatchSystem(F, label, corner)
     with pytest.raises(EmbeddingError, match="float64"):
-        system.distortion(torch.tensor(V, dtype=torch.float32))
+        distortion(system, torch.tensor(V, dtype=torch.float32))
     with pytest.raises(EmbeddingError, match="expected"):
-        system.distortion(torch.tensor(V[:-1]))
+        distortion(system, torch.tensor(V[:-1]))

@@ -9,10 +9,12 @@ import os
 import igl
 import numpy as np
 import pytest
+import torch
 
 from layoutopt import EmbeddingError, SurfacePoints, TriMesh, load_mesh
 from layoutopt.embedding import geodesic as G
 from layoutopt.embedding.trace import trace_many
+from layoutopt.overlay.positions import crossing_parameters
 from layoutopt.surface import shapes
 from layoutopt.surface.points import locate
 
@@ -188,7 +190,7 @@ def test_plane_path_through_grid_vertices_is_flagged_and_straight(ends):
     assert abs(p.length - np.linalg.norm(a.positions(mesh) - b.positions(mesh))) < 1e-12
     check_path(mesh, p, angles=ends[0][0] != ends[0][1])
     assert (p.vertex >= 0).any()
-    assert np.abs(p.crossing_t() - p.t).max() < 1e-13
+    assert np.abs(crossing_t(G.shortest_paths(mesh, a, b)) - p.t).max() < 1e-13
 
 
 def _prism_unroll(mesh, segments, rings):
@@ -346,20 +348,37 @@ def test_sleeve_from_polyline_follows_the_line_and_honours_end_faces():
 
 
 # ---------------------------------------------------------------------------- differentiation
+def crossing_t(paths, bary_a=None, bary_b=None):
+    """Crossing parameters by the overlay's differentiable formula, as numpy."""
+    ba = paths.a.bary if bary_a is None else bary_a
+    bb = paths.b.bary if bary_b is None else bary_b
+    return crossing_parameters(paths, torch.as_tensor(ba), torch.as_tensor(bb)).numpy()
+
+
+def crossing_t_grad(paths):
+    """(K, 3) derivatives of every ``t`` w.r.t. its segment's start and end barycentrics."""
+    ba, bb = torch.as_tensor(paths.a.bary), torch.as_tensor(paths.b.bary)
+    ja, jb = torch.autograd.functional.jacobian(
+        lambda x, y: crossing_parameters(paths, x, y), (ba, bb), vectorize=True
+    )
+    k = np.arange(len(paths.t))
+    return ja[k, paths.segment].numpy(), jb[k, paths.segment].numpy()
+
+
 def test_crossing_t_reproduces_t_and_its_derivative_matches_finite_differences():
     mesh = saddle_mesh()
     rng = np.random.default_rng(21)
     a, b = random_points(mesh, 40, rng), random_points(mesh, 40, rng)
     paths = G.shortest_paths(mesh, a, b)
-    assert np.abs(paths.crossing_t() - paths.t).max() < 1e-12
-    ga, gb = paths.crossing_t_grad()
+    assert np.abs(crossing_t(paths) - paths.t).max() < 1e-12
+    ga, gb = crossing_t_grad(paths)
     h = 1e-6
     for _ in range(3):
         da = rng.normal(size=a.bary.shape)
         db = rng.normal(size=b.bary.shape)
         fd = (
-            paths.crossing_t(a.bary + h * da, b.bary + h * db)
-            - paths.crossing_t(a.bary - h * da, b.bary - h * db)
+            crossing_t(paths, a.bary + h * da, b.bary + h * db)
+            - crossing_t(paths, a.bary - h * da, b.bary - h * db)
         ) / (2 * h)
         an = (ga * da[paths.segment]).sum(1) + (gb * db[paths.segment]).sum(1)
         assert np.allclose(fd, an, rtol=1e-6, atol=1e-8)
@@ -367,10 +386,6 @@ def test_crossing_t_reproduces_t_and_its_derivative_matches_finite_differences()
     const = (paths.vertex >= 0) | (~paths.from_a & ~paths.to_b)
     assert np.abs(ga[const]).max() == 0 and np.abs(gb[const]).max() == 0
     assert (paths.vertex >= 0).any() and (~const).any()
-    # a single segment through the module-level function
-    p = paths.path(int(paths.segment[np.flatnonzero(~const)[0]]))
-    t = G.crossing_t(p.A2, p.B2, p.E2, p.P, p.Q, p.from_a, p.to_b, p.a.bary[0], p.b.bary[0])
-    assert np.abs(t - p.t).max() < 1e-12
 
 
 def test_crossing_t_follows_the_true_path_under_small_moves(bunny):
@@ -387,7 +402,7 @@ def test_crossing_t_follows_the_true_path_under_small_moves(bunny):
     same = np.flatnonzero(
         [np.array_equal(moved.sleeve(i), paths.sleeve(i)) for i in range(len(paths))]
     )
-    ga, _ = paths.crossing_t_grad()
+    ga, _ = crossing_t_grad(paths)
     pred = paths.t + h * (ga * da[paths.segment]).sum(1)
     for i in same:
         c = slice(paths.offsets[i], paths.offsets[i + 1])

@@ -5,8 +5,8 @@ import pytest
 import torch
 from scipy.integrate import quad
 
-from layoutopt.energy.distortion import PatchSystem
 from layoutopt.energy.hencky import hencky, hencky_energy
+from layoutopt.energy.patches import PatchSystem
 from layoutopt.errors import EmbeddingError
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.shapes import plane, torus

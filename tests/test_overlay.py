@@ -974,11 +974,13 @@ def distortion_at(emb, ov, system, d):
     ``d``, on the overlay's combinatorics."""
     import torch
 
-    from layoutopt.energy.objective import ObjectiveWeights, overlay_positions
+    from layoutopt.energy.distortion import distortion
+    from layoutopt.energy.objective import ObjectiveWeights
+    from layoutopt.overlay.positions import overlay_positions
 
     w = ObjectiveWeights()
     X = overlay_positions(emb, ov, torch.as_tensor(d, dtype=torch.float64))
-    return float(system.distortion(X, w.w_iso, w.w_area, w.min_side)[0])
+    return float(distortion(system, X, w.w_iso, w.w_area, w.min_side)[0])
 
 
 @pytest.mark.parametrize("name,chi", [("sphere", 2), ("torus", 0)])
@@ -986,7 +988,7 @@ def test_real_embedding_passages(real_embeddings, name, chi):
     """(a) Invariants with snapped vertex passages; snapped vertices are the arcs' vertices."""
     import torch
 
-    from layoutopt.energy.objective import overlay_positions
+    from layoutopt.overlay.positions import overlay_positions
 
     mesh, layout, emb = real_embeddings[name]
     p = emb.paths
@@ -1039,7 +1041,7 @@ def test_real_embedding_area_ratios(real_embeddings, name):
 @pytest.mark.parametrize("name", ["sphere", "torus"])
 def test_real_embedding_side_faces(real_embeddings, name):
     """Side faces are only left where a polygon of the arrangement is the triangle itself."""
-    from layoutopt.energy.distortion import PatchSystem
+    from layoutopt.energy.patches import PatchSystem
 
     mesh, layout, emb = real_embeddings[name]
     ov = emb.overlay
@@ -1062,8 +1064,8 @@ def test_real_embedding_side_faces(real_embeddings, name):
 def test_real_embedding_energy(real_embeddings):
     """(c) O(1) distortion with passages snapped (about 0.6 per patch on the sphere, 1.6 on the
     torus with its nodes off the mesh edges); unsnapped, the torus's is about 4e9."""
-    from layoutopt.energy.distortion import PatchSystem
     from layoutopt.energy.objective import Objective
+    from layoutopt.energy.patches import PatchSystem
 
     mesh, layout, emb = real_embeddings["sphere"]
     ev = Objective(mesh).evaluate(emb, grad=False)
@@ -1105,7 +1107,7 @@ def check_fd(emb, ov, grad, picks, h=1e-6, resolvable_only=False):
     agree to 1e-6 (the energy is smooth at that scale): 1e-9-scale geometry around nodes on target
     vertices makes the evaluation noisy (about 1e-11 relative) for some nodes.
     """
-    from layoutopt.energy.distortion import PatchSystem
+    from layoutopt.energy.patches import PatchSystem
 
     system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices)
     d0 = np.zeros((emb.layout.num_nodes, 2))

@@ -74,101 +74,6 @@ def _packed(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return hit[1]
 
 
-# ---------------------------------------------------------------------------- differentiation
-def _cross(u: np.ndarray, w: np.ndarray) -> np.ndarray:
-    return u[..., 0] * w[..., 1] - u[..., 1] * w[..., 0]
-
-
-def _piece_ends(A2, B2, P, Q, from_a, to_b, bary_a, bary_b, segment):
-    a2 = np.einsum("...i,...ij->...j", bary_a, A2)
-    b2 = np.einsum("...i,...ij->...j", bary_b, B2)
-    if segment is not None:
-        a2, b2 = a2[segment], b2[segment]
-    Pe = np.where(np.asarray(from_a)[:, None], a2, P)
-    Qe = np.where(np.asarray(to_b)[:, None], b2, Q)
-    return Pe, Qe
-
-
-def crossing_t(
-    A2: np.ndarray,
-    B2: np.ndarray,
-    E2: np.ndarray,
-    P: np.ndarray,
-    Q: np.ndarray,
-    from_a: np.ndarray,
-    to_b: np.ndarray,
-    bary_a: np.ndarray,
-    bary_b: np.ndarray,
-    segment: np.ndarray | None = None,
-) -> np.ndarray:
-    """Crossing parameters as a function of the endpoint barycentrics (docs/contracts.md).
-
-    ``t = cross(P - E0, Q - P) / cross(E1 - E0, Q - P)`` where ``P`` is replaced by
-    ``a2 = bary_a @ A2`` when ``from_a`` and ``Q`` by ``b2 = bary_b @ B2`` when ``to_b``.
-
-    Parameters
-    ----------
-    A2, B2 : (3, 2) or (S, 3, 2) array
-        Corners of the first / last sleeve face in the unfolded plane (one segment, or ``S``).
-    E2 : (k, 2, 2) array
-        Ends ``E[e, 0]``, ``E[e, 1]`` of each crossed edge in the plane.
-    P, Q : (k, 2) array
-        The straight piece each crossing lies on.
-    from_a, to_b : (k,) bool array
-    bary_a, bary_b : (3,) or (S, 3) array
-        Endpoint barycentrics (w.r.t. the first / last sleeve face).
-    segment : (k,) int array, optional
-        Segment of each crossing when ``A2`` etc. are batched; None for one segment.
-
-    Returns
-    -------
-    (k,) array
-    """
-    Pe, Qe = _piece_ends(A2, B2, P, Q, from_a, to_b, bary_a, bary_b, segment)
-    D = Qe - Pe
-    return _cross(Pe - E2[:, 0], D) / _cross(E2[:, 1] - E2[:, 0], D)
-
-
-def crossing_t_grad(
-    A2: np.ndarray,
-    B2: np.ndarray,
-    E2: np.ndarray,
-    P: np.ndarray,
-    Q: np.ndarray,
-    from_a: np.ndarray,
-    to_b: np.ndarray,
-    bary_a: np.ndarray,
-    bary_b: np.ndarray,
-    segment: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Derivatives of :func:`crossing_t` with respect to ``bary_a`` and ``bary_b``.
-
-    Same parameters as :func:`crossing_t`. Returns ``dt_dbary_a (k, 3)`` and ``dt_dbary_b
-    (k, 3)`` (the barycentrics are treated as independent; project onto ``sum = 0`` for moves
-    that stay normalized). Rows of crossings that do not depend on an endpoint are zero.
-    """
-    Pe, Qe = _piece_ends(A2, B2, P, Q, from_a, to_b, bary_a, bary_b, segment)
-    E0, E1 = E2[:, 0], E2[:, 1]
-    D = Qe - Pe
-    d = E1 - E0
-    M = _cross(d, D)
-    t = _cross(Pe - E0, D) / M
-    # N = cross(P - E0, Q - P): dN/dP = rot(Q - E0), dN/dQ = -rot(P - E0); M = cross(d, Q - P)
-    u = Qe - E0
-    w = Pe - E0
-    dN_dP = np.stack([u[:, 1], -u[:, 0]], axis=1)
-    dN_dQ = np.stack([-w[:, 1], w[:, 0]], axis=1)
-    dM_dP = np.stack([d[:, 1], -d[:, 0]], axis=1)
-    dt_dP = (dN_dP - t[:, None] * dM_dP) / M[:, None]
-    dt_dQ = (dN_dQ + t[:, None] * dM_dP) / M[:, None]
-    k = len(E2)
-    A2k = np.broadcast_to(A2, (k, 3, 2)) if segment is None else A2[segment]
-    B2k = np.broadcast_to(B2, (k, 3, 2)) if segment is None else B2[segment]
-    ga = np.einsum("kij,kj->ki", A2k, dt_dP) * np.asarray(from_a)[:, None]
-    gb = np.einsum("kij,kj->ki", B2k, dt_dQ) * np.asarray(to_b)[:, None]
-    return ga, gb
-
-
 # ---------------------------------------------------------------------------- results
 @dataclass
 class SegmentPath:
@@ -228,14 +133,6 @@ class SegmentPath:
         """(k+2, 3) polyline: ``a``, the crossings in order, ``b``."""
         ends = [self.a.positions(self.mesh), self.b.positions(self.mesh)]
         return np.concatenate([ends[0], self.crossing_points(), ends[1]])
-
-    def crossing_t(
-        self, bary_a: np.ndarray | None = None, bary_b: np.ndarray | None = None
-    ) -> np.ndarray:
-        """(k,) ``t`` recomputed by :func:`crossing_t` (default: the current barycentrics)."""
-        ba = self.a.bary[0] if bary_a is None else bary_a
-        bb = self.b.bary[0] if bary_b is None else bary_b
-        return crossing_t(self.A2, self.B2, self.E2, self.P, self.Q, self.from_a, self.to_b, ba, bb)
 
 
 class PathSet:
@@ -342,23 +239,6 @@ class PathSet:
         """(K, 3) all crossing points."""
         V, E = self.mesh.V, self.mesh.E[self.edges]
         return (1.0 - self.t)[:, None] * V[E[:, 0]] + self.t[:, None] * V[E[:, 1]]
-
-    def _diff_args(self, bary_a, bary_b):
-        ba = self.a.bary if bary_a is None else bary_a
-        bb = self.b.bary if bary_b is None else bary_b
-        return (self.A2, self.B2, self.E2, self.P, self.Q, self.from_a, self.to_b, ba, bb)
-
-    def crossing_t(
-        self, bary_a: np.ndarray | None = None, bary_b: np.ndarray | None = None
-    ) -> np.ndarray:
-        """(K,) all ``t`` by :func:`crossing_t` from ``(S, 3)`` endpoint barycentrics."""
-        return crossing_t(*self._diff_args(bary_a, bary_b), segment=self.segment)
-
-    def crossing_t_grad(
-        self, bary_a: np.ndarray | None = None, bary_b: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """``(K, 3)`` derivatives of every ``t`` w.r.t. its segment's ``bary_a`` and ``bary_b``."""
-        return crossing_t_grad(*self._diff_args(bary_a, bary_b), segment=self.segment)
 
     def select(self, idx: np.ndarray) -> PathSet:
         """The segments ``idx`` (in that order) as a new :class:`PathSet`."""

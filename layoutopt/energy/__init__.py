@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from layoutopt.energy.alignment import alignment_energy
-from layoutopt.energy.distortion import HarmonicMap, PatchSystem, distortion_energy
+from layoutopt.energy.distortion import distortion_energy
 from layoutopt.energy.hencky import hencky, hencky_energy
+from layoutopt.energy.patches import HarmonicMap, PatchSystem
 from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
 
 

@@ -15,7 +15,7 @@ copies have ``u = 0`` and contribute nothing. The patches' systems form one bloc
 system solved with :func:`~layoutopt.energy.sparse_solve.sparse_solve`, so the energy is
 differentiable in the overlay positions.
 
-The input contract is that of :mod:`layoutopt.energy.distortion`, without the corners: patches
+The input contract is that of :mod:`layoutopt.energy.patches`, without the corners: patches
 must be disks, of any number of corners.
 """
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from layoutopt.energy.distortion import PatchSystem, face_geometry
+from layoutopt.energy.patches import PatchSystem, face_geometry
 
 
 def hencky(system: PatchSystem, X: torch.Tensor) -> tuple[torch.Tensor, dict]:

@@ -17,6 +17,7 @@ import torch
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import EmbeddingError
+from layoutopt.overlay.positions import overlay_positions
 from layoutopt.surface.mesh import TriMesh
 
 
@@ -44,51 +45,6 @@ class Evaluation:
     stats: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=lambda: {"embed": 0.0, "eval": 0.0, "backprop": 0.0})
     overlay: object = None
-
-
-def bary_jacobians(mesh: TriMesh, faces: np.ndarray) -> np.ndarray:
-    """(k, 3, 2): derivative of a point's barycentrics w.r.t. a displacement in its face frame."""
-    V2 = mesh.V2[faces]
-    A = np.stack([V2[:, 1], V2[:, 2]], axis=2)  # columns p1, p2 (corner 0 at the origin)
-    Ainv = np.linalg.inv(A)
-    return np.concatenate([-Ainv.sum(axis=1, keepdims=True), Ainv], axis=1)
-
-
-def overlay_positions(emb: Embedding, overlay, d: torch.Tensor) -> torch.Tensor:
-    """(nv, 3) overlay vertex positions as a differentiable function of node displacements ``d``."""
-    mesh, paths = emb.mesh, emb.paths
-    nodes = emb.nodes
-    V = torch.as_tensor(mesh.V)
-    M = torch.as_tensor(bary_jacobians(mesh, nodes.face))
-    bary = torch.as_tensor(nodes.bary) + torch.einsum("nij,nj->ni", M, d)
-    corners = V[torch.as_tensor(mesh.F[nodes.face])]  # (N, 3, 3)
-    node_pos = torch.einsum("ni,nij->nj", bary, corners)
-
-    seg = emb.layout.segments
-    k_seg = np.repeat(np.arange(len(seg)), np.diff(paths.offsets))
-    a2 = torch.einsum("si,sij->sj", bary[seg[:, 0]], torch.as_tensor(paths.A2))
-    b2 = torch.einsum("si,sij->sj", bary[seg[:, 1]], torch.as_tensor(paths.B2))
-    P = torch.where(torch.as_tensor(paths.from_a)[:, None], a2[k_seg], torch.as_tensor(paths.P))
-    Q = torch.where(torch.as_tensor(paths.to_b)[:, None], b2[k_seg], torch.as_tensor(paths.Q))
-    E2 = torch.as_tensor(paths.E2)
-    E0, E1 = E2[:, 0], E2[:, 1]
-    D = Q - P
-
-    def cross(u: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-        return u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
-
-    t = cross(P - E0, D) / cross(E1 - E0, D)
-    fixed = torch.as_tensor(paths.vertex >= 0)
-    t = torch.where(fixed, torch.as_tensor(paths.t), t)
-    e = mesh.E[paths.edges]
-    cross_pos = (1 - t)[:, None] * V[e[:, 0]] + t[:, None] * V[e[:, 1]]
-
-    kind, ref = overlay.vkind, overlay.vref
-    X = torch.empty((len(kind), 3), dtype=torch.float64)
-    for k, src in ((0, V), (1, cross_pos), (2, node_pos)):
-        sel = np.flatnonzero(kind == k)
-        X = X.index_copy(0, torch.as_tensor(sel), src[torch.as_tensor(ref[sel])])
-    return X
 
 
 class Objective:
