@@ -46,6 +46,7 @@ from layoutopt.energy.distortion import distortion
 from layoutopt.energy.objective import Objective, ObjectiveWeights
 from layoutopt.energy.patches import PatchSystem, face_geometry
 from layoutopt.overlay import overlay as overlay_mod
+from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
 
 #: Overlay + energy + gradient of one evaluation should take less than this (seconds).
@@ -158,7 +159,7 @@ def main() -> None:
     overlay_t, ov = common.timed(build, args.repeats)
     if not ov.is_valid:
         raise SystemExit(f"the benchmark embedding is invalid: {ov.reason}")
-    moved_valid = moved.overlay.is_valid
+    moved_valid = build_overlay(moved).is_valid
 
     # (c), (d) forward and backward.
     eg = time_energy_and_gradient(emb, ov, weights, args.repeats)

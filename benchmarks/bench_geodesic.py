@@ -45,7 +45,7 @@ def bunny(faces: int) -> TriMesh:
     m0 = load_mesh(path)
     V, F = isotropic_remesh(m0.V, m0.F, target_faces=faces)
     mesh = TriMesh(V, F, name="bunny")
-    mesh.normalize()
+    mesh = mesh.normalized()
     return mesh
 
 

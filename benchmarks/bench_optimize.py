@@ -33,8 +33,8 @@ import time
 from pathlib import Path
 
 import common
-import numpy as np
 
+from layoutopt.optimize.history import summarize_history
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 
 #: name -> (target faces, target patches, target seconds per iteration, Table 1 model).
@@ -59,51 +59,26 @@ def measure(emb, iterations: int, warmup: int) -> dict:
     Returns
     -------
     dict
-        ``wall`` (:func:`common.summarize` of the step times), ``mean_s``, ``parts`` (median
-        seconds of ``embed``, ``eval``, ``backprop``), ``shares`` (percent of the measured wall
-        time), ``accepted``, ``retries``, ``resampled_at``, energies and the history records.
+        :func:`~layoutopt.optimize.history.summarize_history` of the measured iterations, plus
+        ``wall`` (:func:`common.summarize` of the iteration times), ``init_seconds``, the energy
+        at the start and the end, and the records.
     """
-    cfg = OptimizerConfig(iterations=warmup + iterations)
     t0 = time.perf_counter()
-    opt = Optimizer(emb, cfg)
+    opt = Optimizer(emb, OptimizerConfig(iterations=warmup + iterations))
     init_s = time.perf_counter() - t0
     e_start = opt.current.energy
-    wall, records = [], []
-    nodes_before = []
-    for i in range(warmup + iterations):
-        nodes_before.append(opt.embedding.layout.num_nodes)
-        t0 = time.perf_counter()
-        rec = opt.step()
-        dt = time.perf_counter() - t0
-        if i >= warmup:
-            wall.append(dt)
-            records.append(rec)
-    parts = {k: [r["seconds"][k] for r in records] for k in ("embed", "eval", "backprop")}
-    total = float(np.sum(wall))
-    sched = OptimizerConfig()
-    resampled, it, interval = [], sched.resample_first, sched.resample_first
-    while it < warmup + iterations:
-        if it >= warmup:
-            resampled.append(it)
-        interval += sched.resample_growth
-        it += interval
-    return {
-        "wall": common.summarize(wall),
-        "mean_s": float(np.mean(wall)),
-        "parts": {k: float(np.median(v)) for k, v in parts.items()},
-        "parts_mean": {k: float(np.mean(v)) for k, v in parts.items()},
-        "shares": {k: 100.0 * float(np.sum(v)) / total for k, v in parts.items()},
-        "accepted": int(sum(r["accepted"] for r in records)),
-        "retries": int(sum(r["retries"] for r in records)),
-        "iterations": iterations,
-        "warmup": warmup,
-        "resampled_at": resampled,
-        "nodes": [r["nodes"] for r in records],
-        "init_seconds": init_s,
-        "energy_start": e_start,
-        "energy_end": opt.current.energy,
-        "history": records,
-    }
+    opt.run(until_converged=False)
+    records = opt.history[warmup:]
+    r = summarize_history(opt.history, skip=warmup)
+    r.update(
+        wall=common.summarize([rec["seconds"]["total"] for rec in records]),
+        warmup=warmup,
+        init_seconds=init_s,
+        energy_start=e_start,
+        energy_end=opt.current.energy,
+        history=records,
+    )
+    return r
 
 
 def main() -> None:
@@ -151,14 +126,14 @@ def main() -> None:
 
     rows = []
     for name, r in results.items():
-        ref, p, s = r["reference"], r["parts"], r["shares"]
+        ref, p, s = r["reference"], r["parts_median"], r["shares"]
         rows.append(
             (
                 f"{name}: ours",
                 r["size"]["mesh_faces"],
                 r["size"]["patches"],
                 f"{r['wall']['median']:.3f}",
-                f"{r['mean_s']:.3f}",
+                f"{r['wall_mean']:.3f}",
                 f"{p['embed']:.3f} / {p['eval']:.3f} / {p['backprop']:.3f}",
                 f"{s['embed']:.1f} / {s['eval']:.1f} / {s['backprop']:.1f}",
                 f"{r['accepted']}/{r['iterations']}, {r['retries']}",

@@ -149,7 +149,7 @@ def bunny_case(faces: int, patches: int, spacing: float):
     from layoutopt.layout.init import quadriflow_cage
 
     mesh = TriMesh(*shapes.builtin("bunny", faces=faces), name="bunny")
-    mesh.normalize()
+    mesh = mesh.normalized()
     Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, name="bunny")
     _, emb = embed_cage(mesh, Vc, polys, transform=False)
     emb = resample(emb, spacing)

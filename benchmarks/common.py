@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.demos import bunny_mesh
+from evaluation.cases import bunny_mesh
 from layoutopt import TriMesh
 from layoutopt.embedding.embedding import Embedding, embed_cage
 from layoutopt.io import atomic_write_json

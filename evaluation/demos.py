@@ -47,18 +47,21 @@ from pathlib import Path
 
 import numpy as np
 
-from layoutopt import TriMesh
-from layoutopt.embedding.embedding import Embedding, embed_cage
-from layoutopt.energy.objective import Objective, ObjectiveWeights
-from layoutopt.errors import EmbeddingError, LayoutError
+from evaluation.cases import bunny_embedding, normalized_mesh, valid_start
+from evaluation.metrics import cube_deviation, patch_area_summary, top_patches
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.energy.objective import ObjectiveWeights
 from layoutopt.io import atomic_write_json
+from layoutopt.layout.init import cube_cage
+from layoutopt.optimize.history import summarize_history
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.run import render
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.surface.remesh import isotropic_remesh
+from layoutopt.surface.shapes import icosphere, rounded_cube
 
 #: Largest corner deviation (degrees) at which demo (a) counts as converged to the cube.
 CUBE_TOLERANCE_DEG = 2.0
-
-#: Patience of the optimizer's default convergence test (recorded, not used to stop demo a).
-DEFAULT_PATIENCE = OptimizerConfig().patience
 
 #: Sample spacing of the second run of demo (a): two samples per arc on the unit-area sphere.
 COARSE_SPACING = 0.12
@@ -67,138 +70,6 @@ COARSE_SPACING = 0.12
 BUNNY_CAMERA = [(0.6, 0.45, 1.35), (0.04, 0.07, -0.04), (0.0, 1.0, 0.0)]
 
 
-class RecordingObjective(Objective):
-    """An :class:`Objective` that remembers why candidate embeddings were invalid.
-
-    The optimizer only counts rejected candidates; the reasons (which arcs cross, where) say
-    why a run backtracks, so they go into the summary.
-    """
-
-    def __init__(self, mesh: TriMesh, weights: ObjectiveWeights | None = None):
-        super().__init__(mesh, weights)
-        self.invalid: list[str] = []
-
-    def evaluate(self, emb: Embedding, grad: bool = True):
-        ev = super().evaluate(emb, grad)
-        if not ev.valid:
-            self.invalid.append(ev.reason)
-        return ev
-
-
-# ---------------------------------------------------------------------------- setup helpers
-def normalized_mesh(V: np.ndarray, F: np.ndarray, name: str = "mesh") -> TriMesh:
-    """A validated :class:`TriMesh`, moved to unit area with its area centroid at the origin."""
-    mesh = TriMesh(V, F, name=name)
-    mesh.normalize()
-    return mesh
-
-
-def bunny_mesh(faces: int) -> TriMesh:
-    """pymeshlab's bundled bunny isotropically remeshed to about ``faces`` faces, normalized."""
-    from layoutopt.surface.shapes import builtin
-
-    return normalized_mesh(*builtin("bunny", faces=faces), "bunny")
-
-
-def valid_start(
-    mesh: TriMesh,
-    Vc: np.ndarray,
-    polys: list[list[int]],
-    perturb: float,
-    seed: int,
-    tries: int = 10,
-) -> tuple[Embedding, int]:
-    """Embed a cage perturbed by :func:`~layoutopt.layout.init.perturb_cage`; the first valid seed wins.
-
-    A strong perturbation can tangle the arcs; seeds ``seed, seed + 1, ...`` are tried in turn.
-
-    Returns
-    -------
-    Embedding, int
-        The valid initial embedding and the seed that produced it.
-
-    Raises
-    ------
-    EmbeddingError
-        No valid embedding within ``tries`` seeds.
-    """
-    from layoutopt.layout.init import perturb_cage
-
-    reason = ""
-    for s in range(seed, seed + tries):
-        X = perturb_cage(Vc, polys, perturb, seed=s) if perturb > 0 else Vc
-        try:
-            _, emb = embed_cage(mesh, X, polys, transform=False)
-        except (EmbeddingError, LayoutError) as exc:
-            reason = str(exc)
-            continue
-        if emb.overlay.is_valid:
-            return emb, s
-        reason = emb.overlay.reason
-        if perturb <= 0:
-            break
-    raise EmbeddingError(f"no valid perturbed start in {tries} seeds from {seed}: {reason}")
-
-
-# ---------------------------------------------------------------------------- measurements
-def patch_areas(overlay) -> np.ndarray:
-    """(P,) 3D area of every patch of a valid overlay (sum of its faces' areas)."""
-    P = overlay.V[overlay.F]
-    area = 0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
-    n = int(overlay.patch_of_face.max()) + 1
-    return np.bincount(overlay.patch_of_face, weights=area, minlength=n)
-
-
-def patch_area_summary(overlay) -> dict:
-    """Smallest, mean and largest patch area, and the smallest over the mean (collapse check)."""
-    a = patch_areas(overlay)
-    return {
-        "min": float(a.min()),
-        "mean": float(a.mean()),
-        "max": float(a.max()),
-        "min_over_mean": float(a.min() / a.mean()),
-        "patches": len(a),
-    }
-
-
-def kabsch(U: np.ndarray, C: np.ndarray) -> np.ndarray:
-    """Proper rotation ``R`` minimizing ``sum |R u_i - c_i|^2`` over ``(k, 3)`` point pairs."""
-    H = U.T @ C
-    u, _, vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-
-
-def cube_deviation(emb: Embedding, cube_dirs: np.ndarray) -> dict:
-    """Angles between the corners and the best-rotated cube vertices, from the surface's centre.
-
-    Parameters
-    ----------
-    emb : Embedding
-        On a surface centred at the origin (normalized); its corners, in node order, correspond
-        to the rows of ``cube_dirs``.
-    cube_dirs : (8, 3) array
-        Unit directions of the cube vertices matched to the corners.
-
-    Returns
-    -------
-    dict
-        ``max_deg``, ``mean_deg``, ``per_corner_deg`` (8,) and the fitted ``rotation`` (3, 3).
-    """
-    P = emb.node_positions()[emb.layout.is_corner]
-    C = P / np.linalg.norm(P, axis=1, keepdims=True)
-    R = kabsch(cube_dirs, C)
-    cos = np.clip(np.einsum("ij,ij->i", C, cube_dirs @ R.T), -1.0, 1.0)
-    ang = np.degrees(np.arccos(cos))
-    return {
-        "max_deg": float(ang.max()),
-        "mean_deg": float(ang.mean()),
-        "per_corner_deg": ang.tolist(),
-        "rotation": R.tolist(),
-    }
-
-
-# ---------------------------------------------------------------------------- running
 def run_optimizer(
     emb: Embedding,
     config: OptimizerConfig,
@@ -225,119 +96,55 @@ def run_optimizer(
     Returns
     -------
     Optimizer, dict
-        The optimizer (its ``embedding`` is the last accepted iterate) and a summary: energies,
-        iterations, acceptance, backtracking, timings (median wall seconds per iteration and of
-        the history's ``embed`` / ``eval`` / ``backprop``, and their shares of the wall time),
-        the compact per-iteration ``trace``.
+        The optimizer (its ``embedding`` is the last accepted iterate) and a summary:
+        :func:`~layoutopt.optimize.history.summarize_history`, the energies before and after,
+        where the convergence test fired, energy spikes, flipped faces, the patches with the
+        largest energy, and the per-iteration ``watch`` values.
     """
     t0 = time.perf_counter()
-    objective = RecordingObjective(emb.mesh, config.weights)
-    opt = Optimizer(emb, config, objective)
+    opt = Optimizer(emb, config)
     init_s = time.perf_counter() - t0
     e0 = opt.current.energy
-    trace, wall = [], []
-    first_converged = None
-    while opt.schedule.iteration < config.iterations:
-        if stop_at_convergence and opt.converged:
-            break
-        t0 = time.perf_counter()
-        rec = opt.step()
-        wall.append(time.perf_counter() - t0)
-        st = opt.current.stats
-        row = {
-            "it": rec["iteration"],
-            "energy": rec["energy"],
-            "terms": rec["terms"],
-            "step": rec["step"],
-            "accepted": rec["accepted"],
-            "retries": rec["retries"],
-            "nodes": rec["nodes"],
-            "flipped": rec["flipped_faces"],
-            "worst_face_energy": float(st.get("worst_face_energy", float("nan"))),
-            "seconds": rec["seconds"],
-            "wall": wall[-1],
-        }
+    watched: list[float] = []
+
+    def each(rec: dict) -> None:
         if watch is not None:
-            row["watch"] = watch(opt.embedding)
-        trace.append(row)
-        if first_converged is None and opt.schedule.stall >= DEFAULT_PATIENCE:
-            first_converged = rec["iteration"]
+            watched.append(watch(opt.embedding))
         if progress and rec["iteration"] % 25 == 0:
             print(
                 f"  it {rec['iteration']:4d}  E {rec['energy']:.6g}  step {rec['step']:.2e}  "
                 f"nodes {rec['nodes']}  flipped {rec['flipped_faces']}",
                 flush=True,
             )
-    energies = np.array([r["energy"] for r in trace]) if trace else np.array([e0])
-    parts = {k: np.array([r["seconds"][k] for r in trace]) for k in ("embed", "eval", "backprop")}
-    total = float(np.sum(wall)) if wall else 0.0
+
+    history = opt.run(callback=each, until_converged=stop_at_convergence)
+    energies = np.array([r["energy"] for r in history]) if history else np.array([e0])
     # A spike: an accepted iterate whose energy is more than twice the best one before it.
     best_before = np.minimum.accumulate(np.r_[e0, energies[:-1]])
-    summary = {
-        "energy_before": e0,
-        "energy_after": opt.current.energy,
-        "energy_min": float(min(e0, energies.min())),
-        "terms_after": dict(opt.current.terms),
-        "iterations": len(trace),
-        "converged": bool(opt.converged),
-        "convergence_test_fired_at": first_converged,
-        "accepted": int(sum(r["accepted"] for r in trace)),
-        "rejected": int(sum(not r["accepted"] for r in trace)),
-        "retries": int(sum(r["retries"] for r in trace)),
-        "energy_spikes": int(np.count_nonzero(energies > 2.0 * best_before)),
-        "max_flipped_faces": int(max((r["flipped"] for r in trace), default=0)),
-        "flipped_faces_after": int(opt.current.stats.get("flipped_faces", 0)),
-        "tiny_steps": int(sum(r["step"] < 1e-6 for r in trace)),
-        "invalid_candidates": len(objective.invalid),
-        "invalid_reasons": _reason_counts(objective.invalid),
-        "last_invalid": objective.invalid[-3:],
-        "top_patches": _top_patches(opt),
-        "nodes_before": emb.layout.num_nodes,
-        "nodes_after": opt.embedding.layout.num_nodes,
-        "seconds_init": init_s,
-        "seconds_total": total,
-        "seconds_per_iteration": float(np.median(wall)) if wall else 0.0,
-        "seconds_per_iteration_mean": total / len(wall) if wall else 0.0,
-        "seconds_parts_median": {
-            k: float(np.median(v)) if len(v) else 0.0 for k, v in parts.items()
-        },
-        "seconds_shares_percent": {
-            k: 100.0 * float(v.sum()) / total if total else 0.0 for k, v in parts.items()
-        },
-        "trace": trace,
-    }
+    fired = [r["iteration"] for r in history if r["stall"] >= config.patience]
+    summary = summarize_history(history)
+    summary.update(
+        energy_before=e0,
+        energy_after=opt.current.energy,
+        energy_min=float(min(e0, energies.min())),
+        terms_after=dict(opt.current.terms),
+        converged=bool(opt.converged),
+        convergence_test_fired_at=fired[0] if fired else None,
+        energy_spikes=int(np.count_nonzero(energies > 2.0 * best_before)),
+        max_flipped_faces=int(max((r["flipped_faces"] for r in history), default=0)),
+        flipped_faces_after=int(opt.current.stats.get("flipped_faces", 0)),
+        tiny_steps=int(sum(r["step"] < 1e-6 for r in history)),
+        top_patches=top_patches(opt.current),
+        nodes_before=emb.layout.num_nodes,
+        nodes_after=opt.embedding.layout.num_nodes,
+        seconds_init=init_s,
+        watch=watched,
+        energies=energies.tolist(),
+    )
     return opt, summary
 
 
-def _reason_counts(reasons: list[str]) -> dict[str, int]:
-    """Invalidity reasons with their numbers replaced by ``#``, most frequent first."""
-    import re
-    from collections import Counter
-
-    return dict(Counter(re.sub(r"\d+", "#", r) for r in reasons).most_common())
-
-
-def _top_patches(opt: Optimizer, k: int = 3) -> list[dict]:
-    """The ``k`` patches with the largest energy: share of the distortion, area over the mean."""
-    st = opt.current.stats
-    if "energy_per_patch" not in st or opt.current.overlay is None:
-        return []
-    e = np.asarray(st["energy_per_patch"])
-    a = patch_areas(opt.current.overlay)
-    return [
-        {
-            "patch": int(p),
-            "energy": float(e[p]),
-            "share": float(e[p] / e.sum()),
-            "area_over_mean": float(a[p] / a.mean()),
-        }
-        for p in np.argsort(-e)[:k]
-    ]
-
-
 def _render(emb: Embedding, path: Path, **kwargs) -> str:
-    from layoutopt.optimize.run import render
-
     return render(emb, path, **kwargs).name
 
 
@@ -346,7 +153,7 @@ def _header(summary: dict) -> str:
         f"E {summary['energy_before']:.6g} -> {summary['energy_after']:.6g} in "
         f"{summary['iterations']} iterations ({summary['rejected']} rejected, "
         f"{summary['retries']} retries, {summary['energy_spikes']} energy spikes), "
-        f"{summary['seconds_per_iteration']:.3f} s/it"
+        f"{summary['wall_median']:.3f} s/it"
     )
 
 
@@ -394,16 +201,13 @@ def sphere_cube_demo(
         Setup, the run summary, and the corner deviations ``before``, ``at_convergence_test``,
         ``after`` and ``at_min_energy`` (each with ``max_deg``), and ``within_tolerance``.
     """
-    from layoutopt.layout.init import cube_cage
-    from layoutopt.surface.shapes import icosphere
-
     mesh = normalized_mesh(*icosphere(subdivisions), name="sphere")
     Vc, polys = cube_cage(k=1, samples_per_arc=samples_per_arc, fit_to=mesh.V)
     emb, used_seed = valid_start(mesh, Vc, polys, perturb, seed)
     corners = np.flatnonzero(emb.layout.is_corner)
     dirs = Vc[corners] / np.linalg.norm(Vc[corners], axis=1, keepdims=True)
     before = cube_deviation(emb, dirs)
-    cfg = OptimizerConfig(iterations=iterations)
+    cfg = OptimizerConfig(iterations=iterations, weights=ObjectiveWeights(w_align=0.0))
     if sample_spacing is not None:
         cfg.sample_spacing = sample_spacing
     opt, run = run_optimizer(
@@ -414,11 +218,11 @@ def sphere_cube_demo(
         progress=progress,
     )
     after = cube_deviation(opt.embedding, dirs)
-    trace = run["trace"]
+    watched, energies = run["watch"], run["energies"]
     at_test = None
     if run["convergence_test_fired_at"] is not None:
-        at_test = trace[run["convergence_test_fired_at"]]["watch"]
-    i_min = int(np.argmin([r["energy"] for r in trace])) if trace else 0
+        at_test = watched[run["convergence_test_fired_at"]]
+    i_min = int(np.argmin(energies)) if watched else 0
     result = {
         "setup": {
             "mesh_faces": mesh.num_faces,
@@ -433,8 +237,8 @@ def sphere_cube_demo(
         "deviation_before": before,
         "deviation_after": after,
         "deviation_max_deg_at_convergence_test": at_test,
-        "deviation_max_deg_at_min_energy": trace[i_min]["watch"] if trace else before["max_deg"],
-        "min_energy_iteration": trace[i_min]["it"] if trace else 0,
+        "deviation_max_deg_at_min_energy": watched[i_min] if watched else before["max_deg"],
+        "min_energy_iteration": i_min,
         "within_tolerance": bool(after["max_deg"] <= tolerance_deg),
         "run": run,
     }
@@ -483,18 +287,15 @@ def rounded_cube_demo(
         Setup, the run summary, patch areas before and after, ``no_collapse`` and
         ``energy_dropped``.
     """
-    from layoutopt.layout.init import cube_cage
-    from layoutopt.surface.remesh import isotropic_remesh
-    from layoutopt.surface.shapes import rounded_cube
-
     V, F = rounded_cube(subdivisions=subdivisions)
     if faces is not None:
         V, F = isotropic_remesh(V, F, target_faces=faces, name="rounded_cube")
     mesh = normalized_mesh(V, F, "rounded_cube")
     Vc, polys = cube_cage(k=k, fit_to=mesh.V)
     emb, used_seed = valid_start(mesh, Vc, polys, perturb, seed)
-    areas_before = patch_area_summary(emb.overlay)
-    opt, run = run_optimizer(emb, OptimizerConfig(iterations=iterations), progress=progress)
+    areas_before = patch_area_summary(build_overlay(emb))
+    cfg = OptimizerConfig(iterations=iterations, weights=ObjectiveWeights(w_align=0.0))
+    opt, run = run_optimizer(emb, cfg, progress=progress)
     areas_after = patch_area_summary(opt.current.overlay)
     result = {
         "setup": {
@@ -554,14 +355,9 @@ def bunny_demo(
     dict
         Setup (faces, patches, setup seconds) and the run summary.
     """
-    from layoutopt.layout.init import quadriflow_cage
-
     t0 = time.perf_counter()
-    mesh = bunny_mesh(faces)
-    Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, seed=seed, name="bunny")
-    _, emb = embed_cage(mesh, Vc, polys, transform=False)
-    if not emb.overlay.is_valid:
-        raise EmbeddingError(f"bunny: QuadriFlow start is invalid: {emb.overlay.reason}")
+    emb = bunny_embedding(faces, patches, seed)
+    mesh = emb.mesh
     setup_s = time.perf_counter() - t0
     cfg = OptimizerConfig(iterations=iterations, weights=ObjectiveWeights(w_align=w_align))
     opt, run = run_optimizer(emb, cfg, progress=progress)
@@ -714,7 +510,7 @@ def report(results: dict) -> str:
             continue
         r = results[key]
         run = r["run"]
-        p, s = run["seconds_parts_median"], run["seconds_shares_percent"]
+        p, s = run["parts_median"], run["shares"]
         lines.append(
             f"(c) {key} {r['setup']['mesh_faces']} faces, {r['setup']['patches']} patches, "
             f"w_align {r['setup']['w_align']}: {_header(run)}"
@@ -729,11 +525,10 @@ def report(results: dict) -> str:
             for t in run["top_patches"][:2]
         )
         lines.append(f"    largest patch energies: {top}")
-        if run["invalid_reasons"]:
-            reason, count = next(iter(run["invalid_reasons"].items()))
-            lines.append(
-                f"    {run['invalid_candidates']} invalid candidates; most often ({count}x): {reason}"
-            )
+        if run["rejection_reasons"]:
+            reason, count = next(iter(run["rejection_reasons"].items()))
+            n = sum(run["rejection_reasons"].values())
+            lines.append(f"    {n} rejected candidates; most often ({count}x): {reason}")
     return "\n".join(lines)
 
 

@@ -1,30 +1,67 @@
-"""Atomic file output: a crash never leaves a half-written result or checkpoint behind."""
+"""Every file format of the package, and atomic writes.
+
+* Triangle meshes in (OBJ, OFF, PLY through trimesh) and out (OBJ).
+* Polygon OBJ files: cages (faces = patches), quad meshes and overlays (``g`` groups for patch
+  labels, ``l`` lines for arcs) are all written by :func:`write_obj` and read by
+  :func:`read_obj_polygons`, which names the file and line of anything malformed.
+* JSON with full float precision (``repr`` round-trips exactly), numpy values converted.
+
+Writes go to a temporary file in the target's folder, are flushed to disk and renamed over the
+target, so a crash never leaves a half-written result or checkpoint; the file gets the permissions
+the user's umask gives (a cluster's collaborators can read results).
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from layoutopt.errors import LayoutoptError, MeshError
 
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    Raises
+    ------
+    OSError
+        With the target's name (not the temporary file's) in the message.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
         raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically (see :func:`atomic_write_bytes`)."""
+    atomic_write_bytes(path, text.encode())
 
 
 def _numpy_to_python(x: Any) -> Any:
@@ -35,8 +72,181 @@ def _numpy_to_python(x: Any) -> Any:
     raise TypeError(f"not JSON serializable: {type(x).__name__}")
 
 
+def json_text(data: Any, allow_nan: bool = False) -> str:
+    """``data`` as indented JSON text; floats keep full precision, numpy values become numbers
+    and lists."""
+    return json.dumps(data, indent=1, allow_nan=allow_nan, default=_numpy_to_python) + "\n"
+
+
 def atomic_write_json(path: str | Path, data: Any, allow_nan: bool = False) -> None:
-    """Write JSON atomically; floats keep full precision (``repr`` round-trips exactly), numpy
-    scalars and arrays become plain numbers and lists."""
-    text = json.dumps(data, indent=1, allow_nan=allow_nan, default=_numpy_to_python)
-    atomic_write_text(path, text + "\n")
+    """Write ``data`` as JSON atomically (see :func:`json_text`)."""
+    atomic_write_text(path, json_text(data, allow_nan))
+
+
+def read_json(path: str | Path, what: str, error: type[LayoutoptError] = LayoutoptError) -> Any:
+    """Parse a JSON file; a missing, unreadable or malformed file raises ``error`` in one line.
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        What the file is, for the message (``"embedding"``, ``"checkpoint"``, ...).
+    error : type
+        The :class:`~layoutopt.errors.LayoutoptError` subclass to raise.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: {what} file not found")
+    try:
+        return json.loads(path.read_bytes().decode())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise error(
+            f"{path}: {what} file is not valid JSON ({type(exc).__name__}: {exc})"
+        ) from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what} file ({exc.strerror})") from None
+
+
+# ---------------------------------------------------------------------------- OBJ
+def write_obj(
+    path: str | Path,
+    V: np.ndarray,
+    faces: Sequence[Sequence[int]] | np.ndarray,
+    groups: np.ndarray | None = None,
+    lines: np.ndarray | None = None,
+    comment: str | None = None,
+) -> None:
+    """Write vertices and polygons (triangles, quads, cage patches) as OBJ, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    V : (n, 3) array of float
+        Written with 17 significant digits, so that they read back exactly.
+    faces : (m, k) int array or list of int lists
+        0-based polygons.
+    groups : (m,) int array, optional
+        A label per face; faces are written grouped as ``g patch_<label>`` (``g unlabeled`` for
+        negative labels), in label order.
+    lines : (l, 2) int array, optional
+        0-based polylines of two vertices, written as ``l`` elements in a ``g arcs`` group.
+    comment : str, optional
+        A leading ``#`` line.
+
+    Examples
+    --------
+    >>> write_obj("quads.obj", V, Q)
+    """
+    out = [] if comment is None else [f"# {comment}"]
+    out += [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(V, dtype=np.float64)]
+    faces = [list(map(int, f)) for f in faces]
+    if groups is None:
+        out += ["f " + " ".join(str(i + 1) for i in f) for f in faces]
+    else:
+        groups = np.asarray(groups, dtype=np.int64)
+        order = np.argsort(groups, kind="stable")
+        labels = groups[order]
+        starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]]) if len(order) else []
+        for lo, hi in zip(starts, np.r_[starts[1:], len(order)]):
+            p = int(labels[lo])
+            out.append(f"g patch_{p}" if p >= 0 else "g unlabeled")
+            out += ["f " + " ".join(str(i + 1) for i in faces[j]) for j in order[lo:hi]]
+    if lines is not None:
+        out.append("g arcs")
+        out += [f"l {a + 1} {b + 1}" for a, b in np.asarray(lines, dtype=np.int64)]
+    atomic_write_text(path, "\n".join(out) + "\n")
+
+
+def write_mesh(path: str | Path, V: np.ndarray, F: np.ndarray) -> None:
+    """Write a triangle or quad mesh as OBJ, atomically (:func:`write_obj`)."""
+    write_obj(path, V, F)
+
+
+def read_obj_polygons(
+    path: str | Path, error: type[LayoutoptError] = LayoutoptError, what: str = "OBJ"
+) -> tuple[np.ndarray, list[list[int]]]:
+    """Read the ``v`` and ``f`` elements of an OBJ file (``i/j/k`` and negative indices accepted).
+
+    Every malformed line raises ``error`` with ``file:line: reason``: a vertex without three finite
+    coordinates, a face with fewer than three vertices or an index that is 0, not a number or out
+    of range. Other elements (``vn``, ``vt``, ``g``, ``l``, ...) are ignored.
+
+    Parameters
+    ----------
+    path : str or Path
+    error : type
+        The :class:`~layoutopt.errors.LayoutoptError` subclass to raise.
+    what : str
+        What the file is, for the messages (``"layout"``, ``"quad mesh"``).
+
+    Returns
+    -------
+    V : (n, 3) float64 array
+    polygons : list of list of int
+        0-based.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: {what} file not found")
+    try:
+        text = path.read_bytes().decode()
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a text OBJ file (binary content)") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what} file ({exc.strerror})") from None
+    verts: list[list[float]] = []
+    polys: list[list[int]] = []
+    face_lines: list[int] = []
+    for ln, line in enumerate(text.splitlines(), 1):
+        parts = line.split("#", 1)[0].split()
+        if not parts:
+            continue
+        if parts[0] == "v":
+            try:
+                xyz = [float(x) for x in parts[1:4]]
+            except ValueError:
+                raise error(f"{path}:{ln}: vertex coordinates are not numbers") from None
+            if len(xyz) != 3 or not np.isfinite(xyz).all():
+                raise error(f"{path}:{ln}: a vertex needs three finite coordinates")
+            verts.append(xyz)
+        elif parts[0] == "f":
+            try:
+                idx = [int(p.split("/")[0]) for p in parts[1:]]
+            except ValueError:
+                raise error(f"{path}:{ln}: face indices are not integers") from None
+            if len(idx) < 3:
+                raise error(f"{path}:{ln}: a face needs at least 3 vertices, got {len(idx)}")
+            if 0 in idx:
+                raise error(f"{path}:{ln}: face index 0 (OBJ indices start at 1)")
+            face = [i - 1 if i > 0 else len(verts) + i for i in idx]
+            polys.append(face)
+            face_lines.append(ln)
+    if not verts or not polys:
+        raise error(f"{path}: a {what} needs vertices and faces")
+    n = len(verts)
+    for face, ln in zip(polys, face_lines):
+        if min(face) < 0 or max(face) >= n:
+            raise error(f"{path}:{ln}: face index out of range (the file has {n} vertices)")
+    return np.asarray(verts, dtype=np.float64), polys
+
+
+def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a triangle mesh (OBJ, OFF, PLY, ... through trimesh), vertex order kept.
+
+    Raises
+    ------
+    MeshError
+        Missing or unreadable file, or a file without triangle faces.
+    """
+    import trimesh
+
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: mesh file not found")
+    try:
+        tm = trimesh.load(path, force="mesh", process=False, maintain_order=True)
+    except Exception as exc:  # trimesh raises many kinds; report one line
+        raise MeshError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from None
+    if not hasattr(tm, "faces") or len(tm.faces) == 0:
+        raise MeshError(f"{path}: file holds no triangle faces")
+    return np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int64)

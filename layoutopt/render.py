@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from layoutopt.layout.cage import cage_arcs
+
 # VTK picks its window class when the first render window is made; EGL renders without a display.
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
@@ -173,7 +175,7 @@ def render_cage(
 ) -> Path:
     """Render a polygon cage (straight edges between its vertices) over a surface.
 
-    Corners and arc samples are told apart by valence (:func:`layoutopt.layout.init.cage_arcs`); the
+    Corners and arc samples are told apart by valence (:func:`layoutopt.layout.cage.cage_arcs`); the
     remaining keyword arguments go to :func:`render_layout`.
 
     Parameters
@@ -192,8 +194,6 @@ def render_cage(
     Path
         The written image.
     """
-    from layoutopt.layout.init.procedural import cage_arcs
-
     Vc = np.asarray(Vc, dtype=np.float64)
     arcs = cage_arcs(polys, len(Vc))
     is_corner = np.zeros(len(Vc), bool)

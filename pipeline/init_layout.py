@@ -9,9 +9,9 @@ import argparse
 import sys
 
 from layoutopt.errors import LayoutoptError
+from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
 from layoutopt.layout.init.quadriflow import quadriflow_cage
-from layoutopt.layout.layout import write_cage_obj
 from layoutopt.surface.mesh import load_mesh
 
 
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     try:
         Vc, polys = make_cage(a.mesh, a.method, a.patches, a.k, a.perturb, a.seed)
-        write_cage_obj(a.out, Vc, polys)
+        save_cage(a.out, Vc, polys)
     except LayoutoptError as exc:
         print(f"init_layout: error: {exc}", file=sys.stderr)
         return 2

@@ -10,8 +10,9 @@ import argparse
 import sys
 
 from layoutopt.errors import LayoutoptError
+from layoutopt.io import write_mesh
 from layoutopt.surface import shapes
-from layoutopt.surface.mesh import TriMesh, load_mesh, save_mesh
+from layoutopt.surface.mesh import TriMesh, load_mesh
 from layoutopt.surface.remesh import isotropic_remesh
 
 
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         V, F = prepare(a.source, a.faces, a.noise, a.seed)
         TriMesh(V, F, name=a.source)  # validate before writing
-        save_mesh(a.out, V, F)
+        write_mesh(a.out, V, F)
     except LayoutoptError as exc:
         print(f"prepare_mesh: error: {exc}", file=sys.stderr)
         return 2

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from layoutopt.io import atomic_write_json
+from layoutopt.optimize.history import summarize_history
 
 
 def summarize(results: Path, shapes: list[str]) -> dict:
@@ -16,22 +17,23 @@ def summarize(results: Path, shapes: list[str]) -> dict:
     for shape in shapes:
         check = json.loads((results / shape / "check.json").read_text())
         history = json.loads((results / shape / "optimized" / "history.json").read_text())
-        n = len(history)
-        seconds = {k: sum(r["seconds"][k] for r in history) for k in ("embed", "eval", "backprop")}
-        total = sum(seconds.values())
+        records = history["records"]
+        s = summarize_history(records)
+        initial = check["embedding"]
         rows[shape] = {
             "faces": check["surface"]["faces"],
             "patches": check["layout"]["patches"],
-            # check.json holds the distortion term alone; compare like with like
-            "distortion_initial": check["embedding"]["energy"],
-            "distortion_final": history[-1]["terms"]["dist"]
-            if history
-            else check["embedding"]["energy"],
-            "energy_final": history[-1]["energy"] if history else None,
-            "iterations": n,
-            "rejected_steps": sum(not r["accepted"] for r in history),
-            "seconds_per_iteration": total / n if n else 0.0,
-            "share": {k: (v / total if total else 0.0) for k, v in seconds.items()},
+            "distortion_initial": initial["terms"]["dist"],
+            "distortion_final": records[-1]["terms"]["dist"]
+            if records
+            else initial["terms"]["dist"],
+            "energy_initial": initial["energy"],
+            "energy_final": records[-1]["energy"] if records else initial["energy"],
+            "iterations": s["iterations"],
+            "rejected_steps": s.get("rejected", 0),
+            "seconds_per_iteration": s.get("wall_mean", 0.0),
+            "share": {k: v / 100.0 for k, v in s.get("shares", {}).items()},
+            "threads": history["header"]["threads"],
         }
     return rows
 

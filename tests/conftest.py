@@ -10,7 +10,7 @@ from layoutopt.surface import shapes
 
 def normalized(V, F) -> TriMesh:
     mesh = TriMesh(V, F)
-    mesh.normalize()
+    mesh = mesh.normalized()
     return mesh
 
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from layoutopt.cli import main
+from layoutopt.io import write_mesh
+from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
-from layoutopt.layout.layout import write_cage_obj
 from layoutopt.surface import shapes
-from layoutopt.surface.mesh import save_mesh
 from pipeline import init_layout, prepare_mesh
 
 
@@ -17,15 +17,15 @@ from pipeline import init_layout, prepare_mesh
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("cli")
     V, F = shapes.icosphere(3, radius=2.0)
-    save_mesh(d / "sphere.obj", V, F)
+    write_mesh(d / "sphere.obj", V, F)
     Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=V)
-    write_cage_obj(d / "cube.obj", Vc, polys)
+    save_cage(d / "cube.obj", Vc, polys)
     Vt, Pt = torus_grid_cage(4, 3)
-    write_cage_obj(d / "torus_cage.obj", Vt, Pt)
+    save_cage(d / "torus_cage.obj", Vt, Pt)
     # non-manifold: an extra face on an existing edge
     Vn = np.vstack([V, [[5.0, 5.0, 5.0]]])
     Fn = np.vstack([F, [[F[0, 0], F[0, 1], len(V)]]])
-    save_mesh(d / "nonmanifold.obj", Vn, Fn)
+    write_mesh(d / "nonmanifold.obj", Vn, Fn)
     (d / "open_cage.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\n")
     return d
 
@@ -108,7 +108,9 @@ def test_optimize_writes_results_and_resumes(files, tmp_path):
     for name in ("initial.json", "optimized.json", "optimized.obj", "overlay.obj", "history.json"):
         assert (tmp_path / name).is_file(), name
     hist = json.loads((tmp_path / "history.json").read_text())
-    assert len(hist) == 6
+    assert len(hist["records"]) == 6
+    assert hist["header"]["threads"] == 1 and hist["header"]["config"]["iterations"] == 6
+    assert hist["header"]["config"]["weights"]["w_align"] == 0
     assert not (tmp_path / "direction_field.json").exists()  # alignment off
     assert (
         main(
@@ -125,7 +127,7 @@ def test_optimize_writes_results_and_resumes(files, tmp_path):
         )
         == 0
     )
-    assert len(json.loads((tmp_path / "history.json").read_text())) == 9
+    assert len(json.loads((tmp_path / "history.json").read_text())["records"]) == 9
     # the optimized embedding reloads as a layout for a further run
     rerun = [
         "check",
@@ -145,17 +147,17 @@ def test_optimize_with_alignment_reports_field_singularities(files, tmp_path):
     field = json.loads((tmp_path / "direction_field.json").read_text())
     assert field["total_index"] == pytest.approx(2.0)  # Poincare-Hopf on a sphere
     hist = json.loads((tmp_path / "history.json").read_text())
-    assert set(hist[-1]["terms"]) == {"dist", "align"}
+    assert set(hist["records"][-1]["terms"]) == {"dist", "align"}
 
 
 def test_invalid_initial_embedding_is_reported_not_optimized(files, tmp_path, capsys):
     # a cage whose corners are scrambled crosses its own arcs on the surface
-    from layoutopt.layout.layout import read_cage_obj
+    from layoutopt.layout.cage import load_cage
 
-    Vc, polys = read_cage_obj(files / "cube.obj")
+    Vc, polys = load_cage(files / "cube.obj")
     Vc = Vc.copy()
     Vc[[0, 7]] = Vc[[7, 0]]
-    write_cage_obj(tmp_path / "bad.obj", Vc, polys)
+    save_cage(tmp_path / "bad.obj", Vc, polys)
     args = ["optimize", "--mesh", str(files / "sphere.obj"), "--layout", str(tmp_path / "bad.obj")]
     code = main(
         [*args, "--out", str(tmp_path / "run"), "--iterations", "2", "--quiet", "--no-pictures"]

@@ -1,4 +1,5 @@
-"""Smoke test of the optimizer demonstrations (evaluation/demos.py) on tiny meshes, few iterations.
+"""Smoke test of the optimizer demonstrations (evaluation/demos.py, with its cases and metrics)
+on tiny meshes, few iterations.
 
 Checks that every demonstration runs, writes what it promises and reports consistent figures;
 the real runs (and their verdicts) are ``python -m evaluation.demos --out DIR``.
@@ -12,20 +13,24 @@ import numpy as np
 import pytest
 
 from evaluation import demos
+from evaluation.cases import normalized_mesh, valid_start
+from evaluation.metrics import cube_deviation, kabsch
 from layoutopt.layout.init import cube_cage
 from layoutopt.surface.shapes import icosphere
 
 
 def check_run(run: dict, iterations: int) -> None:
-    assert run["iterations"] == len(run["trace"]) <= iterations
+    assert 0 < run["iterations"] == len(run["energies"]) <= iterations
     assert run["accepted"] + run["rejected"] == run["iterations"]
-    assert sum(run["invalid_reasons"].values()) == run["invalid_candidates"] >= run["rejected"]
+    # every iteration without an accepted step rejected at least one candidate, with a reason
+    assert sum(run["rejection_reasons"].values()) >= run["rejected"]
     shares = [t["share"] for t in run["top_patches"]]
     assert shares == sorted(shares, reverse=True) and all(0 <= x <= 1 for x in shares)
     assert np.isfinite(run["energy_before"]) and np.isfinite(run["energy_after"])
-    assert set(run["seconds_parts_median"]) == {"embed", "eval", "backprop"}
-    assert all(v >= 0 for v in run["seconds_parts_median"].values())
-    assert [r["it"] for r in run["trace"]] == list(range(run["iterations"]))
+    assert run["energy_after"] == run["energies"][-1]
+    assert set(run["parts_median"]) == {"embed", "eval", "backprop"}
+    assert all(v >= 0 for v in run["parts_median"].values())
+    assert run["wall_median"] >= max(run["parts_median"].values())
 
 
 def test_cube_deviation_is_zero_for_a_rotated_cube_and_sees_a_moved_corner():
@@ -34,10 +39,10 @@ def test_cube_deviation_is_zero_for_a_rotated_cube_and_sees_a_moved_corner():
     U = Vc / np.linalg.norm(Vc, axis=1, keepdims=True)
     c, s = np.cos(0.7), np.sin(0.7)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    assert np.allclose(demos.kabsch(U, U @ R.T), R)
+    assert np.allclose(kabsch(U, U @ R.T), R)
     C = U @ R.T
     C[0] = C[0] + 0.1 * np.cross(C[0], [0.0, 0.0, 1.0])
-    fitted = demos.kabsch(U, C / np.linalg.norm(C, axis=1, keepdims=True))
+    fitted = kabsch(U, C / np.linalg.norm(C, axis=1, keepdims=True))
     assert np.allclose(fitted @ fitted.T, np.eye(3)) and np.linalg.det(fitted) > 0
 
 
@@ -55,20 +60,20 @@ def test_sphere_cube_demo_tiny(tmp_path):
         R = np.array(d["rotation"])
         assert np.allclose(R @ R.T, np.eye(3), atol=1e-9)
     assert r["within_tolerance"] == (r["deviation_after"]["max_deg"] <= r["setup"]["tolerance_deg"])
-    assert all(0 <= row["watch"] < 90 for row in r["run"]["trace"])
+    assert len(r["run"]["watch"]) == 4 and all(0 <= w < 90 for w in r["run"]["watch"])
     assert r["pictures"] == ["s_before.png", "s_after.png"]
     for name in r["pictures"]:
         assert (tmp_path / name).stat().st_size > 1000
 
 
 def test_cube_deviation_of_an_unperturbed_cube_layout_is_small():
-    mesh = demos.normalized_mesh(*icosphere(3))
+    mesh = normalized_mesh(*icosphere(3))
     Vc, polys = cube_cage(k=1, fit_to=mesh.V)
-    emb, _ = demos.valid_start(mesh, Vc, polys, perturb=0.0, seed=0)
+    emb, _ = valid_start(mesh, Vc, polys, perturb=0.0, seed=0)
     corners = np.flatnonzero(emb.layout.is_corner)
     dirs = Vc[corners] / np.linalg.norm(Vc[corners], axis=1, keepdims=True)
     # Closest-point projection of the cube's vertices onto a 1280-face sphere: within a degree.
-    assert demos.cube_deviation(emb, dirs)["max_deg"] < 1.0
+    assert cube_deviation(emb, dirs)["max_deg"] < 1.0
 
 
 def test_rounded_cube_demo_tiny():

@@ -8,10 +8,11 @@ import pytest
 from layoutopt import Embedding, TriMesh, load_layout
 from layoutopt.embedding.embedding import embed_cage
 from layoutopt.errors import EmbeddingError, LayoutError
+from layoutopt.io import write_mesh
+from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
-from layoutopt.layout.layout import write_cage_obj
+from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface import shapes
-from layoutopt.surface.mesh import save_mesh
 
 
 def test_cube_cage_on_a_sphere(sphere_mesh):
@@ -21,27 +22,27 @@ def test_cube_cage_on_a_sphere(sphere_mesh):
     # nodes are on the surface, near the cage vertices' closest points
     P = emb.node_positions()
     assert np.allclose(np.linalg.norm(P, axis=1), np.linalg.norm(P, axis=1).mean(), rtol=0.02)
-    assert emb.overlay.is_valid
+    assert build_overlay(emb).is_valid
 
 
 def test_cage_file_in_original_coordinates_is_normalized_with_the_mesh(tmp_path):
     V, F = shapes.icosphere(3, radius=7.0)
     V = V + [10.0, 0.0, -3.0]
-    save_mesh(tmp_path / "s.obj", V, F)
+    write_mesh(tmp_path / "s.obj", V, F)
     Vc, polys = cube_cage(k=1, fit_to=V)
-    write_cage_obj(tmp_path / "c.obj", Vc, polys)
+    save_cage(tmp_path / "c.obj", Vc, polys)
     import layoutopt
 
     mesh = layoutopt.load_mesh(tmp_path / "s.obj")
     layout, emb = load_layout(tmp_path / "c.obj", mesh)
     assert mesh.total_area == pytest.approx(1.0)
-    assert layout.num_patches == 6 and emb.overlay.is_valid
+    assert layout.num_patches == 6 and build_overlay(emb).is_valid
 
 
 def test_reversed_cage_is_reoriented(sphere_mesh):
     Vc, polys = cube_cage(k=1, fit_to=sphere_mesh.V)
     layout, emb = embed_cage(sphere_mesh, Vc, [p[::-1] for p in polys], transform=False)
-    assert emb.overlay.is_valid, emb.overlay.reason
+    assert build_overlay(emb).is_valid, build_overlay(emb).reason
 
 
 def test_json_round_trip_is_exact(tmp_path, sphere_cube):

@@ -149,14 +149,14 @@ def bunny():
     m0 = load_mesh(path)
     V, F = isotropic_remesh(m0.V, m0.F, target_faces=5000)
     mesh = TriMesh(V, F, name="bunny")
-    mesh.normalize()
+    mesh = mesh.normalized()
     return mesh
 
 
 @pytest.fixture(scope="module")
 def sphere():
     mesh = TriMesh(*shapes.icosphere(3))
-    mesh.normalize()
+    mesh = mesh.normalized()
     return mesh
 
 
@@ -325,7 +325,7 @@ def test_back_and_forth_detours_are_cancelled():
     mesh = TriMesh(*shapes.icosphere(2))
     rng = np.random.default_rng(3)
     a, b = short_pairs(mesh, 1, rng, 0.3)
-    s = G.sleeve_between(mesh, a, b)
+    s, _ = G.sleeves_between(mesh, a, b)
     detour = [s[0], mesh.FF[s[0], 0], s[0], mesh.FF[s[0], 2], s[0]] + list(s[1:])
     p0, p1 = G.shortest_path(mesh, a, b, s), G.shortest_path(mesh, a, b, detour)
     assert np.array_equal(p0.faces, p1.faces) and p0.length == p1.length

@@ -8,15 +8,8 @@ import pytest
 
 from layoutopt import load_mesh
 from layoutopt.errors import LayoutError
-from layoutopt.layout.init import (
-    cage_arcs,
-    cage_deviation,
-    check_cage,
-    cube_cage,
-    perturb_cage,
-    quadriflow_cage,
-    torus_grid_cage,
-)
+from layoutopt.layout.cage import cage_arcs, cage_deviation, check_cage
+from layoutopt.layout.init import cube_cage, perturb_cage, quadriflow_cage, torus_grid_cage
 from layoutopt.surface import shapes
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh

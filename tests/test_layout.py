@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from layoutopt.errors import LayoutError
-from layoutopt.layout.layout import Layout, read_cage_obj, write_cage_obj
+from layoutopt.layout.cage import load_cage, save_cage
+from layoutopt.layout.layout import Layout
 
 CUBE_V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) - 0.5
 CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
@@ -112,11 +113,11 @@ def test_disconnected_and_cornerless_layouts_are_rejected():
 
 def test_cage_obj_round_trip(tmp_path):
     V, polys = subdivided_cube_edges(2)
-    write_cage_obj(tmp_path / "c.obj", V, polys)
-    V2, polys2 = read_cage_obj(tmp_path / "c.obj")
+    save_cage(tmp_path / "c.obj", V, polys)
+    V2, polys2 = load_cage(tmp_path / "c.obj")
     assert np.array_equal(V, V2) and polys == polys2
     with pytest.raises(LayoutError, match="not found"):
-        read_cage_obj(tmp_path / "missing.obj")
+        load_cage(tmp_path / "missing.obj")
     (tmp_path / "bad.obj").write_text("v 0 0 zero\nf 1 2 3\n")
-    with pytest.raises(LayoutError, match="cannot parse"):
-        read_cage_obj(tmp_path / "bad.obj")
+    with pytest.raises(LayoutError, match=r"bad.obj:1: vertex coordinates are not numbers"):
+        load_cage(tmp_path / "bad.obj")

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from layoutopt import MeshError, TriMesh, load_mesh
+from layoutopt.io import write_mesh
 from layoutopt.surface import shapes
-from layoutopt.surface.mesh import save_mesh
 
 
 def sphere():
@@ -47,26 +47,31 @@ def test_face_frames_are_orthonormal_and_v2_preserves_lengths():
 
 def test_normalize_gives_unit_area_and_centroid_at_origin():
     V, F = shapes.torus(20, 10, 3.0, 1.0)
-    m = TriMesh(V + [5.0, -2.0, 1.0], F)
-    m.normalize()
+    original = TriMesh(V + [5.0, -2.0, 1.0], F)
+    m = original.normalized()
     P = m.V[m.F].mean(axis=1)
     assert m.total_area == pytest.approx(1.0, abs=1e-12)
     assert np.abs((m.face_areas[:, None] * P).sum(0)).max() < 1e-12
     # the transform maps the original coordinates to the normalized ones, and composes
     assert np.allclose(m.transform.apply(V + [5.0, -2.0, 1.0]), m.V, atol=1e-12)
-    m.normalize()  # a second normalization composes with the first (here: identity)
-    assert np.allclose(m.transform.apply(V + [5.0, -2.0, 1.0]), m.V, atol=1e-12)
+    m2 = m.normalized()  # a second normalization composes with the first (here: identity)
+    assert np.allclose(m2.transform.apply(V + [5.0, -2.0, 1.0]), m2.V, atol=1e-12)
+    # immutable: the original is untouched, arrays are read-only, topology is shared
+    assert np.array_equal(original.V, V + [5.0, -2.0, 1.0])
+    with pytest.raises(ValueError):
+        m.V[0, 0] = 1.0
+    assert m2.E is m.E
 
 
 def test_load_round_trip_and_weld(tmp_path):
     V, F = sphere()
     path = tmp_path / "s.obj"
-    save_mesh(path, V, F)
+    write_mesh(path, V, F)
     m = load_mesh(path, normalize=False)
     assert np.allclose(m.V, V) and (m.F == F).all()
     # a face soup (every face with its own vertices, as OBJ texture seams produce) is welded
     soup = tmp_path / "soup.obj"
-    save_mesh(soup, V[F].reshape(-1, 3), np.arange(3 * len(F)).reshape(-1, 3))
+    write_mesh(soup, V[F].reshape(-1, 3), np.arange(3 * len(F)).reshape(-1, 3))
     w = load_mesh(soup)
     assert w.num_vertices == len(V) and w.genus == 0
 

@@ -7,7 +7,9 @@ import pytest
 from layoutopt import load_mesh
 from layoutopt.embedding.embedding import embed_cage
 from layoutopt.energy.objective import Objective, ObjectiveWeights
+from layoutopt.errors import EmbeddingError
 from layoutopt.layout.init.quadriflow import quadriflow_cage
+from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface import shapes
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
@@ -17,7 +19,7 @@ H = 1e-6
 
 def same_combinatorics(a, b) -> bool:
     pa, pb = a.paths, b.paths
-    oa, ob = a.overlay, b.overlay
+    oa, ob = build_overlay(a), build_overlay(b)
     return (
         np.array_equal(a.nodes.face, b.nodes.face)
         and np.array_equal(pa.edges, pb.edges)
@@ -81,7 +83,7 @@ def test_gradient_quadriflow_layout_on_bunny():
     bunny = load_mesh(shapes.bundled_bunny_path(), normalize=False)
     V, F = isotropic_remesh(bunny.V, bunny.F, target_faces=6000)
     mesh = TriMesh(V, F)
-    mesh.normalize()
+    mesh = mesh.normalized()
     Vc, polys = quadriflow_cage(mesh.V, mesh.F, 150)
     _, emb = embed_cage(mesh, Vc, polys, transform=False)
     nodes = np.random.default_rng(1).choice(emb.layout.num_nodes, 12, replace=False)
@@ -98,6 +100,10 @@ def test_public_distortion_api(sphere_cube):
 
     layout, emb = sphere_cube
     value, grad = distortion(emb.mesh, layout, emb)
-    ev = Objective(emb.mesh).evaluate(emb)
-    assert value == ev.energy and grad.shape == (layout.num_nodes, 2)
+    ev = Objective(emb.mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb)
+    assert value == ev.energy == ev.terms["dist"] and grad.shape == (layout.num_nodes, 2)
     assert np.array_equal(grad, ev.grad)
+    # the arguments must belong together
+    other = TriMesh(emb.mesh.V, emb.mesh.F)
+    with pytest.raises(EmbeddingError, match="not the embedding's mesh"):
+        distortion(other, layout, emb)

@@ -8,6 +8,7 @@ from layoutopt.embedding.resample import collapse_samples, resample, sample_turn
 from layoutopt.energy.objective import Evaluation, Objective
 from layoutopt.errors import EmbeddingError
 from layoutopt.optimize.optimizer import AdamState, Optimizer, OptimizerConfig
+from layoutopt.overlay.overlay import build_overlay
 
 
 def run(emb, iterations, **kw):
@@ -27,10 +28,11 @@ def test_energy_decreases_and_every_accepted_iterate_is_valid(sphere_cube):
             seen.append(opt.embedding)
     assert opt.current.energy < e0 - 0.02 * e0
     for e in seen[::5]:
-        assert e.overlay.is_valid
+        assert build_overlay(e).is_valid
     h = opt.history
     assert [r["iteration"] for r in h] == list(range(30))
-    assert all(set(r["seconds"]) == {"embed", "eval", "backprop"} for r in h)
+    assert all(set(r["seconds"]) == {"embed", "eval", "backprop", "total"} for r in h)
+    assert all(r["seconds"]["total"] >= r["seconds"]["embed"] for r in h)
 
 
 class RejectFirst(Objective):
@@ -56,7 +58,7 @@ def test_invalid_step_is_rejected_and_retried_smaller(sphere_cube):
     rec = opt.step()
     assert rec["accepted"] and rec["retries"] == 2
     assert rec["step"] == pytest.approx(OptimizerConfig().step_start / 4)
-    assert opt.embedding is not before and opt.embedding.overlay.is_valid
+    assert opt.embedding is not before and build_overlay(opt.embedding).is_valid
 
 
 def test_step_rejected_when_every_retry_fails(sphere_cube):
@@ -87,13 +89,13 @@ def test_resampling_keeps_corners_and_arc_topology(sphere_cube):
     assert np.allclose(r.node_positions()[L.is_corner], corners)
     assert L.num_samples > layout.num_samples
     assert all(len(a) >= 3 for a in L.arcs)  # every arc subdivided at least once
-    assert r.overlay.is_valid
+    assert build_overlay(r).is_valid
     # the arcs' embedded lengths barely change (samples sit on the old paths)
     assert r.paths.lengths.sum() == pytest.approx(emb.paths.lengths.sum(), rel=0.02)
     # collapsing with a large threshold keeps the corners and at least one sample per arc
     c, keep = collapse_samples(r, min_length=0.5)
     assert c.layout.num_corners == 8 and all(len(a) == 3 for a in c.layout.arcs)
-    assert c.overlay.is_valid
+    assert build_overlay(c).is_valid
     assert np.array_equal(c.nodes.bary, r.nodes.bary[keep])
     assert collapse_samples(c, min_length=1e-6)[0] is c
 

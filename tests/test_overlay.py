@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 from layoutopt.errors import MeshError
 from layoutopt.layout.layout import Layout
 from layoutopt.overlay import overlay
+from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface import shapes
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints, barycentric
@@ -807,7 +808,7 @@ def embedded(shape, cage):
     from layoutopt.embedding.embedding import embed_cage
 
     mesh = TriMesh(*shapes.builtin(shape))
-    mesh.normalize()
+    mesh = mesh.normalized()
     Vc, polys = cage(mesh)
     layout, emb = embed_cage(mesh, Vc, polys, transform=False)
     return mesh, layout, emb
@@ -992,7 +993,7 @@ def test_real_embedding_passages(real_embeddings, name, chi):
 
     mesh, layout, emb = real_embeddings[name]
     p = emb.paths
-    ov = emb.overlay
+    ov = build_overlay(emb)
     assert ov.is_valid, ov.reason
     assert (p.vertex >= 0).any()
     check_overlay(mesh, ov, emb.nodes, p.offsets, p.edges, p.t, chi=chi, vertex=p.vertex)
@@ -1025,7 +1026,7 @@ def test_real_embedding_area_ratios(real_embeddings, name):
     torus's passages leave mesh vertices 1e-11 from the arcs (area ratios about 1e-18)."""
     mesh, layout, emb = real_embeddings[name]
     p = emb.paths
-    ov = emb.overlay
+    ov = build_overlay(emb)
     plain = overlay.build(mesh, layout, emb.nodes, p.offsets, p.edges, p.t)
     r, r_plain = area_ratios(mesh, ov), area_ratios(mesh, plain)
     away = ~near_degenerate_nodes(mesh, emb, ov)
@@ -1044,7 +1045,7 @@ def test_real_embedding_side_faces(real_embeddings, name):
     from layoutopt.energy.patches import PatchSystem
 
     mesh, layout, emb = real_embeddings[name]
-    ov = emb.overlay
+    ov = build_overlay(emb)
     system = PatchSystem(
         ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
     )
@@ -1064,17 +1065,17 @@ def test_real_embedding_side_faces(real_embeddings, name):
 def test_real_embedding_energy(real_embeddings):
     """(c) O(1) distortion with passages snapped (about 0.6 per patch on the sphere, 1.6 on the
     torus with its nodes off the mesh edges); unsnapped, the torus's is about 4e9."""
-    from layoutopt.energy.objective import Objective
+    from layoutopt.energy.objective import Objective, ObjectiveWeights
     from layoutopt.energy.patches import PatchSystem
 
     mesh, layout, emb = real_embeddings["sphere"]
-    ev = Objective(mesh).evaluate(emb, grad=False)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb, grad=False)
     assert ev.valid, ev.reason
     assert 1 < ev.energy < 2 * layout.num_patches, ev.energy
 
     mesh, layout, emb = real_embeddings["torus"]
     moved = pushed_inside(emb)
-    ev = Objective(mesh).evaluate(moved, grad=False)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(moved, grad=False)
     assert ev.valid, ev.reason
     assert 1 < ev.energy < 2 * layout.num_patches, ev.energy
     p = moved.paths
@@ -1088,14 +1089,14 @@ def test_real_embedding_energy_torus(real_embeddings):
     180-degree angle: its cotangent weight (-1e8) pins an interior vertex to the patch boundary
     (E about 2.8e5). ``embed_cage`` keeps nodes NODE_MARGIN inside their faces, which avoids it."""
     from layoutopt.embedding.embedding import embed_cage
-    from layoutopt.energy.objective import Objective
+    from layoutopt.energy.objective import Objective, ObjectiveWeights
     from layoutopt.layout.init.procedural import torus_grid_cage
 
     mesh, layout, tight = real_embeddings["torus"]
-    assert Objective(mesh).evaluate(tight, grad=False).energy > 1e4
+    assert Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(tight, grad=False).energy > 1e4
     Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
     layout, emb = embed_cage(mesh, Vc, polys, transform=False)
-    ev = Objective(mesh).evaluate(emb, grad=False)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb, grad=False)
     assert ev.valid and ev.energy < 2 * layout.num_patches, ev.energy
 
 
@@ -1133,12 +1134,12 @@ def check_fd(emb, ov, grad, picks, h=1e-6, resolvable_only=False):
 def test_real_embedding_gradient_sphere(real_embeddings):
     """(d) The gradient w.r.t. node tangent displacements against central differences on the same
     overlay, where the differences resolve it (13 of the 31 components tried at h = 1e-6)."""
-    from layoutopt.energy.objective import Objective
+    from layoutopt.energy.objective import Objective, ObjectiveWeights
 
     mesh, layout, emb = real_embeddings["sphere"]
-    ev = Objective(mesh).evaluate(emb)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb)
     assert ev.valid, ev.reason
-    ov = emb.overlay
+    ov = build_overlay(emb)
     picks = [(i, 0) for i in range(0, layout.num_nodes, 4)]
     assert check_fd(emb, ov, ev.grad, picks, resolvable_only=True) >= 4
 
@@ -1148,13 +1149,13 @@ def test_real_embedding_gradient_torus(real_embeddings):
     remain), at the nodes of patches without a node on a mesh edge: there the energy is
     well-conditioned. (As initialized, needles with cotangent weights of -1e8 make it noisy at
     1e-6 relative: no step size resolves it.)"""
-    from layoutopt.energy.objective import Objective
+    from layoutopt.energy.objective import Objective, ObjectiveWeights
 
     mesh, layout, emb0 = real_embeddings["torus"]
     emb = pushed_inside(emb0)
-    ev = Objective(mesh).evaluate(emb)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb)
     assert ev.valid, ev.reason
-    ov = emb.overlay
+    ov = build_overlay(emb)
     assert ov.stats["vertex_passages"] > 0 and ov.stats["pieces_along_edges"] > 0
     degenerate = emb0.nodes.bary.min(axis=1) < DEGENERATE_BARY
     clean = np.array(
@@ -1174,7 +1175,7 @@ def test_touching_arcs_are_invalid(real_embeddings):
     """A second arc through a snapped vertex touches the first there."""
     mesh, layout, emb = real_embeddings["torus"]
     p = emb.paths
-    ov = emb.overlay
+    ov = build_overlay(emb)
     snapped = np.setdiff1d(np.flatnonzero(p.vertex >= 0), ov.vref[ov.vkind == 1])
     arc = layout.segment_arc
     # a crossing of another arc on an edge at a snapped vertex, flagged as a passage there too
@@ -1207,7 +1208,7 @@ def test_nodes_on_target_vertices_keep_their_passages_as_crossings():
     Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
     layout, emb = tight_embedding(mesh, Vc, polys)
     p = emb.paths
-    ov = emb.overlay
+    ov = build_overlay(emb)
     assert ov.is_valid, ov.reason
     assert ov.stats["passages_at_nodes"] > 0
     check_overlay(mesh, ov, emb.nodes, p.offsets, p.edges, p.t, chi=0, vertex=p.vertex)

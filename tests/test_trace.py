@@ -177,7 +177,7 @@ def _first_direction(path):
 
 def test_trace_along_a_shortest_path_lands_at_its_end():
     mesh = TriMesh(*shapes.icosphere(3))
-    mesh.normalize()
+    mesh = mesh.normalized()
     rng = np.random.default_rng(5)
     k = 100
     a = SurfacePoints(rng.integers(0, mesh.num_faces, k), rng.dirichlet([1, 1, 1], k))
@@ -208,7 +208,7 @@ def test_transport_around_a_geodesic_polygon_rotates_by_the_enclosed_angle_defec
     # Gauss-Bonnet on a polyhedral surface: transport around a loop rotates vectors by the sum
     # of the angle defects of the vertices inside (exact up to round-off)
     mesh = TriMesh(*shapes.icosphere(3))
-    mesh.normalize()
+    mesh = mesh.normalized()
     rng = np.random.default_rng(seed)
     c = SurfacePoints(rng.integers(0, mesh.num_faces, 1), rng.dirichlet([3, 3, 3], 1))
     n = 5

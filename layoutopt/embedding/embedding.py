@@ -1,23 +1,26 @@
 """Embedding state: a layout's nodes as surface points and each segment's sleeve (homotopy class).
 
-The sleeve of a segment (its ordered faces) *is* its homotopy class (DESIGN section 4); the
-piecewise-geodesic paths are derived from nodes + sleeves by the geodesic engine and cached.
+The sleeve of a segment (its ordered faces) *is* its homotopy class (paper Section 3.1; see
+``docs/architecture.md``); the piecewise-geodesic paths are derived from nodes + sleeves by the
+geodesic engine and cached.
 The JSON form stores exactly that state, so a run can be checkpointed and resumed bitwise.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
 
+from layoutopt.embedding.geodesic import GeodesicSolver, PathSet, sleeve_from_polyline
+from layoutopt.embedding.trace import trace_many
 from layoutopt.errors import EmbeddingError, LayoutError
-from layoutopt.io import atomic_write_json
-from layoutopt.layout.layout import Layout, compact_cage, read_cage_obj
+from layoutopt.io import atomic_write_json, read_json
+from layoutopt.layout.cage import load_cage, project_cage
+from layoutopt.layout.layout import Layout
 from layoutopt.surface.mesh import TriMesh
-from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, locate
+from layoutopt.surface.points import SurfacePoints
 
 FORMAT = "layoutopt-embedding"
 VERSION = 1
@@ -42,19 +45,34 @@ class Embedding:
         second node's face (consecutive faces adjacent); the geodesic engine shortens it.
     paths : PathSet, optional
         Already shortened paths of the segments (instead of ``sleeves``).
+    solver : GeodesicSolver, optional
+        The geodesic engine of ``mesh``; built when omitted, and shared with every embedding
+        derived from this one.
+
+    Examples
+    --------
+    >>> layout, emb = embed_cage(mesh, Vc, polys)
+    >>> moved = emb.moved(0.01 * np.ones((layout.num_nodes, 2)))
+    >>> moved.paths.lengths.sum()
     """
 
     def __init__(
-        self, mesh: TriMesh, layout: Layout, nodes: SurfacePoints, sleeves=None, paths=None
+        self,
+        mesh: TriMesh,
+        layout: Layout,
+        nodes: SurfacePoints,
+        sleeves=None,
+        paths: PathSet | None = None,
+        solver: GeodesicSolver | None = None,
     ):
         if (sleeves is None) == (paths is None):
-            raise ValueError("give exactly one of sleeves and paths")
+            raise EmbeddingError("an embedding takes exactly one of sleeves and paths")
         self.mesh = mesh
         self.layout = layout
         self.nodes = nodes
+        self.solver = solver if solver is not None else GeodesicSolver(mesh)
         self._sleeves = sleeves
         self._paths = paths
-        self._overlay = None
         self._check_nodes()
 
     def _check_nodes(self) -> None:
@@ -75,14 +93,12 @@ class Embedding:
 
     # ------------------------------------------------------------------ derived
     @property
-    def paths(self):
-        """:class:`layoutopt.embedding.geodesic.PathSet` of all segments (computed once, then cached)."""
+    def paths(self) -> PathSet:
+        """:class:`~layoutopt.embedding.geodesic.PathSet` of all segments (computed once)."""
         if self._paths is None:
-            from layoutopt.embedding.geodesic import shortest_paths
-
             seg = self.layout.segments
-            self._paths = shortest_paths(
-                self.mesh, self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self._sleeves
+            self._paths = self.solver.shortest_paths(
+                self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self._sleeves
             )
         return self._paths
 
@@ -90,18 +106,6 @@ class Embedding:
     def sleeves(self) -> list[np.ndarray]:
         """Per segment the faces of its (shortened) sleeve."""
         return self.paths.sleeves()
-
-    @property
-    def overlay(self):
-        """:class:`layoutopt.overlay.Overlay` of the layout and the mesh (computed once, then cached)."""
-        if self._overlay is None:
-            from layoutopt.overlay.overlay import build
-
-            p = self.paths
-            self._overlay = build(
-                self.mesh, self.layout, self.nodes, p.offsets, p.edges, p.t, vertex=p.vertex
-            )
-        return self._overlay
 
     def moved(self, deltas: np.ndarray) -> Embedding:
         """Embedding with every node moved by a tangent vector (see :meth:`moved_with_transport`)."""
@@ -124,9 +128,6 @@ class Embedding:
         -------
         Embedding, (N, 2) array or None
         """
-        from layoutopt.embedding.geodesic import update_paths
-        from layoutopt.embedding.trace import trace_many
-
         deltas = np.asarray(deltas, dtype=np.float64)
         if deltas.shape != (self.layout.num_nodes, 2) or not np.isfinite(deltas).all():
             raise EmbeddingError(
@@ -139,11 +140,11 @@ class Embedding:
             )
         seg = self.layout.segments
         nodes = walks.end
-        paths = update_paths(
-            self.mesh, self.paths, nodes[seg[:, 0]], nodes[seg[:, 1]], walks, seg[:, 0], seg[:, 1]
+        paths = self.solver.update_paths(
+            self.paths, nodes[seg[:, 0]], nodes[seg[:, 1]], walks, seg[:, 0], seg[:, 1]
         )
         carried = None if vectors is None else walks.transport(vectors)
-        return Embedding(self.mesh, self.layout, nodes, paths=paths), carried
+        return Embedding(self.mesh, self.layout, nodes, paths=paths, solver=self.solver), carried
 
     def node_positions(self) -> np.ndarray:
         """(N, 3) node positions."""
@@ -187,12 +188,7 @@ class Embedding:
     def load(cls, path: str | Path, mesh: TriMesh) -> Embedding:
         """Read a state written by :meth:`save` for the same mesh."""
         path = Path(path)
-        if not path.is_file():
-            raise EmbeddingError(f"{path}: embedding file not found")
-        try:
-            data = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise EmbeddingError(f"{path}: not valid JSON ({exc})") from None
+        data = read_json(path, "embedding", EmbeddingError)
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise EmbeddingError(f"{path}: not a {FORMAT} file")
         if data.get("version") != VERSION:
@@ -222,9 +218,9 @@ def embed_cage(
 ) -> tuple[Layout, Embedding]:
     """Build a layout and its initial embedding from a polygon cage near the surface.
 
-    Each cage vertex goes to its closest surface point; each segment's sleeve follows the
-    projection of the cage's straight edge. The cage's orientation is checked against the
-    surface's normals and reversed when it disagrees (a reversed cage flips every cyclic order).
+    The cage is projected (:func:`~layoutopt.layout.cage.project_cage`: nodes at the closest
+    surface points, orientation fixed); each segment's sleeve follows the projection of the
+    cage's straight edge (:func:`~layoutopt.embedding.geodesic.sleeve_from_polyline`).
 
     Parameters
     ----------
@@ -236,66 +232,33 @@ def embed_cage(
         Cage faces (patches).
     transform : bool
         Apply ``mesh.transform`` (the normalization) to the cage first.
+
+    Examples
+    --------
+    >>> from layoutopt.layout.init import cube_cage
+    >>> layout, emb = embed_cage(mesh, *cube_cage(k=1, fit_to=mesh.V), transform=False)
     """
-    from layoutopt.embedding.geodesic import sleeve_from_polyline
-
-    if mesh.boundary_loops:
-        raise LayoutError(
-            f"{mesh.name}: surface has {mesh.boundary_loops} boundary loop(s); layouts on surfaces "
-            "with boundary are not supported yet (closed surfaces only)"
-        )
-    Vc, polys = compact_cage(Vc, polys)
-    X = mesh.transform.apply(Vc) if transform else np.asarray(Vc, dtype=np.float64)
-    layout = Layout(len(X), polys)
-    if layout.genus != mesh.genus:
-        raise LayoutError(
-            f"layout genus {layout.genus} differs from the surface's genus {mesh.genus}"
-        )
-    nodes, _ = locate(mesh, X, eps=NODE_MARGIN)
-    if _cage_orientation(mesh, X, polys, nodes) < 0:
-        layout = Layout(len(X), [p[::-1] for p in polys])
-    P = nodes.positions(mesh)
-    _check_distinct(P, mesh.mean_edge_length * 1e-6)
-    sleeves = []
-    for a, b in layout.segments:
-        n = max(2, int(np.ceil(np.linalg.norm(X[b] - X[a]) / (0.25 * mesh.mean_edge_length))) + 1)
-        w = np.linspace(0.0, 1.0, n)[:, None]
-        line = (1 - w) * X[a] + w * X[b]
-        line[0], line[-1] = P[a], P[b]
+    cage = project_cage(mesh, Vc, polys, transform)
+    nodes = cage.nodes
+    sleeves = [
         # Pin the ends to the nodes' faces: a point pushed inside by a hair may locate across an edge.
-        sleeves.append(
-            sleeve_from_polyline(mesh, line, first_face=nodes.face[a], last_face=nodes.face[b])
-        )
-    return layout, Embedding(mesh, layout, nodes, sleeves)
-
-
-def _cage_orientation(
-    mesh: TriMesh, X: np.ndarray, polys: list[list[int]], nodes: SurfacePoints
-) -> float:
-    """Sum over patches of the cage normal (Newell) dotted with the surface normals at its vertices."""
-    total = 0.0
-    Ns = mesh.face_normals[nodes.face]
-    for p in polys:
-        Q = X[p]
-        newell = np.cross(Q, np.roll(Q, -1, axis=0)).sum(0)
-        total += float(newell @ Ns[p].sum(0))
-    return total
-
-
-def _check_distinct(P: np.ndarray, tol: float) -> None:
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(P).query_pairs(tol, output_type="ndarray")
-    if len(pairs):
-        a, b = pairs[0]
-        raise EmbeddingError(f"layout nodes {a} and {b} land on the same surface point")
+        sleeve_from_polyline(mesh, line, first_face=nodes.face[a], last_face=nodes.face[b])
+        for (a, b), line in zip(cage.layout.segments, cage.polylines)
+    ]
+    return cage.layout, Embedding(mesh, cage.layout, nodes, sleeves)
 
 
 def load_layout(path: str | Path, mesh: TriMesh) -> tuple[Layout, Embedding]:
-    """Load a layout for ``mesh`` from a polygon-cage OBJ (original coordinates) or an embedding JSON."""
+    """Load a layout for ``mesh`` from a polygon-cage OBJ (original coordinates) or an embedding
+    JSON.
+
+    Examples
+    --------
+    >>> mesh = load_mesh("bunny.obj")
+    >>> layout, emb = load_layout("bunny_cage.obj", mesh)
+    """
     path = Path(path)
     if path.suffix.lower() == ".json":
         emb = Embedding.load(path, mesh)
         return emb.layout, emb
-    Vc, polys = read_cage_obj(path)
-    return embed_cage(mesh, Vc, polys)
+    return embed_cage(mesh, *load_cage(path))

@@ -26,7 +26,6 @@ arrays; :class:`PathSet` keeps the results of many segments in CSR form.
 from __future__ import annotations
 
 import warnings
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -60,18 +59,6 @@ MAX_HOPS = 8
 
 #: Points per edge of the Steiner graph of :func:`sleeves_between`.
 STEINER_POINTS = 3
-
-
-_PACKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _packed(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The mesh packed for the kernels, cached per mesh and vertex array (normalize replaces V)."""
-    hit = _PACKED.get(mesh)
-    if hit is None or hit[0] is not mesh.V:
-        hit = (mesh.V, K.pack_mesh(mesh))
-        _PACKED[mesh] = hit
-    return hit[1]
 
 
 # ---------------------------------------------------------------------------- results
@@ -321,8 +308,9 @@ def _check_walks(mesh: TriMesh, faces: np.ndarray, off: np.ndarray, what: str) -
         raise EmbeddingError(f"{what} {bad} has two consecutive faces that are not adjacent")
 
 
-def _run(mesh: TriMesh, a: SurfacePoints, b: SurfacePoints, faces, off) -> PathSet:
-    MI, MF, VD = _packed(mesh)
+def _run(solver: GeodesicSolver, a: SurfacePoints, b: SurfacePoints, faces, off) -> PathSet:
+    mesh = solver.mesh
+    MI, MF, VD = solver.packed
     out = K.shorten_batch(
         faces, off, a.bary, b.bary, MI, MF, VD, mesh.E, T_EPS, FLIP_TOL, MAX_ROUNDS
     )
@@ -340,47 +328,192 @@ def _run(mesh: TriMesh, a: SurfacePoints, b: SurfacePoints, faces, off) -> PathS
 
 
 # ---------------------------------------------------------------------------- public API
+class GeodesicSolver:
+    """The geodesic engine on one mesh: shortest paths in fixed homotopy classes, initial sleeves
+    and per-iteration updates (in the spirit of potpourri3d's ``EdgeFlipGeodesicSolver``).
+
+    It holds the mesh packed for the numba kernels; an :class:`~layoutopt.embedding.Embedding`
+    keeps one and hands it to the embeddings derived from it. The module-level functions of the
+    same names build a solver per call, for one-off use.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+
+    Examples
+    --------
+    >>> solver = GeodesicSolver(mesh)
+    >>> paths = solver.shortest_paths(a, b)  # initial sleeves from scratch
+    >>> paths.lengths
+    """
+
+    def __init__(self, mesh: TriMesh):
+        self.mesh = mesh
+        #: ``(MI, MF, VD)``: the mesh's integer, float and per-vertex arrays for the kernels.
+        self.packed = K.pack_mesh(mesh)
+
+    def shortest_paths(
+        self,
+        a: SurfacePoints,
+        b: SurfacePoints,
+        sleeves: Sequence[np.ndarray] | tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> PathSet:
+        """Locally shortest paths from ``a[i]`` to ``b[i]`` in the homotopy class of ``sleeves[i]``.
+
+        Parameters
+        ----------
+        a, b : SurfacePoints
+            ``S`` start and end points.
+        sleeves : list of (n_i,) int arrays, or CSR ``(faces, offsets (S+1,))``, optional
+            Face walks from ``a[i].face`` to ``b[i].face``, consecutive faces adjacent (repeats and
+            back-and-forth detours are allowed and cancelled). None: initial sleeves from scratch
+            (:func:`sleeves_between`).
+
+        Returns
+        -------
+        PathSet
+
+        Raises
+        ------
+        EmbeddingError
+            Mismatched counts, a sleeve that does not start/end at its points' faces, or
+            non-adjacent consecutive faces.
+        """
+        mesh = self.mesh
+        a = _as_points(a, "a", mesh)
+        b = _as_points(b, "b", mesh)
+        if len(a) != len(b):
+            raise EmbeddingError(f"{len(a)} start points but {len(b)} end points")
+        faces, off = self.sleeves_between(a, b) if sleeves is None else _as_csr(sleeves, len(a))
+        if len(off) - 1 != len(a):
+            raise EmbeddingError(f"{len(off) - 1} sleeves for {len(a)} segments")
+        _check_walks(mesh, faces, off, "sleeve")
+        bad = (faces[off[:-1]] != a.face) | (faces[off[1:] - 1] != b.face)
+        if bad.any():
+            s = int(np.flatnonzero(bad)[0])
+            raise EmbeddingError(f"sleeve {s} does not start and end at its points' faces")
+        return _run(self, a, b, faces, off)
+
+    def sleeves_between(self, a: SurfacePoints, b: SurfacePoints) -> tuple[np.ndarray, np.ndarray]:
+        """Initial sleeves from scratch, as CSR: Steiner-graph walks improved by vertex hops.
+
+        A shortest path of a Steiner graph (:data:`STEINER_POINTS` points per edge, A*) gives a
+        first sleeve; its path is shortened (flip-out) and then moved over single vertices while
+        that makes it shorter (at most :data:`MAX_HOPS` times). The hops matter: a walk that passes
+        a cone vertex on the wrong side leads to a slightly longer geodesic on that side, which no
+        local shortening leaves (3-5% of random short pairs on a 5k-face bunny or sphere with any
+        initial graph; 0 of 4000 after the hops). Plain dual-graph (face centroid) walks, the
+        textbook start, zigzag and still miss after the hops now and then, which the finer
+        Steiner graph does not. Only for initialization: the optimizer keeps sleeves with
+        :func:`update_paths`.
+
+        Parameters
+        ----------
+        a, b : SurfacePoints
+            ``S`` start and end points.
+
+        Returns
+        -------
+        faces : (n,) int64
+        offsets : (S+1,) int64
+        """
+        mesh = self.mesh
+        a = _as_points(a, "a", mesh)
+        b = _as_points(b, "b", mesh)
+        faces, off = K.steiner_paths(
+            a.face, b.face, a.positions(mesh), b.positions(mesh), mesh.FE, mesh.EF, mesh.E, mesh.V,
+            STEINER_POINTS,
+        )  # fmt: skip
+        MI, MF, VD = self.packed
+        faces, off, _ = K.improve_batch(
+            faces, off, a.bary, b.bary, MI, MF, VD, FLIP_TOL, MAX_ROUNDS, MAX_HOPS
+        )
+        return faces, off
+
+    def update_paths(
+        self,
+        paths: PathSet,
+        a: SurfacePoints,
+        b: SurfacePoints,
+        walks,
+        walk_a: np.ndarray,
+        walk_b: np.ndarray,
+    ) -> PathSet:
+        """Re-shorten every segment after its end nodes moved (the optimizer's per-iteration call).
+
+        Segment ``i``'s new sleeve is ``reversed(walk_a[i]) + old sleeve + walk_b[i]`` (reduced),
+        then the flip-out loop runs from there, so the homotopy class is kept.
+
+        Parameters
+        ----------
+        paths : PathSet
+            The current paths (``S`` segments).
+        a, b : SurfacePoints
+            ``S`` new start and end points.
+        walks : TraceSet or tuple (faces, offsets)
+            Face walks in CSR form, e.g. of the nodes (:func:`layoutopt.embedding.trace.trace_many`).
+        walk_a, walk_b : (S,) int array
+            Walk of each segment's start / end node in ``walks``; -1 if the node did not move.
+            With nodes traced once each: ``walk_a = segments[:, 0]``, ``walk_b = segments[:, 1]``.
+
+        Returns
+        -------
+        PathSet
+        """
+        mesh = self.mesh
+        a = _as_points(a, "a", mesh)
+        b = _as_points(b, "b", mesh)
+        S = len(paths)
+        wa = np.asarray(walk_a, dtype=np.int64).ravel()
+        wb = np.asarray(walk_b, dtype=np.int64).ravel()
+        if not (len(a) == len(b) == len(wa) == len(wb) == S):
+            raise EmbeddingError(f"update of {S} segments got inputs of other lengths")
+        wf, wo = (walks.faces, walks.offsets) if hasattr(walks, "offsets") else walks
+        wf = np.asarray(wf, dtype=np.int64)
+        wo = np.asarray(wo, dtype=np.int64)
+        if not ((-1 <= wa) & (wa < len(wo) - 1) & (-1 <= wb) & (wb < len(wo) - 1)).all():
+            raise EmbeddingError("a walk index is outside the given walks")
+        off = np.empty(S + 1, np.int64)
+        faces = K.join_walks(paths.faces, paths.face_offsets, wf, wo, wa, wb, off)
+        if off[0] < 0:
+            raise EmbeddingError(
+                f"segment {-1 - int(off[0])}: a walk does not start at its old face"
+            )
+        bad = (faces[off[:-1]] != a.face) | (faces[off[1:] - 1] != b.face)
+        if bad.any():
+            s = int(np.flatnonzero(bad)[0])
+            raise EmbeddingError(f"segment {s}: its walks do not end at the new points' faces")
+        return _run(self, a, b, faces, off)
+
+
 def shortest_paths(
     mesh: TriMesh,
     a: SurfacePoints,
     b: SurfacePoints,
     sleeves: Sequence[np.ndarray] | tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PathSet:
-    """Locally shortest paths from ``a[i]`` to ``b[i]`` in the homotopy class of ``sleeves[i]``.
+    """One-off :meth:`GeodesicSolver.shortest_paths`."""
+    return GeodesicSolver(mesh).shortest_paths(a, b, sleeves)
 
-    Parameters
-    ----------
-    mesh : TriMesh
-    a, b : SurfacePoints
-        ``S`` start and end points.
-    sleeves : list of (n_i,) int arrays, or CSR ``(faces, offsets (S+1,))``, optional
-        Face walks from ``a[i].face`` to ``b[i].face``, consecutive faces adjacent (repeats and
-        back-and-forth detours are allowed and cancelled). None: initial sleeves from scratch
-        (:func:`sleeves_between`).
 
-    Returns
-    -------
-    PathSet
+def sleeves_between(
+    mesh: TriMesh, a: SurfacePoints, b: SurfacePoints
+) -> tuple[np.ndarray, np.ndarray]:
+    """One-off :meth:`GeodesicSolver.sleeves_between`."""
+    return GeodesicSolver(mesh).sleeves_between(a, b)
 
-    Raises
-    ------
-    EmbeddingError
-        Mismatched counts, a sleeve that does not start/end at its points' faces, or
-        non-adjacent consecutive faces.
-    """
-    a = _as_points(a, "a", mesh)
-    b = _as_points(b, "b", mesh)
-    if len(a) != len(b):
-        raise EmbeddingError(f"{len(a)} start points but {len(b)} end points")
-    faces, off = sleeves_between(mesh, a, b) if sleeves is None else _as_csr(sleeves, len(a))
-    if len(off) - 1 != len(a):
-        raise EmbeddingError(f"{len(off) - 1} sleeves for {len(a)} segments")
-    _check_walks(mesh, faces, off, "sleeve")
-    bad = (faces[off[:-1]] != a.face) | (faces[off[1:] - 1] != b.face)
-    if bad.any():
-        s = int(np.flatnonzero(bad)[0])
-        raise EmbeddingError(f"sleeve {s} does not start and end at its points' faces")
-    return _run(mesh, a, b, faces, off)
+
+def update_paths(
+    mesh: TriMesh,
+    paths: PathSet,
+    a: SurfacePoints,
+    b: SurfacePoints,
+    walks,
+    walk_a: np.ndarray,
+    walk_b: np.ndarray,
+) -> PathSet:
+    """One-off :meth:`GeodesicSolver.update_paths`."""
+    return GeodesicSolver(mesh).update_paths(paths, a, b, walks, walk_a, walk_b)
 
 
 def shortest_path(
@@ -388,56 +521,11 @@ def shortest_path(
 ) -> SegmentPath:
     """Locally shortest path from ``a`` to ``b`` (length-1 SurfacePoints) in ``sleeve``'s class.
 
-    ``sleeve`` is a face walk from ``a.face`` to ``b.face``; None uses :func:`sleeve_between`.
+    ``sleeve`` is a face walk from ``a.face`` to ``b.face``; None uses :func:`sleeves_between`.
     """
     if len(a) != 1 or len(b) != 1:
         raise EmbeddingError(f"shortest_path takes single points, got {len(a)} and {len(b)}")
     return shortest_paths(mesh, a, b, None if sleeve is None else [sleeve]).path(0)
-
-
-def sleeves_between(
-    mesh: TriMesh, a: SurfacePoints, b: SurfacePoints
-) -> tuple[np.ndarray, np.ndarray]:
-    """Initial sleeves from scratch, as CSR: Steiner-graph walks improved by vertex hops.
-
-    A shortest path of a Steiner graph (:data:`STEINER_POINTS` points per edge, A*) gives a
-    first sleeve; its path is shortened (flip-out) and then moved over single vertices while
-    that makes it shorter (at most :data:`MAX_HOPS` times). The hops matter: a walk that passes
-    a cone vertex on the wrong side leads to a slightly longer geodesic on that side, which no
-    local shortening leaves (3-5% of random short pairs on a 5k-face bunny or sphere with any
-    initial graph; 0 of 4000 after the hops). Plain dual-graph (face centroid) walks, the
-    textbook start, zigzag and still miss after the hops now and then, which the finer
-    Steiner graph does not. Only for initialization: the optimizer keeps sleeves with
-    :func:`update_paths`.
-
-    Parameters
-    ----------
-    mesh : TriMesh
-    a, b : SurfacePoints
-        ``S`` start and end points.
-
-    Returns
-    -------
-    faces : (n,) int64
-    offsets : (S+1,) int64
-    """
-    a = _as_points(a, "a", mesh)
-    b = _as_points(b, "b", mesh)
-    faces, off = K.steiner_paths(
-        a.face, b.face, a.positions(mesh), b.positions(mesh), mesh.FE, mesh.EF, mesh.E, mesh.V,
-        STEINER_POINTS,
-    )  # fmt: skip
-    MI, MF, VD = _packed(mesh)
-    faces, off, _ = K.improve_batch(
-        faces, off, a.bary, b.bary, MI, MF, VD, FLIP_TOL, MAX_ROUNDS, MAX_HOPS
-    )
-    return faces, off
-
-
-def sleeve_between(mesh: TriMesh, a: SurfacePoints, b: SurfacePoints) -> np.ndarray:
-    """Initial sleeve of one segment from ``a.face`` to ``b.face`` (see :func:`sleeves_between`)."""
-    faces, _ = sleeves_between(mesh, a, b)
-    return faces
 
 
 def sleeve_from_polyline(
@@ -554,57 +642,3 @@ def update_sleeve(
     out = np.empty(len(f), np.int64)
     n = K.reduce_walk(f, 0, len(f), out)
     return out[:n]
-
-
-def update_paths(
-    mesh: TriMesh,
-    paths: PathSet,
-    a: SurfacePoints,
-    b: SurfacePoints,
-    walks,
-    walk_a: np.ndarray,
-    walk_b: np.ndarray,
-) -> PathSet:
-    """Re-shorten every segment after its end nodes moved (the optimizer's per-iteration call).
-
-    Segment ``i``'s new sleeve is ``reversed(walk_a[i]) + old sleeve + walk_b[i]`` (reduced),
-    then the flip-out loop runs from there, so the homotopy class is kept.
-
-    Parameters
-    ----------
-    mesh : TriMesh
-    paths : PathSet
-        The current paths (``S`` segments).
-    a, b : SurfacePoints
-        ``S`` new start and end points.
-    walks : TraceSet or tuple (faces, offsets)
-        Face walks in CSR form, e.g. of the nodes (:func:`layoutopt.embedding.trace.trace_many`).
-    walk_a, walk_b : (S,) int array
-        Walk of each segment's start / end node in ``walks``; -1 if the node did not move.
-        With nodes traced once each: ``walk_a = segments[:, 0]``, ``walk_b = segments[:, 1]``.
-
-    Returns
-    -------
-    PathSet
-    """
-    a = _as_points(a, "a", mesh)
-    b = _as_points(b, "b", mesh)
-    S = len(paths)
-    wa = np.asarray(walk_a, dtype=np.int64).ravel()
-    wb = np.asarray(walk_b, dtype=np.int64).ravel()
-    if not (len(a) == len(b) == len(wa) == len(wb) == S):
-        raise EmbeddingError(f"update of {S} segments got inputs of other lengths")
-    wf, wo = (walks.faces, walks.offsets) if hasattr(walks, "offsets") else walks
-    wf = np.asarray(wf, dtype=np.int64)
-    wo = np.asarray(wo, dtype=np.int64)
-    if not ((-1 <= wa) & (wa < len(wo) - 1) & (-1 <= wb) & (wb < len(wo) - 1)).all():
-        raise EmbeddingError("a walk index is outside the given walks")
-    off = np.empty(S + 1, np.int64)
-    faces = K.join_walks(paths.faces, paths.face_offsets, wf, wo, wa, wb, off)
-    if off[0] < 0:
-        raise EmbeddingError(f"segment {-1 - int(off[0])}: a walk does not start at its old face")
-    bad = (faces[off[:-1]] != a.face) | (faces[off[1:] - 1] != b.face)
-    if bad.any():
-        s = int(np.flatnonzero(bad)[0])
-        raise EmbeddingError(f"segment {s}: its walks do not end at the new points' faces")
-    return _run(mesh, a, b, faces, off)

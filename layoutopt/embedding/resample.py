@@ -168,4 +168,4 @@ def _rebuild(
             sleeve_of[(y, x)] = sl[::-1]
     layout = Layout(n_nodes, polygons)
     sleeves = [sleeve_of[(int(a), int(b))] for a, b in layout.segments]
-    return Embedding(emb.mesh, layout, nodes, sleeves)
+    return Embedding(emb.mesh, layout, nodes, sleeves, solver=emb.solver)

@@ -7,8 +7,10 @@ import numpy as np
 from layoutopt.energy.alignment import alignment_energy
 from layoutopt.energy.distortion import distortion_energy
 from layoutopt.energy.hencky import hencky, hencky_energy
+from layoutopt.energy.objective import Evaluation, Objective, ObjectiveWeights
 from layoutopt.energy.patches import HarmonicMap, PatchSystem
 from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
+from layoutopt.errors import EmbeddingError
 
 
 def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.ndarray | None]:
@@ -17,6 +19,7 @@ def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.nd
     Parameters
     ----------
     mesh : TriMesh
+        Must be ``embedding.mesh``.
     layout : Layout
         Must be ``embedding.layout``.
     embedding : Embedding
@@ -32,21 +35,28 @@ def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.nd
     Raises
     ------
     EmbeddingError
-        The embedding is invalid (the reason is in the message).
-    """
-    from layoutopt.energy.objective import Objective
-    from layoutopt.errors import EmbeddingError
+        The embedding is invalid (the reason is in the message), or the arguments do not belong
+        together.
 
+    Examples
+    --------
+    >>> value, grad = distortion(emb.mesh, emb.layout, emb)
+    """
+    if mesh is not embedding.mesh:
+        raise EmbeddingError("the mesh is not the embedding's mesh")
     if layout is not embedding.layout:
         raise EmbeddingError("the layout is not the embedding's layout")
-    ev = Objective(mesh).evaluate(embedding, grad=grad)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(embedding, grad=grad)
     if not ev.valid:
         raise EmbeddingError(f"invalid embedding: {ev.reason}")
     return ev.energy, ev.grad
 
 
 __all__ = [
+    "Evaluation",
     "HarmonicMap",
+    "Objective",
+    "ObjectiveWeights",
     "PatchSystem",
     "SingularMatrixError",
     "SparsePattern",

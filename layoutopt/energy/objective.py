@@ -16,8 +16,13 @@ import numpy as np
 import torch
 
 from layoutopt.embedding.embedding import Embedding
+from layoutopt.energy.alignment import alignment_energy
+from layoutopt.energy.distortion import distortion_energy
+from layoutopt.energy.hencky import hencky_energy
 from layoutopt.errors import EmbeddingError
+from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
+from layoutopt.surface.directions import rosy4_field
 from layoutopt.surface.mesh import TriMesh
 
 
@@ -28,7 +33,7 @@ class ObjectiveWeights:
     w_dist: float = 1.0
     w_iso: float = 0.5
     w_area: float = 0.5
-    w_align: float = 0.0
+    w_align: float = 0.1
     min_side: float = 0.02
     kind: str = "distortion"  # or "hencky" (Section 7.2 ablation)
 
@@ -66,15 +71,13 @@ class Objective:
     @property
     def field(self):
         if self._field is None:
-            from layoutopt.surface.directions import rosy4_field
-
             self._field = rosy4_field(self.mesh)
         return self._field
 
     def evaluate(self, emb: Embedding, grad: bool = True) -> Evaluation:
         """Build the overlay, check validity, evaluate the energy and (optionally) its gradient."""
         t0 = time.perf_counter()
-        overlay = emb.overlay
+        overlay = build_overlay(emb)
         t1 = time.perf_counter()
         seconds = {"embed": t1 - t0, "eval": 0.0, "backprop": 0.0}
         if not overlay.is_valid:
@@ -89,8 +92,6 @@ class Objective:
             n_patches = emb.layout.num_patches
             if w.w_dist > 0:
                 if w.kind == "hencky":
-                    from layoutopt.energy.hencky import hencky_energy
-
                     e_dist, stats = hencky_energy(
                         X,
                         overlay.F,
@@ -99,8 +100,6 @@ class Objective:
                         num_patches=n_patches,
                     )
                 else:
-                    from layoutopt.energy.distortion import distortion_energy
-
                     e_dist, stats = distortion_energy(
                         X,
                         overlay.F,
@@ -114,8 +113,6 @@ class Objective:
                 terms["dist"] = e_dist.item()
                 total = total + w.w_dist * e_dist
             if w.w_align > 0:
-                from layoutopt.energy.alignment import alignment_energy
-
                 e_align = alignment_energy(
                     X,
                     overlay.arc_edges,

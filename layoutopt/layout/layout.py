@@ -10,7 +10,6 @@ implied by the patch cycles. See ``docs/contracts.md`` for the exact field conve
 from __future__ import annotations
 
 from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 
@@ -230,57 +229,3 @@ class Layout:
     @classmethod
     def from_dict(cls, data: dict) -> Layout:
         return cls(int(data["num_nodes"]), data["polygons"])
-
-
-# ---------------------------------------------------------------------- polygon-cage OBJ
-def read_cage_obj(path: str | Path) -> tuple[np.ndarray, list[list[int]]]:
-    """Read a polygon-cage OBJ: ``v`` lines and ``f`` lines (1-based, ``i/j/k`` forms accepted).
-
-    Returns
-    -------
-    Vc : (k, 3) array
-        Cage vertex positions.
-    polys : list of list of int
-        Faces as 0-based vertex cycles.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise LayoutError(f"{path}: layout file not found")
-    verts, polys = [], []
-    with open(path) as fh:
-        for ln, line in enumerate(fh, 1):
-            parts = line.split()
-            if not parts:
-                continue
-            try:
-                if parts[0] == "v":
-                    verts.append([float(x) for x in parts[1:4]])
-                elif parts[0] == "f":
-                    idx = [int(p.split("/")[0]) for p in parts[1:]]
-                    polys.append([i - 1 if i > 0 else len(verts) + i for i in idx])
-            except ValueError:
-                raise LayoutError(f"{path}:{ln}: cannot parse {parts[0]!r} line") from None
-    if not verts or not polys:
-        raise LayoutError(f"{path}: a cage needs vertices and faces")
-    Vc = np.asarray(verts, dtype=np.float64)
-    if Vc.shape[1] != 3 or not np.isfinite(Vc).all():
-        raise LayoutError(f"{path}: vertex coordinates must be 3 finite numbers")
-    return Vc, polys
-
-
-def write_cage_obj(path: str | Path, Vc: np.ndarray, polys: list[list[int]]) -> None:
-    """Write a polygon cage as OBJ, atomically."""
-    from layoutopt.io import atomic_write_text
-
-    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(Vc, dtype=np.float64)]
-    lines += ["f " + " ".join(str(i + 1) for i in p) for p in polys]
-    atomic_write_text(path, "\n".join(lines) + "\n")
-
-
-def compact_cage(Vc: np.ndarray, polys: list[list[int]]) -> tuple[np.ndarray, list[list[int]]]:
-    """Drop cage vertices used by no face (OBJ files often carry extra points)."""
-    used = sorted({v for p in polys for v in p})
-    if len(used) == len(Vc):
-        return np.asarray(Vc), polys
-    remap = {v: i for i, v in enumerate(used)}
-    return np.asarray(Vc)[used], [[remap[v] for v in p] for p in polys]

@@ -1,4 +1,4 @@
-"""Embedding optimization on the surface (paper Section 6, DESIGN section 7).
+"""Embedding optimization on the surface (paper Section 6).
 
 Surface VectorAdam per node: the first moment lives in the tangent plane of the node's face and is
 parallel-transported with the node when it crosses faces; the second moment is a scalar (the
@@ -15,6 +15,7 @@ leaves to future work), so no accepted iterate is ever invalid.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -29,7 +30,14 @@ from layoutopt.io import atomic_write_json
 
 @dataclass
 class OptimizerConfig:
-    """Parameters of :func:`optimize` (defaults from the paper's Section 7 and DESIGN 9b)."""
+    """Parameters of :class:`Optimizer`: the one place where the method's defaults are set (the
+    command line and the pipeline pass only what the user gives).
+
+    Defaults follow the paper (Section 7, "Evaluation Setup"): Adam with ``beta1 = beta2 = 0.9``,
+    ``eps = 1e-8``, a step growing from ``step_start`` to ``step_max = 1.5e-3``, resampling first at
+    iteration 5 with an interval growing by 15, a sample spacing of about 0.03 on the unit-area
+    surface, ``w_align = 0.1``; collapse and backtracking thresholds are this implementation's.
+    """
 
     iterations: int = 200
     step_max: float = 1.5e-3
@@ -116,8 +124,16 @@ class Optimizer:
 
     # ------------------------------------------------------------------ one iteration
     def step(self) -> dict:
-        """One iteration: maybe resample, then an Adam update with backtracking."""
+        """One iteration: maybe resample, then an Adam update with backtracking.
+
+        Returns the iteration's history record (also appended to :attr:`history`): ``energy``,
+        ``terms``, ``step``, ``accepted``, ``retries``, ``rejections`` (the reason each rejected
+        candidate was invalid), ``held_nodes``, ``resampled``, ``nodes``, ``flipped_faces``,
+        ``stall`` (iterations without improvement) and ``seconds`` (``embed`` / ``eval`` /
+        ``backprop``, the paper's Table 1 split, and ``total``, the whole iteration).
+        """
         cfg, sch = self.config, self.schedule
+        t_start = time.perf_counter()
         t_embed = 0.0
         t0 = time.perf_counter()
         resampled = sch.iteration == sch.next_resample
@@ -136,6 +152,7 @@ class Optimizer:
         # another arc in a rejected candidate. Holding them, rather than shrinking every node's
         # step, keeps one stuck sample from freezing the whole layout.
         hold = np.zeros(len(direction), bool)
+        rejections: list[str] = []
         while not accepted and retries < cfg.max_backtracks:
             retries += 1
             t0 = time.perf_counter()
@@ -150,6 +167,11 @@ class Optimizer:
             # (e.g. a vertex whose patch neighbours all lie on one side): treat it as invalid.
             accepted = cand_ev.valid and cand_ev.energy <= (1 + cfg.max_energy_increase) * ev.energy
             if not accepted:
+                rejections.append(
+                    cand_ev.reason
+                    if not cand_ev.valid
+                    else f"energy jump {ev.energy:.6g} -> {cand_ev.energy:.6g}"
+                )
                 culprits = self._conflict_nodes(cand_ev)
                 if len(culprits) and not hold[culprits].all():
                     hold[culprits] = True
@@ -169,14 +191,17 @@ class Optimizer:
             "step": step,
             "accepted": accepted,
             "retries": retries,
+            "rejections": rejections,
             "held_nodes": int(hold.sum()),
             "resampled": resampled,
             "nodes": self.embedding.layout.num_nodes,
             "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
         }
-        self.history.append(record)
         self._update_convergence()
+        record["stall"] = sch.stall
+        record["seconds"]["total"] = time.perf_counter() - t_start
+        self.history.append(record)
         sch.iteration += 1
         return record
 
@@ -225,19 +250,50 @@ class Optimizer:
 
     # ------------------------------------------------------------------ driving
     def run(
-        self, iterations: int | None = None, checkpoint: Path | None = None, progress=None
+        self,
+        iterations: int | None = None,
+        checkpoint: Path | None = None,
+        callback: Callable[[dict], bool | None] | None = None,
+        until_converged: bool = True,
     ) -> list[dict]:
-        """Iterate until ``iterations`` (total, counting resumed ones) or convergence."""
+        """Iterate until ``iterations`` (total, counting resumed ones), convergence or a stop.
+
+        Parameters
+        ----------
+        iterations : int, optional
+            Cap on the total iteration count; ``config.iterations`` by default.
+        checkpoint : Path, optional
+            Folder for checkpoints, written every ``config.checkpoint_every`` iterations and at
+            the end.
+        callback : callable, optional
+            Called with each iteration's record (:meth:`step`); returning ``True`` stops the run
+            after that iteration (the stop switch).
+        until_converged : bool
+            Stop when :attr:`converged`; ``False`` runs to the cap (the records' ``stall`` says
+            where the convergence test would have stopped).
+
+        Returns
+        -------
+        list of dict
+            The whole history.
+
+        Examples
+        --------
+        >>> opt = Optimizer(emb, OptimizerConfig(iterations=100))
+        >>> history = opt.run(callback=lambda rec: rec["energy"] < 1.05)
+        >>> opt.embedding  # the last accepted iterate
+        """
         total = self.config.iterations if iterations is None else iterations
-        while self.schedule.iteration < total and not self.converged:
+        while self.schedule.iteration < total and not (until_converged and self.converged):
             rec = self.step()
-            if progress is not None:
-                progress(rec)
+            stop = bool(callback(rec)) if callback is not None else False
             if (
                 checkpoint is not None
                 and self.schedule.iteration % self.config.checkpoint_every == 0
             ):
                 self.save_checkpoint(checkpoint)
+            if stop:
+                break
         if checkpoint is not None:
             self.save_checkpoint(checkpoint)
         return self.history

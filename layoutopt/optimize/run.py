@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
-from layoutopt.energy.objective import ObjectiveWeights
 from layoutopt.io import atomic_write_json
-from layoutopt.layout.layout import write_cage_obj
+from layoutopt.layout.cage import save_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.overlay.overlay import Overlay
+from layoutopt.render import render_embedding
 from layoutopt.surface.mesh import load_mesh
 
 
@@ -27,49 +30,66 @@ def write_results(emb: Embedding, folder: Path, name: str) -> None:
     """Embedding JSON and the layout as a cage OBJ (nodes in the mesh's original coordinates)."""
     emb.save(folder / f"{name}.json")
     X = emb.mesh.transform.invert(emb.node_positions())
-    write_cage_obj(folder / f"{name}.obj", X, emb.layout.polygons)
+    save_cage(folder / f"{name}.obj", X, emb.layout.polygons)
 
 
-def render(emb: Embedding, out: Path, **kwargs) -> Path:
-    """Picture of the embedding; patches are coloured when its overlay is valid.
+def render(emb: Embedding, out: Path, overlay: Overlay | None = None, **kwargs) -> Path:
+    """Picture of the embedding; patches are coloured when ``overlay`` is given and valid.
 
     ``kwargs`` go to :func:`layoutopt.render.render_layout` (``window_size``, ``camera``, ...).
     """
-    from layoutopt.render import render_embedding
-
-    return render_embedding(emb, out, emb.overlay if emb.overlay.is_valid else None, **kwargs)
+    valid = overlay is not None and overlay.is_valid
+    return render_embedding(emb, out, overlay if valid else None, **kwargs)
 
 
 def optimize_run(
     mesh_path: str | Path,
     layout_path: str | Path,
     out: Path,
-    iterations: int = 200,
-    w_align: float = 0.1,
-    sample_spacing: float = 0.03,
+    config: OptimizerConfig | None = None,
     seed: int = 0,
     perturb: float = 0.0,
     resume: bool = False,
     progress: bool = True,
     pictures: bool = True,
-    config: OptimizerConfig | None = None,
+    threads: int = 1,
 ) -> Optimizer:
     """Optimize an embedding and write everything into ``out``.
 
     ``out`` receives ``initial.json/.obj``, ``optimized.json/.obj`` (embedding state and cage),
-    ``overlay.obj`` (overlay with patch labels), ``history.json``, ``direction_field.json``
-    (singularities of the alignment field, when ``w_align > 0``) and, with ``pictures``,
-    ``before.png`` and ``after.png``. Checkpoints (``checkpoint_*.json``) are written during the
-    run; ``resume`` continues from them.
+    ``overlay.obj`` (overlay with patch labels), ``history.json`` (a header with the thread
+    count, the configuration and the version, then one record per iteration),
+    ``direction_field.json`` (singularities of the alignment field, when ``w_align > 0``) and,
+    with ``pictures``, ``before.png`` and ``after.png``. Checkpoints (``checkpoint_*.json``) are
+    written during the run; ``resume`` continues from them.
+
+    Parameters
+    ----------
+    mesh_path, layout_path : str or Path
+        The surface and the layout (polygon-cage OBJ or embedding JSON).
+    out : Path
+        Results folder.
+    config : OptimizerConfig, optional
+        Defaults to :class:`OptimizerConfig`'s.
+    seed, perturb : int, float
+        Random initial node displacement of up to ``perturb`` (unit-area units).
+    resume : bool
+        Continue from the folder's checkpoint.
+    progress, pictures : bool
+        A progress bar; the before/after renders.
+    threads : int
+        The thread count the caller pinned (:func:`layoutopt.threads.set_threads`), recorded in
+        the history's header.
+
+    Examples
+    --------
+    >>> opt = optimize_run("bunny.obj", "cage.obj", Path("out"), OptimizerConfig(iterations=50))
+    >>> opt.current.energy
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     mesh = load_mesh(mesh_path)
-    cfg = config or OptimizerConfig(
-        iterations=iterations,
-        sample_spacing=sample_spacing,
-        weights=ObjectiveWeights(w_align=w_align),
-    )
+    cfg = config or OptimizerConfig()
     if resume and (out / "checkpoint_state.json").is_file():
         opt = Optimizer.resume(out, mesh, cfg)
     else:
@@ -79,7 +99,7 @@ def optimize_run(
         opt = Optimizer(emb, cfg)
         write_results(opt.embedding, out, "initial")
         if pictures:
-            render(opt.embedding, out / "before.png")
+            render(opt.embedding, out / "before.png", opt.current.overlay)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -90,7 +110,7 @@ def optimize_run(
         bar.update(1)
         bar.set_postfix(E=f"{rec['energy']:.5g}", step=f"{rec['step']:.1e}")
 
-    opt.run(checkpoint=out, progress=tick if bar is not None else None)
+    opt.run(checkpoint=out, callback=tick if bar is not None else None)
     if bar is not None:
         bar.close()
     if cfg.weights.w_align > 0:
@@ -106,7 +126,8 @@ def optimize_run(
         )
     write_results(opt.embedding, out, "optimized")
     opt.current.overlay.save_obj(out / "overlay.obj")
-    atomic_write_json(out / "history.json", opt.history)
+    header = {"layoutopt": __version__, "threads": threads, "config": asdict(cfg)}
+    atomic_write_json(out / "history.json", {"header": header, "records": opt.history})
     if pictures:
-        render(opt.embedding, out / "after.png")
+        render(opt.embedding, out / "after.png", opt.current.overlay)
     return opt

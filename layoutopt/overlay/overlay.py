@@ -51,6 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.io import write_obj
 from layoutopt.overlay import _overlay_kernels as kern
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints
@@ -139,25 +141,31 @@ class Overlay:
 
         Faces without a label go to ``g unlabeled``; the validity verdict is a leading comment.
         """
-        from layoutopt.io import atomic_write_text
-
         verdict = "valid" if self.is_valid else f"invalid: {self.reason}"
-        lines = [f"# layoutopt overlay, {verdict}"]
-        lines += [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in self.V]
-        order = np.argsort(self.patch_of_face, kind="stable")
-        labels = self.patch_of_face[order]
-        starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
-        for lo, hi in zip(starts, np.r_[starts[1:], len(order)]):
-            p = int(labels[lo])
-            lines.append(f"g patch_{p}" if p >= 0 else "g unlabeled")
-            lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in self.F[order[lo:hi]]]
-        lines.append("g arcs")
-        lines += [f"l {a + 1} {b + 1}" for a, b in self.arc_edges]
-        atomic_write_text(path, "\n".join(lines) + "\n")
+        write_obj(
+            path,
+            self.V,
+            self.F,
+            groups=self.patch_of_face,
+            lines=self.arc_edges,
+            comment=f"layoutopt overlay, {verdict}",
+        )
 
 
 class _Malformed(Exception):
     """Inputs that do not describe paths of the layout's segments on the mesh."""
+
+
+def build_overlay(emb: Embedding) -> Overlay:
+    """Overlay of an embedding (its layout, nodes and shortened paths); see :func:`build`.
+
+    Examples
+    --------
+    >>> ov = build_overlay(emb)
+    >>> ov.is_valid, ov.reason, ov.num_faces
+    """
+    p = emb.paths
+    return build(emb.mesh, emb.layout, emb.nodes, p.offsets, p.edges, p.t, vertex=p.vertex)
 
 
 def build(

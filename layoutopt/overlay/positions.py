@@ -97,7 +97,7 @@ def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torc
     """
     mesh, paths = emb.mesh, emb.paths
     nodes = emb.nodes
-    V = torch.as_tensor(mesh.V)
+    V = torch.tensor(mesh.V)  # a copy: mesh arrays are read-only, torch wants writable memory
     M = torch.as_tensor(bary_jacobians(mesh, nodes.face))
     bary = torch.as_tensor(nodes.bary) + torch.einsum("nij,nj->ni", M, d)
     corners = V[torch.as_tensor(mesh.F[nodes.face])]  # (N, 3, 3)

@@ -27,11 +27,12 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from layoutopt.errors import MeshError
+from layoutopt.io import read_mesh
 
 
 @dataclass(frozen=True)
 class Similarity:
-    """The transform ``x -> scale * (x - center)`` applied by :meth:`TriMesh.normalize`."""
+    """The transform ``x -> scale * (x - center)`` applied by :meth:`TriMesh.normalized`."""
 
     center: np.ndarray
     scale: float
@@ -45,8 +46,16 @@ class Similarity:
         return np.asarray(X, dtype=np.float64) / self.scale + self.center
 
 
+#: Cached properties that depend only on ``F`` (shared between a mesh and its normalized copy).
+_TOPOLOGY = ("_halfedges", "_edge_data", "_ff", "_face_adjacency_matrix", "boundary_loops")
+
+
 class TriMesh:
-    """A validated, oriented, connected 2-manifold triangle mesh.
+    """A validated, oriented, connected 2-manifold triangle mesh; immutable.
+
+    ``V`` and ``F`` are read-only copies of the inputs and every derived array is computed once,
+    so a mesh can be shared by any number of users (two surfaces of an inter-surface map, the
+    levels of a multi-resolution run) without one changing it under another.
 
     Parameters
     ----------
@@ -58,13 +67,30 @@ class TriMesh:
         Shown in error messages.
     validate : bool
         Check manifoldness, orientation, connectivity and degeneracy (raises :class:`MeshError`).
+    transform : Similarity, optional
+        Map from the coordinates the mesh came in (its file's) to ``V``'s; the identity by
+        default, set by :meth:`normalized`.
+
+    Examples
+    --------
+    >>> mesh = TriMesh(V, F).normalized()  # unit area, area centroid at the origin
+    >>> mesh.genus, mesh.num_faces
     """
 
-    def __init__(self, V: np.ndarray, F: np.ndarray, name: str = "mesh", validate: bool = True):
-        self.V = np.ascontiguousarray(V, dtype=np.float64)
-        self.F = np.ascontiguousarray(F, dtype=np.int64)
+    def __init__(
+        self,
+        V: np.ndarray,
+        F: np.ndarray,
+        name: str = "mesh",
+        validate: bool = True,
+        transform: Similarity | None = None,
+    ):
+        self.V = np.array(V, dtype=np.float64, order="C")
+        self.F = np.array(F, dtype=np.int64, order="C")
+        self.V.flags.writeable = False
+        self.F.flags.writeable = False
         self.name = name
-        self.transform = Similarity(np.zeros(3), 1.0)
+        self.transform = transform or Similarity(np.zeros(3), 1.0)
         if validate:
             self._validate()
 
@@ -320,35 +346,29 @@ class TriMesh:
         return (2 - self.euler_characteristic - self.boundary_loops) // 2
 
     # ------------------------------------------------------------------ transforms
-    def normalize(self) -> Similarity:
-        """Move the area centroid to the origin and scale to unit total area, in place.
+    def normalized(self) -> TriMesh:
+        """A copy moved so that its area centroid is at the origin and scaled to unit total area
+        (the paper's setup, Section 7).
 
-        Returns the applied :class:`Similarity`, composed with any earlier normalization so that
-        ``self.transform.apply`` maps original coordinates to the current ones.
+        Its :attr:`transform` is composed with this mesh's, so that ``transform.apply`` maps the
+        original (file) coordinates to the normalized ones. The topology (edges, adjacency,
+        boundary loops) is shared, not recomputed.
         """
         P = self.V[self.F]
         centroid = (self.face_areas[:, None] * P.mean(axis=1)).sum(0) / self.total_area
         step = Similarity(centroid, 1.0 / np.sqrt(self.total_area))
-        self.V = step.apply(self.V)
-        self._clear_geometry()
         prev = self.transform
-        self.transform = Similarity(prev.center + centroid / prev.scale, prev.scale * step.scale)
-        return self.transform
-
-    def _clear_geometry(self) -> None:
-        for name in (
-            "face_normals_unnormalized",
-            "face_areas",
-            "face_normals",
-            "edge_lengths",
-            "corner_angles",
-            "angle_sums",
-            "angle_defects",
-            "face_frames",
-            "V2",
-            "mean_edge_length",
-        ):
-            self.__dict__.pop(name, None)
+        out = TriMesh(
+            step.apply(self.V),
+            self.F,
+            self.name,
+            validate=False,
+            transform=Similarity(prev.center + centroid / prev.scale, prev.scale * step.scale),
+        )
+        for name in _TOPOLOGY:
+            if name in self.__dict__:
+                out.__dict__[name] = self.__dict__[name]
+        return out
 
     def summary(self) -> dict:
         """Counts shown by ``layoutopt check``."""
@@ -370,31 +390,23 @@ def load_mesh(path: str | Path, normalize: bool = True) -> TriMesh:
     path : str or Path
         Mesh file.
     normalize : bool
-        Apply :meth:`TriMesh.normalize` (unit area, area centroid at the origin; the paper's setup).
+        Return :meth:`TriMesh.normalized` (unit area, area centroid at the origin; the paper's
+        setup); ``mesh.transform`` maps the file's coordinates to the mesh's.
 
     Raises
     ------
     MeshError
         Missing or unreadable file, non-triangle faces, or failed validation.
-    """
-    import trimesh
 
-    path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"{path}: mesh file not found")
-    try:
-        tm = trimesh.load(path, force="mesh", process=False, maintain_order=True)
-    except Exception as exc:  # trimesh raises many kinds; report one line
-        raise MeshError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from None
-    if not hasattr(tm, "faces") or len(tm.faces) == 0:
-        raise MeshError(f"{path}: file holds no triangle faces")
-    V = np.asarray(tm.vertices, dtype=np.float64)
-    F = np.asarray(tm.faces, dtype=np.int64)
+    Examples
+    --------
+    >>> mesh = load_mesh("bunny.obj")
+    >>> original = mesh.transform.invert(mesh.V)  # back to the file's coordinates
+    """
+    V, F = read_mesh(path)
     V, F = _merge_duplicate_vertices(V, F)
     mesh = TriMesh(V, F, name=str(path))
-    if normalize:
-        mesh.normalize()
-    return mesh
+    return mesh.normalized() if normalize else mesh
 
 
 def _merge_duplicate_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -410,13 +422,3 @@ def _merge_duplicate_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray,
     remap = -np.ones(len(uniq), np.int64)
     remap[used] = np.arange(len(used))
     return uniq[used], remap[F]
-
-
-def save_mesh(path: str | Path, V: np.ndarray, F: np.ndarray) -> None:
-    """Write a triangle or quad mesh as OBJ, atomically (temp file + rename)."""
-    from layoutopt.io import atomic_write_text
-
-    path = Path(path)
-    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(V, dtype=np.float64)]
-    lines += ["f " + " ".join(str(int(i) + 1) for i in face) for face in np.asarray(F)]
-    atomic_write_text(path, "\n".join(lines) + "\n")

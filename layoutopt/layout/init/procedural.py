@@ -1,17 +1,13 @@
-"""Procedural layouts as polygon cages, and the cage utilities every initializer shares.
-
-A cage is ``(Vc, polys)``: ``Vc (k, 3)`` float64 positions and ``polys`` a list of polygons (lists
-of vertex indices), each polygon one layout patch, counter-clockwise seen from outside (oriented
-like the target surface). Vertices of valence >= 3 are corners; valence-2 vertices are samples on
-the arc between two corners. Positions are rough: the caller projects them onto the surface.
-"""
+"""Procedural layouts as polygon cages (the format: :mod:`layoutopt.layout.cage`): cube layouts,
+torus grids, and random perturbations of a cage's corners. Positions are rough: the caller
+projects them onto the surface."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from layoutopt.errors import LayoutError
-from layoutopt.layout.layout import Layout
+from layoutopt.layout.cage import cage_arcs
 from layoutopt.surface.shapes import cube_grid
 
 
@@ -148,106 +144,6 @@ def perturb_cage(
             t = (s / s[-1])[1:-1, None]
             D[a[1:-1]] = (1.0 - t) * D[a[0]] + t * D[a[-1]]
     return Vc + D
-
-
-def cage_arcs(polys: list[list[int]], num_vertices: int) -> list[np.ndarray]:
-    """A cage's arcs: chains from corner to corner through valence-2 vertices (:class:`Layout`).
-
-    Returns
-    -------
-    list of (l,) int64 arrays
-        One chain per arc, corner ... corner.
-
-    Raises
-    ------
-    LayoutError
-        The cage is not a valid layout (see :class:`~layoutopt.layout.Layout`).
-    """
-    return Layout(num_vertices, polys).arcs
-
-
-def cage_deviation(V: np.ndarray, F: np.ndarray, Vc: np.ndarray, polys: list[list[int]]) -> float:
-    """Largest distance from a surface vertex to the cage, relative to the surface's diagonal.
-
-    A large value means a surface feature that no patch corner reaches, e.g. an ear that a
-    coarse QuadriFlow mesh bridges at its base: the feature then lies inside one patch.
-
-    Parameters
-    ----------
-    V : (n, 3) array of float
-        Surface vertices.
-    F : (m, 3) array of int
-        Surface triangles.
-    Vc : (c, 3) array of float
-        Cage vertices.
-    polys : list of list of int
-        Cage patches (fan-triangulated for the distance).
-
-    Returns
-    -------
-    float
-        ``max_v dist(v, cage) / |bbox diagonal of V|``.
-    """
-    import igl
-
-    V = np.asarray(V, dtype=np.float64)
-    T = np.array([[p[0], p[i], p[i + 1]] for p in polys for i in range(1, len(p) - 1)], np.int64)
-    d2, _, _ = igl.point_mesh_squared_distance(V, np.asarray(Vc, dtype=np.float64), T)
-    return float(np.sqrt(d2.max()) / np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
-
-
-def check_cage(
-    Vc: np.ndarray, polys: list[list[int]], genus: int | None = None, name: str = "cage"
-) -> dict[str, int]:
-    """Check that a cage is a closed, oriented, connected cell complex; count its parts.
-
-    The checks are :class:`~layoutopt.layout.Layout`'s (closed, oriented, manifold at every
-    corner, connected, no corner-free loop), plus the vertex array's shape and the genus.
-
-    Parameters
-    ----------
-    Vc : (c, 3) array of float
-        Cage vertices.
-    polys : list of list of int
-        Cage patches.
-    genus : int, optional
-        Required genus (the surface's).
-    name : str
-        Shown in error messages.
-
-    Returns
-    -------
-    dict
-        ``vertices``, ``edges``, ``faces``, ``euler`` (``V - E + F``), ``genus``, ``corners``,
-        ``samples``, ``arcs``.
-
-    Raises
-    ------
-    LayoutError
-        Whatever :class:`Layout` rejects, or a genus other than ``genus``; prefixed by ``name``.
-    """
-    Vc = np.asarray(Vc)
-    if Vc.ndim != 2 or Vc.shape[1] != 3:
-        raise LayoutError(f"{name}: vertex array has shape {Vc.shape}, expected (k, 3)")
-    try:
-        layout = Layout(len(Vc), polys)
-    except LayoutError as exc:
-        raise LayoutError(f"{name}: {exc}") from None
-    chi = layout.euler_characteristic
-    if genus is not None and layout.genus != genus:
-        raise LayoutError(
-            f"{name}: cage has genus {layout.genus} (Euler characteristic {chi}), the surface {genus}"
-        )
-    return {
-        "vertices": len(Vc),
-        "edges": layout.num_segments,
-        "faces": layout.num_patches,
-        "euler": chi,
-        "genus": layout.genus,
-        "corners": layout.num_corners,
-        "samples": layout.num_samples,
-        "arcs": layout.num_arcs,
-    }
 
 
 def _cell_boundary(ids: np.ndarray, u0: int, v0: int, step: int) -> list[int]:

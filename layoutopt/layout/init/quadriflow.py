@@ -13,7 +13,7 @@ another seed, like runs that fail or change the topology.
 
 Coarse QuadriFlow meshes bridge features thinner than a patch: on pymeshlab's bunny the ears get
 no corner below about 500 patches (they end up inside patches at their base). The topology stays
-right, but such a start is far from a good embedding; :func:`~layoutopt.layout.init.cage_deviation`
+right, but such a start is far from a good embedding; :func:`~layoutopt.layout.cage.cage_deviation`
 measures it (bunny, 6k faces: about 0.25 of the diagonal at 150 to 300 patches, 0.05 at 500,
 0.02 at 800; a sphere: under 0.01).
 """
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from layoutopt.errors import LayoutError
-from layoutopt.layout.init.procedural import check_cage
+from layoutopt.layout.cage import check_cage
 from layoutopt.surface.mesh import TriMesh
 
 #: Relative patch-count error at which :func:`quadriflow_cage` stops correcting the request.
