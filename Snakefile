@@ -28,15 +28,14 @@ def mesh_args(wildcards):
     return " ".join(args)
 
 
-def optimize_args(wildcards):
-    opt = SHAPES[wildcards.shape].get("optimize", {})
-    def get(key, default):
-        return opt.get(key, config.get(key, default))
+# Optimizer options: only the keys a config sets are passed on (global ones under `optimize:`,
+# per-shape ones under the shape's `optimize:`); everything else keeps layoutopt's defaults.
+OPTIMIZE_KEYS = ("iterations", "w_align", "sample_spacing")
 
-    return (
-        f"--iterations {get('iterations', 200)} --w-align {get('w_align', 0.1)} "
-        f"--sample-spacing {get('sample_spacing', 0.03)}"
-    )
+
+def optimize_args(wildcards):
+    opt = {**config.get("optimize", {}), **SHAPES[wildcards.shape].get("optimize", {})}
+    return " ".join(f"--{k.replace('_', '-')} {opt[k]}" for k in OPTIMIZE_KEYS if k in opt)
 
 
 rule all:
@@ -91,8 +90,8 @@ rule check:
     resources:
         mem_mb=2000,
     shell:
-        "layoutopt check --mesh {input.mesh} --layout {input.layout} --json > {output}.tmp 2> {log}"
-        " && mv {output}.tmp {output}"
+        "layoutopt check --mesh {input.mesh} --layout {input.layout} --threads {threads}"
+        " --json > {output}.tmp 2> {log} && mv {output}.tmp {output}"
 
 
 rule render_initial:
@@ -107,7 +106,8 @@ rule render_initial:
     resources:
         mem_mb=2000,
     shell:
-        "layoutopt render --mesh {input.mesh} --layout {input.layout} --out {output} 2> {log}"
+        "layoutopt render --mesh {input.mesh} --layout {input.layout} --out {output}"
+        " --threads {threads} 2> {log}"
 
 
 rule optimize:
@@ -134,7 +134,7 @@ rule optimize:
         mem_mb=4000,
     shell:
         "layoutopt optimize --mesh {input.mesh} --layout {input.layout} --out {params.folder}"
-        " {params.args} --quiet 2> {log}"
+        " {params.args} --threads {threads} --quiet 2> {log}"
 
 
 rule summary:

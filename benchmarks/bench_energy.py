@@ -15,7 +15,7 @@ compiles or loads the numba kernels):
 (d) ``gradient``: backpropagation to the node displacements;
 (e) ``factorize``: one SuperLU factorization of the same block-diagonal interior Laplacian
     (:meth:`SparsePattern.factorize` on the values the energy builds), the natural floor of an
-    evaluation (DESIGN section 9); the forward and adjoint solves with that factor are shown too.
+    evaluation (the natural floor of an iteration); the forward and adjoint solves with that factor are shown too.
 
 ``Objective.evaluate`` end to end (overlay + energy + gradient, its own timers) is measured as a
 cross-check. The target is overlay + energy + gradient under 0.2 s.

@@ -29,6 +29,7 @@ torch's default).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -44,7 +45,7 @@ CASES = {
 }
 
 
-def measure(emb, iterations: int, warmup: int) -> dict:
+def measure(emb, iterations: int, warmup: int, config: OptimizerConfig) -> dict:
     """Run the optimizer on ``emb`` and summarize the measured iterations.
 
     Parameters
@@ -55,6 +56,8 @@ def measure(emb, iterations: int, warmup: int) -> dict:
         Measured iterations.
     warmup : int
         Iterations run first and left out of the figures.
+    config : OptimizerConfig
+        Its ``iterations`` is replaced by ``warmup + iterations``.
 
     Returns
     -------
@@ -64,7 +67,7 @@ def measure(emb, iterations: int, warmup: int) -> dict:
         at the start and the end, and the records.
     """
     t0 = time.perf_counter()
-    opt = Optimizer(emb, OptimizerConfig(iterations=warmup + iterations))
+    opt = Optimizer(emb, dataclasses.replace(config, iterations=warmup + iterations))
     init_s = time.perf_counter() - t0
     e_start = opt.current.energy
     opt.run(until_converged=False)
@@ -90,6 +93,9 @@ def main() -> None:
     ap.add_argument(
         "--threads", type=int, default=1, help="torch threads (0: keep torch's default)"
     )
+    ap.add_argument(
+        "--w-align", type=float, default=None, help="alignment weight (default: the library's)"
+    )
     ap.add_argument("--out", type=Path, default=common.RESULTS / "bench_optimize.json")
     args = ap.parse_args()
     threads = common.set_threads(args.threads or None)
@@ -98,6 +104,11 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"unknown case(s) {unknown}; choose from {list(CASES)}")
 
+    config = OptimizerConfig()
+    if args.w_align is not None:
+        config = dataclasses.replace(
+            config, weights=dataclasses.replace(config.weights, w_align=args.w_align)
+        )
     results = {}
     for name in names:
         faces, patches, target, ref_name = CASES[name]
@@ -109,7 +120,7 @@ def main() -> None:
             f"running {args.warmup} + {args.iterations} iterations ...",
             flush=True,
         )
-        r = measure(case.embedding, args.iterations, args.warmup)
+        r = measure(case.embedding, args.iterations, args.warmup, config)
         ref = common.REFERENCE[ref_name]
         r.update(
             size=size,

@@ -2,10 +2,10 @@
 # Each shape: a mesh source (builtin:<name> or a file path), the remeshing target, and how the
 # initial layout is made. Outputs go to <results>/<shape>/.
 results: results
-# optimizer defaults (per-shape `optimize:` entries override them)
-iterations: 150
-w_align: 0.1
-sample_spacing: 0.03
+# Optimizer options for every shape (iterations, w_align, sample_spacing; a shape's own
+# `optimize:` entry overrides them). Unset keys keep layoutopt's defaults; 150 iterations keep
+# the default run to about a minute on 2 cores.
+optimize: {iterations: 150}
 
 shapes:
   bunny:

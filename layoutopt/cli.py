@@ -6,6 +6,9 @@ prints one line on stderr naming the problem and exits with status 2; no traceba
 
 Options that tune the method default to ``None`` here and are passed on only when given, so the
 defaults live in one place (:class:`~layoutopt.optimize.optimizer.OptimizerConfig`).
+
+The commands import the library when they run, not when the parser is built: torch and numba
+take a second or two to load, which ``--help`` and argument errors should not pay.
 """
 
 from __future__ import annotations

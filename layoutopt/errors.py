@@ -15,3 +15,8 @@ class LayoutError(LayoutoptError):
 
 class EmbeddingError(LayoutoptError):
     """The embedding of a layout in a surface is invalid."""
+
+
+class SingularMatrixError(EmbeddingError):
+    """A patch system cannot be factored (an exactly singular matrix): the embedding's geometry
+    is degenerate."""

@@ -13,6 +13,7 @@ from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.surface.mesh import load_mesh
+from pipeline import run_script
 
 
 def make_cage(mesh_path: str, method: str, patches: int, k: int, perturb: float, seed: int):
@@ -40,13 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True)
     a = p.parse_args(argv)
-    try:
-        Vc, polys = make_cage(a.mesh, a.method, a.patches, a.k, a.perturb, a.seed)
-        save_cage(a.out, Vc, polys)
-    except LayoutoptError as exc:
-        print(f"init_layout: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return run_script(
+        "init_layout",
+        lambda: save_cage(a.out, *make_cage(a.mesh, a.method, a.patches, a.k, a.perturb, a.seed)),
+    )
 
 
 if __name__ == "__main__":

@@ -9,11 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from layoutopt.errors import LayoutoptError
 from layoutopt.io import write_mesh
 from layoutopt.surface import shapes
 from layoutopt.surface.mesh import TriMesh, load_mesh
 from layoutopt.surface.remesh import isotropic_remesh
+from pipeline import run_script
 
 
 def prepare(source: str, faces: int | None, noise: float, seed: int):
@@ -37,14 +37,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True)
     a = p.parse_args(argv)
-    try:
+
+    def body() -> None:
         V, F = prepare(a.source, a.faces, a.noise, a.seed)
         TriMesh(V, F, name=a.source)  # validate before writing
         write_mesh(a.out, V, F)
-    except LayoutoptError as exc:
-        print(f"prepare_mesh: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+
+    return run_script("prepare_mesh", body)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from layoutopt.io import atomic_write_json
 from layoutopt.optimize.history import summarize_history
+from pipeline import run_script
 
 
 def summarize(results: Path, shapes: list[str]) -> dict:
@@ -44,8 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--shapes", nargs="+", required=True)
     p.add_argument("--out", required=True)
     a = p.parse_args(argv)
-    rows = summarize(a.results, a.shapes)
-    atomic_write_json(a.out, rows)
+    rows = {}
+
+    def body() -> None:
+        rows.update(summarize(a.results, a.shapes))
+        atomic_write_json(a.out, rows)
+
+    if run_script("summarize", body):
+        return 2
     print(
         f"{'shape':<12}{'faces':>7}{'patches':>8}{'dist before':>13}{'dist after':>12}{'iters':>6}{'s/iter':>8}"
     )

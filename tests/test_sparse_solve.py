@@ -5,7 +5,8 @@ import pytest
 import scipy.sparse as sp
 import torch
 
-from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
+from layoutopt.energy.sparse_solve import SparsePattern, sparse_solve
+from layoutopt.errors import SingularMatrixError
 
 
 def grid_laplacian_pattern(k: int) -> tuple[np.ndarray, np.ndarray, int]:

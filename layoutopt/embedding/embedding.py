@@ -222,16 +222,8 @@ def embed_cage(
     surface points, orientation fixed); each segment's sleeve follows the projection of the
     cage's straight edge (:func:`~layoutopt.embedding.geodesic.sleeve_from_polyline`).
 
-    Parameters
-    ----------
-    mesh : TriMesh
-    Vc : (k, 3) array
-        Cage vertices, in the mesh's *original* coordinates when ``transform`` is true (published
-        layouts come that way) or in its current coordinates otherwise.
-    polys : list of list of int
-        Cage faces (patches).
-    transform : bool
-        Apply ``mesh.transform`` (the normalization) to the cage first.
+    Parameters are those of :func:`~layoutopt.layout.cage.project_cage`: a published cage comes in
+    the mesh file's coordinates (``transform=True`` applies the mesh's normalization to it).
 
     Examples
     --------

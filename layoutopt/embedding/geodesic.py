@@ -1,7 +1,7 @@
 """Piecewise-geodesic segments in a fixed homotopy class: sleeves, funnel and flip-out.
 
 A segment between two surface points ``a`` and ``b`` is represented by its *sleeve*, the ordered
-faces it passes through (DESIGN section 4; paper Sections 3.2 and 4.1). The sleeve *is* the
+faces it passes through (paper Sections 3.2 and 4.1; ``docs/architecture.md``). The sleeve *is* the
 homotopy class: the engine never replaces it by a global shortest path, it only shortens the path
 inside it.
 
@@ -609,7 +609,8 @@ def update_sleeve(
 
     The new sleeve is ``reversed(walk_a)`` joined to ``sleeve`` joined to ``walk_b``, with
     back-and-forth detours cancelled; pass it to :func:`shortest_path` with the new points to
-    shorten it. Nothing is recomputed by a global shortest path (DESIGN section 4).
+    shorten it. Nothing is recomputed by a global shortest path, which could jump to another homotopy class
+    around a handle.
 
     Parameters
     ----------

@@ -9,8 +9,8 @@ from layoutopt.energy.distortion import distortion_energy
 from layoutopt.energy.hencky import hencky, hencky_energy
 from layoutopt.energy.objective import Evaluation, Objective, ObjectiveWeights
 from layoutopt.energy.patches import HarmonicMap, PatchSystem
-from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
-from layoutopt.errors import EmbeddingError
+from layoutopt.energy.sparse_solve import SparsePattern, sparse_solve
+from layoutopt.errors import EmbeddingError, SingularMatrixError
 
 
 def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.ndarray | None]:

@@ -1,6 +1,6 @@
 """The objective of the optimization and its gradient w.r.t. every node's tangent displacement.
 
-The chain (paper Sections 4-5, DESIGN section 6): node tangent displacements ``d`` (N, 2) in each
+The chain (paper Sections 4-5; ``docs/architecture.md``): node tangent displacements ``d`` (N, 2) in each
 node's face frame -> barycentrics -> node positions and crossing parameters ``t`` (line-line
 intersections in the unfolded sleeves, see ``docs/contracts.md``) -> overlay vertex positions ->
 energy terms. The combinatorics (sleeves, overlay) are fixed at ``d = 0``; the gradient is the

@@ -65,8 +65,8 @@ import torch
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from layoutopt.energy.sparse_solve import SingularMatrixError, SparsePattern, sparse_solve
-from layoutopt.errors import EmbeddingError
+from layoutopt.energy.sparse_solve import SparsePattern, sparse_solve
+from layoutopt.errors import EmbeddingError, SingularMatrixError
 
 #: A face is degenerate when twice its area is at most this times its squared longest edge.
 DEGENERATE_TOL = 1e-12

@@ -1,4 +1,4 @@
-"""Differentiable sparse linear solve for torch on the CPU (DESIGN.md, Section 6).
+"""Differentiable sparse linear solve for torch on the CPU (the harmonic maps of paper Section 5.1).
 
 torch has no sparse factorization on the CPU, so :func:`sparse_solve` wraps scipy's SuperLU in a
 :class:`torch.autograd.Function`. The matrix is given by its nonzero values on a fixed sparsity
@@ -24,7 +24,7 @@ import scipy.sparse.linalg as sla
 import torch
 from torch.autograd.function import once_differentiable
 
-from layoutopt.errors import LayoutoptError
+from layoutopt.errors import SingularMatrixError
 
 
 class SparsePattern:
@@ -78,10 +78,6 @@ class SparsePattern:
             return sla.splu(self.to_scipy(values), permc_spec="MMD_AT_PLUS_A")
         except RuntimeError as exc:  # SuperLU reports "Factor is exactly singular"
             raise SingularMatrixError(f"sparse {self.n} x {self.n} system: {exc}") from None
-
-
-class SingularMatrixError(LayoutoptError):
-    """The sparse system cannot be factored (exactly singular matrix)."""
 
 
 class _SparseSolve(torch.autograd.Function):

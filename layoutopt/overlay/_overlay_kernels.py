@@ -145,6 +145,18 @@ def _side_ear(k, poly_v, prv, nxt, varc, gid, nbase_node, arc_ends):
 
 
 @njit(cache=True)
+def _put_tri(out_tri, out_eid, r, gid, poly_v, a, b, c, leid, eid_ca):
+    """Write the ear ``a - b - c`` of a polygon as output triangle ``r``: global vertex ids and
+    the overlay edge ids of its sides ``a b``, ``b c`` and ``c a`` (``eid_ca``)."""
+    out_tri[r, 0] = gid[poly_v[a]]
+    out_tri[r, 1] = gid[poly_v[b]]
+    out_tri[r, 2] = gid[poly_v[c]]
+    out_eid[r, 0] = leid[a]
+    out_eid[r, 1] = leid[b]
+    out_eid[r, 2] = eid_ca
+
+
+@njit(cache=True)
 def _ear_clip(
     m, poly_v, poly_e, x, y, mask, varc, gid, nbase_node, arc_ends, nxt, prv, leid, obase, cap,
     written, dbase, out_tri, out_eid,
@@ -236,13 +248,7 @@ def _ear_clip(
         a = prv[best]
         c = nxt[best]
         if written < cap:
-            r = obase + written
-            out_tri[r, 0] = gid[poly_v[a]]
-            out_tri[r, 1] = gid[poly_v[best]]
-            out_tri[r, 2] = gid[poly_v[c]]
-            out_eid[r, 0] = leid[a]
-            out_eid[r, 1] = leid[best]
-            out_eid[r, 2] = dbase
+            _put_tri(out_tri, out_eid, obase + written, gid, poly_v, a, best, c, leid, dbase)
         written += 1
         leid[a] = dbase
         dbase += 1
@@ -255,13 +261,7 @@ def _ear_clip(
     if _side_tri(poly_v[a], poly_v[start], poly_v[c], varc, gid, nbase_node, arc_ends):
         forced += 1
     if written < cap:
-        r = obase + written
-        out_tri[r, 0] = gid[poly_v[a]]
-        out_tri[r, 1] = gid[poly_v[start]]
-        out_tri[r, 2] = gid[poly_v[c]]
-        out_eid[r, 0] = leid[a]
-        out_eid[r, 1] = leid[start]
-        out_eid[r, 2] = leid[c]
+        _put_tri(out_tri, out_eid, obase + written, gid, poly_v, a, start, c, leid, leid[c])
     written += 1
     return written, dbase, forced
 

@@ -11,6 +11,8 @@ import os
 import numpy as np
 
 from layoutopt.errors import MeshError
+from layoutopt.surface.mesh import TriMesh, load_mesh
+from layoutopt.surface.remesh import isotropic_remesh
 
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -177,8 +179,6 @@ def genus2(
     """
     import igl
 
-    from layoutopt.surface.remesh import isotropic_remesh
-
     R, r, d = major_radius, minor_radius, separation
     if not r < d < R + r or not 0 < r < R:
         raise MeshError(
@@ -231,8 +231,6 @@ def noisy(
     F : (m, 3) int64
         The faces, unchanged.
     """
-    from layoutopt.surface.mesh import TriMesh
-
     mesh = TriMesh(V, F, name="noisy input")
     N = np.zeros_like(mesh.V)
     # Area-weighted vertex normals: the unnormalized face normal has length 2 * area.
@@ -293,8 +291,6 @@ def builtin(
     MeshError
         Unknown name.
     """
-    from layoutopt.surface.remesh import isotropic_remesh
-
     base = name.removeprefix("noisy_")
     if base not in _BASE_SHAPES:
         raise MeshError(
@@ -309,8 +305,6 @@ def builtin(
     elif base == "genus2":
         V, F = genus2(target_faces=faces or 6000)
     else:
-        from layoutopt.surface.mesh import load_mesh
-
         mesh = load_mesh(bundled_bunny_path(), normalize=False)
         V, F = mesh.V, mesh.F
     if faces is not None and base != "genus2":
