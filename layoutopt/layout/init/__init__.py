@@ -1,10 +1,18 @@
-"""Layout initialization: procedural cages and QuadriFlow coarse quad cages.
+"""Layout initialization: procedural cages, QuadriFlow coarse quad cages, and layouts read from
+an existing quad mesh (its base complex; its motorcycle graph as data).
 
 Every initializer returns a polygon cage ``(Vc (k, 3) float64, polys: list[list[int]])`` in the
-coordinates of the mesh it was given (see :mod:`layoutopt.layout.init.procedural` for the format);
+coordinates of the mesh it was given (see :mod:`layoutopt.layout.init.procedural` for the format;
+:func:`layout_from_quad_mesh` returns it inside a :class:`QuadLayout` with each patch's grid);
 :mod:`layoutopt.layout` turns a cage into a layout and an initial embedding.
 """
 
+from layoutopt.layout.init.from_quads import (
+    MotorcycleGraph,
+    QuadLayout,
+    layout_from_quad_mesh,
+    motorcycle_graph,
+)
 from layoutopt.layout.init.procedural import (
     cage_arcs,
     cage_deviation,
@@ -16,10 +24,14 @@ from layoutopt.layout.init.procedural import (
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 
 __all__ = [
+    "MotorcycleGraph",
+    "QuadLayout",
     "cage_arcs",
     "cage_deviation",
     "check_cage",
     "cube_cage",
+    "layout_from_quad_mesh",
+    "motorcycle_graph",
     "perturb_cage",
     "quadriflow_cage",
     "torus_grid_cage",
