@@ -318,6 +318,23 @@ def test_error_cell_not_a_rectangle_gives_counts(monkeypatch):
     )
 
 
+def test_error_motorcycle_cell_not_a_rectangle(monkeypatch):
+    # Replace the trails by one straight belt around a cube: two cells without corners.
+    from layoutopt.layout.init import from_quads
+
+    V, Q = cube_quads(2)
+    qm = QuadMesh(V, Q)
+    on_belt = (qm.V[qm.he_vertex][:, 2] == 1) & (qm.V[qm.he_tip][:, 2] == 1)  # the z = 1 loop
+    assert on_belt.sum() == 2 * 8
+    monkeypatch.setattr(from_quads, "_trace", lambda qm, starts, stop_on_trail: (on_belt, 8))
+    with pytest.raises(LayoutError) as e:
+        motorcycle_graph(V, Q)
+    assert one_line(e) == (
+        "quad mesh: motorcycle graph: cell 0 has 0 corners, a rectangle has 4 (2 cells for 8 "
+        "irregular vertices)"
+    )
+
+
 def test_error_helical_torus():
     V, Q = helical_torus_quads(5, 4)
     assert QuadMesh(V, Q).genus == 1

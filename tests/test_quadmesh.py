@@ -161,6 +161,13 @@ def test_error_out_of_range_and_nonfinite():
     one_line_error(V2, Q, "vertex 3 is not finite")
 
 
+def test_error_vertex_shape_and_index_type():
+    V, Q = cube_quads(1)
+    one_line_error(V[:, :2], Q, r"vertex array has shape \(8, 2\), expected \(n, 3\)")
+    one_line_error(V, Q + 0.5, "quad vertex indices must be integers, got float64 values")
+    assert QuadMesh(V, Q.astype(float)).num_quads == 6  # integral floats are fine
+
+
 def test_error_degenerate_quad():
     V, Q = cube_quads(1)
     Q2 = Q.copy()

@@ -83,10 +83,12 @@ class QuadMesh:
             ]
             found = ", ".join(f"{k} {what}" for k, what in kinds if k)
             self._fail(f"not a pure quad mesh: {found} among {len(sides)} faces")
-        try:
-            return np.ascontiguousarray(np.asarray(Q).reshape(-1, 4), dtype=np.int64)
-        except (TypeError, ValueError):
-            self._fail("quad vertex indices must be integers")
+        A = np.asarray(Q).reshape(-1, 4)
+        if A.dtype.kind not in "iu" and not (
+            A.dtype.kind == "f" and np.isfinite(A).all() and (A == np.round(A)).all()
+        ):
+            self._fail(f"quad vertex indices must be integers, got {A.dtype} values")
+        return np.ascontiguousarray(A, dtype=np.int64)
 
     def _validate(self) -> None:
         V, Q = self.V, self.Q

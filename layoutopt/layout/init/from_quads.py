@@ -9,7 +9,8 @@ quads. Two ways of stopping the separatrices give two partitions:
   until it reaches an irregular vertex or an edge that is already traced (the same line traced
   from its other end). Corners are the irregular vertices and the crossings (valence 4); every
   cell is an ``n x m`` grid with its four corners at layout corners, so the cells are the quad
-  patches of a layout (paper Section 7.5 reads a quad mesh back the same way). On fine meshes
+  patches of a layout (the paper's initial layouts are "derived from a given quad mesh",
+  Section 7, and its quad extraction sizes each dual loop, Section 7.5). On fine meshes
   whose irregular vertices are not aligned the separatrices wrap around the surface and nearly
   every quad becomes its own patch; such a *degenerate* base complex is refused with its counts.
 * **Motorcycle graph** (:func:`motorcycle_graph`). All separatrices advance one edge per round
@@ -454,8 +455,9 @@ def _torus_seeds(qm: QuadMesh) -> np.ndarray:
         hits = int(np.flatnonzero(on_other[qm.he_tip[along]])[0]) + 1  # edges to the crossing
         if hits < 2:
             raise LayoutError(
-                f"{qm.name}: torus grid without irregular vertices is too thin to cut into "
-                f"rectangles (its straight loops cross again after {hits} edge)"
+                f"{qm.name}: quad torus without irregular vertices cannot be cut into "
+                f"rectangles: its straight loops through vertex 0 cross again after {hits} edge "
+                f"(a helical grid)"
             )
         seeds.append(int(qm.he_next[along[hits // 2 - 1]]))
     return np.array(seeds, dtype=np.int64)
