@@ -75,7 +75,7 @@ rule layout:
     resources:
         mem_mb=2000,
     shell:
-        "python -m pipeline.init_layout --mesh {input} {params.args} --out {output} 2> {log}"
+        "layoutopt layout --mesh {input} {params.args} --out {output} --threads {threads} 2> {log}"
 
 
 rule check:

@@ -10,7 +10,7 @@ from layoutopt.io import write_mesh
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
 from layoutopt.surface import shapes
-from pipeline import init_layout, prepare_mesh
+from pipeline import prepare_mesh
 
 
 @pytest.fixture(scope="module")
@@ -174,8 +174,18 @@ def test_pipeline_scripts(tmp_path):
     )
     cage = tmp_path / "c.obj"
     assert (
-        init_layout.main(
-            ["--mesh", str(mesh), "--method", "torus_grid", "--k", "6", "--out", str(cage)]
+        main(
+            [
+                "layout",
+                "--mesh",
+                str(mesh),
+                "--method",
+                "torus_grid",
+                "--k",
+                "6",
+                "--out",
+                str(cage),
+            ]
         )
         == 0
     )

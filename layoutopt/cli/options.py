@@ -1,0 +1,69 @@
+"""Option types and option groups shared by the commands."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+
+
+def number(kind: type, low: float | None = None, strict: bool = False, high: float | None = None):
+    """An argparse type: a finite ``kind`` number, ``> low`` (``strict``) or ``>= low``, ``<= high``."""
+
+    def parse(text: str):
+        try:
+            x = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a {kind.__name__}: {text!r}") from None
+        if not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+        if low is not None and (x <= low if strict else x < low):
+            raise argparse.ArgumentTypeError(f"must be {'>' if strict else '>='} {low}, got {text}")
+        if high is not None and x > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high}, got {text}")
+        return x
+
+    return parse
+
+
+def add_threads(p: argparse.ArgumentParser) -> None:
+    """``--threads``, which every command has (:func:`layoutopt.threads.set_threads`)."""
+    p.add_argument(
+        "--threads",
+        type=number(int, 1),
+        default=1,
+        help="threads for torch, numba and BLAS (default 1; results depend on it)",
+    )
+
+
+def add_mesh_layout(p: argparse.ArgumentParser) -> None:
+    """``--mesh`` and ``--layout`` (and ``--threads``)."""
+    p.add_argument("--mesh", required=True, help="triangle mesh (OBJ, OFF, PLY)")
+    p.add_argument("--layout", required=True, help="polygon-cage OBJ or embedding JSON")
+    add_threads(p)
+
+
+def config_from(args: argparse.Namespace):
+    """:class:`OptimizerConfig` with the options the user gave, the defaults elsewhere."""
+    from layoutopt.optimize.optimizer import OptimizerConfig
+
+    cfg = OptimizerConfig()
+    given = {
+        k: getattr(args, k)
+        for k in ("iterations", "sample_spacing")
+        if getattr(args, k, None) is not None
+    }
+    weights = cfg.weights
+    if getattr(args, "w_align", None) is not None:
+        weights = dataclasses.replace(weights, w_align=args.w_align)
+    return dataclasses.replace(cfg, weights=weights, **given)
+
+
+def load_inputs(args: argparse.Namespace):
+    """The mesh of ``--mesh`` and the layout and embedding of ``--layout``."""
+    from layoutopt.embedding.embedding import load_layout
+    from layoutopt.surface.mesh import load_mesh
+
+    mesh = load_mesh(args.mesh)
+    layout, emb = load_layout(args.layout, mesh)
+    return mesh, layout, emb
