@@ -48,6 +48,9 @@ def set_threads(n: int) -> dict[str, int]:
     from threadpoolctl import threadpool_info, threadpool_limits
 
     torch.set_num_threads(n)
+    # The kernels are serial; numba's pool only needs a layer that is always there (its default
+    # search probes TBB first and warns about an old one). Without effect once the pool runs.
+    numba.config.THREADING_LAYER = "workqueue"
     numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
     _limits = threadpool_limits(limits=n)
     blas = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from layoutopt.errors import LayoutError
-from layoutopt.layout.cage import cage_arcs
+from layoutopt.layout.cage import cage_arcs, compact_cage
 from layoutopt.surface.shapes import cube_grid
 
 
@@ -46,7 +46,7 @@ def cube_cage(
         for i in range(k):
             for j in range(k):
                 polys.append(_cell_boundary(ids[side], i * step, j * step, step))
-    Vc, polys = _compact(2.0 * L / n - 1.0, polys)
+    Vc, polys = compact_cage(2.0 * L / n - 1.0, polys)
     if fit_to is not None:
         P = np.asarray(fit_to, dtype=np.float64)
         lo, hi = P.min(axis=0), P.max(axis=0)
@@ -98,7 +98,7 @@ def torus_grid_cage(
     )
     rho = major_radius + minor_radius * np.cos(W)
     P = np.stack([rho * np.cos(U), rho * np.sin(U), minor_radius * np.sin(W)], -1).reshape(-1, 3)
-    return _compact(P, polys)
+    return compact_cage(P, polys)
 
 
 def perturb_cage(
@@ -155,10 +155,3 @@ def _cell_boundary(ids: np.ndarray, u0: int, v0: int, step: int) -> list[int]:
         *ids[u0 + step - r, v0 + step].tolist(),
         *ids[u0, v0 + step - r].tolist(),
     ]
-
-
-def _compact(P: np.ndarray, polys: list[list[int]]) -> tuple[np.ndarray, list[list[int]]]:
-    """Keep only the points the polygons use, renumbered in order of first use."""
-    order = list(dict.fromkeys(v for p in polys for v in p))
-    remap = {v: i for i, v in enumerate(order)}
-    return np.asarray(P, dtype=np.float64)[order], [[remap[v] for v in p] for p in polys]
