@@ -61,6 +61,11 @@ class Objective:
     weights : ObjectiveWeights
     field : Rosy4Field, optional
         Direction field for the alignment term; computed from curvature when ``w_align > 0``.
+
+    Examples
+    --------
+    >>> ev = Objective(emb.mesh).evaluate(emb)
+    >>> ev.valid, ev.energy, ev.terms, ev.grad.shape  # grad: (num_nodes, 2) in face frames
     """
 
     def __init__(self, mesh: TriMesh, weights: ObjectiveWeights | None = None, field=None):

@@ -198,6 +198,12 @@ class PatchSystem:
         energy; only with ``corner_mask``.
     energy_faces : (nf - k,) int64 array
         The other faces, the ones per-face energies are summed over.
+
+    Examples
+    --------
+    >>> system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices)
+    >>> hm = system.harmonic_map(X)  # X: (nv, 3) float64 tensor of overlay positions
+    >>> hm.uv.shape, hm.W, hm.H
     """
 
     def __init__(

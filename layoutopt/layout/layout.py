@@ -30,6 +30,11 @@ class Layout:
     ------
     LayoutError
         When the polygons do not form a connected, oriented, closed 2-manifold cell complex.
+
+    Examples
+    --------
+    >>> layout = Layout(8, polygons)  # a cube layout: 8 corners, 6 quad patches
+    >>> layout.num_arcs, layout.genus, layout.rotation[0]
     """
 
     def __init__(self, num_nodes: int, polygons: list[list[int]]):

@@ -298,6 +298,11 @@ def rosy4_field(
     ------
     MeshError
         ``guide`` of the wrong shape, or a negative or non-finite weight.
+
+    Examples
+    --------
+    >>> field = rosy4_field(mesh)
+    >>> vertices, indices = field.singularities()  # indices sum to the Euler characteristic
     """
     if not (np.isfinite(w_curvature) and w_curvature >= 0):
         raise MeshError(f"{mesh.name}: w_curvature must be finite and >= 0, got {w_curvature}")

@@ -33,6 +33,11 @@ class SurfacePoints:
         Face of each point.
     bary : (k, 3) float64
         Barycentric coordinates with respect to ``F[face]``; rows sum to one.
+
+    Examples
+    --------
+    >>> pts = SurfacePoints([0, 5], [[1 / 3, 1 / 3, 1 / 3], [0.2, 0.3, 0.5]])
+    >>> pts.positions(mesh)  # (2, 3)
     """
 
     face: np.ndarray
@@ -115,6 +120,10 @@ def locate(
         The closest points, strictly inside their faces.
     distance : (k,) array
         Distance from each query to its closest point.
+
+    Examples
+    --------
+    >>> points, distance = locate(mesh, np.array([[0.0, 0.0, 1.0]]))
     """
     import igl
 

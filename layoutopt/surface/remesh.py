@@ -97,6 +97,10 @@ def isotropic_remesh(
     MeshError
         Neither or both targets given, a non-positive target, or the remeshed surface has a
         different number of components, genus or boundary loops than the input.
+
+    Examples
+    --------
+    >>> V2, F2 = isotropic_remesh(V, F, target_faces=6000)
     """
     if (target_length is None) == (target_faces is None):
         raise MeshError(f"{name}: give exactly one of target_length and target_faces")

@@ -33,6 +33,10 @@ def cube_cage(
     polys : list of list of int
         ``6 k^2`` patches, each ``4 (samples_per_arc + 1)`` vertices long, counter-clockwise seen
         from outside.
+
+    Examples
+    --------
+    >>> Vc, polys = cube_cage(k=3, fit_to=mesh.V)  # 54 patches
     """
     if k < 1 or samples_per_arc < 0:
         raise LayoutError(

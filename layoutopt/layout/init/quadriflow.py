@@ -69,6 +69,11 @@ def quadriflow_cage(
     LayoutError
         No run produced a closed, manifold, pure-quad cage with the surface's genus and no
         valence-2 vertex; the message gives the last reason.
+
+    Examples
+    --------
+    >>> Vc, polys = quadriflow_cage(mesh.V, mesh.F, 150)
+    >>> layout, emb = embed_cage(mesh, Vc, polys, transform=False)
     """
     from pyQuadriFlow import pyQuadriFlow
 
