@@ -1,22 +1,41 @@
-# layoutopt pipeline. Every rule reads and writes only files and declares its threads and memory,
-# so the same Snakefile scales out through Snakemake's executors (SLURM, Kubernetes, ...).
+# layoutopt pipeline. Every rule reads and writes only its declared files and declares its threads
+# and resources, so the same Snakefile scales out through Snakemake's executors (SLURM, ...).
 #
-#   snakemake --cores 2                       # default config: built-in shapes
-#   snakemake --cores 2 --configfile my.yaml  # your meshes
+#   snakemake --cores 2                       # config/default.yaml: built-in shapes
+#   snakemake --cores 2 --configfile my.yaml  # your meshes (replaces the default config)
+#   snakemake --report results/report.html    # the HTML report of the last run
 
-configfile: "config/default.yaml"
+import sys
 
-OUT = config.get("results", "results")
-SHAPES = config["shapes"]
+from snakemake.utils import validate
+
+from pipeline.config import ConfigError, check_config, usable_shapes
 
 
-def layout_args(wildcards):
-    lay = SHAPES[wildcards.shape].get("layout", {})
-    args = [f"--method {lay.get('method', 'quadriflow')}"]
-    for key in ("patches", "k", "perturb", "seed"):
-        if key in lay:
-            args.append(f"--{key} {lay[key]}")
-    return " ".join(args)
+if not workflow.config_settings.configfiles:
+    configfile: "config/default.yaml"
+
+
+try:
+    check_config(config, "config/schema.yaml")
+    validate(config, "config/schema.yaml")  # fills in the schema's defaults
+    SHAPES, skipped = usable_shapes(config, config["skip_missing"])
+except ConfigError as exc:
+    print(f"config: {exc}", file=sys.stderr)
+    sys.exit(1)
+for line in skipped:
+    print(line, file=sys.stderr)
+
+OUT = config["results"]
+
+# Optimizer options: only the keys a config sets are passed on (global ones under `optimize:`,
+# per-shape ones under the shape's `optimize:`); everything else keeps layoutopt's defaults.
+OPTIMIZE_KEYS = ("iterations", "w_align", "sample_spacing")
+
+
+def source_input(wildcards):
+    src = SHAPES[wildcards.shape]["source"]
+    return [] if src.startswith("builtin:") else [src]
 
 
 def mesh_args(wildcards):
@@ -28,9 +47,20 @@ def mesh_args(wildcards):
     return " ".join(args)
 
 
-# Optimizer options: only the keys a config sets are passed on (global ones under `optimize:`,
-# per-shape ones under the shape's `optimize:`); everything else keeps layoutopt's defaults.
-OPTIMIZE_KEYS = ("iterations", "w_align", "sample_spacing")
+def layout_input(wildcards):
+    lay = SHAPES[wildcards.shape].get("layout", {})
+    return [lay["path"]] if lay.get("method") == "file" else []
+
+
+def layout_args(wildcards):
+    lay = SHAPES[wildcards.shape].get("layout", {"method": "quadriflow"})
+    if lay["method"] == "file":
+        return ""
+    args = [f"--method {lay['method']}"]
+    for key in ("patches", "k", "perturb", "seed"):
+        if key in lay:
+            args.append(f"--{key} {lay[key]}")
+    return " ".join(args)
 
 
 def optimize_args(wildcards):
@@ -45,6 +75,8 @@ rule all:
 
 
 rule mesh:
+    input:
+        source_input,
     output:
         f"{OUT}/{{shape}}/mesh.obj",
     params:
@@ -54,15 +86,19 @@ rule mesh:
     benchmark:
         f"{OUT}/{{shape}}/benchmarks/mesh.tsv"
     threads: 1
+    conda:
+        "envs/layoutopt.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     shell:
         "python -m pipeline.prepare_mesh {params.args} --out {output} 2> {log}"
 
 
 rule layout:
     input:
-        f"{OUT}/{{shape}}/mesh.obj",
+        mesh=f"{OUT}/{{shape}}/mesh.obj",
+        cage=layout_input,
     output:
         f"{OUT}/{{shape}}/layout_initial.obj",
     params:
@@ -72,10 +108,15 @@ rule layout:
     benchmark:
         f"{OUT}/{{shape}}/benchmarks/layout.tsv"
     threads: 1
+    conda:
+        "envs/layoutopt.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     shell:
-        "layoutopt layout --mesh {input} {params.args} --out {output} --threads {threads} 2> {log}"
+        "if [ -n '{input.cage}' ]; then cp {input.cage} {output}; else"
+        " layoutopt layout --mesh {input.mesh} {params.args} --out {output} --threads {threads};"
+        " fi > {log} 2>&1"
 
 
 rule check:
@@ -87,8 +128,11 @@ rule check:
     log:
         f"{OUT}/{{shape}}/logs/check.log",
     threads: 1
+    conda:
+        "envs/layoutopt.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     shell:
         "layoutopt check --mesh {input.mesh} --layout {input.layout} --threads {threads}"
         " --json > {output}.tmp 2> {log} && mv {output}.tmp {output}"
@@ -103,8 +147,11 @@ rule render_initial:
     log:
         f"{OUT}/{{shape}}/logs/render_initial.log",
     threads: 1
+    conda:
+        "envs/layoutopt.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     shell:
         "layoutopt render --mesh {input.mesh} --layout {input.layout} --out {output}"
         " --threads {threads} 2> {log}"
@@ -130,8 +177,11 @@ rule optimize:
     benchmark:
         f"{OUT}/{{shape}}/benchmarks/optimize.tsv"
     threads: 1
+    conda:
+        "envs/layoutopt.yaml"
     resources:
         mem_mb=4000,
+        runtime=120,
     shell:
         "layoutopt optimize --mesh {input.mesh} --layout {input.layout} --out {params.folder}"
         " {params.args} --threads {threads} --quiet 2> {log}"
@@ -145,8 +195,15 @@ rule summary:
         f"{OUT}/summary.json",
     params:
         shapes=" ".join(SHAPES),
+    log:
+        f"{OUT}/logs/summary.log",
     threads: 1
+    conda:
+        "envs/layoutopt.yaml"
     resources:
         mem_mb=500,
+        runtime=5,
     shell:
-        "python -m pipeline.summarize --results {OUT} --shapes {params.shapes} --out {output}"
+        "python -m pipeline.summarize --shapes {params.shapes} --checks {input.checks}"
+        " --histories {input.histories} --out {output}"
+        " > {log} 2>&1"

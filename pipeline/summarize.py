@@ -13,11 +13,12 @@ from layoutopt.optimize.history import summarize_history
 from pipeline import run_script
 
 
-def summarize(results: Path, shapes: list[str]) -> dict:
+def summarize(shapes: list[str], checks: list[Path], histories: list[Path]) -> dict:
+    """One row per shape from its ``check.json`` and ``history.json`` (lists in shape order)."""
     rows = {}
-    for shape in shapes:
-        check = json.loads((results / shape / "check.json").read_text())
-        history = json.loads((results / shape / "optimized" / "history.json").read_text())
+    for shape, check_path, history_path in zip(shapes, checks, histories, strict=True):
+        check = json.loads(Path(check_path).read_text())
+        history = json.loads(Path(history_path).read_text())
         records = history["records"]
         s = summarize_history(records)
         initial = check["embedding"]
@@ -41,14 +42,15 @@ def summarize(results: Path, shapes: list[str]) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--results", required=True, type=Path)
     p.add_argument("--shapes", nargs="+", required=True)
+    p.add_argument("--checks", nargs="+", required=True, type=Path, help="check.json per shape")
+    p.add_argument("--histories", nargs="+", required=True, type=Path, help="history per shape")
     p.add_argument("--out", required=True)
     a = p.parse_args(argv)
     rows = {}
 
     def body() -> None:
-        rows.update(summarize(a.results, a.shapes))
+        rows.update(summarize(a.shapes, a.checks, a.histories))
         atomic_write_json(a.out, rows)
 
     if run_script("summarize", body):
