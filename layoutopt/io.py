@@ -1,6 +1,7 @@
 """Every file format of the package, and atomic writes.
 
-* Triangle meshes in (OBJ, OFF, PLY through trimesh) and out (OBJ).
+* Triangle meshes in (OBJ by :func:`read_obj_polygons`, OFF, PLY, ... through trimesh; a face
+  with more than three vertices is refused, never split) and out (OBJ).
 * Polygon OBJ files: cages (faces = patches), quad meshes and overlays (``g`` groups for patch
   labels, ``l`` lines for arcs) are all written by :func:`write_obj` and read by
   :func:`read_obj_polygons`, which names the file and line of anything malformed.
@@ -163,13 +164,17 @@ def write_mesh(path: str | Path, V: np.ndarray, F: np.ndarray) -> None:
 
 
 def read_obj_polygons(
-    path: str | Path, error: type[LayoutoptError] = LayoutoptError, what: str = "OBJ"
+    path: str | Path,
+    error: type[LayoutoptError] = LayoutoptError,
+    what: str = "OBJ",
+    max_sides: int | None = None,
 ) -> tuple[np.ndarray, list[list[int]]]:
     """Read the ``v`` and ``f`` elements of an OBJ file (``i/j/k`` and negative indices accepted).
 
     Every malformed line raises ``error`` with ``file:line: reason``: a vertex without three finite
-    coordinates, a face with fewer than three vertices or an index that is 0, not a number or out
-    of range. Other elements (``vn``, ``vt``, ``g``, ``l``, ...) are ignored.
+    coordinates, a face with fewer than three vertices (or more than ``max_sides``) or an index
+    that is 0, not a number or out of range. Other elements (``vn``, ``vt``, ``g``, ``l``, ...) are
+    ignored.
 
     Parameters
     ----------
@@ -178,6 +183,8 @@ def read_obj_polygons(
         The :class:`~layoutopt.errors.LayoutoptError` subclass to raise.
     what : str
         What the file is, for the messages (``"layout"``, ``"quad mesh"``).
+    max_sides : int, optional
+        Most vertices a face may have (3: a triangle mesh).
 
     Returns
     -------
@@ -216,6 +223,11 @@ def read_obj_polygons(
                 raise error(f"{path}:{ln}: face indices are not integers") from None
             if len(idx) < 3:
                 raise error(f"{path}:{ln}: a face needs at least 3 vertices, got {len(idx)}")
+            if max_sides is not None and len(idx) > max_sides:
+                raise error(
+                    f"{path}:{ln}: a face with {len(idx)} vertices; a {what} has at most "
+                    f"{max_sides} (triangulate it first)"
+                )
             if 0 in idx:
                 raise error(f"{path}:{ln}: face index 0 (OBJ indices start at 1)")
             face = [i - 1 if i > 0 else len(verts) + i for i in idx]
@@ -231,16 +243,28 @@ def read_obj_polygons(
 
 
 def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a triangle mesh (OBJ, OFF, PLY, ... through trimesh), vertex order kept.
+    """Read a triangle mesh, vertex order kept: OBJ with :func:`read_obj_polygons`, other
+    formats (OFF, PLY, STL, ...) through trimesh.
+
+    A face with more than three vertices is refused, not triangulated: splitting a quad picks a
+    diagonal the file does not have, so the surface would no longer be the file's.
 
     Raises
     ------
     MeshError
-        Missing or unreadable file, or a file without triangle faces.
+        Missing or unreadable file, a malformed OBJ line (``file:line: reason``), a face that is
+        not a triangle, or a file without faces.
+
+    Examples
+    --------
+    >>> V, F = read_mesh("bunny.obj")
     """
+    path = Path(path)
+    if path.suffix.lower() == ".obj":
+        V, polys = read_obj_polygons(path, MeshError, "triangle mesh", max_sides=3)
+        return V, np.asarray(polys, dtype=np.int64).reshape(-1, 3)
     import trimesh
 
-    path = Path(path)
     if not path.is_file():
         raise MeshError(f"{path}: mesh file not found")
     try:
@@ -249,4 +273,30 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise MeshError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from None
     if not hasattr(tm, "faces") or len(tm.faces) == 0:
         raise MeshError(f"{path}: file holds no triangle faces")
+    declared = _declared_face_count(path)
+    if declared is not None and declared != len(tm.faces):
+        raise MeshError(
+            f"{path}: faces with more than 3 vertices ({declared} faces make {len(tm.faces)} "
+            "triangles); a triangle mesh is needed (triangulate it first)"
+        )
     return np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int64)
+
+
+def _declared_face_count(path: Path) -> int | None:
+    """The face count an OFF or PLY header declares (``None`` for other formats or an
+    unrecognised header); trimesh splits polygons, so more triangles than this means polygons."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    lines = [ln.split(b"#", 1)[0].split() for ln in head.splitlines()]
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".off":
+            tokens = [t for ln in lines for t in ln]
+            return int(tokens[2]) if tokens[0].endswith(b"OFF") else None
+        if suffix == ".ply":
+            for ln in lines:
+                if ln[:2] == [b"element", b"face"]:
+                    return int(ln[2])
+    except (IndexError, ValueError):
+        return None
+    return None

@@ -135,5 +135,5 @@ def test_load_reports_missing_and_unreadable_files(tmp_path):
         load_mesh(junk)
     empty = tmp_path / "empty.obj"
     empty.write_text("# nothing\n")
-    with pytest.raises(MeshError, match="no triangle faces|cannot read"):
+    with pytest.raises(MeshError, match="needs vertices and faces"):
         load_mesh(empty)
