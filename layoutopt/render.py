@@ -3,19 +3,22 @@
 Arcs are drawn as tubes lifted slightly along the surface normal so the surface does not hide
 them; corners as large spheres and arc samples as small ones; patches optionally tinted per face.
 Sizes are relative to the surface's bounding-box diagonal, so pictures look alike at any scale.
-Images are written atomically (temporary file, then rename), as pipeline outputs should be.
+Images are written atomically (temporary file, then rename), as pipeline outputs should be, in
+the format the file name's suffix names (PNG, JPEG, TIFF, BMP or WebP; :func:`image_format`).
 """
 
 from __future__ import annotations
 
 import colorsys
+import io
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from layoutopt.errors import LayoutoptError
+from layoutopt.io import atomic_write_bytes
 from layoutopt.layout.cage import cage_arcs
 
 # VTK picks its window class when the first render window is made; EGL renders without a display.
@@ -27,6 +30,8 @@ CORNER_COLOR = (0.10, 0.10, 0.10)
 SAMPLE_COLOR = (0.15, 0.30, 0.85)
 EDGE_COLOR = (0.10, 0.10, 0.10)
 BACKGROUND = (1.0, 1.0, 1.0)
+#: Picture formats written (PIL's names); the file name's suffix picks one.
+PICTURE_FORMATS = ("PNG", "JPEG", "TIFF", "BMP", "WEBP")
 
 
 def patch_colors(labels: np.ndarray) -> np.ndarray:
@@ -60,7 +65,7 @@ def render_layout(
     lift: float = 0.002,
     arc_color: Sequence[float] = ARC_COLOR,
 ) -> Path:
-    """Render a surface with arcs and nodes on it to a PNG.
+    """Render a surface with arcs and nodes on it to a picture (PNG, JPEG, ...).
 
     Parameters
     ----------
@@ -77,7 +82,7 @@ def render_layout(
     face_labels : (m,) array of int, optional
         Patch label per surface face; faces are tinted with :func:`patch_colors`.
     out : str or Path
-        PNG file to write.
+        Picture to write; its suffix names the format (:func:`image_format`).
     window_size : (int, int)
         Image width and height in pixels.
     camera : str or sequence, optional
@@ -135,7 +140,7 @@ def render_embedding(emb, out: str | Path, overlay=None, **kwargs) -> Path:
         ``(N, 3)``, ``emb.layout.is_corner`` ``(N,)`` and ``emb.arc_polylines()`` (one ``(k, 3)``
         array per arc).
     out : str or Path
-        PNG file to write.
+        Picture to write; its suffix names the format (:func:`image_format`).
     overlay : optional
         An overlay mesh with ``V``, ``F`` and ``patch_of_face`` ``(m,)``: drawn instead of the
         surface, its faces tinted by patch.
@@ -187,7 +192,7 @@ def render_cage(
     polys : list of list of int
         Cage patches.
     out : str or Path
-        PNG file to write.
+        Picture to write; its suffix names the format (:func:`image_format`).
 
     Returns
     -------
@@ -224,7 +229,7 @@ def render_mesh(
     camera: str | Sequence | None = None,
     line_width: float = 1.5,
 ) -> Path:
-    """Render a triangle or polygon mesh to a PNG, optionally with a polygon mesh's edges over it.
+    """Render a triangle or polygon mesh to a picture, optionally with a polygon mesh's edges over it.
 
     Parameters
     ----------
@@ -233,7 +238,7 @@ def render_mesh(
     F : (m, k) array of int or list of polygons
         Faces: triangles, quads or mixed polygons.
     out : str or Path
-        PNG file to write.
+        Picture to write; its suffix names the format (:func:`image_format`).
     quads : (Vq (q, 3), polygons), optional
         A polygon mesh (e.g. an extracted quad mesh) whose edges are drawn as lines, lifted
         slightly off the surface.
@@ -331,21 +336,48 @@ def _lift(V: np.ndarray, F: np.ndarray, P: np.ndarray, amount: float) -> np.ndar
     return P + amount * N
 
 
+def image_format(path: str | Path) -> str:
+    """The picture format a file name asks for (``"PNG"``, ``"JPEG"``, ...), from its suffix.
+
+    Raises
+    ------
+    LayoutoptError
+        A suffix that names no format PIL can write (or none at all).
+
+    Examples
+    --------
+    >>> image_format("after.jpg")
+    'JPEG'
+    """
+    from PIL import Image
+
+    suffix = Path(path).suffix.lower()
+    fmt = Image.registered_extensions().get(suffix)
+    if fmt not in PICTURE_FORMATS or fmt not in Image.SAVE:
+        raise LayoutoptError(
+            f"{path}: unknown picture format {suffix or '(no suffix)'!r}; "
+            "use .png, .jpg, .tif, .bmp or .webp"
+        )
+    return fmt
+
+
 def _save(plotter, camera, out: str | Path) -> Path:
+    """Render the plotter's scene and write it atomically in the format ``out``'s suffix names,
+    with the permissions the umask gives (:func:`layoutopt.io.atomic_write_bytes`)."""
+    from PIL import Image
+
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    fmt = image_format(out)
     if camera is None:
         plotter.camera_position = "iso"
         plotter.reset_camera()
     else:
         plotter.camera_position = camera
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=out.parent, prefix=f".{out.stem}.")
-    os.close(fd)
     try:
-        plotter.screenshot(tmp, return_img=False)
-        os.replace(tmp, out)
+        rgb = plotter.screenshot(None, return_img=True)
     finally:
         plotter.close()
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(rgb[..., :3])).save(buf, format=fmt)
+    atomic_write_bytes(out, buf.getvalue())
     return out
