@@ -20,3 +20,7 @@ class EmbeddingError(LayoutoptError):
 class SingularMatrixError(EmbeddingError):
     """A patch system cannot be factored (an exactly singular matrix): the embedding's geometry
     is degenerate."""
+
+
+class CheckpointError(LayoutoptError):
+    """A run's checkpoint is unreadable, or does not belong to the run asked to resume from it."""

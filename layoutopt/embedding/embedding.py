@@ -187,12 +187,16 @@ class Embedding:
     @classmethod
     def load(cls, path: str | Path, mesh: TriMesh) -> Embedding:
         """Read a state written by :meth:`save` for the same mesh."""
-        path = Path(path)
-        data = read_json(path, "embedding", EmbeddingError)
+        return cls.from_dict(read_json(path, "embedding", EmbeddingError), mesh, str(path))
+
+    @classmethod
+    def from_dict(cls, data, mesh: TriMesh, name: str = "embedding") -> Embedding:
+        """The embedding of :meth:`to_dict`'s output for the same mesh; ``name`` (a file, say)
+        leads every error message."""
         if not isinstance(data, dict) or data.get("format") != FORMAT:
-            raise EmbeddingError(f"{path}: not a {FORMAT} file")
+            raise EmbeddingError(f"{name}: not a {FORMAT} file")
         if data.get("version") != VERSION:
-            raise EmbeddingError(f"{path}: unsupported version {data.get('version')!r}")
+            raise EmbeddingError(f"{name}: unsupported version {data.get('version')!r}")
         try:
             m = data["mesh"]
             if (m["vertices"], m["faces"]) != (mesh.num_vertices, mesh.num_faces) or m[
@@ -205,10 +209,10 @@ class Embedding:
             emb.paths  # noqa: B018  (validates the sleeves now, with this file's name on errors)
             return emb
         except (EmbeddingError, LayoutError) as exc:
-            raise type(exc)(f"{path}: {exc}") from None
+            raise type(exc)(f"{name}: {exc}") from None
         except (KeyError, TypeError, ValueError) as exc:
             raise EmbeddingError(
-                f"{path}: malformed embedding ({type(exc).__name__}: {exc})"
+                f"{name}: malformed embedding ({type(exc).__name__}: {exc})"
             ) from None
 
 

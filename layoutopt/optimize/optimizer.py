@@ -14,6 +14,8 @@ leaves to future work), so no accepted iterate is ever invalid.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -24,8 +26,16 @@ import numpy as np
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.resample import collapse_samples, resample
 from layoutopt.energy.objective import Objective, ObjectiveWeights
-from layoutopt.errors import EmbeddingError
-from layoutopt.io import atomic_write_json
+from layoutopt.errors import CheckpointError, EmbeddingError, LayoutoptError
+from layoutopt.io import atomic_write_text, json_text, read_json
+
+#: The checkpoint file :meth:`Optimizer.save_checkpoint` writes in a run's folder.
+CHECKPOINT = "checkpoint.json"
+CHECKPOINT_FORMAT = "layoutopt-checkpoint"
+CHECKPOINT_VERSION = 1
+CHECKPOINT_KEYS = ("iteration", "run", "config", "embedding", "adam", "schedule", "history")
+#: Configuration fields a resumed run may change: they cap or pace the run, not its iterates.
+RESUMABLE = ("iterations", "checkpoint_every")
 
 
 @dataclass
@@ -121,6 +131,10 @@ class Optimizer:
         cfg = self.config
         self.schedule = Schedule(0, cfg.step_start, cfg.resample_first, cfg.resample_first)
         self.history: list[dict] = []
+        #: What the caller records about the run in every checkpoint (inputs, threads, ...).
+        self.run_info: dict = {}
+        #: Iteration of the last checkpoint written or resumed from (``None``: none yet).
+        self.checkpointed: int | None = None
 
     # ------------------------------------------------------------------ one iteration
     def step(self) -> dict:
@@ -294,44 +308,186 @@ class Optimizer:
                 self.save_checkpoint(checkpoint)
             if stop:
                 break
-        if checkpoint is not None:
+        if checkpoint is not None and self.checkpointed != self.schedule.iteration:
             self.save_checkpoint(checkpoint)
         return self.history
 
     # ------------------------------------------------------------------ checkpoints
-    def save_checkpoint(self, folder: Path) -> None:
-        """Write the embedding and the optimizer state, each atomically (state last)."""
-        folder = Path(folder)
-        self.embedding.save(folder / "checkpoint_embedding.json")
-        atomic_write_json(
-            folder / "checkpoint_state.json",
+    def save_checkpoint(self, folder: Path) -> Path:
+        """Write the whole state of the run to ``folder/checkpoint.json``, atomically.
+
+        One file holds everything a resumed run needs and everything :meth:`resume` checks: the
+        configuration, :attr:`run_info` (what the caller records about the run: inputs, thread
+        count, ...), the embedding, the Adam moments, the schedule and the history so far, with
+        the SHA-256 of that state. Written through a temporary file and a rename, so a crash at
+        any point leaves the previous checkpoint or this one, never a mix.
+
+        Returns
+        -------
+        Path
+            The checkpoint file.
+        """
+        path = Path(folder) / CHECKPOINT
+        state = json_text(
             {
-                "adam": {"m": self.adam.m.tolist(), "v": self.adam.v.tolist(), "t": self.adam.t},
+                "format": CHECKPOINT_FORMAT,
+                "version": CHECKPOINT_VERSION,
+                "iteration": self.schedule.iteration,
+                "run": self.run_info,
+                "config": asdict(self.config),
+                "embedding": self.embedding.to_dict(),
+                "adam": {"m": self.adam.m, "v": self.adam.v, "t": self.adam.t},
                 "schedule": asdict(self.schedule),
                 "history": self.history,
             },
+            allow_nan=True,  # the schedule's best energy is +inf before the first iteration
         )
+        digest = hashlib.sha256(state.encode()).hexdigest()
+        atomic_write_text(path, f'{{"checksum": "{digest}",\n"state": {state}}}\n')
+        self.checkpointed = self.schedule.iteration
+        return path
 
     @classmethod
-    def resume(cls, folder: Path, mesh, config: OptimizerConfig | None = None) -> Optimizer:
-        """Continue from :meth:`save_checkpoint` output (same config gives the same run)."""
-        import json
+    def resume(
+        cls,
+        folder: Path,
+        mesh,
+        config: OptimizerConfig | None = None,
+        objective: Objective | None = None,
+    ) -> Optimizer:
+        """Continue from the checkpoint in ``folder`` (:meth:`save_checkpoint`).
 
-        folder = Path(folder)
-        emb = Embedding.load(folder / "checkpoint_embedding.json", mesh)
-        state_path = folder / "checkpoint_state.json"
-        if not state_path.is_file():
-            raise EmbeddingError(f"{state_path}: checkpoint state not found")
-        state = json.loads(state_path.read_text())
-        opt = cls(emb, config)
-        a = state["adam"]
-        opt.adam = AdamState(
-            np.array(a["m"], dtype=np.float64).reshape(-1, 2),
-            np.array(a["v"], dtype=np.float64),
-            int(a["t"]),
-        )
-        if len(opt.adam.v) != emb.layout.num_nodes:
-            raise EmbeddingError(f"{state_path}: optimizer state does not match the embedding")
-        opt.schedule = Schedule(**state["schedule"])
-        opt.history = state["history"]
+        The same configuration gives the same run, bit for bit, as the uninterrupted one; only
+        the fields in :data:`RESUMABLE` (the iteration cap, the checkpoint interval) may differ.
+
+        Raises
+        ------
+        CheckpointError
+            An unreadable or damaged checkpoint, or one whose configuration differs from
+            ``config`` (the message names the first differing field).
+
+        Examples
+        --------
+        >>> opt = Optimizer.resume(Path("out"), mesh, OptimizerConfig(iterations=300))
+        >>> opt.run(checkpoint=Path("out"))
+        """
+        path = Path(folder) / CHECKPOINT
+        return cls.from_checkpoint(read_checkpoint(folder), mesh, config, objective, str(path))
+
+    @classmethod
+    def from_checkpoint(
+        cls,
+        state: dict,
+        mesh,
+        config: OptimizerConfig | None = None,
+        objective: Objective | None = None,
+        name: str = CHECKPOINT,
+    ) -> Optimizer:
+        """The optimizer of a checkpoint's state (:func:`read_checkpoint`); see :meth:`resume`."""
+        cfg = config or OptimizerConfig()
+        diff = first_difference(state["config"], json_data(asdict(cfg)), skip=RESUMABLE)
+        if diff is not None:
+            raise CheckpointError(f"{name}: {diff}; {restart_hint(name)}")
+        try:
+            opt = cls(Embedding.from_dict(state["embedding"], mesh, name), cfg, objective)
+            n = opt.embedding.layout.num_nodes
+            a = state["adam"]
+            opt.adam = AdamState(
+                np.array(a["m"], dtype=np.float64), np.array(a["v"], dtype=np.float64), a["t"]
+            )
+            if opt.adam.m.shape != (n, 2) or opt.adam.v.shape != (n,) or type(a["t"]) is not int:
+                raise ValueError(f"optimizer moments do not fit the embedding's {n} nodes")
+            opt.schedule = Schedule(**state["schedule"])
+            opt.history = list(state["history"])
+            if len(opt.history) != opt.schedule.iteration:
+                raise ValueError("history length differs from the iteration count")
+        except LayoutoptError as exc:
+            raise CheckpointError(f"{exc}; {restart_hint(name)}") from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(
+                f"{name}: malformed checkpoint ({type(exc).__name__}: {exc}); {restart_hint(name)}"
+            ) from None
+        opt.run_info = state["run"]
+        opt.checkpointed = opt.schedule.iteration
         return opt
+
+
+def restart_hint(path: str | Path) -> str:
+    """How to get past a checkpoint that cannot be used (ends every :class:`CheckpointError`)."""
+    return f"delete {path} or run without --resume to start over"
+
+
+def read_checkpoint(folder: Path) -> dict:
+    """The state stored in ``folder/checkpoint.json``, checked for completeness and integrity.
+
+    Returns
+    -------
+    dict
+        ``iteration``, ``run``, ``config``, ``embedding``, ``adam``, ``schedule``, ``history``
+        (see :meth:`Optimizer.save_checkpoint`).
+
+    Raises
+    ------
+    CheckpointError
+        A missing, empty, truncated, binary or altered file, or one without a required key; the
+        one-line message says how to start over.
+    """
+    path = Path(folder) / CHECKPOINT
+    hint = restart_hint(path)
+    try:
+        data = read_json(path, "checkpoint", CheckpointError)
+    except CheckpointError as exc:
+        raise CheckpointError(f"{exc}; {hint}") from None
+    state = data.get("state") if isinstance(data, dict) else None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{path}: not a {CHECKPOINT_FORMAT} file; {hint}")
+    if state.get("version") != CHECKPOINT_VERSION:
+        raise CheckpointError(
+            f"{path}: unsupported checkpoint version {state.get('version')!r}; {hint}"
+        )
+    missing = [k for k in CHECKPOINT_KEYS if k not in state]
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint has no {missing[0]!r} entry; {hint}")
+    if not isinstance(state["run"], dict) or not isinstance(state["config"], dict):
+        raise CheckpointError(f"{path}: malformed checkpoint (run or config is not a map); {hint}")
+    digest = hashlib.sha256(json_text(state, allow_nan=True).encode()).hexdigest()
+    if data.get("checksum") != digest:
+        raise CheckpointError(
+            f"{path}: checkpoint checksum mismatch (the file was altered); {hint}"
+        )
+    return state
+
+
+def json_data(x):
+    """``x`` as it reads back from JSON (tuples become lists, numpy values Python numbers)."""
+    return json.loads(json_text(x, allow_nan=True))
+
+
+def first_difference(stored: dict, current: dict, skip: tuple = (), prefix: str = "") -> str | None:
+    """The first entry in which two (nested) JSON maps differ, as a one-line phrase, or ``None``.
+
+    Examples
+    --------
+    >>> first_difference({"a": 1, "w": {"b": 2}}, {"a": 1, "w": {"b": 3}})
+    'the checkpoint has w.b=2, this run w.b=3'
+    """
+    for key in sorted(set(stored) | set(current)):
+        if key in skip:
+            continue
+        name = f"{prefix}{key}"
+        a, b = stored.get(key, _MISSING), current.get(key, _MISSING)
+        if isinstance(a, dict) and isinstance(b, dict):
+            diff = first_difference(a, b, (), f"{name}.")
+            if diff is not None:
+                return diff
+        elif a != b:
+            return f"the checkpoint has {name}={a!r}, this run {name}={b!r}"
+    return None
+
+
+class _Missing:
+    def __repr__(self) -> str:
+        return "(none)"
+
+
+_MISSING = _Missing()

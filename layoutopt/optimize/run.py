@@ -1,7 +1,18 @@
-"""One optimization run from files to a results folder (what ``layoutopt optimize`` does)."""
+"""One optimization run from files to a results folder (what ``layoutopt optimize`` does).
+
+The folder is either complete or marked incomplete: ``status.json``, written first as
+``running`` and last as ``complete`` (with the list of the run's files), says which. A new run in
+a folder first removes the files an earlier run wrote there (the names in :data:`RESULT_FILES`;
+other files are left alone), so no picture or field of another run survives beside this one's.
+The checkpoint (:meth:`~layoutopt.optimize.optimizer.Optimizer.save_checkpoint`) records the
+run's configuration, thread count, perturbation and the SHA-256 of its mesh and layout files;
+``resume`` continues only the same run and refuses anything else in one line.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -9,12 +20,49 @@ import numpy as np
 
 from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
+from layoutopt.errors import CheckpointError, EmbeddingError, LayoutError, LayoutoptError
 from layoutopt.io import atomic_write_json
 from layoutopt.layout.cage import save_cage
-from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
-from layoutopt.overlay.overlay import Overlay
+from layoutopt.optimize.optimizer import (
+    CHECKPOINT,
+    Optimizer,
+    OptimizerConfig,
+    first_difference,
+    read_checkpoint,
+    restart_hint,
+)
+from layoutopt.overlay.overlay import Overlay, build_overlay
 from layoutopt.render import render_embedding
 from layoutopt.surface.mesh import load_mesh
+
+#: The folder's status file, written first (``running``) and last (``complete``).
+STATUS = "status.json"
+#: The two-file checkpoint of earlier versions; never resumed (it cannot be checked), removed by
+#: a new run.
+LEGACY_CHECKPOINT = ("checkpoint_state.json", "checkpoint_embedding.json")
+#: Every file a run may write in its folder.
+RESULT_FILES = (
+    "initial.json",
+    "initial.obj",
+    "before.png",
+    CHECKPOINT,
+    "direction_field.json",
+    "optimized.json",
+    "optimized.obj",
+    "overlay.obj",
+    "history.json",
+    "after.png",
+    STATUS,
+    *LEGACY_CHECKPOINT,
+)
+#: Files of the run's start, kept by a resumed run (the checkpoint vouches that they are its own).
+START_FILES = ("initial.json", "initial.obj", "before.png")
+#: Largest ``perturb`` (unit-area units): a node moved further wraps around a small surface.
+MAX_PERTURB = 1.0
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`optimize_run`; the message says where, and how to resume."""
 
 
 def perturbed(emb: Embedding, amount: float, seed: int) -> Embedding:
@@ -26,11 +74,13 @@ def perturbed(emb: Embedding, amount: float, seed: int) -> Embedding:
     return emb.moved(np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1))
 
 
-def write_results(emb: Embedding, folder: Path, name: str) -> None:
-    """Embedding JSON and the layout as a cage OBJ (nodes in the mesh's original coordinates)."""
+def write_results(emb: Embedding, folder: Path, name: str) -> list[str]:
+    """Embedding JSON and the layout as a cage OBJ (nodes in the mesh's original coordinates);
+    returns the two file names."""
     emb.save(folder / f"{name}.json")
     X = emb.mesh.transform.invert(emb.node_positions())
     save_cage(folder / f"{name}.obj", X, emb.layout.polygons)
+    return [f"{name}.json", f"{name}.obj"]
 
 
 def render(emb: Embedding, out: Path, overlay: Overlay | None = None, **kwargs) -> Path:
@@ -40,6 +90,48 @@ def render(emb: Embedding, out: Path, overlay: Overlay | None = None, **kwargs) 
     """
     valid = overlay is not None and overlay.is_valid
     return render_embedding(emb, out, overlay if valid else None, **kwargs)
+
+
+def file_digest(path: str | Path, what: str, error: type[LayoutoptError]) -> dict:
+    """``{"file": name, "sha256": hex}`` of an input file (``error`` when it is missing)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        reason = "file not found" if not path.exists() else f"cannot read file ({exc.strerror})"
+        raise error(f"{path}: {what} {reason}") from None
+    return {"file": path.name, "sha256": hashlib.sha256(data).hexdigest()}
+
+
+def run_description(
+    mesh_path: str | Path, layout_path: str | Path, threads: int, seed: int, perturb: float
+) -> dict:
+    """What a checkpoint records about a run besides its configuration: the inputs' content
+    hashes, the thread count (it changes round-off), the perturbation and the version."""
+    return {
+        "layoutopt": __version__,
+        "mesh": file_digest(mesh_path, "mesh", LayoutoptError),
+        "layout": file_digest(layout_path, "layout", LayoutError),
+        "threads": threads,
+        "seed": seed,
+        "perturb": perturb,
+    }
+
+
+def check_same_run(stored: dict, current: dict, name: str) -> None:
+    """Refuse to resume a checkpoint of another run, naming the first differing item.
+
+    Input files are compared by content (a moved or renamed file is the same input).
+    """
+    for key in ("mesh", "layout"):
+        if stored.get(key, {}).get("sha256") != current[key]["sha256"]:
+            raise CheckpointError(
+                f"{name}: --{key} {current[key]['file']} differs from the {key} the checkpoint "
+                f"was made from ({stored.get(key, {}).get('file')}); {restart_hint(name)}"
+            )
+    diff = first_difference(stored, current, skip=("mesh", "layout"))
+    if diff is not None:
+        raise CheckpointError(f"{name}: {diff}; {restart_hint(name)}")
 
 
 def optimize_run(
@@ -59,9 +151,11 @@ def optimize_run(
     ``out`` receives ``initial.json/.obj``, ``optimized.json/.obj`` (embedding state and cage),
     ``overlay.obj`` (overlay with patch labels), ``history.json`` (a header with the thread
     count, the configuration and the version, then one record per iteration),
-    ``direction_field.json`` (singularities of the alignment field, when ``w_align > 0``) and,
-    with ``pictures``, ``before.png`` and ``after.png``. Checkpoints (``checkpoint_*.json``) are
-    written during the run; ``resume`` continues from them.
+    ``direction_field.json`` (singularities of the alignment field, when ``w_align > 0``), with
+    ``pictures`` ``before.png`` and ``after.png``, ``checkpoint.json`` (written every
+    ``config.checkpoint_every`` iterations) and ``status.json`` (``running``, ``interrupted``,
+    ``failed`` or ``complete``, with the list of files). The inputs are checked before the
+    folder is touched: a run that fails on its input leaves no folder behind.
 
     Parameters
     ----------
@@ -72,14 +166,23 @@ def optimize_run(
     config : OptimizerConfig, optional
         Defaults to :class:`OptimizerConfig`'s.
     seed, perturb : int, float
-        Random initial node displacement of up to ``perturb`` (unit-area units).
+        Random initial node displacement of up to ``perturb`` (unit-area units, at most
+        :data:`MAX_PERTURB`).
     resume : bool
-        Continue from the folder's checkpoint.
+        Continue from the folder's checkpoint, which must come from the same run: the same
+        input files (by content), configuration (the iteration cap may grow), thread count,
+        ``seed`` and ``perturb``; otherwise :class:`CheckpointError`. Without a checkpoint in
+        ``out`` a new run starts (with a notice on stderr).
     progress, pictures : bool
         A progress bar; the before/after renders.
     threads : int
         The thread count the caller pinned (:func:`layoutopt.threads.set_threads`), recorded in
-        the history's header.
+        the history's header and the checkpoint.
+
+    Raises
+    ------
+    RunInterrupted
+        Ctrl-C; the last checkpoint is intact and ``status.json`` says ``interrupted``.
 
     Examples
     --------
@@ -87,19 +190,75 @@ def optimize_run(
     >>> opt.current.energy
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    mesh = load_mesh(mesh_path)
     cfg = config or OptimizerConfig()
-    if resume and (out / "checkpoint_state.json").is_file():
-        opt = Optimizer.resume(out, mesh, cfg)
-    else:
+    if not 0 <= perturb <= MAX_PERTURB:
+        raise EmbeddingError(
+            f"perturb must be in [0, {MAX_PERTURB}] (unit-area units), got {perturb}"
+        )
+    mesh = load_mesh(mesh_path)
+    run_info = run_description(mesh_path, layout_path, threads, seed, perturb)
+    opt = _resumed(out, mesh, cfg, run_info) if resume else None
+    if opt is None:
         _, emb = load_layout(layout_path, mesh)
         if perturb > 0:
             emb = perturbed(emb, perturb, seed)
         opt = Optimizer(emb, cfg)
+    opt.run_info = run_info
+    created = _missing_ancestor(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
+    try:
+        _write_folder(opt, out, mesh, progress, pictures)
+    except KeyboardInterrupt:
+        _write_status(out, opt, "interrupted")
+        k, j = opt.schedule.iteration, opt.checkpointed
+        since = "it starts over: no checkpoint yet" if j is None else f"from iteration {j}"
+        raise RunInterrupted(
+            f"interrupted at iteration {k}; resume with --resume ({since})"
+        ) from None
+    except Exception as exc:
+        if created is not None and {p.name for p in out.iterdir()} <= {STATUS}:
+            _remove_created(out, created)
+        else:
+            _write_status(out, opt, "failed", error=str(exc))
+        raise
+    return opt
+
+
+def _resumed(out: Path, mesh, cfg: OptimizerConfig, run_info: dict) -> Optimizer | None:
+    """The optimizer of ``out``'s checkpoint after the run checks, ``None`` without one."""
+    path = out / CHECKPOINT
+    if not path.is_file():
+        old = [out / n for n in LEGACY_CHECKPOINT if (out / n).is_file()]
+        if old:
+            raise CheckpointError(
+                f"{old[0]}: checkpoint of an older layoutopt, which cannot be checked; "
+                "run without --resume to start over"
+            )
+        print(f"layoutopt: no checkpoint in {out}; starting a new run", file=sys.stderr)
+        return None
+    state = read_checkpoint(out)
+    check_same_run(state["run"], run_info, str(path))
+    return Optimizer.from_checkpoint(state, mesh, cfg, name=str(path))
+
+
+def _write_folder(opt: Optimizer, out: Path, mesh, progress: bool, pictures: bool) -> None:
+    """Everything :func:`optimize_run` writes once the inputs are known to be good."""
+    cfg = opt.config
+    new = opt.checkpointed is None
+    if new:
+        _remove(out, RESULT_FILES)
+    _write_status(out, opt, "running")
+    if new:
         write_results(opt.embedding, out, "initial")
         if pictures:
             render(opt.embedding, out / "before.png", opt.current.overlay)
+    elif pictures and not (out / "before.png").is_file() and (out / "initial.json").is_file():
+        # The run started with --no-pictures: draw its start from the saved initial state.
+        start = Embedding.load(out / "initial.json", mesh)
+        render(start, out / "before.png", build_overlay(start))
     bar = None
     if progress:
         from tqdm import tqdm
@@ -110,9 +269,12 @@ def optimize_run(
         bar.update(1)
         bar.set_postfix(E=f"{rec['energy']:.5g}", step=f"{rec['step']:.1e}")
 
-    opt.run(checkpoint=out, callback=tick if bar is not None else None)
-    if bar is not None:
-        bar.close()
+    try:
+        opt.run(checkpoint=out, callback=tick if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    files = [n for n in START_FILES if (out / n).is_file()] + [CHECKPOINT]
     if cfg.weights.w_align > 0:
         vertices, indices = opt.objective.field.singularities()
         atomic_write_json(
@@ -124,10 +286,67 @@ def optimize_run(
                 "indices": indices.tolist(),
             },
         )
-    write_results(opt.embedding, out, "optimized")
+        files.append("direction_field.json")
+    files += write_results(opt.embedding, out, "optimized")
     opt.current.overlay.save_obj(out / "overlay.obj")
-    header = {"layoutopt": __version__, "threads": threads, "config": asdict(cfg)}
+    header = {
+        "layoutopt": __version__,
+        "threads": opt.run_info.get("threads"),
+        "config": asdict(cfg),
+    }
     atomic_write_json(out / "history.json", {"header": header, "records": opt.history})
+    files += ["overlay.obj", "history.json"]
     if pictures:
         render(opt.embedding, out / "after.png", opt.current.overlay)
-    return opt
+        files.append("after.png")
+    # Files of an earlier stretch of this run that this one did not rewrite (after.png of a
+    # resume with --no-pictures, say), and temporaries of writes a kill cut short.
+    _remove(out, [n for n in RESULT_FILES if n not in files and n != STATUS])
+    for name in RESULT_FILES:
+        for tmp in out.glob(f".{name}.*.tmp"):
+            tmp.unlink(missing_ok=True)
+    _write_status(out, opt, "complete", files=sorted([*files, STATUS]))
+
+
+def _write_status(out: Path, opt: Optimizer, state: str, **extra) -> None:
+    """``status.json``: the folder's state, the current and the checkpoint's iteration."""
+    status = {
+        "state": state,
+        "iteration": opt.schedule.iteration,
+        "checkpoint": opt.checkpointed,
+        "layoutopt": __version__,
+        **extra,
+    }
+    try:
+        atomic_write_json(out / STATUS, status)
+    except OSError:
+        # Marking an interruption or a failure must not hide the error the user needs to see.
+        if state in ("running", "complete"):
+            raise
+
+
+def _remove(out: Path, names) -> None:
+    for name in names:
+        (out / name).unlink(missing_ok=True)
+
+
+def _missing_ancestor(path: Path) -> Path | None:
+    """The outermost of ``path`` and its parents that does not exist yet (``None``: it exists)."""
+    top = None
+    for p in (path, *path.parents):
+        if p.exists():
+            break
+        top = p
+    return top
+
+
+def _remove_created(out: Path, top: Path) -> None:
+    """Undo the folders :func:`optimize_run` created, from ``out`` up to ``top``, if empty."""
+    (out / STATUS).unlink(missing_ok=True)
+    for p in (out, *out.parents):
+        try:
+            p.rmdir()
+        except OSError:
+            return
+        if p == top:
+            return
