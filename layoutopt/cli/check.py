@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from layoutopt.cli.options import add_mesh_layout, config_from, load_inputs, number
+from layoutopt.cli.options import add_mesh_layout, add_w_align, config_from, load_inputs
 
 
 def register(sub) -> None:
@@ -13,7 +13,7 @@ def register(sub) -> None:
         "check", help="print surface and layout counts and whether the embedding is usable"
     )
     add_mesh_layout(c)
-    c.add_argument("--w-align", type=number(float, 0), help="alignment weight of the energy")
+    add_w_align(c)
     c.add_argument("--json", action="store_true", help="print the report as JSON")
     c.set_defaults(func=run)
 

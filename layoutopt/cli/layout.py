@@ -30,6 +30,11 @@ def _torus_grid(args: argparse.Namespace, mesh):
     return torus_grid_cage(args.k, max(3, args.k // 2), samples_per_arc=1)
 
 
+#: Bounds of ``--patches`` and ``--k``: beyond them a layout has more patches than a mesh this
+#: tool handles has room for (each patch needs a few dozen triangles).
+MAX_PATCHES = 100_000
+MAX_K = 100
+
 #: Layout methods by name.
 METHODS = {"quadriflow": _quadriflow, "cube": _cube, "torus_grid": _torus_grid}
 
@@ -40,16 +45,22 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output cage OBJ (the mesh file's coordinates)")
     p.add_argument("--method", default="quadriflow", choices=sorted(METHODS))
     p.add_argument(
-        "--patches", type=number(int, 1), default=150, help="quadriflow: target patch count"
+        "--patches",
+        type=number(int, 1, high=MAX_PATCHES),
+        default=150,
+        help=f"quadriflow: target patch count, 1 to {MAX_PATCHES}",
     )
     p.add_argument(
-        "--k", type=number(int, 1), default=1, help="cube: patches per side; torus_grid: n"
+        "--k",
+        type=number(int, 1, high=MAX_K),
+        default=1,
+        help=f"cube: patches per side; torus_grid: n (1 to {MAX_K})",
     )
     p.add_argument(
         "--perturb",
-        type=number(float, 0),
+        type=number(float, 0, high=1.0),
         default=0.0,
-        help="random corner displacement, relative to the mean arc chord",
+        help="random corner displacement relative to the mean arc chord, 0 to 1",
     )
     p.add_argument("--seed", type=number(int, 0), default=0)
     add_threads(p)

@@ -5,30 +5,44 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from layoutopt.cli.options import add_mesh_layout, config_from, number
+from layoutopt.cli.options import add_mesh_layout, add_w_align, config_from, number
+
+#: Range of ``--sample-spacing`` (unit-area units): a finer spacing than the collapse length
+#: (0.01 by default) makes no more samples, and at 1 every arc keeps its minimum of samples.
+SAMPLE_SPACING_RANGE = (0.001, 1.0)
+#: Bound of ``--perturb``; the same as :data:`layoutopt.optimize.run.MAX_PERTURB` (not imported
+#: here: building the parser must not load the library).
+MAX_PERTURB = 1.0
 
 
 def register(sub) -> None:
     o = sub.add_parser("optimize", help="optimize the embedding; write results to a folder")
     add_mesh_layout(o)
     o.add_argument("--out", required=True, help="output folder")
-    o.add_argument("--iterations", type=number(int, 1), help="iteration cap (default 200)")
     o.add_argument(
-        "--w-align", type=number(float, 0), help="alignment weight, 0 disables it (default 0.1)"
+        "--iterations", type=number(int, 1), help="iteration cap, at least 1 (default 200)"
     )
+    add_w_align(o)
+    lo, hi = SAMPLE_SPACING_RANGE
     o.add_argument(
         "--sample-spacing",
-        type=number(float, 0, strict=True),
-        help="arc resampling spacing on the unit-area surface (default 0.03)",
+        type=number(float, lo, high=hi),
+        help=f"arc resampling spacing on the unit-area surface, {lo:g} to {hi:g} (default 0.03)",
     )
     o.add_argument("--seed", type=number(int, 0), default=0, help="seed of --perturb")
     o.add_argument(
         "--perturb",
-        type=number(float, 0, high=1.0),
+        type=number(float, 0, high=MAX_PERTURB),
         default=0.0,
-        help="random initial node displacement, at most this far (unit-area units, <= 1)",
+        help="random initial move of every node, up to this distance on the unit-area surface "
+        f"(its area scaled to 1), 0 to {MAX_PERTURB:g}",
     )
-    o.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
+    o.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the folder's checkpoint (same inputs and options; the iteration cap "
+        "may grow); without one, start a new run",
+    )
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")
     o.set_defaults(func=run)

@@ -6,15 +6,24 @@ import argparse
 import dataclasses
 import math
 
+#: What the message calls each option type.
+_KIND_NAMES = {int: "an integer", float: "a number"}
+
 
 def number(kind: type, low: float | None = None, strict: bool = False, high: float | None = None):
-    """An argparse type: a finite ``kind`` number, ``> low`` (``strict``) or ``>= low``, ``<= high``."""
+    """An argparse type: a finite ``kind`` number, ``> low`` (``strict``) or ``>= low``, ``<= high``.
+
+    A bad value ends in argparse's one-line error and exit status 2, e.g.
+    ``layoutopt optimize: error: argument --iterations: must be >= 1, got 0``.
+    """
 
     def parse(text: str):
         try:
             x = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not a {kind.__name__}: {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"not {_KIND_NAMES.get(kind, kind.__name__)}: {text!r}"
+            ) from None
         if not math.isfinite(x):
             raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
         if low is not None and (x <= low if strict else x < low):
@@ -26,13 +35,20 @@ def number(kind: type, low: float | None = None, strict: bool = False, high: flo
     return parse
 
 
+#: Most threads ``--threads`` accepts: more only oversubscribe (torch starts them all).
+MAX_THREADS = 1024
+#: Range of ``--w-align``: beyond a thousand the distortion term no longer counts.
+W_ALIGN_RANGE = (0.0, 1000.0)
+
+
 def add_threads(p: argparse.ArgumentParser) -> None:
     """``--threads``, which every command has (:func:`layoutopt.threads.set_threads`)."""
     p.add_argument(
         "--threads",
-        type=number(int, 1),
+        type=number(int, 1, high=MAX_THREADS),
         default=1,
-        help="threads for torch, numba and BLAS (default 1; results depend on it)",
+        help=f"threads for torch, numba and BLAS, 1 to {MAX_THREADS} (default 1; results depend "
+        "on it)",
     )
 
 
@@ -41,6 +57,16 @@ def add_mesh_layout(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mesh", required=True, help="triangle mesh (OBJ, OFF, PLY)")
     p.add_argument("--layout", required=True, help="polygon-cage OBJ or embedding JSON")
     add_threads(p)
+
+
+def add_w_align(p: argparse.ArgumentParser) -> None:
+    """``--w-align``, the weight of the alignment term (Section 5.2)."""
+    lo, hi = W_ALIGN_RANGE
+    p.add_argument(
+        "--w-align",
+        type=number(float, lo, high=hi),
+        help=f"alignment weight, {lo:g} (off) to {hi:g} (default 0.1)",
+    )
 
 
 def config_from(args: argparse.Namespace):
