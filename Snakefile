@@ -184,7 +184,7 @@ rule optimize:
         runtime=120,
     shell:
         "layoutopt optimize --mesh {input.mesh} --layout {input.layout} --out {params.folder}"
-        " {params.args} --threads {threads} --quiet 2> {log}"
+        " {params.args} --threads {threads} --resume --restart-other --quiet 2> {log}"
 
 
 rule summary:

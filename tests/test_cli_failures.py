@@ -107,6 +107,18 @@ def test_resume_of_another_run_is_refused_naming_the_difference(
     assert ck.read_bytes() == before  # nothing was touched
 
 
+def test_restart_other_starts_over_where_resume_would_refuse(files, folder, capsys):
+    # what the pipeline passes: a checkpoint of another run (here: other --w-align) is replaced
+    ck = folder / CHECKPOINT
+    args = optimize(files, folder, "--resume", "--restart-other", "--w-align", 0, "--iterations", 3)
+    code, err = cli(capsys, *args, "--no-pictures")
+    assert code == 0 and err.startswith(f"layoutopt: not resuming ({ck}: the checkpoint has")
+    assert err.rstrip().endswith("starting a new run") and err.count("\n") == 1
+    history = json.loads((folder / "history.json").read_text())
+    assert history["header"]["config"]["weights"]["w_align"] == 0.0
+    assert len(history["records"]) == 3
+
+
 def test_resume_with_a_changed_mesh_file_is_refused(files, folder, tmp_path, capsys):
     V, F = shapes.icosphere(2, radius=2.01)
     write_mesh(tmp_path / "sphere.obj", V, F)  # same name, other content

@@ -43,6 +43,12 @@ def register(sub) -> None:
         help="continue from the folder's checkpoint (same inputs and options; the iteration cap "
         "may grow); without one, start a new run",
     )
+    o.add_argument(
+        "--restart-other",
+        action="store_true",
+        help="with --resume: start over, with a notice, when the checkpoint is of another run or "
+        "damaged (for pipelines) instead of refusing",
+    )
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")
     o.set_defaults(func=run)
@@ -59,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         perturb=args.perturb,
         resume=args.resume,
+        restart_other=args.restart_other,
         progress=not args.quiet,
         pictures=not args.no_pictures,
         threads=args.threads,

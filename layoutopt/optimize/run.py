@@ -145,6 +145,7 @@ def optimize_run(
     progress: bool = True,
     pictures: bool = True,
     threads: int = 1,
+    restart_other: bool = False,
 ) -> Optimizer:
     """Optimize an embedding and write everything into ``out``.
 
@@ -178,6 +179,10 @@ def optimize_run(
     threads : int
         The thread count the caller pinned (:func:`layoutopt.threads.set_threads`), recorded in
         the history's header and the checkpoint.
+    restart_other : bool
+        With ``resume``: a checkpoint of another run, or a damaged one, starts a new run (with a
+        notice on stderr) instead of raising. What a pipeline wants, where a changed input or
+        option reruns the job and an interrupted job should continue.
 
     Raises
     ------
@@ -197,7 +202,7 @@ def optimize_run(
         )
     mesh = load_mesh(mesh_path)
     run_info = run_description(mesh_path, layout_path, threads, seed, perturb)
-    opt = _resumed(out, mesh, cfg, run_info) if resume else None
+    opt = _resumed(out, mesh, cfg, run_info, restart_other) if resume else None
     if opt is None:
         _, emb = load_layout(layout_path, mesh)
         if perturb > 0:
@@ -227,8 +232,11 @@ def optimize_run(
     return opt
 
 
-def _resumed(out: Path, mesh, cfg: OptimizerConfig, run_info: dict) -> Optimizer | None:
-    """The optimizer of ``out``'s checkpoint after the run checks, ``None`` without one."""
+def _resumed(
+    out: Path, mesh, cfg: OptimizerConfig, run_info: dict, restart_other: bool = False
+) -> Optimizer | None:
+    """The optimizer of ``out``'s checkpoint after the run checks, ``None`` without one (or,
+    with ``restart_other``, with one of another run)."""
     path = out / CHECKPOINT
     if not path.is_file():
         old = [out / n for n in LEGACY_CHECKPOINT if (out / n).is_file()]
@@ -239,9 +247,15 @@ def _resumed(out: Path, mesh, cfg: OptimizerConfig, run_info: dict) -> Optimizer
             )
         print(f"layoutopt: no checkpoint in {out}; starting a new run", file=sys.stderr)
         return None
-    state = read_checkpoint(out)
-    check_same_run(state["run"], run_info, str(path))
-    return Optimizer.from_checkpoint(state, mesh, cfg, name=str(path))
+    try:
+        state = read_checkpoint(out)
+        check_same_run(state["run"], run_info, str(path))
+        return Optimizer.from_checkpoint(state, mesh, cfg, name=str(path))
+    except CheckpointError as exc:
+        if not restart_other:
+            raise
+        print(f"layoutopt: not resuming ({exc}); starting a new run", file=sys.stderr)
+        return None
 
 
 def _write_folder(opt: Optimizer, out: Path, mesh, progress: bool, pictures: bool) -> None:
