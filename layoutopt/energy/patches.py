@@ -486,7 +486,11 @@ class PatchSystem:
             raise EmbeddingError(f"patch Laplacian is singular: {exc}") from None
 
     def harmonic_map(
-        self, X: torch.Tensor, min_side: float = 0.02, geometry: FaceGeometry | None = None
+        self,
+        X: torch.Tensor,
+        min_side: float = 0.02,
+        geometry: FaceGeometry | None = None,
+        weights: str = "cotangent",
     ) -> HarmonicMap:
         """Rectangle dimensions and harmonic uv of every vertex copy (Section 5.1).
 
@@ -498,6 +502,10 @@ class PatchSystem:
             Lower clamp of ``W`` and ``H``.
         geometry : FaceGeometry or None
             :func:`face_geometry` of ``X`` when the caller already has it.
+        weights : {"cotangent", "uniform"}
+            Laplacian edge weights. ``"uniform"`` (every edge weight 1, Tutte's embedding) gives
+            a map that is bijective onto the convex rectangle whatever the triangle shapes
+            (Floater 2003); quad extraction falls back to it where the cotangent map flips.
 
         Returns
         -------
@@ -532,8 +540,11 @@ class PatchSystem:
         dims = torch.stack([W, H], 1)[torch.from_numpy(self._bnd_side // 4)]
         uv_b = base * dims
 
-        lap = self.laplacian_values(geo.cot)
-        w = 0.5 * geo.cot.reshape(-1)
+        if weights not in ("cotangent", "uniform"):
+            raise ValueError(f"weights must be 'cotangent' or 'uniform', got {weights!r}")
+        cot = geo.cot if weights == "cotangent" else torch.ones_like(geo.cot)
+        lap = self.laplacian_values(cot)
+        w = 0.5 * cot.reshape(-1)
         rhs = torch.zeros(self.pattern.n, 2, dtype=X.dtype).index_add(
             0, self._rhs_row, w[self._rhs_w, None] * uv_b[self._rhs_bnd]
         )
