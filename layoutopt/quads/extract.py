@@ -1,0 +1,503 @@
+"""Integer-grid quad extraction from an embedded quad layout (paper, Section 7.5, steps 2 to 4).
+
+With one integer per chord (:mod:`layoutopt.quads.sizes`) patch ``p`` becomes an ``n x m`` grid.
+Its quad-mesh vertices are
+
+* the layout's corners, where the embedding puts them;
+* on every arc with ``k`` quads along it, the ``k - 1`` points at arc lengths ``j L / k`` of the
+  embedded arc (the overlay's polyline), computed once per arc so that the two patches of an arc
+  share them and the mesh is welded exactly;
+* inside the patch, the points ``(i, j)``, ``0 < i < n``, ``0 < j < m``, of the inverse of the
+  patch's harmonic map onto ``[0, n] x [0, m]``.
+
+The harmonic map is the energy's (:meth:`~layoutopt.energy.patches.PatchSystem.harmonic_map`,
+Section 5.1: arc-length boundary on each side, cotangent Laplacian inside), scaled from its
+``W x H`` rectangle to ``n x m`` (the map is linear in its boundary values, so this is the
+harmonic map onto ``[0, n] x [0, m]`` exactly) and turned so that its corner 0 is the layout's
+corner 0 of the patch. A cotangent map can flip triangles where the overlay has obtuse slivers;
+such patches use the uniform-weight (Tutte) map instead, which is bijective onto the convex
+rectangle (Floater 2003), and are reported.
+
+Locating the grid points needs no search structure: they are the integer points, so every
+non-degenerate uv triangle lists the integer points in its bounding box (the integer lattice is
+the spatial index) and keeps those with barycentrics ``>= -BARY_TOL``; a point on an edge
+shared by several triangles takes the one it is deepest in. The barycentrics, clipped to the
+triangle, interpolate the overlay triangle's 3D corners; overlay triangles lie in target faces, so
+the point lies on the surface.
+
+The result is checked with :class:`~layoutopt.layout.quadmesh.QuadMesh` (closed, manifold,
+consistently oriented, pure quads), its Euler characteristic against the surface's, and every
+vertex of valence other than 4 against the layout corner it must be.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from layoutopt.embedding.embedding import Embedding, mesh_fingerprint
+from layoutopt.energy.patches import PatchSystem
+from layoutopt.errors import EmbeddingError, LayoutError
+from layoutopt.io import atomic_write_json, write_obj
+from layoutopt.layout.quadmesh import QuadMesh
+from layoutopt.overlay.overlay import NODE, Overlay, build_overlay
+from layoutopt.quads.sizes import ChordSizes
+from layoutopt.surface.mesh import Similarity
+
+FORMAT = "layoutopt-quads"
+VERSION = 1
+
+#: A grid point belongs to a uv triangle when its barycentrics are all at least ``-BARY_TOL``.
+BARY_TOL = 1e-9
+
+#: A uv triangle is flipped when twice its signed area (in grid units) is below ``-FLIP_TOL``.
+FLIP_TOL = 1e-12
+
+#: uv triangles with twice their area below this (grid units) hold no grid point of their own.
+AREA_TOL = 1e-15
+
+
+@dataclass
+class QuadExtraction:
+    """A quad mesh extracted from an embedded quad layout.
+
+    Attributes
+    ----------
+    V : (n, 3) float64
+        Vertices on the surface, in the coordinates of the embedding's mesh: the layout corners
+        first (``vertex_node``), then the points inside the arcs, arc by arc, then the points
+        inside the patches, patch by patch.
+    Q : (m, 4) int64
+        Quads, counter-clockwise seen from outside, patch by patch; the quads of patch ``p`` are
+        its ``n x m`` grid in row-major order ``i m + j``: column ``i`` counted along side 0 from
+        corner 0, row ``j`` from side 0 towards side 2, as in
+        :attr:`~layoutopt.layout.init.from_quads.QuadLayout.patch_quads`.
+    quad_patch : (m,) int64
+        Layout patch of each quad.
+    vertex_node : (c,) int64
+        Layout corner node of each of the first ``c`` vertices.
+    arc_vertices : list of (k_a + 1,) int64 arrays
+        The vertices along each arc, from its first corner to its last.
+    sizes : ChordSizes
+        The chord integers and patch grids used.
+    fallback_patches : (k,) int64
+        Patches whose cotangent map flipped triangles and that used the uniform-weight map.
+    transform : Similarity
+        The embedding's mesh's normalization; :meth:`save` writes ``transform.invert(V)``.
+    fingerprint : str
+        :func:`~layoutopt.embedding.embedding.mesh_fingerprint` of the mesh.
+    stats : dict
+        ``quads``, ``vertices``, ``euler``, ``irregular_valence`` (``{valence: count}``),
+        ``fallback_patches`` (count), ``flipped_uv_faces`` (flipped triangles of the cotangent
+        maps), ``grid_points`` (located interior points), ``seconds`` (per step).
+    """
+
+    V: np.ndarray
+    Q: np.ndarray
+    quad_patch: np.ndarray
+    vertex_node: np.ndarray
+    arc_vertices: list[np.ndarray]
+    sizes: ChordSizes
+    fallback_patches: np.ndarray
+    transform: Similarity
+    fingerprint: str
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def num_quads(self) -> int:
+        return len(self.Q)
+
+    @property
+    def num_vertices(self) -> int:
+        return len(self.V)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the quads as OBJ in the mesh file's coordinates, and the sidecar JSON.
+
+        The OBJ groups the quads by patch (``g patch_<id>``); the sidecar
+        (:func:`sidecar_path`) holds the counts, the chord integers (:meth:`ChordSizes.report`)
+        and each quad's patch id. Both writes are atomic.
+
+        Parameters
+        ----------
+        path : str or Path
+            Output OBJ.
+
+        Returns
+        -------
+        Path
+            The sidecar written.
+        """
+        path = Path(path)
+        write_obj(
+            path,
+            self.transform.invert(self.V),
+            self.Q,
+            groups=self.quad_patch,
+            comment=f"layoutopt quads: {self.num_quads} quads, {self.num_vertices} vertices",
+        )
+        side = sidecar_path(path)
+        stats = {k: v for k, v in self.stats.items() if k != "seconds"}
+        atomic_write_json(
+            side,
+            {
+                "format": FORMAT,
+                "version": VERSION,
+                "mesh_fingerprint": self.fingerprint,
+                **stats,
+                "fallback_patch_ids": self.fallback_patches.tolist(),
+                "chords": self.sizes.report(),
+                "quad_patch": self.quad_patch.tolist(),
+            },
+        )
+        return side
+
+
+def sidecar_path(path: str | Path) -> Path:
+    """The sidecar JSON of a quad-mesh OBJ: ``Q.obj`` -> ``Q.quads.json``."""
+    return Path(path).with_suffix(".quads.json")
+
+
+def extract_quads(
+    emb: Embedding, sizes: ChordSizes, overlay: Overlay | None = None
+) -> QuadExtraction:
+    """Extract the integer-grid quad mesh of an embedded quad layout (see the module docstring).
+
+    Parameters
+    ----------
+    emb : Embedding
+        A valid embedding of a quad layout.
+    sizes : ChordSizes
+        Chord integers for ``emb.layout`` (:mod:`layoutopt.quads.sizes`).
+    overlay : Overlay, optional
+        ``build_overlay(emb)`` when the caller has it.
+
+    Returns
+    -------
+    QuadExtraction
+
+    Raises
+    ------
+    EmbeddingError
+        The embedding is invalid, or a grid point lies in no uv triangle even with the
+        uniform-weight map (one line naming the patch).
+    LayoutError
+        ``sizes`` belongs to another layout.
+
+    Examples
+    --------
+    >>> from layoutopt.quads.sizes import embedded_arc_lengths, sizes_for_quad_count
+    >>> sizes = sizes_for_quad_count(emb.layout, embedded_arc_lengths(emb), 4000)
+    >>> quads = extract_quads(emb, sizes)
+    >>> quads.save("bunny_quads.obj")
+    """
+    t0 = time.perf_counter()
+    layout = emb.layout
+    P = layout.num_patches
+    if len(sizes.chord_of_arc) != layout.num_arcs or len(sizes.patch_size) != P:
+        raise LayoutError(
+            f"chord sizes are for {len(sizes.chord_of_arc)} arcs and {len(sizes.patch_size)} "
+            f"patches, the layout has {layout.num_arcs} and {P}"
+        )
+    ov = build_overlay(emb) if overlay is None else overlay
+    if not ov.is_valid:
+        raise EmbeddingError(f"invalid embedding: {ov.reason}")
+    t1 = time.perf_counter()
+    system = PatchSystem(
+        ov.F, ov.patch_of_face, ov.corner_mask, num_vertices=ov.num_vertices, num_patches=P
+    )
+    node_vertex = np.full(layout.num_nodes, -1, dtype=np.int64)
+    is_node = ov.vkind == NODE
+    node_vertex[ov.vref[is_node]] = np.flatnonzero(is_node)
+    turn = _turns(layout, system, ov)
+    nm = sizes.patch_size
+    X = torch.from_numpy(np.ascontiguousarray(ov.V, dtype=np.float64))
+    uv = _grid_uv(system, system.harmonic_map(X), nm, turn)
+    flipped = _flipped_faces(system, uv)
+    fallback = np.unique(system.face_patch[flipped])
+    if len(fallback):
+        uv_t = _grid_uv(system, system.harmonic_map(X, weights="uniform"), nm, turn)
+        redo = np.isin(system.copy_patch, fallback)
+        uv[redo] = uv_t[redo]
+        still = _flipped_faces(system, uv)
+        if len(still):
+            p = int(system.face_patch[still[0]])
+            raise EmbeddingError(
+                f"patch {p}: {int((system.face_patch[still] == p).sum())} uv triangles flip even "
+                f"with uniform weights"
+            )
+    t2 = time.perf_counter()
+
+    corners = np.flatnonzero(layout.is_corner)
+    arc_points, arc_vertices = _arc_points(layout, system, ov, sizes, turn, corners)
+    inner, inner_start = _interior_points(system, ov, uv, nm)
+    V = np.concatenate([ov.V[node_vertex[corners]], arc_points, inner])
+    Q, quad_patch = _quads(layout, nm, arc_vertices, len(corners) + len(arc_points) + inner_start)
+    t3 = time.perf_counter()
+    qm = _check(emb, Q, V, corners)
+    stats = {
+        "quads": qm.num_quads,
+        "vertices": qm.num_vertices,
+        "euler": qm.euler_characteristic,
+        "irregular_valence": qm.valence_histogram(),
+        "fallback_patches": len(fallback),
+        "flipped_uv_faces": len(flipped),
+        "grid_points": len(inner),
+        "seconds": {
+            "overlay": t1 - t0,
+            "maps": t2 - t1,
+            "points": t3 - t2,
+            "check": time.perf_counter() - t3,
+        },
+    }
+    return QuadExtraction(
+        V=V,
+        Q=Q,
+        quad_patch=quad_patch,
+        vertex_node=corners,
+        arc_vertices=arc_vertices,
+        sizes=sizes,
+        fallback_patches=fallback,
+        transform=emb.mesh.transform,
+        fingerprint=mesh_fingerprint(emb.mesh),
+        stats=stats,
+    )
+
+
+# ---------------------------------------------------------------------- harmonic maps
+def _patch_corner_nodes(layout) -> np.ndarray:
+    """(P, 4) corner node at the start of each side, in ``Layout.patches`` order."""
+    return np.array(
+        [[layout.arcs[a][0 if s > 0 else -1] for a, s in cyc] for cyc in layout.patches],
+        dtype=np.int64,
+    )
+
+
+def _turns(layout, system: PatchSystem, ov: Overlay) -> np.ndarray:
+    """(P,) ``r`` such that the patch system's corner ``k`` is the layout's corner ``k + r``.
+
+    The patch system starts each patch at its corner of smallest overlay index; both go
+    counter-clockwise, so they differ by a rotation.
+    """
+    sys_nodes = ov.vref[system.copy_vertex[system.corners]]
+    lay_nodes = _patch_corner_nodes(layout)
+    turn = np.full(layout.num_patches, -1, dtype=np.int64)
+    for r in range(3, -1, -1):
+        turn[(sys_nodes == np.roll(lay_nodes, -r, axis=1)).all(axis=1)] = r
+    if (turn < 0).any():
+        p = int(np.flatnonzero(turn < 0)[0])
+        raise EmbeddingError(
+            f"patch {p}: overlay corners {sys_nodes[p].tolist()} are not the layout's "
+            f"{lay_nodes[p].tolist()} in cyclic order"
+        )
+    return turn
+
+
+def _grid_uv(system: PatchSystem, hm, nm: np.ndarray, turn: np.ndarray) -> np.ndarray:
+    """(nc, 2) uv of every vertex copy in its patch's ``[0, n] x [0, m]``, layout corner 0 at the
+    origin and side 0 along the u axis."""
+    p = system.copy_patch
+    r = turn[p]
+    n, m = nm[p, 0].astype(np.float64), nm[p, 1].astype(np.float64)
+    # The patch system's rectangle is n wide when its side 0 is a layout side 0 or 2.
+    N = np.where(r % 2 == 0, n, m)
+    M = np.where(r % 2 == 0, m, n)
+    uv = hm.uv.detach().numpy()
+    u = uv[:, 0] / hm.W.detach().numpy()[p] * N
+    v = uv[:, 1] / hm.H.detach().numpy()[p] * M
+    # Rotate system corner k onto layout corner k + r (orientation preserving).
+    out = np.empty((len(p), 2))
+    for k, (a, b) in enumerate(((u, v), (n - v, u), (n - u, m - v), (v, m - u))):
+        sel = r == k
+        out[sel, 0], out[sel, 1] = a[sel], b[sel]
+    return out
+
+
+def _double_areas(system: PatchSystem, uv: np.ndarray) -> np.ndarray:
+    T = uv[system.face_copies]
+    e1, e2 = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
+    return e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+
+
+def _flipped_faces(system: PatchSystem, uv: np.ndarray) -> np.ndarray:
+    return np.flatnonzero(_double_areas(system, uv) < -FLIP_TOL)
+
+
+# ---------------------------------------------------------------------- grid points
+def _arc_points(
+    layout, system: PatchSystem, ov: Overlay, sizes: ChordSizes, turn: np.ndarray, corners
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The ``k - 1`` points inside every arc at arc lengths ``j L / k``, and each arc's vertex ids.
+
+    The arc's polyline is the overlay side of the patch on its left (where it runs forward).
+    """
+    A = layout.num_arcs
+    chains: list[np.ndarray] = [None] * A
+    sides = system.side_chains()
+    for p, cyc in enumerate(layout.patches):
+        for k, (a, s) in enumerate(cyc):
+            if s > 0:
+                pairs = sides[p][(k - turn[p]) % 4]
+                chains[a] = np.concatenate([pairs[:1, 0], pairs[:, 1]])
+    k = sizes.arc_size
+    lens = np.array([len(c) for c in chains], dtype=np.int64)
+    flat = np.concatenate(chains)
+    arc = np.repeat(np.arange(A), lens)
+    start = np.concatenate([[0], np.cumsum(lens)[:-1]])
+    P = ov.V[flat]
+    step = np.zeros(len(flat))
+    step[1:] = np.linalg.norm(P[1:] - P[:-1], axis=1)
+    step[start] = 0.0
+    s = np.cumsum(step)
+    s -= s[start][arc]
+    total = s[start + lens - 1]
+    # Arc a's points live in [2 a, 2 a + 1]: one sorted key over all arcs, one searchsorted.
+    key = 2.0 * arc + s / total[arc]
+    n_in = k - 1
+    t_arc = np.repeat(np.arange(A), n_in)
+    j = np.arange(n_in.sum()) - np.repeat(np.cumsum(n_in) - n_in, n_in) + 1
+    target = 2.0 * t_arc + j / k[t_arc]
+    i = np.searchsorted(key, target, side="right") - 1
+    i = np.clip(i, start[t_arc], start[t_arc] + lens[t_arc] - 2)
+    den = key[i + 1] - key[i]
+    w = np.where(den > 0, (target - key[i]) / np.where(den > 0, den, 1.0), 0.0)
+    w = np.clip(w, 0.0, 1.0)[:, None]
+    points = (1.0 - w) * P[i] + w * P[i + 1]
+    corner_id = np.full(layout.num_nodes, -1, dtype=np.int64)
+    corner_id[corners] = np.arange(len(corners))
+    first = len(corners) + np.concatenate([[0], np.cumsum(n_in)[:-1]])
+    arc_vertices = [
+        np.concatenate(
+            [
+                [corner_id[layout.arcs[a][0]]],
+                first[a] + np.arange(n_in[a]),
+                [corner_id[layout.arcs[a][-1]]],
+            ]
+        ).astype(np.int64)
+        for a in range(A)
+    ]
+    return points, arc_vertices
+
+
+def _interior_points(
+    system: PatchSystem, ov: Overlay, uv: np.ndarray, nm: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of the grid points ``0 < i < n``, ``0 < j < m`` of every patch, patch by patch,
+    point ``(i, j)`` of patch ``p`` at ``start[p] + (i - 1) (m - 1) + (j - 1)``.
+
+    Returns
+    -------
+    points : (g, 3) float64
+    start : (P,) int64
+    """
+    n_in, m_in = nm[:, 0] - 1, nm[:, 1] - 1
+    count = n_in * m_in
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    g = int(count.sum())
+    if g == 0:
+        return np.zeros((0, 3)), start
+    fp = system.face_patch
+    T = uv[system.face_copies]  # (nf, 3, 2)
+    a2 = _double_areas(system, uv)
+    lo, hi = T.min(axis=1), T.max(axis=1)
+    i0 = np.maximum(1, np.ceil(lo[:, 0] - BARY_TOL)).astype(np.int64)
+    i1 = np.minimum(n_in[fp], np.floor(hi[:, 0] + BARY_TOL)).astype(np.int64)
+    j0 = np.maximum(1, np.ceil(lo[:, 1] - BARY_TOL)).astype(np.int64)
+    j1 = np.minimum(m_in[fp], np.floor(hi[:, 1] + BARY_TOL)).astype(np.int64)
+    wi, wj = np.maximum(0, i1 - i0 + 1), np.maximum(0, j1 - j0 + 1)
+    cnt = np.where(a2 > AREA_TOL, wi * wj, 0)
+    f = np.repeat(np.arange(len(T)), cnt)
+    q = np.arange(len(f)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    i = i0[f] + q // wj[f]
+    j = j0[f] + q % wj[f]
+    A, B, C = T[f, 0], T[f, 1], T[f, 2]
+    Px, Py = i - A[:, 0], j - A[:, 1]
+    lb = (Px * (C[:, 1] - A[:, 1]) - Py * (C[:, 0] - A[:, 0])) / a2[f]
+    lc = ((B[:, 0] - A[:, 0]) * Py - (B[:, 1] - A[:, 1]) * Px) / a2[f]
+    bary = np.stack([1.0 - lb - lc, lb, lc], axis=1)
+    depth = bary.min(axis=1)
+    ok = depth >= -BARY_TOL
+    f, i, j, bary, depth = f[ok], i[ok], j[ok], bary[ok], depth[ok]
+    pid = start[fp[f]] + (i - 1) * m_in[fp[f]] + (j - 1)
+    order = np.lexsort((-depth, pid))
+    keep = order[np.r_[True, pid[order][1:] != pid[order][:-1]]]
+    found = np.zeros(g, bool)
+    found[pid[keep]] = True
+    if not found.all():
+        miss = np.flatnonzero(~found)
+        p = int(np.searchsorted(start, miss[0], side="right") - 1)
+        raise EmbeddingError(
+            f"patch {p}: {int((np.searchsorted(start, miss, side='right') - 1 == p).sum())} grid "
+            f"points lie in no uv triangle ({len(miss)} in all)"
+        )
+    w = np.clip(bary[keep], 0.0, None)
+    w /= w.sum(axis=1, keepdims=True)
+    points = np.empty((g, 3))
+    points[pid[keep]] = np.einsum("gk,gkd->gd", w, ov.V[ov.F[f[keep]]])
+    return points, start
+
+
+# ---------------------------------------------------------------------- quads
+def _quads(
+    layout, nm: np.ndarray, arc_vertices: list[np.ndarray], inner_start: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``n x m`` quads of every patch from its grid of vertex ids.
+
+    Grid vertex ``(i, j)`` of patch ``p``, ``0 <= i <= n``, ``0 <= j <= m``: side 0 is ``j = 0``
+    from corner 0 (``i = 0``) to corner 1, side 1 is ``i = n`` upwards, side 2 is ``j = m`` from
+    ``i = n`` back to ``i = 0``, side 3 is ``i = 0`` downwards; the inside is
+    ``inner_start[p] + (i - 1) (m - 1) + (j - 1)``.
+    """
+    P = layout.num_patches
+    n, m = nm[:, 0], nm[:, 1]
+    size = (n + 1) * (m + 1)
+    p = np.repeat(np.arange(P), size)
+    q = np.arange(len(p)) - np.repeat(np.cumsum(size) - size, size)
+    mp, np_ = m[p], n[p]
+    i, j = q // (mp + 1), q % (mp + 1)
+    G = inner_start[p] + (i - 1) * (mp - 1) + (j - 1)
+    lens = np.array([len(a) for a in arc_vertices], dtype=np.int64)
+    arc_start = np.concatenate([[0], np.cumsum(lens)[:-1]])
+    flat = np.concatenate(arc_vertices)
+    side_arc = np.array([[a for a, _ in cyc] for cyc in layout.patches], dtype=np.int64)
+    side_sign = np.array([[s for _, s in cyc] for cyc in layout.patches], dtype=np.int64)
+    # Position along each side (from its start corner), then along the arc.
+    along = [i, j, np_ - i, mp - j]
+    on_side = [j == 0, i == np_, j == mp, i == 0]
+    side_len = [np_, mp, np_, mp]
+    for k in range(4):
+        sel = on_side[k]
+        a, s, t = side_arc[p[sel], k], side_sign[p[sel], k], along[k][sel]
+        G[sel] = flat[arc_start[a] + np.where(s > 0, t, side_len[k][sel] - t)]
+    base = np.repeat(np.cumsum(size) - size, n * m)
+    qp = np.repeat(np.arange(P), n * m)
+    r = np.arange(len(qp)) - np.repeat(np.cumsum(n * m) - n * m, n * m)
+    mq = m[qp]
+    ci, cj = r // mq, r % mq
+    v00 = base + ci * (mq + 1) + cj
+    Q = np.stack([G[v00], G[v00 + mq + 1], G[v00 + mq + 2], G[v00 + 1]], axis=1)
+    return Q.astype(np.int64), qp.astype(np.int64)
+
+
+def _check(emb: Embedding, Q: np.ndarray, V: np.ndarray, corners: np.ndarray) -> QuadMesh:
+    """Validate the quad mesh: manifold and oriented (:class:`QuadMesh`), the surface's Euler
+    characteristic, irregular vertices exactly at layout corners of their valence."""
+    qm = QuadMesh(V, Q, name="extracted quad mesh")
+    chi = 2 - 2 * emb.mesh.genus
+    if qm.euler_characteristic != chi:
+        raise LayoutError(
+            f"extracted quad mesh has Euler characteristic {qm.euler_characteristic}, the "
+            f"surface {chi}"
+        )
+    want = np.full(qm.num_vertices, 4, dtype=np.int64)
+    want[: len(corners)] = emb.layout.valence[corners]
+    if (qm.valence != want).any():
+        v = int(np.flatnonzero(qm.valence != want)[0])
+        raise LayoutError(
+            f"extracted quad vertex {v} has valence {qm.valence[v]}, expected {want[v]}"
+        )
+    return qm
