@@ -17,13 +17,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from layoutopt.cli import check, layout, optimize, render
+from layoutopt.cli import check, layout, optimize, quads, render
 from layoutopt.errors import LayoutoptError
 
 EXIT_BAD_INPUT = 2
 
 #: Command modules, in the order ``--help`` lists them.
-COMMANDS = (check, layout, render, optimize)
+COMMANDS = (check, layout, render, optimize, quads)
 
 
 def build_parser() -> argparse.ArgumentParser:

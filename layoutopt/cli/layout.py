@@ -30,8 +30,37 @@ def _torus_grid(args: argparse.Namespace, mesh):
     return torus_grid_cage(args.k, max(3, args.k // 2), samples_per_arc=1)
 
 
+def _from_quads(args: argparse.Namespace, mesh):
+    from layoutopt.errors import LayoutError, MeshError
+    from layoutopt.io import read_obj_polygons
+    from layoutopt.layout.chords import arc_chords
+    from layoutopt.layout.init import layout_from_quad_mesh
+    from layoutopt.layout.layout import Layout
+
+    if args.from_quads is None:
+        raise LayoutError("--method from_quads needs --from-quads Q.obj")
+    V, polys = read_obj_polygons(args.from_quads, MeshError, "quad mesh")
+    # --spacing is in unit-area units, like the optimizer's sample spacing.
+    spacing = None if args.spacing is None else args.spacing / mesh.normalized().transform.scale
+    ql = layout_from_quad_mesh(V, polys, spacing=spacing, name=args.from_quads)
+    _, chords = arc_chords(Layout(len(ql.Vc), ql.polygons))
+    c = ql.counts
+    valence = ", ".join(f"{k} of valence {v}" for v, k in ql.irregular_valence.items())
+    print(
+        f"{args.from_quads}: {c['quads']} quads, {c['irregular']} irregular vertices "
+        f"({valence or 'none'}); layout: {c['corners']} corners, {c['arcs']} arcs, "
+        f"{c['patches']} patches, {chords} chords"
+    )
+    return ql.Vc, ql.polygons
+
+
 #: Layout methods by name.
-METHODS = {"quadriflow": _quadriflow, "cube": _cube, "torus_grid": _torus_grid}
+METHODS = {
+    "quadriflow": _quadriflow,
+    "cube": _cube,
+    "torus_grid": _torus_grid,
+    "from_quads": _from_quads,
+}
 
 
 def register(sub) -> None:
@@ -52,6 +81,15 @@ def register(sub) -> None:
         help="random corner displacement, relative to the mean arc chord",
     )
     p.add_argument("--seed", type=number(int, 0), default=0)
+    p.add_argument(
+        "--from-quads", help="from_quads: a closed pure-quad mesh OBJ whose base complex to take"
+    )
+    p.add_argument(
+        "--spacing",
+        type=number(float, 0, strict=True),
+        help="from_quads: arc sample spacing on the unit-area surface (default: keep every "
+        "quad vertex)",
+    )
     add_threads(p)
     p.set_defaults(func=run)
 
