@@ -568,7 +568,7 @@ def sleeve_from_polyline(
         X = np.concatenate([(1 - w)[:, None] * X[i0] + w[:, None] * X[i0 + 1], X[-1:]])
     pts, _ = locate(mesh, X)
     f, P = pts.face, pts.positions(mesh)
-    C = mesh.V[mesh.F].mean(axis=1)
+    C = mesh.face_centroids
     for face in (first_face, last_face):
         if face is not None and not 0 <= int(face) < mesh.num_faces:
             raise EmbeddingError(f"face {face} is outside the mesh")

@@ -259,6 +259,21 @@ class TriMesh:
         """(m, 3) unit face normals."""
         return self.face_normals_unnormalized / (2.0 * self.face_areas[:, None])
 
+    @cached_property
+    def face_centroids(self) -> np.ndarray:
+        """(m, 3) face centroids."""
+        return self.V[self.F].mean(axis=1)
+
+    @cached_property
+    def aabb(self):
+        """libigl AABB tree of the faces for closest-point queries, built once (building it
+        costs far more than a query: 30 ms against 0.1 ms on 20k faces)."""
+        import igl
+
+        tree = igl.AABB()
+        tree.init(self.V, self.F)
+        return tree
+
     @property
     def total_area(self) -> float:
         return float(self.face_areas.sum())

@@ -116,10 +116,8 @@ def locate(
     distance : (k,) array
         Distance from each query to its closest point.
     """
-    import igl
-
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
-    sqd, face, closest = igl.point_mesh_squared_distance(X, mesh.V, mesh.F)
+    sqd, face, closest = mesh.aabb.squared_distance(mesh.V, mesh.F, X)
     face = np.asarray(face, dtype=np.int64).ravel()
     bary = np.clip(barycentric(mesh, face, np.asarray(closest)), 0.0, 1.0)
     bary /= bary.sum(axis=1, keepdims=True)
