@@ -13,6 +13,7 @@ import torch
 from quad_cases import cube_quads
 from scipy.spatial import cKDTree
 
+from evaluation.cases import bunny_mesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage, mesh_fingerprint
 from layoutopt.energy.patches import PatchSystem
@@ -22,10 +23,17 @@ from layoutopt.layout.cage import save_cage
 from layoutopt.layout.chords import arc_chords
 from layoutopt.layout.init.from_quads import layout_from_quad_mesh
 from layoutopt.layout.init.procedural import cube_cage
+from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.layout.quadmesh import QuadMesh
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.quads.extract import extract_quads, sidecar_path
-from layoutopt.quads.sizes import chord_sizes
+from layoutopt.quads.sizes import (
+    chord_sizes,
+    embedded_arc_lengths,
+    sizes_for_quad_count,
+    sizes_from_quad_layout,
+)
 from layoutopt.surface.mesh import TriMesh, load_mesh
 from layoutopt.surface.shapes import builtin, rounded_cube
 
@@ -364,3 +372,106 @@ def test_cli_layout_from_quads_needs_the_quad_mesh(cli_files, tmp_path, capsys):
     args = ["layout", "--mesh", m, "--method", "from_quads", "--out", str(tmp_path / "c.obj")]
     assert main([*args, "--from-quads", str(cli_files / "tri.obj")]) == 2
     assert "not a pure quad mesh" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- bunny (slow)
+def same_structure(a: QuadMesh, b: QuadMesh) -> tuple:
+    return (a.num_quads, a.num_vertices, a.valence_histogram()), (
+        b.num_quads,
+        b.num_vertices,
+        b.valence_histogram(),
+    )
+
+
+@pytest.mark.slow
+def test_bunny_round_trip_of_a_quadriflow_quad_mesh():
+    """QuadriFlow, ~3,000 quads -> its base complex -> embedding -> extraction at its grid sizes.
+
+    At this size QuadriFlow's base complex is degenerate (nearly every quad is a patch), which
+    :func:`layout_from_quad_mesh` refuses by default: the check is lifted here. Some seeds fold
+    quads over the bunny's ears, so that the embedded arcs cross; the first seed (from 3) whose
+    embedding is valid is used.
+    """
+    mesh = bunny_mesh(20000)
+    for seed in (3, 4, 5, 6):
+        V0, P0 = quadriflow_cage(mesh.V, mesh.F, 3000, seed=seed, name="bunny")
+        ql = layout_from_quad_mesh(V0, P0, max_patches_per_irregular=None)
+        _, emb = embed_cage(mesh, ql.Vc, ql.polygons, transform=False)
+        if build_overlay(emb).is_valid:
+            break
+    else:
+        pytest.fail("no QuadriFlow seed gave a valid embedding of its base complex")
+    qm0 = QuadMesh(V0, P0)
+    c = ql.counts
+    print(
+        f"QuadriFlow seed {seed}: {c['quads']} quads, irregular {ql.irregular_valence}; base "
+        f"complex: {c['patches']} patches, {c['corners']} corners, {c['arcs']} arcs"
+    )
+    assert 2500 <= qm0.num_quads <= 3500
+    qe = extract_quads(emb, sizes_from_quad_layout(emb.layout, ql, embedded_arc_lengths(emb)))
+    got, want = same_structure(QuadMesh(qe.V, qe.Q), qm0)
+    assert got == want
+    assert surface_distance(qe.V, mesh).max() < 1e-9 * diagonal(mesh)
+
+
+@pytest.mark.slow
+def test_bunny_round_trip_through_an_extracted_quad_mesh():
+    """~150-patch QuadriFlow layout -> ~3,000 extracted quads -> their base complex -> embedding
+    -> extraction at its grid sizes: the same quad mesh structure again."""
+    mesh = bunny_mesh(6000)
+    lay0, emb0 = embed_cage(
+        mesh, *quadriflow_cage(mesh.V, mesh.F, 150, seed=0, name="bunny"), transform=False
+    )
+    q1 = extract_quads(emb0, sizes_for_quad_count(lay0, embedded_arc_lengths(emb0), 3000))
+    qm1 = QuadMesh(q1.V, q1.Q)
+    assert abs(qm1.num_quads - 3000) < 500
+    ql = layout_from_quad_mesh(q1.V, q1.Q, spacing=0.03)
+    c = ql.counts
+    print(
+        f"layout {lay0.num_patches} patches -> {qm1.num_quads} quads, irregular "
+        f"{ql.irregular_valence} -> base complex {c['patches']} patches, {c['corners']} corners, "
+        f"{c['arcs']} arcs"
+    )
+    # The base complex only merges patches (across corners of valence 4).
+    assert c["patches"] <= lay0.num_patches and c["corners"] <= lay0.num_corners
+    assert c["irregular"] == int((lay0.valence[lay0.is_corner] != 4).sum())
+    _, emb1 = embed_cage(mesh, ql.Vc, ql.polygons, transform=False)
+    q2 = extract_quads(emb1, sizes_from_quad_layout(emb1.layout, ql))
+    got, want = same_structure(QuadMesh(q2.V, q2.Q), qm1)
+    assert got == want
+    # The corners are where the first extraction put them (projected onto the surface).
+    d, _ = cKDTree(q1.V).query(q2.V[: len(q2.vertex_node)])
+    assert d.max() < 1e-6 * diagonal(mesh)
+
+
+@pytest.fixture(scope="module")
+def optimized_bunny():
+    mesh = bunny_mesh(6000)
+    _, emb = embed_cage(
+        mesh, *quadriflow_cage(mesh.V, mesh.F, 150, seed=0, name="bunny"), transform=False
+    )
+    opt = Optimizer(emb, OptimizerConfig(iterations=40))
+    opt.run()
+    emb = opt.embedding
+    sizes = sizes_for_quad_count(emb.layout, embedded_arc_lengths(emb), 3700)
+    return emb, extract_quads(emb, sizes)
+
+
+@pytest.mark.slow
+def test_optimized_bunny_extraction_succeeds(optimized_bunny):
+    emb, qe = optimized_bunny
+    qm = QuadMesh(qe.V, qe.Q)
+    assert abs(qm.num_quads - 3700) < 400 and qm.euler_characteristic == 2
+    assert surface_distance(qe.V, emb.mesh).max() < 1e-9 * diagonal(emb.mesh)
+    print(f"{qm.num_quads} quads, fallback patches {qe.fallback_patches.tolist()}")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="40 default iterations leave patches with reflex corners and thin arms on the 6k-face "
+    "bunny; their quads invert (benchmarks/bench_quads.py reports the figures)",
+)
+def test_optimized_bunny_has_no_inverted_quad(optimized_bunny):
+    _, qe = optimized_bunny
+    assert scaled_jacobian(qe.V, qe.Q).min() > 0
