@@ -24,6 +24,7 @@ from layoutopt.layout.chords import arc_chords
 from layoutopt.layout.init.from_quads import layout_from_quad_mesh
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.layout.init.quadriflow import quadriflow_cage
+from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
@@ -240,8 +241,13 @@ def test_invalid_embedding_is_refused(cube_case):
 def test_sizes_of_another_layout_are_refused(cube_case, torus_grid):
     layout, _ = torus_grid
     _, C = arc_chords(layout)
-    with pytest.raises(LayoutError, match="chord sizes are for 24 arcs and 12 patches, the layout"):
+    with pytest.raises(LayoutError, match=r"made for another layout \(24 arcs, 12 patches; this"):
         extract_quads(cube_case[1], chord_sizes(layout, np.ones(C, int)))
+    # Same counts, patches in another order: the grids do not fit.
+    Vc, polys = cube_cage(1)
+    other = Layout(len(Vc), polys[::-1])
+    with pytest.raises(LayoutError, match="chord sizes were made for another layout"):
+        extract_quads(cube_case[1], chord_sizes(other, [2, 3, 5]))
 
 
 # ---------------------------------------------------------------------- command line

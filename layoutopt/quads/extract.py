@@ -43,9 +43,10 @@ from layoutopt.embedding.embedding import Embedding, mesh_fingerprint
 from layoutopt.energy.patches import PatchSystem
 from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.io import atomic_write_json, write_obj
+from layoutopt.layout.chords import arc_chords
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.overlay.overlay import NODE, Overlay, build_overlay
-from layoutopt.quads.sizes import ChordSizes
+from layoutopt.quads.sizes import ChordSizes, chord_sizes
 from layoutopt.surface.mesh import Similarity
 
 FORMAT = "layoutopt-quads"
@@ -183,8 +184,9 @@ def extract_quads(
     Raises
     ------
     EmbeddingError
-        The embedding is invalid, or a grid point lies in no uv triangle even with the
-        uniform-weight map (one line naming the patch).
+        The embedding is invalid, or a patch's uniform-weight map still flips triangles or
+        leaves a grid point outside its uv triangles (numerical failure; one line naming the
+        patch).
     LayoutError
         ``sizes`` belongs to another layout.
 
@@ -197,41 +199,22 @@ def extract_quads(
     """
     t0 = time.perf_counter()
     layout = emb.layout
-    P = layout.num_patches
-    if len(sizes.chord_of_arc) != layout.num_arcs or len(sizes.patch_size) != P:
-        raise LayoutError(
-            f"chord sizes are for {len(sizes.chord_of_arc)} arcs and {len(sizes.patch_size)} "
-            f"patches, the layout has {layout.num_arcs} and {P}"
-        )
+    _check_sizes(layout, sizes)
     ov = build_overlay(emb) if overlay is None else overlay
     if not ov.is_valid:
         raise EmbeddingError(f"invalid embedding: {ov.reason}")
     t1 = time.perf_counter()
     system = PatchSystem(
-        ov.F, ov.patch_of_face, ov.corner_mask, num_vertices=ov.num_vertices, num_patches=P
+        ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
     )
+    turn = _turns(layout, system, ov)
+    nm = sizes.patch_size
+    uv, flipped, fallback = _patch_maps(system, ov, nm, turn)
+    t2 = time.perf_counter()
+
     node_vertex = np.full(layout.num_nodes, -1, dtype=np.int64)
     is_node = ov.vkind == NODE
     node_vertex[ov.vref[is_node]] = np.flatnonzero(is_node)
-    turn = _turns(layout, system, ov)
-    nm = sizes.patch_size
-    X = torch.from_numpy(np.ascontiguousarray(ov.V, dtype=np.float64))
-    uv = _grid_uv(system, system.harmonic_map(X), nm, turn)
-    flipped = _flipped_faces(system, uv)
-    fallback = np.unique(system.face_patch[flipped])
-    if len(fallback):
-        uv_t = _grid_uv(system, system.harmonic_map(X, weights="uniform"), nm, turn)
-        redo = np.isin(system.copy_patch, fallback)
-        uv[redo] = uv_t[redo]
-        still = _flipped_faces(system, uv)
-        if len(still):
-            p = int(system.face_patch[still[0]])
-            raise EmbeddingError(
-                f"patch {p}: {int((system.face_patch[still] == p).sum())} uv triangles flip even "
-                f"with uniform weights"
-            )
-    t2 = time.perf_counter()
-
     corners = np.flatnonzero(layout.is_corner)
     arc_points, arc_vertices = _arc_points(layout, system, ov, sizes, turn, corners)
     inner, inner_start = _interior_points(system, ov, uv, nm)
@@ -268,7 +251,58 @@ def extract_quads(
     )
 
 
+def _check_sizes(layout, sizes: ChordSizes) -> None:
+    """``sizes`` must be this layout's: the same chords and the patch grids they imply."""
+    chord, _ = arc_chords(layout)
+    same = len(sizes.chord_of_arc) == layout.num_arcs and len(sizes.patch_size) == (
+        layout.num_patches
+    )
+    if same:
+        again = chord_sizes(layout, sizes.sizes)
+        same = np.array_equal(chord, sizes.chord_of_arc) and np.array_equal(
+            again.patch_size, sizes.patch_size
+        )
+    if not same:
+        raise LayoutError(
+            f"chord sizes were made for another layout ({len(sizes.chord_of_arc)} arcs, "
+            f"{len(sizes.patch_size)} patches; this one has {layout.num_arcs} and "
+            f"{layout.num_patches})"
+        )
+
+
 # ---------------------------------------------------------------------- harmonic maps
+def _patch_maps(
+    system: PatchSystem, ov: Overlay, nm: np.ndarray, turn: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """uv of every vertex copy on its patch's grid (:func:`_grid_uv`): the cotangent map, or the
+    uniform-weight one for the patches where the cotangent map flips triangles.
+
+    Returns
+    -------
+    uv : (nc, 2) float64
+    flipped : (k,) int64
+        Faces the cotangent map flips.
+    fallback : (f,) int64
+        Patches mapped with uniform weights.
+    """
+    X = torch.from_numpy(np.ascontiguousarray(ov.V, dtype=np.float64))
+    uv = _grid_uv(system, system.harmonic_map(X), nm, turn)
+    flipped = _flipped_faces(system, uv)
+    fallback = np.unique(system.face_patch[flipped])
+    if len(fallback):
+        uniform = _grid_uv(system, system.harmonic_map(X, weights="uniform"), nm, turn)
+        redo = np.isin(system.copy_patch, fallback)
+        uv[redo] = uniform[redo]
+        still = _flipped_faces(system, uv)
+        if len(still):
+            p = int(system.face_patch[still[0]])
+            raise EmbeddingError(
+                f"patch {p}: {int((system.face_patch[still] == p).sum())} uv triangles flip even "
+                f"with uniform weights"
+            )
+    return uv, flipped, fallback
+
+
 def _patch_corner_nodes(layout) -> np.ndarray:
     """(P, 4) corner node at the start of each side, in ``Layout.patches`` order."""
     return np.array(
