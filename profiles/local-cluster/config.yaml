@@ -5,3 +5,5 @@ executor: cluster-generic
 cluster-generic-submit-cmd: profiles/local-cluster/submit.sh
 jobs: 2
 latency-wait: 30
+seconds-between-status-checks: 1
+max-status-checks-per-second: 10
