@@ -1,0 +1,54 @@
+"""``layoutopt baseline``: layouts to compare optimized ones with (paper, Section 7.5).
+
+``baseline laplacian`` relocates the corners of a layout by tangential Laplacian smoothing over
+its corner graph, the post-processing of Lyon et al. 2021
+(:func:`layoutopt.quads.baselines.laplacian_smoothed`), and writes the smoothed embedding
+(``laplacian.json``, ``laplacian.obj``) and ``laplacian_report.json`` into ``--out``; extract its
+quads with ``layoutopt quads --embedding DIR/laplacian.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from layoutopt.cli.options import add_mesh_layout, number
+
+
+def register(sub) -> None:
+    b = sub.add_parser("baseline", help="baseline layouts for comparisons (Laplacian smoothing)")
+    kinds = b.add_subparsers(dest="baseline", required=True)
+    lap = kinds.add_parser(
+        "laplacian", help="corners smoothed towards their arc neighbours (Lyon et al. 2021)"
+    )
+    add_mesh_layout(lap)
+    lap.add_argument("--out", required=True, help="output folder")
+    lap.add_argument(
+        "--rounds", type=number(int, 0, high=100000), help="smoothing rounds (default 10)"
+    )
+    lap.add_argument(
+        "--step",
+        type=number(float, 0, strict=True, high=1.0),
+        help="fraction of the way to the neighbours' mean per round, in (0, 1] (default 0.5)",
+    )
+    lap.set_defaults(func=run_laplacian)
+
+
+def run_laplacian(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from layoutopt.cli.options import load_inputs
+    from layoutopt.io import atomic_write_json
+    from layoutopt.optimize.run import write_results
+    from layoutopt.quads.baselines import laplacian_smoothed
+
+    _, _, emb = load_inputs(args)
+    given = {k: getattr(args, k) for k in ("rounds", "step") if getattr(args, k) is not None}
+    sm = laplacian_smoothed(emb, **given)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = write_results(sm.embedding, out, "laplacian")
+    atomic_write_json(out / "laplacian_report.json", sm.report())
+    stop = f"; stopped early: {sm.stopped}" if sm.stopped else ""
+    print(f"{sm.rounds} smoothing rounds{stop}")
+    print(f"wrote {', '.join(str(out / f) for f in [*files, 'laplacian_report.json'])}")
+    return 0
