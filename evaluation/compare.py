@@ -1,0 +1,414 @@
+"""Quad meshes from optimized layouts against the baselines (paper, Section 7.5, Figure 14).
+
+For one model :func:`compare_model` runs the whole comparison:
+
+1. isotropic remesh of the source mesh to about ``faces`` faces (its genus checked), written to
+   ``OUT/mesh.obj`` (the source is read in place, never copied);
+2. a coarse quad layout from a *layout source*: QuadriFlow with about ``patches`` patches
+   (``"quadriflow"``), a cage OBJ or embedding JSON file, or any callable ``mesh -> (Vc, polys)``
+   (an automatic layout method), written to ``OUT/layout.obj``;
+3. the optimization (:func:`~layoutopt.optimize.run.optimize_run`, default
+   :class:`~layoutopt.optimize.optimizer.OptimizerConfig`) into ``OUT/optimized/``;
+4. chord integers for about ``quads`` quads on the optimized embedding, and the same integers
+   (:func:`~layoutopt.quads.baselines.same_sizes`) for the Laplacian-smoothed initial embedding
+   (:func:`~layoutopt.quads.baselines.laplacian_smoothed`) and the unoptimized one; the three
+   extractions, and QuadriFlow at the optimized mesh's quad count
+   (:func:`~layoutopt.quads.baselines.quadriflow_at_count`), written as ``OUT/quads_<method>.obj``;
+5. Verdict's measures and the summary of each (:mod:`layoutopt.quads.quality`), the patch
+   corner angles of the three embeddings and, for every method, where its inverted quads are:
+   in patches with a reflex (> 180 degrees) or a sharp (< :data:`SHARP` degrees) corner;
+6. the Laplacian baseline at other round counts (:data:`ROUNDS_SWEEP`), to show how much the
+   comparison depends on the one fixed count;
+7. the runtime row (Table 1's columns) from ``history.json``, figures
+   (:mod:`evaluation.plots`), ``OUT/comparison.json`` and ``OUT/comparison.md``.
+
+Usage::
+
+    python -m evaluation.compare --out DIR [--models bunny,spot,bob,kitten] [--faces 6000]
+        [--patches 150] [--quads 3500] [--layout quadriflow|FILE] [--rounds 10]
+        [--iterations N] [--figures docs/figures] [--meshes ../shared/data/meshes]
+
+Several models also give ``DIR/tables.md`` and ``DIR/runtime.md/.json``. The shared meshes are
+read from ``--meshes`` (default ``../shared/data/meshes`` beside the repository); a missing one
+is skipped with a notice.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from evaluation.plots import quality_figure, render_side_by_side, view_camera
+from evaluation.tables import quality_markdown, runtime_markdown, runtime_row, write_runtime_table
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.errors import MeshError
+from layoutopt.io import atomic_write_json, atomic_write_text, read_json, write_mesh, write_obj
+from layoutopt.layout.cage import save_cage
+from layoutopt.layout.init.quadriflow import quadriflow_cage
+from layoutopt.optimize.optimizer import OptimizerConfig
+from layoutopt.optimize.run import optimize_run
+from layoutopt.quads.baselines import (
+    LAPLACIAN_ROUNDS,
+    laplacian_smoothed,
+    quadriflow_at_count,
+    same_sizes,
+)
+from layoutopt.quads.extract import extract_quads
+from layoutopt.quads.quality import patch_corner_angles, quad_quality, quality_summary
+from layoutopt.quads.sizes import embedded_arc_lengths, sizes_for_quad_count
+from layoutopt.surface.mesh import TriMesh, load_mesh
+from layoutopt.surface.remesh import isotropic_remesh, topology
+from layoutopt.surface.shapes import bundled_bunny_path
+
+#: The shared meshes, beside the repository (read in place).
+SHARED_MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
+
+#: Models of the report: source (a file name in the shared folder, or ``None`` for pymeshlab's
+#: bunny), expected genus, and the view direction of the renders (the meshes are y-up).
+MODELS = {
+    "bunny": {"file": None, "genus": 0, "view": (0.3, 0.25, 1.0)},
+    "spot": {"file": "spot.obj", "genus": 0, "view": (1.0, 0.35, 0.6)},
+    "bob": {"file": "bob.obj", "genus": 1, "view": (0.8, 0.45, 1.0)},
+    "kitten": {"file": "kitten_lowres.obj", "genus": 1, "view": (1.0, 0.3, 0.7)},
+}
+
+#: The compared methods, in table order.
+METHODS = ("ours", "laplacian", "unoptimized", "quadriflow")
+
+#: A patch corner below this angle (degrees) is *sharp*: its corner quad degenerates.
+SHARP = 30.0
+
+#: Round counts of the Laplacian sweep.
+ROUNDS_SWEEP = (1, 2, 5, 20)
+
+LayoutSource = str | Path | Callable[[TriMesh], tuple[np.ndarray, list[list[int]]]]
+
+
+def source_path(name: str, meshes: Path = SHARED_MESHES) -> Path:
+    """The source mesh file of a model of :data:`MODELS`."""
+    f = MODELS[name]["file"]
+    return Path(bundled_bunny_path()) if f is None else Path(meshes) / f
+
+
+def remeshed(source: Path, faces: int, genus: int | None, out: Path) -> Path:
+    """Remesh ``source`` to about ``faces`` faces and write ``out``; check the genus."""
+    mesh = load_mesh(source, normalize=False)
+    V, F = isotropic_remesh(mesh.V, mesh.F, target_faces=faces, name=source.name)
+    g = topology(V, F)["genus"]
+    if genus is not None and g != genus:
+        raise MeshError(f"{source}: remeshed surface has genus {g}, expected {genus}")
+    write_mesh(out, V, F)
+    return out
+
+
+def make_layout(mesh: TriMesh, source: LayoutSource, patches: int, out: Path, seed: int) -> Path:
+    """The layout file the optimization starts from (see the module docstring, step 2)."""
+    if isinstance(source, str | Path) and source != "quadriflow":
+        return Path(source)
+    if callable(source):
+        Vc, polys = source(mesh)
+    else:
+        Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, seed=seed, name="layout")
+    save_cage(out, mesh.transform.invert(np.asarray(Vc, dtype=np.float64)), polys)
+    return out
+
+
+def corner_report(emb: Embedding, quad_patch: np.ndarray, sj: np.ndarray) -> dict:
+    """Patch corner angles of an embedding, and how its quad mesh's inverted quads relate to them.
+
+    Returns
+    -------
+    dict
+        ``angles`` (the (P, 4) array), ``reflex`` (corners over 180 degrees), ``sharp`` (under
+        :data:`SHARP`), ``angle_min`` / ``angle_max`` / ``angle_p1`` / ``angle_p99``,
+        ``bad_patches`` (patches with a reflex or sharp corner), ``inverted``,
+        ``inverted_in_bad_patches``, ``patches_with_inverted`` and, per patch with inverted
+        quads, its corner angles (``inverted_patch_corners``).
+    """
+    A = patch_corner_angles(emb)
+    bad = np.flatnonzero(((A > 180) | (A < SHARP)).any(axis=1))
+    inv = sj <= 0
+    inv_patches = np.unique(quad_patch[inv])
+    return {
+        "angles": A,
+        "reflex": int((A > 180).sum()),
+        "sharp": int((A < SHARP).sum()),
+        "angle_min": float(np.nanmin(A)),
+        "angle_max": float(np.nanmax(A)),
+        "angle_p1": float(np.nanpercentile(A, 1)),
+        "angle_p99": float(np.nanpercentile(A, 99)),
+        "bad_patches": bad.tolist(),
+        "inverted": int(inv.sum()),
+        "inverted_in_bad_patches": int(np.isin(quad_patch[inv], bad).sum()),
+        "patches_with_inverted": len(inv_patches),
+        "inverted_patch_corners": {int(p): np.round(A[p], 1).tolist() for p in inv_patches},
+    }
+
+
+def compare_model(
+    name: str,
+    source: Path,
+    out: Path,
+    faces: int = 6000,
+    patches: int = 150,
+    quads: int = 3500,
+    layout: LayoutSource = "quadriflow",
+    config: OptimizerConfig | None = None,
+    rounds: int = LAPLACIAN_ROUNDS,
+    genus: int | None = None,
+    view=(0.3, 0.25, 1.0),
+    figures: Path | None = None,
+    seed: int = 0,
+) -> dict:
+    """Run the comparison for one model (module docstring) and write its files into ``out``.
+
+    Parameters
+    ----------
+    name : str
+        Model name (tables, figure names).
+    source : Path
+        Source triangle mesh (read in place).
+    out : Path
+        Results folder.
+    faces, patches, quads : int
+        Remeshing target, QuadriFlow layout patches, target quad count of the extraction.
+    layout : "quadriflow", path or callable
+        The layout source (module docstring, step 2).
+    config : OptimizerConfig, optional
+        Default configuration when omitted.
+    rounds : int
+        Laplacian smoothing rounds of the baseline.
+    genus : int, optional
+        Expected genus of the remeshed surface.
+    view : (3,) floats
+        Render direction.
+    figures : Path, optional
+        Folder of the figures (default ``out``).
+    seed : int
+        QuadriFlow seed.
+
+    Returns
+    -------
+    dict
+        What ``comparison.json`` holds: ``summaries`` per method, ``corners`` per embedding
+        method, ``laplacian`` (smoothing report), ``sweep``, ``quadriflow`` (its runs),
+        ``runtime`` (Table 1 row), ``chords``, ``seconds`` and the file names.
+
+    Examples
+    --------
+    >>> r = compare_model("bunny", Path(bundled_bunny_path()), Path("out/bunny"))
+    >>> r["summaries"]["ours"]["sj_min"], r["summaries"]["laplacian"]["sj_min"]
+    """
+    out = Path(out)
+    figures = out if figures is None else Path(figures)
+    out.mkdir(parents=True, exist_ok=True)
+    sec = {}
+    t = time.perf_counter()
+    mesh_path = remeshed(Path(source), faces, genus, out / "mesh.obj")
+    mesh = load_mesh(mesh_path)
+    layout_path = make_layout(mesh, layout, patches, out / "layout.obj", seed)
+    sec["setup"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    cfg = config or OptimizerConfig()
+    opt = optimize_run(
+        mesh_path, layout_path, out / "optimized", cfg, progress=False, pictures=False
+    )
+    sec["optimize"] = time.perf_counter() - t
+    ours = opt.embedding
+    initial = Embedding.load(out / "optimized" / "initial.json", mesh)
+
+    t = time.perf_counter()
+    sizes = sizes_for_quad_count(ours.layout, embedded_arc_lengths(ours), quads)
+    smooth = laplacian_smoothed(initial, rounds=rounds)
+    embeddings = {"ours": ours, "laplacian": smooth.embedding, "unoptimized": initial}
+    V_, Q_, patch_of = {}, {}, {}
+    for method, emb in embeddings.items():
+        qe = extract_quads(emb, same_sizes(sizes, emb.layout))
+        qe.save(out / f"quads_{method}.obj")
+        V_[method], Q_[method], patch_of[method] = qe.V, qe.Q, qe.quad_patch
+    Vq, Qq, qf_info = quadriflow_at_count(mesh, len(Q_["ours"]), seed=seed)
+    write_obj(out / "quads_quadriflow.obj", mesh.transform.invert(Vq), Qq)
+    V_["quadriflow"], Q_["quadriflow"] = Vq, Qq
+    sec["meshes"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    surface = (mesh.V, mesh.F)
+    qual = {m: quad_quality(V_[m], Q_[m]) for m in METHODS}
+    summaries = {m: quality_summary(V_[m], Q_[m], surface, quality=qual[m]) for m in METHODS}
+    corners = {
+        m: corner_report(embeddings[m], patch_of[m], qual[m].scaled_jacobian) for m in embeddings
+    }
+    sweep = {}
+    for r in sorted({0, *ROUNDS_SWEEP, rounds}):
+        sm = laplacian_smoothed(initial, rounds=r)
+        qe = extract_quads(sm.embedding, same_sizes(sizes, sm.embedding.layout))
+        s = quality_summary(qe.V, qe.Q)
+        A = patch_corner_angles(sm.embedding)
+        sweep[r] = {
+            "rounds_done": sm.rounds,
+            "stopped": sm.stopped,
+            **{k: s[k] for k in ("sj_min", "sj_p1", "sj_mean", "inverted", "max_angle_max")},
+            "max_angle_over_150": s["max_angle_over_150"],
+            "reflex": int((A > 180).sum()),
+            "sharp": int((A < SHARP).sum()),
+        }
+    sec["metrics"] = time.perf_counter() - t
+
+    history = read_json(out / "optimized" / "history.json", "history")
+    runtime = runtime_row(name, history, mesh.num_faces, ours.layout.num_patches)
+    energy = [r["energy"] for r in history["records"]]
+    t = time.perf_counter()
+    fig_q = quality_figure(
+        qual,
+        figures / f"{name}_quality.png",
+        corner_angles={m: c["angles"] for m, c in corners.items()},
+        energy=energy,
+        title=f"{name}: {mesh.num_faces} faces, {ours.layout.num_patches} patches, "
+        f"{len(Q_['ours'])} quads",
+    )
+    fig_r = render_side_by_side(
+        {m: (mesh.transform.invert(V_[m]), Q_[m], qual[m].scaled_jacobian) for m in METHODS},
+        figures / f"{name}_quads.png",
+        camera=view_camera(mesh.transform.invert(mesh.V), view),
+    )
+    sec["figures"] = time.perf_counter() - t
+
+    result = {
+        "model": name,
+        "source": str(source),
+        "faces": mesh.num_faces,
+        "genus": mesh.genus,
+        "layout": {
+            "source": getattr(layout, "__name__", str(layout)),
+            "patches": ours.layout.num_patches,
+            "corners": ours.layout.num_corners,
+        },
+        "config": dataclasses.asdict(cfg),
+        "optimizer": {
+            "iterations": runtime["iterations"],
+            "energy_first": energy[0] if energy else None,
+            "energy_last": energy[-1] if energy else None,
+        },
+        "chords": {"num_chords": sizes.num_chords, "quads": sizes.num_quads},
+        "summaries": summaries,
+        "corners": {m: {k: v for k, v in c.items() if k != "angles"} for m, c in corners.items()},
+        "laplacian": smooth.report(),
+        "sweep": sweep,
+        "quadriflow": qf_info,
+        "runtime": runtime,
+        "seconds": sec,
+        "figures": [str(fig_q), str(fig_r)],
+    }
+    atomic_write_json(out / "comparison.json", result, allow_nan=True)
+    atomic_write_text(out / "comparison.md", model_markdown(result) + "\n")
+    return result
+
+
+def model_markdown(result: dict) -> str:
+    """The tables of one model: quality per method, the corner analysis, the Laplacian sweep."""
+    name = result["model"]
+    lines = [
+        f"### {name}",
+        "",
+        f"{result['faces']:,} faces, genus {result['genus']}, layout "
+        f"{result['layout']['source']} with {result['layout']['patches']} patches; "
+        f"{result['optimizer']['iterations']} iterations, energy "
+        f"{result['optimizer']['energy_first']:.4g} -> {result['optimizer']['energy_last']:.4g}; "
+        f"{result['chords']['num_chords']} chords. QuadriFlow: {result['quadriflow']['quads']} "
+        f"quads ({100 * result['quadriflow']['relative_error']:.1f}% off, "
+        f"{len(result['quadriflow']['runs'])} runs).",
+        "",
+        quality_markdown(result["summaries"]),
+        "",
+        "Patch corners (degrees) and where the inverted quads are:",
+        "",
+        "| method | corner min | 1% | 99% | max | corners > 180 | corners < 30 | inverted | "
+        "in patches with such a corner | patches with inverted quads |",
+        "|" + " --- |" * 10,
+    ]
+    for m, c in result["corners"].items():
+        lines.append(
+            f"| {m} | {c['angle_min']:.1f} | {c['angle_p1']:.1f} | {c['angle_p99']:.1f} | "
+            f"{c['angle_max']:.1f} | {c['reflex']} | {c['sharp']} | {c['inverted']} | "
+            f"{c['inverted_in_bad_patches']} | {c['patches_with_inverted']} |"
+        )
+    lines += [
+        "",
+        "Laplacian baseline by smoothing rounds (same chord integers):",
+        "",
+        "| rounds | done | SJ min | SJ 1% | inverted | max angle | > 150 deg | corners > 180 | "
+        "corners < 30 |",
+        "|" + " --- |" * 9,
+    ]
+    for r, s in result["sweep"].items():
+        lines.append(
+            f"| {r} | {s['rounds_done']} | {s['sj_min']:.3f} | {s['sj_p1']:.3f} | "
+            f"{s['inverted']} | {s['max_angle_max']:.1f} | {s['max_angle_over_150']:.2%} | "
+            f"{s['reflex']} | {s['sharp']} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--models", default="bunny,spot,bob,kitten")
+    ap.add_argument("--faces", type=int, default=6000)
+    ap.add_argument("--patches", type=int, default=150)
+    ap.add_argument("--quads", type=int, default=3500)
+    ap.add_argument("--layout", default="quadriflow", help="'quadriflow' or a layout file")
+    ap.add_argument("--rounds", type=int, default=LAPLACIAN_ROUNDS)
+    ap.add_argument("--iterations", type=int, help="optimizer iterations (default: the config's)")
+    ap.add_argument("--figures", type=Path, help="figure folder (default: each model's folder)")
+    ap.add_argument("--meshes", type=Path, default=SHARED_MESHES)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+
+    from layoutopt.threads import set_threads
+
+    set_threads(1)
+    cfg = OptimizerConfig()
+    if args.iterations is not None:
+        cfg = dataclasses.replace(cfg, iterations=args.iterations)
+    results = []
+    for name in args.models.split(","):
+        src = source_path(name, args.meshes)
+        if not src.is_file():
+            print(f"{name}: {src} not found; skipped", file=sys.stderr)
+            continue
+        spec = MODELS[name]
+        r = compare_model(
+            name,
+            src,
+            args.out / name,
+            faces=args.faces,
+            patches=args.patches,
+            quads=args.quads,
+            layout=args.layout,
+            config=cfg,
+            rounds=args.rounds,
+            genus=spec["genus"],
+            view=spec["view"],
+            figures=args.figures,
+            seed=args.seed,
+        )
+        print(model_markdown(r), "\n", flush=True)
+        results.append(r)
+    if results:
+        rows = [r["runtime"] for r in results]
+        write_runtime_table(rows, args.out / "runtime")
+        tables = "\n\n".join(model_markdown(r) for r in results)
+        atomic_write_text(args.out / "tables.md", tables + "\n\n" + runtime_markdown(rows) + "\n")
+        print(runtime_markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
