@@ -18,7 +18,8 @@ For one model :func:`compare_model` runs the whole comparison:
    corner angles of the three embeddings and, for every method, where its inverted quads are:
    in patches with a reflex (> 180 degrees) or a sharp (< :data:`SHARP` degrees) corner;
 6. the Laplacian baseline at other round counts (:data:`ROUNDS_SWEEP`), to show how much the
-   comparison depends on the one fixed count;
+   comparison depends on the one fixed count, and the optimization retraced with the quality
+   measured along the way (:func:`trajectory`);
 7. the runtime row (Table 1's columns) from ``history.json``, figures
    (:mod:`evaluation.plots`), ``OUT/comparison.json`` and ``OUT/comparison.md``.
 
@@ -46,13 +47,14 @@ import numpy as np
 
 from evaluation.plots import quality_figure, render_side_by_side, view_camera
 from evaluation.tables import quality_markdown, runtime_markdown, runtime_row, write_runtime_table
-from layoutopt.embedding.embedding import Embedding
-from layoutopt.errors import MeshError
+from layoutopt.embedding.embedding import Embedding, embed_cage
+from layoutopt.errors import EmbeddingError, LayoutoptError, MeshError
 from layoutopt.io import atomic_write_json, atomic_write_text, read_json, write_mesh, write_obj
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.quadriflow import quadriflow_cage
-from layoutopt.optimize.optimizer import OptimizerConfig
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import optimize_run
+from layoutopt.overlay.overlay import build_overlay
 from layoutopt.quads.baselines import (
     LAPLACIAN_ROUNDS,
     laplacian_smoothed,
@@ -84,6 +86,12 @@ METHODS = ("ours", "laplacian", "unoptimized", "quadriflow")
 #: A patch corner below this angle (degrees) is *sharp*: its corner quad degenerates.
 SHARP = 30.0
 
+#: QuadriFlow seeds :func:`make_layout` tries for a validly embedded layout.
+LAYOUT_TRIES = 5
+
+#: Iterations at which :func:`trajectory` measures the optimization.
+TRAJECTORY_AT = (10, 20, 40, 80, 120, 160, 200, 300)
+
 #: Round counts of the Laplacian sweep.
 ROUNDS_SWEEP = (1, 2, 5, 20)
 
@@ -107,20 +115,47 @@ def remeshed(source: Path, faces: int, genus: int | None, out: Path) -> Path:
     return out
 
 
-def make_layout(mesh: TriMesh, source: LayoutSource, patches: int, out: Path, seed: int) -> Path:
-    """The layout file the optimization starts from (see the module docstring, step 2)."""
+def make_layout(
+    mesh: TriMesh,
+    source: LayoutSource,
+    patches: int,
+    out: Path,
+    seed: int,
+    tries: int = LAYOUT_TRIES,
+) -> tuple[Path, dict]:
+    """The layout file the optimization starts from (see the module docstring, step 2).
+
+    A made layout (QuadriFlow or a callable) must embed validly by closest-point projection; a
+    QuadriFlow cage whose projected arcs cross is replaced by the next seed's, up to ``tries``.
+
+    Returns
+    -------
+    Path, dict
+        The layout file and what made it (``source``; ``seed`` and ``rejected`` seeds with
+        their reasons for QuadriFlow).
+    """
     if isinstance(source, str | Path) and source != "quadriflow":
-        return Path(source)
-    if callable(source):
-        Vc, polys = source(mesh)
-    else:
-        Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, seed=seed, name="layout")
-    save_cage(out, mesh.transform.invert(np.asarray(Vc, dtype=np.float64)), polys)
-    return out
+        return Path(source), {"source": str(source)}
+    info = {"source": getattr(source, "__name__", "quadriflow"), "rejected": {}}
+    for s in range(seed, seed + (1 if callable(source) else tries)):
+        if callable(source):
+            Vc, polys = source(mesh)
+        else:
+            Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, seed=s, name="layout")
+        Vc = np.asarray(Vc, dtype=np.float64)
+        ov = build_overlay(embed_cage(mesh, Vc, polys, transform=False)[1])
+        if ov.is_valid:
+            save_cage(out, mesh.transform.invert(Vc), polys)
+            return out, {**info, "seed": s}
+        info["rejected"][s] = ov.reason
+    raise EmbeddingError(f"no valid initial embedding from {info['source']}: {info['rejected']}")
 
 
-def corner_report(emb: Embedding, quad_patch: np.ndarray, sj: np.ndarray) -> dict:
+def corner_report(emb: Embedding, Q: np.ndarray, quad_patch: np.ndarray, sj: np.ndarray) -> dict:
     """Patch corner angles of an embedding, and how its quad mesh's inverted quads relate to them.
+
+    ``Q`` is the extracted mesh (its first ``emb.layout.num_corners`` vertices are the layout's
+    corners), ``quad_patch`` each quad's patch, ``sj`` its scaled Jacobians.
 
     Returns
     -------
@@ -128,7 +163,8 @@ def corner_report(emb: Embedding, quad_patch: np.ndarray, sj: np.ndarray) -> dic
         ``angles`` (the (P, 4) array), ``reflex`` (corners over 180 degrees), ``sharp`` (under
         :data:`SHARP`), ``angle_min`` / ``angle_max`` / ``angle_p1`` / ``angle_p99``,
         ``bad_patches`` (patches with a reflex or sharp corner), ``inverted``,
-        ``inverted_in_bad_patches``, ``patches_with_inverted`` and, per patch with inverted
+        ``inverted_in_bad_patches``, ``inverted_at_corners`` (inverted quads with a layout corner
+        as a vertex), ``patches_with_inverted`` and, per patch with inverted
         quads, its corner angles (``inverted_patch_corners``).
     """
     A = patch_corner_angles(emb)
@@ -146,9 +182,62 @@ def corner_report(emb: Embedding, quad_patch: np.ndarray, sj: np.ndarray) -> dic
         "bad_patches": bad.tolist(),
         "inverted": int(inv.sum()),
         "inverted_in_bad_patches": int(np.isin(quad_patch[inv], bad).sum()),
+        "inverted_at_corners": int((Q[inv] < emb.layout.num_corners).any(axis=1).sum()),
         "patches_with_inverted": len(inv_patches),
         "inverted_patch_corners": {int(p): np.round(A[p], 1).tolist() for p in inv_patches},
     }
+
+
+def trajectory(
+    initial: Embedding, config: OptimizerConfig, sizes, at: tuple[int, ...] = TRAJECTORY_AT
+) -> list[dict]:
+    """Quad quality and patch corners along an optimization run, at the iterations ``at``.
+
+    A second run of the optimizer from ``initial`` with ``config`` (deterministic at a fixed
+    thread count, so it retraces the run of :func:`compare_model`; its final energy is recorded
+    to check that). At each iteration of ``at`` (and at the end) the embedding is extracted with
+    the chord integers ``sizes`` (:func:`~layoutopt.quads.baselines.same_sizes`).
+
+    Returns
+    -------
+    list of dict
+        ``iteration``, ``energy``, ``sj_min``, ``sj_p1``, ``inverted``, ``max_angle_max``,
+        ``reflex`` / ``sharp`` (patch corners over 180 / under :data:`SHARP` degrees),
+        ``angle_min``, ``angle_max``; ``error`` instead when the extraction failed.
+    """
+    opt = Optimizer(initial, config)
+    rows: list[dict] = []
+
+    def snapshot() -> None:
+        emb = opt.embedding
+        row = {"iteration": opt.schedule.iteration, "energy": float(opt.current.energy)}
+        try:
+            qe = extract_quads(emb, same_sizes(sizes, emb.layout))
+        except LayoutoptError as exc:
+            rows.append({**row, "error": str(exc)})
+            return
+        q = quad_quality(qe.V, qe.Q)
+        sj, amax = q.scaled_jacobian, q.max_angle
+        A = patch_corner_angles(emb)
+        rows.append(
+            {
+                **row,
+                "sj_min": float(sj.min()),
+                "sj_p1": float(np.percentile(sj, 1)),
+                "inverted": int((sj <= 0).sum()),
+                "max_angle_max": float(amax.max()),
+                "reflex": int((A > 180).sum()),
+                "sharp": int((A < SHARP).sum()),
+                "angle_min": float(np.nanmin(A)),
+                "angle_max": float(np.nanmax(A)),
+            }
+        )
+
+    snapshot()
+    opt.run(callback=lambda rec: snapshot() if opt.schedule.iteration in at else None)
+    if rows[-1]["iteration"] != opt.schedule.iteration:
+        snapshot()
+    return rows
 
 
 def compare_model(
@@ -212,7 +301,7 @@ def compare_model(
     t = time.perf_counter()
     mesh_path = remeshed(Path(source), faces, genus, out / "mesh.obj")
     mesh = load_mesh(mesh_path)
-    layout_path = make_layout(mesh, layout, patches, out / "layout.obj", seed)
+    layout_path, layout_info = make_layout(mesh, layout, patches, out / "layout.obj", seed)
     sec["setup"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -227,6 +316,7 @@ def compare_model(
     t = time.perf_counter()
     sizes = sizes_for_quad_count(ours.layout, embedded_arc_lengths(ours), quads)
     smooth = laplacian_smoothed(initial, rounds=rounds)
+    smooth.embedding.save(out / "laplacian.json")
     embeddings = {"ours": ours, "laplacian": smooth.embedding, "unoptimized": initial}
     V_, Q_, patch_of = {}, {}, {}
     for method, emb in embeddings.items():
@@ -243,7 +333,8 @@ def compare_model(
     qual = {m: quad_quality(V_[m], Q_[m]) for m in METHODS}
     summaries = {m: quality_summary(V_[m], Q_[m], surface, quality=qual[m]) for m in METHODS}
     corners = {
-        m: corner_report(embeddings[m], patch_of[m], qual[m].scaled_jacobian) for m in embeddings
+        m: corner_report(embeddings[m], Q_[m], patch_of[m], qual[m].scaled_jacobian)
+        for m in embeddings
     }
     sweep = {}
     for r in sorted({0, *ROUNDS_SWEEP, rounds}):
@@ -260,6 +351,9 @@ def compare_model(
             "sharp": int((A < SHARP).sum()),
         }
     sec["metrics"] = time.perf_counter() - t
+    t = time.perf_counter()
+    path = trajectory(initial, cfg, sizes)
+    sec["trajectory"] = time.perf_counter() - t
 
     history = read_json(out / "optimized" / "history.json", "history")
     runtime = runtime_row(name, history, mesh.num_faces, ours.layout.num_patches)
@@ -286,7 +380,7 @@ def compare_model(
         "faces": mesh.num_faces,
         "genus": mesh.genus,
         "layout": {
-            "source": getattr(layout, "__name__", str(layout)),
+            **layout_info,
             "patches": ours.layout.num_patches,
             "corners": ours.layout.num_corners,
         },
@@ -295,12 +389,14 @@ def compare_model(
             "iterations": runtime["iterations"],
             "energy_first": energy[0] if energy else None,
             "energy_last": energy[-1] if energy else None,
+            "converged": runtime["iterations"] < cfg.iterations,
         },
         "chords": {"num_chords": sizes.num_chords, "quads": sizes.num_quads},
         "summaries": summaries,
         "corners": {m: {k: v for k, v in c.items() if k != "angles"} for m, c in corners.items()},
         "laplacian": smooth.report(),
         "sweep": sweep,
+        "trajectory": path,
         "quadriflow": qf_info,
         "runtime": runtime,
         "seconds": sec,
@@ -318,7 +414,9 @@ def model_markdown(result: dict) -> str:
         f"### {name}",
         "",
         f"{result['faces']:,} faces, genus {result['genus']}, layout "
-        f"{result['layout']['source']} with {result['layout']['patches']} patches; "
+        f"{result['layout']['source']}"
+        + (f" (seed {result['layout']['seed']})" if "seed" in result["layout"] else "")
+        + f" with {result['layout']['patches']} patches; "
         f"{result['optimizer']['iterations']} iterations, energy "
         f"{result['optimizer']['energy_first']:.4g} -> {result['optimizer']['energy_last']:.4g}; "
         f"{result['chords']['num_chords']} chords. QuadriFlow: {result['quadriflow']['quads']} "
@@ -330,14 +428,15 @@ def model_markdown(result: dict) -> str:
         "Patch corners (degrees) and where the inverted quads are:",
         "",
         "| method | corner min | 1% | 99% | max | corners > 180 | corners < 30 | inverted | "
-        "in patches with such a corner | patches with inverted quads |",
-        "|" + " --- |" * 10,
+        "in patches with such a corner | touching a layout corner | patches with inverted quads |",
+        "|" + " --- |" * 11,
     ]
     for m, c in result["corners"].items():
         lines.append(
             f"| {m} | {c['angle_min']:.1f} | {c['angle_p1']:.1f} | {c['angle_p99']:.1f} | "
             f"{c['angle_max']:.1f} | {c['reflex']} | {c['sharp']} | {c['inverted']} | "
-            f"{c['inverted_in_bad_patches']} | {c['patches_with_inverted']} |"
+            f"{c['inverted_in_bad_patches']} | {c['inverted_at_corners']} | "
+            f"{c['patches_with_inverted']} |"
         )
     lines += [
         "",
@@ -352,6 +451,23 @@ def model_markdown(result: dict) -> str:
             f"| {r} | {s['rounds_done']} | {s['sj_min']:.3f} | {s['sj_p1']:.3f} | "
             f"{s['inverted']} | {s['max_angle_max']:.1f} | {s['max_angle_over_150']:.2%} | "
             f"{s['reflex']} | {s['sharp']} |"
+        )
+    lines += [
+        "",
+        "Along the optimization (same chord integers):",
+        "",
+        "| iteration | energy | SJ min | SJ 1% | inverted | max angle | corners > 180 | "
+        "corners < 30 | corner min | corner max |",
+        "|" + " --- |" * 10,
+    ]
+    for s in result["trajectory"]:
+        if "error" in s:
+            lines.append(f"| {s['iteration']} | {s['energy']:.4g} | {s['error']} |" + " |" * 7)
+            continue
+        lines.append(
+            f"| {s['iteration']} | {s['energy']:.4g} | {s['sj_min']:.3f} | {s['sj_p1']:.3f} | "
+            f"{s['inverted']} | {s['max_angle_max']:.1f} | {s['reflex']} | {s['sharp']} | "
+            f"{s['angle_min']:.1f} | {s['angle_max']:.1f} |"
         )
     return "\n".join(lines)
 

@@ -121,7 +121,9 @@ def quality_figure(
         ax.plot(np.arange(len(energy)), energy, color=COLORS["ours"], lw=1.4)
         ax.set_xlabel("iteration")
         ax.set_ylabel("energy")
-        ax.set_yscale("log")
+        e = np.asarray(energy, dtype=np.float64)
+        if e.min() > 0 and e.max() > 20 * e.min():
+            ax.set_yscale("log")
     if title:
         fig.suptitle(title)
     fig.tight_layout()
