@@ -78,7 +78,9 @@ class BunnyCase:
     setup_seconds: dict
 
 
-def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, seed: int = 0):
+def bunny_case(
+    faces: int = 6000, patches: int = 150, spacing: float | None = None, seed: int = 0
+) -> BunnyCase:
     """Build the benchmark case (see the module docstring).
 
     Parameters
@@ -87,8 +89,9 @@ def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, see
         Target face count of the remeshed bunny.
     patches : int
         Target patch count of the QuadriFlow layout.
-    spacing : float
-        Arc sample spacing of the resampled embedding (unit-area units; the optimizer's default).
+    spacing : float or None
+        Arc sample spacing of the resampled embedding (unit-area units); ``None`` uses the
+        optimizer's default, :func:`~layoutopt.embedding.resample.layout_spacing` of the layout.
     seed : int
         QuadriFlow seed.
 
@@ -96,7 +99,7 @@ def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, see
     -------
     BunnyCase
     """
-    from layoutopt.embedding.resample import resample
+    from layoutopt.embedding.resample import layout_spacing, resample
     from layoutopt.layout.init import quadriflow_cage
 
     sec = {}
@@ -108,6 +111,8 @@ def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, see
     _, initial = embed_cage(mesh, Vc, polys, transform=False)
     initial.paths  # noqa: B018  (shorten the projected sleeves now, inside the timed setup)
     t3 = time.perf_counter()
+    if spacing is None:
+        spacing = layout_spacing(initial)
     emb = resample(initial, spacing)
     emb.paths  # noqa: B018
     t4 = time.perf_counter()

@@ -69,6 +69,30 @@ def resample(
     return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves)
 
 
+def arc_lengths(emb: Embedding) -> np.ndarray:
+    """(A,) embedded length of every arc (the sum of its segments' geodesic lengths)."""
+    lay = emb.layout
+    return np.bincount(lay.segment_arc, weights=emb.paths.lengths, minlength=lay.num_arcs)
+
+
+def layout_spacing(emb: Embedding, segments_per_arc: int = 3) -> float:
+    """Sample spacing that splits the median arc of ``emb`` into ``segments_per_arc`` segments.
+
+    The paper asks for "a target edge length dependent on the input surface" (Section 7) and uses
+    about 0.03 on unit-area surfaces for layouts of 100 to 200 patches, whose arcs are 0.05 to
+    0.1 long: two to three segments per arc. Scaling the spacing with the layout keeps that
+    resolution for coarse layouts too (a cube layout's arcs are ten times longer), where a fixed
+    0.03 puts a dozen samples on every arc and the optimizer crawls.
+
+    Examples
+    --------
+    >>> emb = resample(emb, layout_spacing(emb))
+    """
+    if segments_per_arc < 1:
+        raise ValueError(f"segments_per_arc must be at least 1, got {segments_per_arc}")
+    return float(np.median(arc_lengths(emb))) / segments_per_arc
+
+
 def sample_turn_angles(emb: Embedding) -> np.ndarray:
     """(N,) angle in degrees between the two directions in which an arc leaves each sample node
     (180 for a straight arc, near 0 where the arc doubles back on itself); NaN at corners."""
@@ -79,15 +103,17 @@ def sample_turn_angles(emb: Embedding) -> np.ndarray:
     has = off[1:] > off[:-1]
     after_a = np.where(has[:, None], C[np.minimum(off[:-1], len(C) - 1)], P[seg[:, 1]])
     before_b = np.where(has[:, None], C[np.maximum(off[1:] - 1, 0)], P[seg[:, 0]])
+    # A sample ends exactly one segment of its arc and starts the next one.
+    n = np.flatnonzero(~lay.is_corner)
+    seg_in = np.empty(lay.num_nodes, np.int64)
+    seg_out = np.empty(lay.num_nodes, np.int64)
+    seg_in[seg[:, 1]] = np.arange(len(seg))
+    seg_out[seg[:, 0]] = np.arange(len(seg))
+    u = before_b[seg_in[n]] - P[n]
+    w = after_a[seg_out[n]] - P[n]
+    cos = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1))
     angle = np.full(lay.num_nodes, np.nan)
-    for chain, segs in zip(lay.arcs, lay.arc_segments):
-        if len(segs) < 2:
-            continue
-        n = chain[1:-1]
-        u = before_b[segs[:-1]] - P[n]
-        w = after_a[segs[1:]] - P[n]
-        cos = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1))
-        angle[n] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    angle[n] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     return angle
 
 

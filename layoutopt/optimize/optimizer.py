@@ -1,15 +1,29 @@
 """Embedding optimization on the surface (paper Section 6).
 
-Surface VectorAdam per node: the first moment lives in the tangent plane of the node's face and is
-parallel-transported with the node when it crosses faces; the second moment is a scalar (the
-squared length of the gradient), which makes the update rotation-equivariant (VectorAdam, Ling
-et al. 2022). The step size warms up geometrically after every (re)start. Arcs are resampled
+Surface VectorAdam per variable: the first moment lives in the tangent plane of the node's face
+and is parallel-transported with the node when it crosses faces; the second moment is a scalar
+(the squared length of the gradient), which makes the update rotation-equivariant (VectorAdam,
+Ling et al. 2022). The step size warms up geometrically after every (re)start. Arcs are resampled
 first at iteration 5, then after intervals of 20, 35, 50, ... (the interval grows by 15 after
 each resampling, paper Section 7: iterations 5, 25, 60, 110, ...), which resets the optimizer
 state. Between resamplings, samples that come too close to a neighbour or double back are
 collapsed. An update that makes the embedding invalid, or raises the energy by more than
 ``max_energy_increase``, is undone and retried with half the step (backtracking, which the paper
 leaves to future work), so no accepted iterate is ever invalid.
+
+Three choices of this implementation make the defaults converge on coarse and fine layouts alike
+(the paper's per-node steps with a fixed spacing of 0.03 stall on a cube layout, whose arcs get a
+dozen samples each; :mod:`layoutopt.optimize.arc_basis` says why):
+
+* the spacing of the samples scales with the layout
+  (:func:`~layoutopt.embedding.resample.layout_spacing`, three segments on the median arc; the
+  paper's "target edge length dependent on the input surface");
+* the variables are the corners' displacements and the samples' offsets from the blend of their
+  arc's corner displacements (:mod:`layoutopt.optimize.arc_basis`), so a moving corner takes its
+  arcs along instead of kinking them;
+* a sample's own offset moves at most ``sample_step_ratio`` times its segments' length per
+  iteration, the ratio of step to spacing of the reference implementation (1.5e-3 at 0.2), so that
+  its Adam jitter stays small against the spacing instead of making the arc wavy.
 """
 
 from __future__ import annotations
@@ -24,10 +38,11 @@ from pathlib import Path
 import numpy as np
 
 from layoutopt.embedding.embedding import Embedding
-from layoutopt.embedding.resample import collapse_samples, resample
+from layoutopt.embedding.resample import collapse_samples, layout_spacing, resample
 from layoutopt.energy.objective import Objective, ObjectiveWeights
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutoptError
 from layoutopt.io import atomic_write_text, json_text, read_json
+from layoutopt.optimize.arc_basis import ArcBasis
 
 #: The checkpoint file :meth:`Optimizer.save_checkpoint` writes in a run's folder.
 CHECKPOINT = "checkpoint.json"
@@ -45,8 +60,25 @@ class OptimizerConfig:
 
     Defaults follow the paper (Section 7, "Evaluation Setup"): Adam with ``beta1 = beta2 = 0.9``,
     ``eps = 1e-8``, a step growing from ``step_start`` to ``step_max = 1.5e-3``, resampling first at
-    iteration 5 with an interval growing by 15, a sample spacing of about 0.03 on the unit-area
-    surface, ``w_align = 0.1``; collapse and backtracking thresholds are this implementation's.
+    iteration 5 with an interval growing by 15, ``w_align = 0.1``. The sample spacing depends on
+    the layout, as the paper asks (``sample_spacing = None``: the median arc gets
+    ``segments_per_arc`` segments, about 0.03 for the paper's layouts of 100 to 200 patches); the
+    arc basis, the samples' step cap, collapse and backtracking thresholds are this
+    implementation's (module docstring).
+
+    Attributes
+    ----------
+    sample_spacing : float or None
+        Target distance between the nodes of an arc at each resampling (unit-area surface);
+        ``None`` recomputes it from the current arc lengths at each resampling.
+    segments_per_arc : int
+        Segments of the median arc when ``sample_spacing`` is ``None``.
+    arc_basis : bool
+        Optimize corner displacements and sample offsets (:class:`ArcBasis`) instead of every
+        node's own displacement.
+    sample_step_ratio : float
+        Largest move of a sample's own variable per iteration, relative to the mean length of its
+        two segments (0 for no cap).
     """
 
     iterations: int = 200
@@ -58,7 +90,10 @@ class OptimizerConfig:
     eps: float = 1e-8
     resample_first: int = 5
     resample_growth: int = 15
-    sample_spacing: float = 0.03
+    sample_spacing: float | None = None
+    segments_per_arc: int = 3
+    arc_basis: bool = True
+    sample_step_ratio: float = 0.0075
     collapse_length: float = 0.01
     spike_angle: float = 30.0
     max_energy_increase: float = 0.25
@@ -101,6 +136,7 @@ class Schedule:
     interval: int = 0
     best_energy: float = float("inf")
     stall: int = 0
+    spacing: float = 0.0
 
 
 class Optimizer:
@@ -142,7 +178,8 @@ class Optimizer:
 
         Returns the iteration's history record (also appended to :attr:`history`): ``energy``,
         ``terms``, ``step``, ``accepted``, ``retries``, ``rejections`` (the reason each rejected
-        candidate was invalid), ``held_nodes``, ``resampled``, ``nodes``, ``flipped_faces``,
+        candidate was invalid), ``held_nodes``, ``resampled``, ``spacing`` (of the last
+        resampling, 0 before the first), ``nodes``, ``flipped_faces``,
         ``stall`` (iterations without improvement) and ``seconds`` (``embed`` / ``eval`` /
         ``backprop``, the paper's Table 1 split, and ``total``, the whole iteration).
         """
@@ -157,7 +194,10 @@ class Optimizer:
             self._collapse()
         t_embed += time.perf_counter() - t0
         ev = self.current
-        direction = self.adam.direction(ev.grad, cfg)
+        basis = ArcBasis.of(self.embedding) if cfg.arc_basis else None
+        grad = ev.grad if basis is None else basis.transpose(ev.grad)
+        direction = self.adam.direction(grad, cfg)
+        cap = self._sample_step_cap()
         step = sch.step
         accepted = False
         retries = -1
@@ -170,7 +210,9 @@ class Optimizer:
         while not accepted and retries < cfg.max_backtracks:
             retries += 1
             t0 = time.perf_counter()
-            move = np.where(hold[:, None], 0.0, step * direction)
+            move = np.where(hold[:, None], 0.0, np.minimum(step, cap)[:, None] * direction)
+            if basis is not None:
+                move = np.where(hold[:, None], 0.0, basis.apply(move))
             cand, m_moved = self.embedding.moved_with_transport(move, self.adam.m)
             t_embed += time.perf_counter() - t0
             cand_ev = self.objective.evaluate(cand)
@@ -208,6 +250,7 @@ class Optimizer:
             "rejections": rejections,
             "held_nodes": int(hold.sum()),
             "resampled": resampled,
+            "spacing": sch.spacing,
             "nodes": self.embedding.layout.num_nodes,
             "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
@@ -218,6 +261,20 @@ class Optimizer:
         self.history.append(record)
         sch.iteration += 1
         return record
+
+    def _sample_step_cap(self) -> np.ndarray:
+        """(N,) largest step of each node's own variable: ``sample_step_ratio`` times the mean
+        length of a sample's two segments, no cap (infinity) at corners."""
+        cfg, emb = self.config, self.embedding
+        lay = emb.layout
+        cap = np.full(lay.num_nodes, np.inf)
+        if cfg.sample_step_ratio <= 0:
+            return cap
+        seg = lay.segments.ravel()
+        h = np.bincount(seg, np.repeat(emb.paths.lengths, 2), lay.num_nodes)
+        sample = ~lay.is_corner
+        cap[sample] = cfg.sample_step_ratio * 0.5 * h[sample]
+        return cap
 
     def _conflict_nodes(self, ev) -> np.ndarray:
         """Ends of the segments named by a crossing or touching failure (empty otherwise)."""
@@ -251,7 +308,11 @@ class Optimizer:
 
     def _resample(self) -> None:
         cfg, sch = self.config, self.schedule
-        emb = resample(self.embedding, cfg.sample_spacing, cfg.collapse_length)
+        spacing = cfg.sample_spacing
+        if spacing is None:
+            spacing = layout_spacing(self.embedding, cfg.segments_per_arc)
+        emb = resample(self.embedding, spacing, cfg.collapse_length)
+        sch.spacing = spacing
         ev = self.objective.evaluate(emb)
         if ev.valid:
             self.embedding, self.current = emb, ev
