@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from torch.autograd.function import once_differentiable
 
-from layoutopt.energy.patches import PatchSystem, face_geometry, singular_values
+from layoutopt.energy import _face_kernels as K
+from layoutopt.energy.patches import PatchSystem, face_geometry
 
 
 def distortion(
@@ -66,16 +68,18 @@ def distortion(
     hm = system.harmonic_map(X, min_side, geo)
     ef = torch.from_numpy(system.energy_faces)
     A2 = geo.double_area[ef]
-    s_max, s_min = singular_values(
-        X, Fo[ef], hm.uv[torch.from_numpy(system.face_copies[system.energy_faces])], A2
+    face_energy, s_max, s_min = face_distortion(
+        X[Fo[ef]],
+        hm.uv[torch.from_numpy(system.face_copies[system.energy_faces])],
+        A2,
+        w_iso,
+        w_area,
     )
     det = s_max * s_min
-    e = w_iso * (1.0 / s_min**2 + s_max**2) + w_area * (1.0 - det) ** 2
-    face_energy = 0.5 * A2 * e
     per_patch = torch.zeros(system.num_patches, dtype=X.dtype).index_add(
         0, torch.from_numpy(system.face_patch[system.energy_faces]), face_energy
     )
-    flipped = system.energy_faces[(det <= 0).detach().numpy()]
+    flipped = system.energy_faces[det <= 0]
     worst = int(torch.argmax(face_energy.detach()))
     clamped = ((hm.W_raw < min_side) | (hm.H_raw < min_side)).detach().numpy()
     stats = {
@@ -90,7 +94,7 @@ def distortion(
         "side_faces": len(system.side_faces),
         "side": system.side_faces,
         "side_face_area": 0.5 * float(geo.double_area.detach()[system.side_faces].sum()),
-        "min_det": float(det.detach().min()),
+        "min_det": float(det.min()),
         "worst_face": int(system.energy_faces[worst]),
         "worst_face_energy": float(face_energy.detach()[worst]),
         "uv": hm.uv.detach().numpy(),
@@ -99,6 +103,64 @@ def distortion(
         "face_copies": system.face_copies,
     }
     return face_energy.sum(), stats
+
+
+def face_distortion(
+    P: torch.Tensor, Q: torch.Tensor, double_area: torch.Tensor, w_iso: float, w_area: float
+) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+    """Per-face distortion term of Eq. 2 and the signed singular values of the face maps.
+
+    Parameters
+    ----------
+    P : (m, 3, 3) float64 tensor
+        3D corners of each face.
+    Q : (m, 3, 2) float64 tensor
+        uv of each face corner.
+    double_area : (m,) float64 tensor
+        Twice the face areas as :func:`~layoutopt.energy.patches.face_geometry` computes them
+        (floored for degenerate faces); the Jacobian uses it, so that a degenerate face stays
+        finite.
+    w_iso, w_area : float
+        Term weights.
+
+    Returns
+    -------
+    energy : (m,) float64 tensor
+        ``|f| (w_iso (1 / s_min^2 + s_max^2) + w_area (1 - s_min s_max)^2)`` with ``|f|`` half
+        of ``double_area``; differentiable in ``P``, ``Q`` and ``double_area``.
+    s_max, s_min : (m,) float64 arrays
+        ``s_max = |z| + |w| >= 0`` and ``s_min = |z| - |w|``, negative for orientation-reversing
+        maps, where ``J = z + w conj`` in complex notation (``det J = s_max s_min``). ``J`` is
+        taken in the frame whose x axis is the face's longest edge, which never has zero length.
+    """
+    args = [np.ascontiguousarray(t.detach().numpy()) for t in (P, Q, double_area)]
+    energy, s_max, s_min = K.distortion_forward(*args, w_iso, w_area)
+    return _FaceDistortion.apply(P, Q, double_area, args, energy, w_iso, w_area), s_max, s_min
+
+
+class _FaceDistortion(torch.autograd.Function):
+    """``(P, Q, A2) -> energy`` with the kernel's values (computed by :func:`face_distortion`)."""
+
+    @staticmethod
+    def forward(ctx, P, Q, A2, arrays, energy, w_iso, w_area):
+        ctx.arrays, ctx.weights = arrays, (w_iso, w_area)
+        return torch.from_numpy(energy)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, g):
+        gP, gQ, gA = K.distortion_backward(
+            *ctx.arrays, *ctx.weights, np.ascontiguousarray(g.numpy())
+        )
+        return (
+            torch.from_numpy(gP),
+            torch.from_numpy(gQ),
+            torch.from_numpy(gA),
+            None,
+            None,
+            None,
+            None,
+        )
 
 
 def distortion_energy(

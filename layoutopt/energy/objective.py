@@ -17,8 +17,9 @@ import torch
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.energy.alignment import alignment_energy
-from layoutopt.energy.distortion import distortion_energy
-from layoutopt.energy.hencky import hencky_energy
+from layoutopt.energy.distortion import distortion
+from layoutopt.energy.hencky import hencky
+from layoutopt.energy.patches import PatchSystemCache
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
@@ -62,6 +63,12 @@ class Objective:
     field : Rosy4Field, optional
         Direction field for the alignment term; computed from curvature when ``w_align > 0``.
 
+    Attributes
+    ----------
+    systems : PatchSystemCache
+        The patch combinatorics of the last overlay evaluated, reused when the next overlay has
+        the same (:class:`~layoutopt.energy.patches.PatchSystemCache`).
+
     Examples
     --------
     >>> ev = Objective(emb.mesh).evaluate(emb)
@@ -72,6 +79,7 @@ class Objective:
         self.mesh = mesh
         self.weights = weights or ObjectiveWeights()
         self._field = field
+        self.systems = PatchSystemCache()
 
     @property
     def field(self):
@@ -96,25 +104,13 @@ class Objective:
             stats: dict = {}
             n_patches = emb.layout.num_patches
             if w.w_dist > 0:
+                system = self.systems.get(
+                    overlay.F, overlay.patch_of_face, overlay.corner_mask, len(X), n_patches
+                )
                 if w.kind == "hencky":
-                    e_dist, stats = hencky_energy(
-                        X,
-                        overlay.F,
-                        overlay.patch_of_face,
-                        overlay.corner_mask,
-                        num_patches=n_patches,
-                    )
+                    e_dist, stats = hencky(system, X)
                 else:
-                    e_dist, stats = distortion_energy(
-                        X,
-                        overlay.F,
-                        overlay.patch_of_face,
-                        overlay.corner_mask,
-                        w.w_iso,
-                        w.w_area,
-                        w.min_side,
-                        num_patches=n_patches,
-                    )
+                    e_dist, stats = distortion(system, X, w.w_iso, w.w_area, w.min_side)
                 terms["dist"] = e_dist.item()
                 total = total + w.w_dist * e_dist
             if w.w_align > 0:

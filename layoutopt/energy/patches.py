@@ -62,9 +62,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from torch.autograd.function import once_differentiable
 
+from layoutopt.energy import _face_kernels as K
+from layoutopt.energy import _patch_kernels as PK
 from layoutopt.energy.sparse_solve import SparsePattern, sparse_solve
 from layoutopt.errors import EmbeddingError, SingularMatrixError
 
@@ -135,24 +136,52 @@ def safe_norm(v: torch.Tensor) -> torch.Tensor:
 def face_geometry(X: torch.Tensor, F: np.ndarray | torch.Tensor) -> FaceGeometry:
     """Double areas, corner dot products and cotangents of the faces ``F (nf, 3)`` of ``X (nv, 3)``.
 
+    Differentiable in ``X``; values and derivatives come from numba kernels
+    (:mod:`layoutopt.energy._face_kernels`).
+
     Raises
     ------
     EmbeddingError
         A face whose three vertices coincide (nothing finite can be computed for it).
     """
     P = X[torch.as_tensor(F)]  # (nf, 3, 3)
-    a = torch.roll(P, -1, dims=1) - P  # corner k -> k + 1
-    b = torch.roll(P, 1, dims=1) - P  # corner k -> k - 1
-    dots = (a * b).sum(-1)
-    A2 = safe_norm(torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]))
-    lmax2 = (a * a).sum(-1).max(dim=1).values
-    if bool((lmax2 == 0).any()):
-        f = int(torch.nonzero(lmax2 == 0)[0, 0])
-        raise EmbeddingError(f"overlay face {f} has three coincident vertices")
-    floor = DEGENERATE_TOL * lmax2
-    degenerate = (A2 <= floor).detach().numpy()
-    A2 = torch.maximum(A2, floor)
-    return FaceGeometry(A2, dots, dots / A2[:, None], degenerate)
+    Pn = np.ascontiguousarray(P.detach().numpy())
+    A2, dots, degenerate, lmax2 = K.geometry_forward(Pn, DEGENERATE_TOL)
+    if (lmax2 == 0).any():
+        raise EmbeddingError(
+            f"overlay face {int(np.flatnonzero(lmax2 == 0)[0])} has three coincident vertices"
+        )
+    A2_t, dots_t, cot_t = _FaceGeometry.apply(P, Pn, A2, dots, degenerate)
+    return FaceGeometry(A2_t, dots_t, cot_t, degenerate)
+
+
+class _FaceGeometry(torch.autograd.Function):
+    """``P (nf, 3, 3) -> (A2, dots, cot)`` with the kernels' values (computed by the caller)."""
+
+    @staticmethod
+    def forward(ctx, P, Pn, A2, dots, degenerate):
+        ctx.arrays = (Pn, A2, dots, degenerate)
+        return torch.from_numpy(A2), torch.from_numpy(dots), torch.from_numpy(dots / A2[:, None])
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, gA2, gdots, gcot):
+        Pn, A2, dots, degenerate = ctx.arrays
+
+        def arr(g, shape):
+            return np.zeros(shape) if g is None else np.ascontiguousarray(g.numpy())
+
+        gP = K.geometry_backward(
+            Pn,
+            A2,
+            dots,
+            degenerate,
+            DEGENERATE_TOL,
+            arr(gA2, A2.shape),
+            arr(gdots, dots.shape),
+            arr(gcot, dots.shape),
+        )
+        return torch.from_numpy(gP), None, None, None, None
 
 
 class PatchSystem:
@@ -244,13 +273,9 @@ class PatchSystem:
         self._Fo_t = torch.from_numpy(Fo)
         self.face_patch = label
 
-        # One copy per (patch, vertex): sorting the keys numbers copies patch by patch.
-        key = label[:, None] * nv + Fo
-        ukey, inv = np.unique(key.ravel(), return_inverse=True)
-        self.copy_vertex = ukey % nv
-        self.copy_patch = ukey // nv
-        self.face_copies = inv.reshape(-1, 3).astype(np.int64)
-        nc = len(ukey)
+        # One copy per (patch, vertex), numbered patch by patch and by vertex inside a patch.
+        self.copy_vertex, self.copy_patch, self.face_copies = PK.copies(Fo, label, nv, P)
+        nc = len(self.copy_vertex)
         self._check_topology()
         self.is_boundary_copy = np.zeros(nc, bool)
         self.is_boundary_copy[self._bnd_from] = True
@@ -275,88 +300,42 @@ class PatchSystem:
 
     def _check_topology(self) -> None:
         """Orientation, connectivity and disk topology of every patch; boundary successor map."""
-        fc, label, P = self.face_copies, self.face_patch, self.num_patches
-        nc = len(self.copy_vertex)
-        he_from = fc.ravel()
-        he_to = np.roll(fc, -1, axis=1).ravel()
-        code = he_from * nc + he_to
-        order = np.argsort(code, kind="stable")
-        scode = code[order]
-        dup = np.flatnonzero(np.diff(scode) == 0)
-        if len(dup):
-            h = order[dup[0]]
-            a, b = self.copy_vertex[he_from[h]], self.copy_vertex[he_to[h]]
+        status, info, count, bfrom, bto, succ = PK.topology(
+            self.face_copies, self.face_patch, self.copy_patch, self.num_patches
+        )
+        if status == PK.TOPOLOGY_ORIENTATION:
+            h = info[0]
+            f, k = divmod(int(h), 3)
+            a = self.copy_vertex[self.face_copies[f, k]]
+            b = self.copy_vertex[self.face_copies[f, (k + 1) % 3]]
             raise EmbeddingError(
-                f"patch {label[h // 3]}: overlay faces are not consistently oriented (or "
+                f"patch {self.face_patch[f]}: overlay faces are not consistently oriented (or "
                 f"non-manifold) at edge ({a}, {b})"
             )
-        # Twin of each half-edge inside the same patch (copies are patch-local, so codes are too).
-        pos = np.searchsorted(scode, he_to * nc + he_from)
-        pos = np.minimum(pos, len(scode) - 1)
-        has_twin = scode[pos] == he_to * nc + he_from
-        twin = np.where(has_twin, order[pos], -1)
-
-        inner = np.flatnonzero(has_twin)
-        nf = len(fc)
-        adj = coo_matrix((np.ones(len(inner)), (inner // 3, twin[inner] // 3)), shape=(nf, nf))
-        _, comp = connected_components(adj, directed=False)
-        comp_patch = np.zeros(comp.max() + 1, np.int64)
-        comp_patch[comp] = label
-        pieces = np.bincount(comp_patch, minlength=P)
-        if (pieces > 1).any():
-            bad = np.flatnonzero(pieces > 1)
-            self._fail(bad[0], f"is split into {pieces[bad[0]]} disconnected pieces", len(bad))
-
-        bnd = np.flatnonzero(~has_twin)
-        bfrom, bto = he_from[bnd], he_to[bnd]
-        out_deg = np.bincount(bfrom, minlength=nc)
-        in_deg = np.bincount(bto, minlength=nc)
-        pinch = (out_deg > 1) | (in_deg > 1)
-        if pinch.any():
-            c = np.flatnonzero(pinch)
-            ps = np.unique(self.copy_patch[c])
+        if status == PK.TOPOLOGY_SPLIT:
+            self._fail(info[0], f"is split into {info[1]} disconnected pieces", count)
+        if status == PK.TOPOLOGY_PINCH:
+            c = info[0]
             self._fail(
-                self.copy_patch[c[0]],
+                self.copy_patch[c],
                 "is not a disk: its boundary touches itself at overlay vertex "
-                f"{self.copy_vertex[c[0]]}",
-                len(ps),
+                f"{self.copy_vertex[c]}",
+                count,
             )
-        # A boundary half-edge's successor starts where it ends (unique by the pinch check).
-        start_of = -np.ones(nc, np.int64)
-        start_of[bfrom] = np.arange(len(bnd))
-        succ = start_of[bto]
-        nb = len(bnd)
-        if nb:
-            g = coo_matrix((np.ones(nb), (np.arange(nb), succ)), shape=(nb, nb))
-            _, loop = connected_components(g, directed=False)
-            loop_patch = np.zeros(loop.max() + 1, np.int64)
-            loop_patch[loop] = label[bnd // 3]
-            loops = np.bincount(loop_patch, minlength=P)
-        else:
-            loops = np.zeros(P, np.int64)
-        nV = np.bincount(self.copy_patch, minlength=P)
-        nF = np.bincount(label, minlength=P)
-        nH = 3 * nF
-        nB = np.bincount(label[bnd // 3], minlength=P)
-        chi = nV - (nH + nB) // 2 + nF
-        bad = np.flatnonzero((loops != 1) | (chi != 1))
-        if len(bad):
-            p = bad[0]
+        if status == PK.TOPOLOGY_DISK:
             self._fail(
-                p,
-                f"is not a disk: Euler characteristic {chi[p]}, {loops[p]} boundary loops",
-                len(bad),
+                info[0],
+                f"is not a disk: Euler characteristic {info[1]}, {info[2]} boundary loops",
+                count,
             )
         self._bnd_from, self._bnd_to, self._bnd_succ = bfrom, bto, succ
 
     def _build_sides(self, corner_mask: np.ndarray) -> None:
         """Split each boundary loop at its 4 corners into sides, ordered along the loop."""
-        P = self.num_patches
         bfrom, bto, succ = self._bnd_from, self._bnd_to, self._bnd_succ
-        nb = len(bfrom)
-        head = corner_mask[self.copy_vertex[bfrom]]  # half-edges leaving a corner start a side
-        bpatch = self.copy_patch[bfrom]
-        ncorner = np.bincount(bpatch[head], minlength=P)
+        ncorner, order, side, rank, corners = PK.sides(
+            bfrom, succ, corner_mask[self.copy_vertex], self.copy_patch, self.num_patches
+        )
         if (ncorner != 4).any():
             bad = np.flatnonzero(ncorner != 4)
             self._fail(
@@ -365,36 +344,7 @@ class PatchSystem:
                 "are supported)",
                 len(bad),
             )
-        # Rank along each side by pointer jumping (Wyllie): parent -> predecessor until a head.
-        pred = np.empty(nb, np.int64)
-        pred[succ] = np.arange(nb)
-        parent = np.where(head, np.arange(nb), pred)
-        rank = (~head).astype(np.int64)
-        while True:
-            grand = parent[parent]
-            rank = rank + rank[parent]
-            if np.array_equal(grand, parent):
-                break
-            parent = grand
-        # rank[head] stays 0, so the last update of an already converged parent adds nothing.
-        side_head = parent
-        # Order the 4 heads of a patch along its loop, starting at its smallest-index corner
-        # (copies are sorted by vertex inside a patch, so the smallest copy).
-        heads = np.flatnonzero(head)
-        tails = np.flatnonzero(head[succ])
-        next_head = np.empty(nb, np.int64)
-        next_head[side_head[tails]] = succ[tails]
-        heads = heads[np.lexsort((bfrom[heads], bpatch[heads]))]
-        first = heads[::4]  # 4 heads per patch, patches in order
-        side_seq = np.empty((P, 4), np.int64)
-        side_seq[:, 0] = first
-        for k in range(1, 4):
-            side_seq[:, k] = next_head[side_seq[:, k - 1]]
-        side_index = np.empty(nb, np.int64)
-        side_index[side_seq.ravel()] = np.arange(4 * P)
-        side = side_index[side_head]  # global side id 4 p + k of every boundary half-edge
-        order = np.lexsort((rank, side))
-        self.corners = bfrom[side_seq]
+        self.corners = corners
         self.side_faces = self._find_side_faces(bfrom, bto, side)
         # Boundary half-edges (and so boundary copies, one per half-edge start) in side order.
         self._bnd_from, self._bnd_to = bfrom[order], bto[order]
@@ -429,29 +379,17 @@ class PatchSystem:
         slot[boundary] = n_int + np.arange(len(boundary))
         self._slot = torch.from_numpy(slot)
         self.interior = interior
-        # Weight m = 3 f + k (corner k) couples the ends of the opposite edge.
-        fc = self.face_copies
-        i = np.roll(fc, -1, axis=1).ravel()
-        j = np.roll(fc, -2, axis=1).ravel()
-        si, sj = slot[i], slot[j]
-        ii, jj = si < n_int, sj < n_int
-        m = np.arange(len(i))
-        both = ii & jj
-        rows = np.concatenate([si[both], sj[both], si[ii], sj[jj]])
-        cols = np.concatenate([sj[both], si[both], si[ii], sj[jj]])
-        widx = np.concatenate([m[both], m[both], m[ii], m[jj]])
-        sign = np.concatenate([-np.ones(2 * both.sum()), np.ones(ii.sum() + jj.sum())])
-        entry_key, entry = np.unique(rows * max(n_int, 1) + cols, return_inverse=True)
-        self.pattern = SparsePattern(entry_key // max(n_int, 1), entry_key % max(n_int, 1), n_int)
-        self._lap_entry = torch.from_numpy(entry.ravel())
-        self._lap_w = torch.from_numpy(widx)
+        entry, weight, sign, rows, cols, csc, rhs_row, rhs_w, rhs_bnd = PK.laplacian(
+            self.face_copies, slot, n_int
+        )
+        self.pattern = SparsePattern(rows, cols, n_int, csc_order=csc)
+        self._lap_entry = torch.from_numpy(entry)
+        self._lap_w = torch.from_numpy(weight)
         self._lap_sign = torch.from_numpy(sign)
         # -L_IB u_B: an interior end gains w times the boundary end's value.
-        ib = ii & ~jj
-        jb = jj & ~ii
-        self._rhs_row = torch.from_numpy(np.concatenate([si[ib], sj[jb]]))
-        self._rhs_w = torch.from_numpy(np.concatenate([m[ib], m[jb]]))
-        self._rhs_bnd = torch.from_numpy(np.concatenate([sj[ib], si[jb]]) - n_int)
+        self._rhs_row = torch.from_numpy(rhs_row)
+        self._rhs_w = torch.from_numpy(rhs_w)
+        self._rhs_bnd = torch.from_numpy(rhs_bnd)
 
     # ------------------------------------------------------------------ evaluation
     def side_chains(self) -> list[list[np.ndarray]]:
@@ -559,51 +497,75 @@ class PatchSystem:
         return HarmonicMap(uv, W, H, W_raw, H_raw, L)
 
 
-def singular_values(
-    X: torch.Tensor,
-    F: np.ndarray | torch.Tensor,
-    uv: torch.Tensor,
-    double_area: torch.Tensor | None = None,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Signed singular values of the affine maps from 3D triangles to uv triangles.
+class PatchSystemCache:
+    """The last :class:`PatchSystem` built, reused while the overlay's combinatorics stay put.
 
-    Parameters
+    Everything a :class:`PatchSystem` holds is a function of its inputs ``Fo``, ``patch_of_face``,
+    ``corner_mask``, ``num_vertices`` and ``num_patches`` alone (never of positions), so an
+    evaluation whose inputs are equal to the last build's, entry for entry, gets that system back;
+    any difference builds a new one. A build that fails (an invalid patch) raises and leaves the
+    cache as it was.
+
+    In an optimization run the combinatorics of the overlay change at almost every iteration (on
+    the bunny at 6k faces, 80-95% of the patches gain or lose an overlay vertex from one iteration
+    to the next), so the cache pays off where one embedding's combinatorics are evaluated again:
+    finite-difference checks, repeated evaluations, line searches with tiny steps.
+
+    Attributes
     ----------
-    X : (nv, 3) float64 tensor
-        Vertex positions.
-    F : (nf, 3) int array or tensor
-        Faces (vertex indices into ``X``).
-    uv : (nf, 3, 2) float64 tensor
-        uv of each face corner.
-    double_area : (nf,) float64 tensor or None
-        Twice the face areas as :func:`face_geometry` computes them (floored for degenerate
-        faces), if already at hand.
+    hits, builds : int
+        Lookups answered from the cache and systems built.
 
-    Returns
-    -------
-    s_max, s_min : (nf,) float64 tensors
-        ``s_max = |z| + |w| >= 0`` and ``s_min = |z| - |w|``, negative for orientation-reversing
-        maps, where ``J = z + w conj`` in complex notation; ``det J = s_max s_min``.
+    Examples
+    --------
+    >>> cache = PatchSystemCache()
+    >>> system = cache.get(ov.F, ov.patch_of_face, ov.corner_mask, len(ov.V), layout.num_patches)
+    >>> cache.get(ov.F, ov.patch_of_face, ov.corner_mask, len(ov.V), layout.num_patches) is system
+    True
     """
-    A2 = face_geometry(X, F).double_area if double_area is None else double_area
-    P = X[torch.as_tensor(F)]
-    # Frame x axis along the face's longest edge, so that it never has zero length; rolling the
-    # corners keeps the orientation.
-    edge2 = ((torch.roll(P, -1, dims=1) - P) ** 2).sum(-1)
-    k0 = torch.argmax(edge2.detach(), dim=1)
-    idx = (k0[:, None] + torch.arange(3)[None, :]) % 3
-    P = torch.take_along_dim(P, idx[:, :, None], dim=1)
-    Q = torch.take_along_dim(uv, idx[:, :, None], dim=1)
-    e1, e2 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
-    q1, q2 = Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]
-    l2 = (e1 * e1).sum(-1)
-    l = torch.sqrt(l2)
-    g12 = (e1 * e2).sum(-1)
-    # In the frame (e1 / l, n x e1 / l): e1 = (l, 0), e2 = (g12 / l, A2 / l); J = Q M^-1.
-    J0 = q1 / l[:, None]
-    J1 = (l2[:, None] * q2 - g12[:, None] * q1) / (l * A2)[:, None]
-    a, c = J0[:, 0], J0[:, 1]
-    b, d = J1[:, 0], J1[:, 1]
-    z = 0.5 * safe_norm(torch.stack([a + d, c - b], -1))
-    w = 0.5 * safe_norm(torch.stack([a - d, c + b], -1))
-    return z + w, z - w
+
+    def __init__(self):
+        self._key: tuple | None = None
+        self._system: PatchSystem | None = None
+        self.hits = 0
+        self.builds = 0
+
+    def get(
+        self,
+        Fo: np.ndarray,
+        patch_of_face: np.ndarray,
+        corner_mask: np.ndarray | None,
+        num_vertices: int,
+        num_patches: int,
+    ) -> PatchSystem:
+        """The :class:`PatchSystem` of these inputs (see :class:`PatchSystem` for them)."""
+        key = (
+            np.array(Fo, dtype=np.int64),
+            np.array(patch_of_face, dtype=np.int64).ravel(),
+            None if corner_mask is None else np.array(corner_mask, dtype=bool).ravel(),
+            int(num_vertices),
+            int(num_patches),
+        )
+        if self._key is not None and _same_key(self._key, key):
+            self.hits += 1
+            return self._system
+        system = PatchSystem(key[0], key[1], key[2], key[3], key[4])
+        self._key, self._system = key, system
+        self.builds += 1
+        return system
+
+
+def _same_key(a: tuple, b: tuple) -> bool:
+    """Entry-for-entry equality of two cache keys (arrays, ``None`` or ints)."""
+    for x, y in zip(a, b):
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not (
+                isinstance(x, np.ndarray)
+                and isinstance(y, np.ndarray)
+                and x.shape == y.shape
+                and np.array_equal(x, y)
+            ):
+                return False
+        elif x != y:
+            return False
+    return True

@@ -37,14 +37,17 @@ class SparsePattern:
         belongs to position ``(rows[k], cols[k])``.
     n : int
         Matrix size.
+    csc_order : (nnz,) array of int, optional
+        The entries in column-major order (by column, then row), when the caller has it; checked
+        in linear time instead of sorted.
 
     Raises
     ------
     ValueError
-        Out-of-range or repeated positions.
+        Out-of-range or repeated positions, or a ``csc_order`` that is not column-major.
     """
 
-    def __init__(self, rows: np.ndarray, cols: np.ndarray, n: int):
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, n: int, csc_order=None):
         rows = np.asarray(rows, dtype=np.int64).ravel()
         cols = np.asarray(cols, dtype=np.int64).ravel()
         if rows.shape != cols.shape:
@@ -52,10 +55,26 @@ class SparsePattern:
         if len(rows) and (min(rows.min(), cols.min()) < 0 or max(rows.max(), cols.max()) >= n):
             raise ValueError(f"a pattern position is outside the {n} x {n} matrix")
         # CSC stores column by column with increasing rows inside a column.
-        order = np.lexsort((rows, cols))
+        if csc_order is None:
+            order = np.lexsort((rows, cols))
+        else:
+            order = np.asarray(csc_order, dtype=np.int64).ravel()
+            nnz = len(rows)
+            if order.shape != rows.shape or (
+                nnz
+                and (
+                    order.min() < 0
+                    or order.max() >= nnz
+                    or (np.bincount(order, minlength=nnz) != 1).any()
+                )
+            ):
+                raise ValueError("csc_order is not a permutation of the entries")
         key = cols[order] * n + rows[order]
-        if len(key) > 1 and (np.diff(key) == 0).any():
-            k = int(order[np.flatnonzero(np.diff(key) == 0)[0]])
+        if len(key) > 1 and (np.diff(key) <= 0).any():
+            i = int(np.flatnonzero(np.diff(key) <= 0)[0])
+            if key[i + 1] < key[i]:
+                raise ValueError("csc_order does not list the entries by column, then row")
+            k = int(order[i])
             raise ValueError(f"pattern position ({rows[k]}, {cols[k]}) occurs more than once")
         self.n = int(n)
         self.nnz = len(rows)
