@@ -98,6 +98,18 @@ def test_face_geometry_rejects_a_face_with_coincident_vertices():
         face_geometry(torch.tensor(P.reshape(-1, 3)), np.arange(3).reshape(1, 3))
 
 
+def faces_of(P, Q, A2, w_iso, w_area, grad=False):
+    """face_distortion of separate faces given by corners ``P (m, 3, 3)`` and uv ``Q (m, 3, 2)``;
+    with ``grad``, also the leaf tensors ``X, uv, A2``."""
+    m = len(P)
+    idx = np.arange(3 * m).reshape(m, 3)
+    leaves = [torch.tensor(P.reshape(-1, 3)), torch.tensor(Q.reshape(-1, 2)), torch.tensor(A2)]
+    for t in leaves:
+        t.requires_grad_(grad)
+    out = face_distortion(leaves[0], idx, leaves[1], idx, leaves[2], np.arange(m), w_iso, w_area)
+    return out, leaves
+
+
 def reference_face_energy(P, Q, A2, w_iso, w_area):
     """Per face ``A2 / 2 (w_iso (1/s_min^2 + s_max^2) + w_area (1 - det)^2)`` by numpy SVDs, with
     the Jacobian scaled like the kernel's (the floored double area in its determinant)."""
@@ -113,7 +125,7 @@ def test_face_distortion_values_match_numpy_svds():
     rng = np.random.default_rng(2)
     P, Q = random_faces(rng)
     A2 = np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
-    e, s_max, s_min = face_distortion(torch.tensor(P), torch.tensor(Q), torch.tensor(A2), 0.3, 0.7)
+    (e, s_max, s_min), _ = faces_of(P, Q, A2, 0.3, 0.7)
     ref, ref_max, ref_min = reference_face_energy(P, Q, A2, 0.3, 0.7)
     assert (s_min < 0).any() and (s_min > 0).any()
     np.testing.assert_allclose(e.detach().numpy(), ref, rtol=1e-10)
@@ -124,22 +136,20 @@ def test_face_distortion_values_match_numpy_svds():
 def test_face_distortion_gradient_matches_central_differences():
     rng = np.random.default_rng(3)
     P, Q = random_faces(rng, 8)
-    A2 = np.abs(rng.normal(size=8)) + 0.5  # an independent input: the kernel's third argument
+    A2 = np.abs(rng.normal(size=8)) + 0.5  # an independent input: the kernel's fifth argument
     w = rng.normal(size=8)
-    t = [torch.tensor(x, requires_grad=True) for x in (P, Q, A2)]
-    e, _, _ = face_distortion(*t, 0.5, 0.5)
+    (e, _, _), leaves = faces_of(P, Q, A2, 0.5, 0.5, grad=True)
     (e * torch.tensor(w)).sum().backward()
 
     def value(x, which):
         args = [P, Q, A2]
         args[which] = x
-        return float(
-            (face_distortion(*(torch.tensor(a) for a in args), 0.5, 0.5)[0].numpy() * w).sum()
-        )
+        return float((faces_of(*args, 0.5, 0.5)[0][0].detach().numpy() * w).sum())
 
     for which, x in enumerate((P, Q, A2)):
         fd = central_difference(lambda y, which=which: value(y, which), x)
-        np.testing.assert_allclose(t[which].grad.numpy(), fd, rtol=1e-5, atol=1e-6)
+        got = leaves[which].grad.numpy().reshape(x.shape)
+        np.testing.assert_allclose(got, fd, rtol=1e-5, atol=1e-6)
 
 
 # ---------------------------------------------------------------------------- PatchSystem

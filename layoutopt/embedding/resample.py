@@ -141,7 +141,9 @@ def collapse_samples(
     drop = np.zeros(lay.num_nodes, bool)
     if min_angle > 0:
         drop |= sample_turn_angles(emb) < min_angle
-    for a in range(lay.num_arcs):
+    # The walk below drops a sample only after a segment shorter than min_length.
+    short_arcs = np.unique(lay.segment_arc[lengths < min_length])
+    for a in short_arcs:
         chain, segs = lay.arcs[a], lay.arc_segments[a]
         acc = 0.0
         for j in range(1, len(chain) - 1):
@@ -150,8 +152,10 @@ def collapse_samples(
                 drop[chain[j]] = True
             elif not drop[chain[j]]:
                 acc = 0.0
-        if len(chain) > 2 and drop[chain[1:-1]].all():
-            drop[chain[len(chain) // 2]] = False
+    if drop.any():
+        for chain in lay.arcs:
+            if len(chain) > 2 and drop[chain[1:-1]].all():
+                drop[chain[len(chain) // 2]] = False
     keep = np.flatnonzero(~drop)
     if not drop.any():
         return emb, keep

@@ -5,11 +5,13 @@ The per-face parts of the distortion energy (paper, Section 5.1) are a few dozen
 per face; as torch graphs they are hundreds of small tensor operations and twice as many in the
 backward pass. These kernels compute each face's values and, in a second pass, the vector-Jacobian
 products by the chain rule written out, one face at a time. The formulas are those of
-:func:`layoutopt.energy.patches.face_geometry` and :func:`~layoutopt.energy.patches.singular_values`
-(see there); the wrappers there turn the kernels into ``torch.autograd.Function`` s.
+:func:`layoutopt.energy.patches.face_geometry` and :func:`layoutopt.energy.distortion.face_distortion`
+(see there), whose ``torch.autograd.Function`` s wrap these kernels.
 
-Conventions: ``P (m, 3, 3)`` the 3D corners of each face, ``Q (m, 3, 2)`` their uv, corner ``k``'s
-edges ``a_k = P[k+1] - P[k]`` and ``b_k = P[k-1] - P[k]``.
+Faces are read from ``X (nv, 3)`` through ``F (m, 3)`` (and uv from ``uv (nc, 2)`` through the copies
+``FC (m, 3)``) and gradients are scattered back into arrays of the inputs' shapes, face by face in
+order, so results do not depend on threads. Per face, ``P (1, 3, 3)`` holds its corners (and ``Q``
+their uv); corner ``k``'s edges are ``a_k = P[k+1] - P[k]`` and ``b_k = P[k-1] - P[k]``.
 """
 
 from __future__ import annotations
@@ -41,7 +43,15 @@ def _longest_first(P, f):
 
 
 @njit(cache=True)
-def geometry_forward(P, tol):
+def _face_corners(X, F, f, P):
+    """Copy the corners of face ``f`` into the scratch ``P (1, 3, 3)``."""
+    for k in range(3):
+        for i in range(3):
+            P[0, k, i] = X[F[f, k], i]
+
+
+@njit(cache=True)
+def geometry_forward(X, F, tol):
     """Twice the area (floored at ``tol`` times the squared longest edge), corner dot products.
 
     Returns
@@ -54,12 +64,14 @@ def geometry_forward(P, tol):
     lmax2 : (m,) float64
         Squared longest edge (zero means three coincident vertices).
     """
-    m = P.shape[0]
+    m = F.shape[0]
     A2 = np.empty(m)
     dots = np.empty((m, 3))
     degenerate = np.zeros(m, np.bool_)
     lmax2 = np.empty(m)
+    P = np.empty((1, 3, 3))
     for f in range(m):
+        _face_corners(X, F, f, P)
         best = -1.0
         for k in range(3):
             kn = (k + 1) % 3
@@ -67,20 +79,20 @@ def geometry_forward(P, tol):
             s = 0.0
             e2 = 0.0
             for i in range(3):
-                a = P[f, kn, i] - P[f, k, i]
-                s += a * (P[f, kp, i] - P[f, k, i])
+                a = P[0, kn, i] - P[0, k, i]
+                s += a * (P[0, kp, i] - P[0, k, i])
                 e2 += a * a
             dots[f, k] = s
             if e2 > best:
                 best = e2
         lmax2[f] = best
         cx, cy, cz = _cross(
-            P[f, 1, 0] - P[f, 0, 0],
-            P[f, 1, 1] - P[f, 0, 1],
-            P[f, 1, 2] - P[f, 0, 2],
-            P[f, 2, 0] - P[f, 0, 0],
-            P[f, 2, 1] - P[f, 0, 1],
-            P[f, 2, 2] - P[f, 0, 2],
+            P[0, 1, 0] - P[0, 0, 0],
+            P[0, 1, 1] - P[0, 0, 1],
+            P[0, 1, 2] - P[0, 0, 2],
+            P[0, 2, 0] - P[0, 0, 0],
+            P[0, 2, 1] - P[0, 0, 1],
+            P[0, 2, 2] - P[0, 0, 2],
         )
         a2 = np.sqrt(cx * cx + cy * cy + cz * cz)
         floor = tol * best
@@ -92,11 +104,15 @@ def geometry_forward(P, tol):
 
 
 @njit(cache=True)
-def geometry_backward(P, A2, dots, degenerate, tol, gA2, gdots, gcot):
-    """``dL/dP (m, 3, 3)`` from the gradients of ``A2``, ``dots`` and ``cot = dots / A2``."""
-    m = P.shape[0]
-    gP = np.zeros((m, 3, 3))
+def geometry_backward(X, F, A2, dots, degenerate, tol, gA2, gdots, gcot):
+    """``dL/dX (nv, 3)`` from the gradients of ``A2``, ``dots`` and ``cot = dots / A2``."""
+    m = F.shape[0]
+    gX = np.zeros(X.shape)
+    P = np.empty((1, 3, 3))
+    gP = np.empty((3, 3))
     for f in range(m):
+        _face_corners(X, F, f, P)
+        gP[:] = 0.0
         a2 = A2[f]
         ga = gA2[f]
         for k in range(3):
@@ -107,46 +123,49 @@ def geometry_backward(P, A2, dots, degenerate, tol, gA2, gdots, gcot):
             kn = (k + 1) % 3
             kp = (k + 2) % 3
             for i in range(3):
-                a = P[f, kn, i] - P[f, k, i]
-                b = P[f, kp, i] - P[f, k, i]
-                gP[f, kn, i] += gd * b
-                gP[f, kp, i] += gd * a
-                gP[f, k, i] -= gd * (a + b)
+                a = P[0, kn, i] - P[0, k, i]
+                b = P[0, kp, i] - P[0, k, i]
+                gP[kn, i] += gd * b
+                gP[kp, i] += gd * a
+                gP[k, i] -= gd * (a + b)
         if degenerate[f]:
             # A2 = tol |a_k|^2 for the first longest edge k.
-            kb = _longest_first(P, f)
-            s = 2.0 * ga * tol  # A2 = tol |a|^2: dA2 = 2 tol a . da
+            kb = _longest_first(P, 0)
+            s = 2.0 * ga * tol
             kn = (kb + 1) % 3
             for i in range(3):
-                d = P[f, kn, i] - P[f, kb, i]
-                gP[f, kn, i] += s * d
-                gP[f, kb, i] -= s * d
+                d = P[0, kn, i] - P[0, kb, i]
+                gP[kn, i] += s * d
+                gP[kb, i] -= s * d
         else:
             # d|c| / dP_i = (P_{i+1} - P_{i-1}) x n for the unit normal n = c / |c|.
             cx, cy, cz = _cross(
-                P[f, 1, 0] - P[f, 0, 0],
-                P[f, 1, 1] - P[f, 0, 1],
-                P[f, 1, 2] - P[f, 0, 2],
-                P[f, 2, 0] - P[f, 0, 0],
-                P[f, 2, 1] - P[f, 0, 1],
-                P[f, 2, 2] - P[f, 0, 2],
+                P[0, 1, 0] - P[0, 0, 0],
+                P[0, 1, 1] - P[0, 0, 1],
+                P[0, 1, 2] - P[0, 0, 2],
+                P[0, 2, 0] - P[0, 0, 0],
+                P[0, 2, 1] - P[0, 0, 1],
+                P[0, 2, 2] - P[0, 0, 2],
             )
             nx, ny, nz = cx / a2, cy / a2, cz / a2
             for k in range(3):
                 kn = (k + 1) % 3
                 kp = (k + 2) % 3
                 gx, gy, gz = _cross(
-                    P[f, kn, 0] - P[f, kp, 0],
-                    P[f, kn, 1] - P[f, kp, 1],
-                    P[f, kn, 2] - P[f, kp, 2],
+                    P[0, kn, 0] - P[0, kp, 0],
+                    P[0, kn, 1] - P[0, kp, 1],
+                    P[0, kn, 2] - P[0, kp, 2],
                     nx,
                     ny,
                     nz,
                 )
-                gP[f, k, 0] += ga * gx
-                gP[f, k, 1] += ga * gy
-                gP[f, k, 2] += ga * gz
-    return gP
+                gP[k, 0] += ga * gx
+                gP[k, 1] += ga * gy
+                gP[k, 2] += ga * gz
+        for k in range(3):
+            for i in range(3):
+                gX[F[f, k], i] += gP[k, i]
+    return gX
 
 
 @njit(cache=True)
@@ -174,51 +193,78 @@ def _jacobian(P, Q, A2, f, k0):
 
 
 @njit(cache=True)
-def distortion_forward(P, Q, A2, w_iso, w_area):
-    """Per face ``0.5 A2 (w_iso (1 / s_min^2 + s_max^2) + w_area (1 - s_min s_max)^2)``, and
-    ``s_max, s_min`` (signed), as :func:`~layoutopt.energy.patches.singular_values` defines them."""
-    m = P.shape[0]
+def _face_uv(uv, FC, f, Q):
+    """Copy the uv of the corners of face ``f`` into the scratch ``Q (1, 3, 2)``."""
+    for k in range(3):
+        Q[0, k, 0] = uv[FC[f, k], 0]
+        Q[0, k, 1] = uv[FC[f, k], 1]
+
+
+@njit(cache=True)
+def distortion_forward(X, F, uv, FC, A2, faces, w_iso, w_area):
+    """For each face ``f = faces[i]``: ``0.5 A2 (w_iso (1 / s_min^2 + s_max^2) + w_area
+    (1 - s_min s_max)^2)`` and ``s_max, s_min`` (signed), as
+    :func:`~layoutopt.energy.distortion.face_distortion` defines them; corners ``X[F[f]]``,
+    their uv ``uv[FC[f]]``."""
+    m = len(faces)
     energy = np.empty(m)
     s_max = np.empty(m)
     s_min = np.empty(m)
-    for f in range(m):
-        k0 = _longest_first(P, f)
-        a, b, c, d = _jacobian(P, Q, A2, f, k0)[:4]
+    P = np.empty((1, 3, 3))
+    Q = np.empty((1, 3, 2))
+    A = np.empty(1)
+    for n in range(m):
+        f = faces[n]
+        _face_corners(X, F, f, P)
+        _face_uv(uv, FC, f, Q)
+        A[0] = A2[f]
+        k0 = _longest_first(P, 0)
+        a, b, c, d = _jacobian(P, Q, A, 0, k0)[:4]
         z = 0.5 * np.sqrt((a + d) ** 2 + (c - b) ** 2)
         w = 0.5 * np.sqrt((a - d) ** 2 + (c + b) ** 2)
         hi, lo = z + w, z - w
         det = hi * lo
-        s_max[f], s_min[f] = hi, lo
-        energy[f] = 0.5 * A2[f] * (w_iso * (1.0 / lo**2 + hi**2) + w_area * (1.0 - det) ** 2)
+        s_max[n], s_min[n] = hi, lo
+        energy[n] = 0.5 * A[0] * (w_iso * (1.0 / lo**2 + hi**2) + w_area * (1.0 - det) ** 2)
     return energy, s_max, s_min
 
 
 @njit(cache=True)
-def distortion_backward(P, Q, A2, w_iso, w_area, g):
-    """``dL/dP (m, 3, 3)``, ``dL/dQ (m, 3, 2)`` and ``dL/dA2 (m,)`` from ``g = dL/d energy``."""
-    m = P.shape[0]
-    gP = np.zeros((m, 3, 3))
-    gQ = np.zeros((m, 3, 2))
-    gA = np.zeros(m)
-    for f in range(m):
-        k0 = _longest_first(P, f)
+def distortion_backward(X, F, uv, FC, A2, faces, w_iso, w_area, g):
+    """``dL/dX (nv, 3)``, ``dL/duv (nc, 2)`` and ``dL/dA2 (nf,)`` from ``g = dL/d energy``."""
+    gX = np.zeros(X.shape)
+    guv = np.zeros(uv.shape)
+    gA = np.zeros(len(A2))
+    P = np.empty((1, 3, 3))
+    Q = np.empty((1, 3, 2))
+    A = np.empty(1)
+    gP = np.empty((3, 3))
+    gQ = np.empty((3, 2))
+    for n in range(len(faces)):
+        f = faces[n]
+        _face_corners(X, F, f, P)
+        _face_uv(uv, FC, f, Q)
+        A[0] = A2[f]
+        gP[:] = 0.0
+        gQ[:] = 0.0
+        k0 = _longest_first(P, 0)
         i0, i1, i2 = k0, (k0 + 1) % 3, (k0 + 2) % 3
-        a, b, c, d, l, l2, g12, q1u, q1v, q2u, q2v, D = _jacobian(P, Q, A2, f, k0)
+        a, b, c, d, l, l2, g12, q1u, q1v, q2u, q2v, D = _jacobian(P, Q, A, 0, k0)
         r1 = np.sqrt((a + d) ** 2 + (c - b) ** 2)
         r2 = np.sqrt((a - d) ** 2 + (c + b) ** 2)
         hi = 0.5 * (r1 + r2)
         lo = 0.5 * (r1 - r2)
         det = hi * lo
         e = w_iso * (1.0 / lo**2 + hi**2) + w_area * (1.0 - det) ** 2
-        s = 0.5 * A2[f] * g[f]
-        gA[f] += 0.5 * e * g[f]
+        s = 0.5 * A[0] * g[n]
+        gA[f] += 0.5 * e * g[n]
         # Through s_max = z + w and s_min = z - w, with z = r1 / 2 and w = r2 / 2.
         g_lo = s * (-2.0 * w_iso / lo**3 - 2.0 * w_area * (1.0 - det) * hi)
         g_hi = s * (2.0 * w_iso * hi - 2.0 * w_area * (1.0 - det) * lo)
         g_r1 = 0.5 * (g_hi + g_lo)
         g_r2 = 0.5 * (g_hi - g_lo)
         ga = gb = gc = gd = 0.0
-        if r1 > 0:  # the norm's subgradient at zero is zero, as safe_norm's
+        if r1 > 0:  # the norm's subgradient at zero is zero
             ga += g_r1 * (a + d) / r1
             gd += g_r1 * (a + d) / r1
             gc += g_r1 * (c - b) / r1
@@ -237,21 +283,26 @@ def distortion_backward(P, Q, A2, w_iso, w_area, g):
         g_l2 = (gb * q2u + gd * q2v) / D
         g_g12 = -(gb * q1u + gd * q1v) / D
         g_D = -(gb * b + gd * d) / D
-        g_l += g_D * A2[f]
+        g_l += g_D * A[0]
         gA[f] += g_D * l
         g_l2 += g_l / (2.0 * l)
-        gQ[f, i1, 0] += g_q1u
-        gQ[f, i1, 1] += g_q1v
-        gQ[f, i2, 0] += g_q2u
-        gQ[f, i2, 1] += g_q2v
-        gQ[f, i0, 0] -= g_q1u + g_q2u
-        gQ[f, i0, 1] -= g_q1v + g_q2v
+        gQ[i1, 0] += g_q1u
+        gQ[i1, 1] += g_q1v
+        gQ[i2, 0] += g_q2u
+        gQ[i2, 1] += g_q2v
+        gQ[i0, 0] -= g_q1u + g_q2u
+        gQ[i0, 1] -= g_q1v + g_q2v
         for i in range(3):
-            e1 = P[f, i1, i] - P[f, i0, i]
-            e2 = P[f, i2, i] - P[f, i0, i]
+            e1 = P[0, i1, i] - P[0, i0, i]
+            e2 = P[0, i2, i] - P[0, i0, i]
             g_e1 = 2.0 * g_l2 * e1 + g_g12 * e2
             g_e2 = g_g12 * e1
-            gP[f, i1, i] += g_e1
-            gP[f, i2, i] += g_e2
-            gP[f, i0, i] -= g_e1 + g_e2
-    return gP, gQ, gA
+            gP[i1, i] += g_e1
+            gP[i2, i] += g_e2
+            gP[i0, i] -= g_e1 + g_e2
+        for k in range(3):
+            for i in range(3):
+                gX[F[f, k], i] += gP[k, i]
+            guv[FC[f, k], 0] += gQ[k, 0]
+            guv[FC[f, k], 1] += gQ[k, 1]
+    return gX, guv, gA

@@ -385,3 +385,48 @@ def laplacian(face_copies, slot, n_int):
             rhs_weight[t] = m
             t += 1
     return entry, weight, sign, rows, cols, csc, rhs_row, rhs_weight, rhs_bnd
+
+
+@njit(cache=True)
+def laplacian_values(cot, entry, weight, sign, nnz):
+    """Values ``(nnz,)`` of the pattern from the corner cotangents ``cot (3 nf,)``: contribution
+    ``t`` adds ``sign[t] cot[weight[t]] / 2`` to entry ``entry[t]``."""
+    vals = np.zeros(nnz)
+    for t in range(len(entry)):
+        vals[entry[t]] += sign[t] * (0.5 * cot[weight[t]])
+    return vals
+
+
+@njit(cache=True)
+def laplacian_values_backward(entry, weight, sign, g, ncot):
+    """Gradient ``(3 nf,)`` w.r.t. the cotangents from the gradient ``g`` of the values."""
+    gcot = np.zeros(ncot)
+    for t in range(len(entry)):
+        gcot[weight[t]] += 0.5 * sign[t] * g[entry[t]]
+    return gcot
+
+
+@njit(cache=True)
+def boundary_rhs(cot, uv_b, row, weight, bnd, n):
+    """``-L_IB u_B (n, 2)``: contribution ``t`` adds ``cot[weight[t]] / 2`` times the boundary
+    value ``uv_b[bnd[t]]`` to interior row ``row[t]``."""
+    rhs = np.zeros((n, 2))
+    for t in range(len(row)):
+        w = 0.5 * cot[weight[t]]
+        rhs[row[t], 0] += w * uv_b[bnd[t], 0]
+        rhs[row[t], 1] += w * uv_b[bnd[t], 1]
+    return rhs
+
+
+@njit(cache=True)
+def boundary_rhs_backward(cot, uv_b, row, weight, bnd, g):
+    """Gradients w.r.t. the cotangents ``(3 nf,)`` and the boundary values ``(nb, 2)``."""
+    gcot = np.zeros(len(cot))
+    guv = np.zeros(uv_b.shape)
+    for t in range(len(row)):
+        r, b, m = row[t], bnd[t], weight[t]
+        gcot[m] += 0.5 * (g[r, 0] * uv_b[b, 0] + g[r, 1] * uv_b[b, 1])
+        w = 0.5 * cot[m]
+        guv[b, 0] += w * g[r, 0]
+        guv[b, 1] += w * g[r, 1]
+    return gcot, guv

@@ -63,17 +63,10 @@ def distortion(
         numpy, detached.
     """
     X = system.check_positions(X)
-    Fo = torch.from_numpy(system.Fo)
-    geo = face_geometry(X, Fo)
+    geo = face_geometry(X, system.Fo)
     hm = system.harmonic_map(X, min_side, geo)
-    ef = torch.from_numpy(system.energy_faces)
-    A2 = geo.double_area[ef]
     face_energy, s_max, s_min = face_distortion(
-        X[Fo[ef]],
-        hm.uv[torch.from_numpy(system.face_copies[system.energy_faces])],
-        A2,
-        w_iso,
-        w_area,
+        X, system.Fo, hm.uv, system.face_copies, geo.double_area, system.energy_faces, w_iso, w_area
     )
     det = s_max * s_min
     per_patch = torch.zeros(system.num_patches, dtype=X.dtype).index_add(
@@ -106,20 +99,33 @@ def distortion(
 
 
 def face_distortion(
-    P: torch.Tensor, Q: torch.Tensor, double_area: torch.Tensor, w_iso: float, w_area: float
+    X: torch.Tensor,
+    F: np.ndarray,
+    uv: torch.Tensor,
+    face_uv: np.ndarray,
+    double_area: torch.Tensor,
+    faces: np.ndarray,
+    w_iso: float,
+    w_area: float,
 ) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
     """Per-face distortion term of Eq. 2 and the signed singular values of the face maps.
 
     Parameters
     ----------
-    P : (m, 3, 3) float64 tensor
-        3D corners of each face.
-    Q : (m, 3, 2) float64 tensor
-        uv of each face corner.
-    double_area : (m,) float64 tensor
+    X : (nv, 3) float64 tensor
+        Vertex positions.
+    F : (nf, 3) int array
+        Faces (vertex indices).
+    uv : (nc, 2) float64 tensor
+        Parameter values.
+    face_uv : (nf, 3) int array
+        Row of ``uv`` of each face corner.
+    double_area : (nf,) float64 tensor
         Twice the face areas as :func:`~layoutopt.energy.patches.face_geometry` computes them
         (floored for degenerate faces); the Jacobian uses it, so that a degenerate face stays
         finite.
+    faces : (m,) int array
+        The faces to evaluate.
     w_iso, w_area : float
         Term weights.
 
@@ -127,40 +133,40 @@ def face_distortion(
     -------
     energy : (m,) float64 tensor
         ``|f| (w_iso (1 / s_min^2 + s_max^2) + w_area (1 - s_min s_max)^2)`` with ``|f|`` half
-        of ``double_area``; differentiable in ``P``, ``Q`` and ``double_area``.
+        of ``double_area``; differentiable in ``X``, ``uv`` and ``double_area``.
     s_max, s_min : (m,) float64 arrays
         ``s_max = |z| + |w| >= 0`` and ``s_min = |z| - |w|``, negative for orientation-reversing
         maps, where ``J = z + w conj`` in complex notation (``det J = s_max s_min``). ``J`` is
         taken in the frame whose x axis is the face's longest edge, which never has zero length.
     """
-    args = [np.ascontiguousarray(t.detach().numpy()) for t in (P, Q, double_area)]
-    energy, s_max, s_min = K.distortion_forward(*args, w_iso, w_area)
-    return _FaceDistortion.apply(P, Q, double_area, args, energy, w_iso, w_area), s_max, s_min
+    arrays = (
+        np.ascontiguousarray(X.detach().numpy()),
+        np.ascontiguousarray(F, dtype=np.int64),
+        np.ascontiguousarray(uv.detach().numpy()),
+        np.ascontiguousarray(face_uv, dtype=np.int64),
+        np.ascontiguousarray(double_area.detach().numpy()),
+        np.ascontiguousarray(faces, dtype=np.int64),
+    )
+    energy, s_max, s_min = K.distortion_forward(*arrays, w_iso, w_area)
+    e = _FaceDistortion.apply(X, uv, double_area, arrays, energy, (w_iso, w_area))
+    return e, s_max, s_min
 
 
 class _FaceDistortion(torch.autograd.Function):
-    """``(P, Q, A2) -> energy`` with the kernel's values (computed by :func:`face_distortion`)."""
+    """``(X, uv, A2) -> energy`` with the kernel's values (computed by :func:`face_distortion`)."""
 
     @staticmethod
-    def forward(ctx, P, Q, A2, arrays, energy, w_iso, w_area):
-        ctx.arrays, ctx.weights = arrays, (w_iso, w_area)
+    def forward(ctx, X, uv, A2, arrays, energy, weights):
+        ctx.arrays, ctx.weights = arrays, weights
         return torch.from_numpy(energy)
 
     @staticmethod
     @once_differentiable
     def backward(ctx, g):
-        gP, gQ, gA = K.distortion_backward(
+        gX, guv, gA = K.distortion_backward(
             *ctx.arrays, *ctx.weights, np.ascontiguousarray(g.numpy())
         )
-        return (
-            torch.from_numpy(gP),
-            torch.from_numpy(gQ),
-            torch.from_numpy(gA),
-            None,
-            None,
-            None,
-            None,
-        )
+        return torch.from_numpy(gX), torch.from_numpy(guv), torch.from_numpy(gA), None, None, None
 
 
 def distortion_energy(

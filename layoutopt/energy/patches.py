@@ -144,35 +144,37 @@ def face_geometry(X: torch.Tensor, F: np.ndarray | torch.Tensor) -> FaceGeometry
     EmbeddingError
         A face whose three vertices coincide (nothing finite can be computed for it).
     """
-    P = X[torch.as_tensor(F)]  # (nf, 3, 3)
-    Pn = np.ascontiguousarray(P.detach().numpy())
-    A2, dots, degenerate, lmax2 = K.geometry_forward(Pn, DEGENERATE_TOL)
+    Xn = np.ascontiguousarray(X.detach().numpy())
+    Fn = np.ascontiguousarray(F.numpy() if isinstance(F, torch.Tensor) else F, dtype=np.int64)
+    A2, dots, degenerate, lmax2 = K.geometry_forward(Xn, Fn, DEGENERATE_TOL)
     if (lmax2 == 0).any():
         raise EmbeddingError(
             f"overlay face {int(np.flatnonzero(lmax2 == 0)[0])} has three coincident vertices"
         )
-    A2_t, dots_t, cot_t = _FaceGeometry.apply(P, Pn, A2, dots, degenerate)
+    A2_t, dots_t, cot_t = _FaceGeometry.apply(X, (Xn, Fn, A2, dots, degenerate))
     return FaceGeometry(A2_t, dots_t, cot_t, degenerate)
 
 
 class _FaceGeometry(torch.autograd.Function):
-    """``P (nf, 3, 3) -> (A2, dots, cot)`` with the kernels' values (computed by the caller)."""
+    """``X -> (A2, dots, cot)`` with the kernel's values (computed by :func:`face_geometry`)."""
 
     @staticmethod
-    def forward(ctx, P, Pn, A2, dots, degenerate):
-        ctx.arrays = (Pn, A2, dots, degenerate)
+    def forward(ctx, X, arrays):
+        ctx.arrays = arrays
+        _, _, A2, dots, _ = arrays
         return torch.from_numpy(A2), torch.from_numpy(dots), torch.from_numpy(dots / A2[:, None])
 
     @staticmethod
     @once_differentiable
     def backward(ctx, gA2, gdots, gcot):
-        Pn, A2, dots, degenerate = ctx.arrays
+        Xn, Fn, A2, dots, degenerate = ctx.arrays
 
         def arr(g, shape):
             return np.zeros(shape) if g is None else np.ascontiguousarray(g.numpy())
 
-        gP = K.geometry_backward(
-            Pn,
+        gX = K.geometry_backward(
+            Xn,
+            Fn,
             A2,
             dots,
             degenerate,
@@ -181,7 +183,7 @@ class _FaceGeometry(torch.autograd.Function):
             arr(gdots, dots.shape),
             arr(gcot, dots.shape),
         )
-        return torch.from_numpy(gP), None, None, None, None
+        return torch.from_numpy(gX), None
 
 
 class PatchSystem:
@@ -383,13 +385,9 @@ class PatchSystem:
             self.face_copies, slot, n_int
         )
         self.pattern = SparsePattern(rows, cols, n_int, csc_order=csc)
-        self._lap_entry = torch.from_numpy(entry)
-        self._lap_w = torch.from_numpy(weight)
-        self._lap_sign = torch.from_numpy(sign)
+        self._lap = (entry, weight, sign)
         # -L_IB u_B: an interior end gains w times the boundary end's value.
-        self._rhs_row = torch.from_numpy(rhs_row)
-        self._rhs_w = torch.from_numpy(rhs_w)
-        self._rhs_bnd = torch.from_numpy(rhs_bnd)
+        self._rhs = (rhs_row, rhs_w, rhs_bnd)
 
     # ------------------------------------------------------------------ evaluation
     def side_chains(self) -> list[list[np.ndarray]]:
@@ -408,9 +406,12 @@ class PatchSystem:
         ``L[i, j] = -(cot a + cot b) / 2`` over the two corners opposite edge ``ij`` inside the
         patch, ``L[i, i] = -sum_j L[i, j]`` (positive semidefinite convention).
         """
-        w = 0.5 * cot.reshape(-1)
-        vals = torch.zeros(self.pattern.nnz, dtype=w.dtype)
-        return vals.index_add(0, self._lap_entry, self._lap_sign * w[self._lap_w])
+        return _LaplacianValues.apply(cot.reshape(-1), self._lap, self.pattern.nnz)
+
+    def boundary_rhs(self, cot: torch.Tensor, uv_b: torch.Tensor) -> torch.Tensor:
+        """``(n_int, 2)`` right-hand side ``-L_IB u_B`` of the harmonic map for the boundary
+        values ``uv_b`` (boundary copies in side order) and the corner cotangents ``cot``."""
+        return _BoundaryRhs.apply(cot.reshape(-1), uv_b, self._rhs, self.pattern.n)
 
     def check_positions(self, X: torch.Tensor) -> torch.Tensor:
         """``X`` as a tensor; raises :class:`EmbeddingError` unless it is ``(nv, 3)`` float64."""
@@ -488,13 +489,43 @@ class PatchSystem:
             raise ValueError(f"weights must be 'cotangent' or 'uniform', got {weights!r}")
         cot = geo.cot if weights == "cotangent" else torch.ones_like(geo.cot)
         lap = self.laplacian_values(cot)
-        w = 0.5 * cot.reshape(-1)
-        rhs = torch.zeros(self.pattern.n, 2, dtype=X.dtype).index_add(
-            0, self._rhs_row, w[self._rhs_w, None] * uv_b[self._rhs_bnd]
-        )
+        rhs = self.boundary_rhs(cot, uv_b)
         uv_i = self.solve_interior(lap, rhs)
         uv = torch.cat([uv_i, uv_b])[self._slot]
         return HarmonicMap(uv, W, H, W_raw, H_raw, L)
+
+
+class _LaplacianValues(torch.autograd.Function):
+    """Flat cotangents ``(3 nf,)`` -> values of the Laplacian's pattern (kernel sums)."""
+
+    @staticmethod
+    def forward(ctx, cot, lap, nnz):
+        ctx.lap, ctx.ncot = lap, len(cot)
+        c = np.ascontiguousarray(cot.detach().numpy())
+        return torch.from_numpy(PK.laplacian_values(c, *lap, nnz))
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, g):
+        gcot = PK.laplacian_values_backward(*ctx.lap, np.ascontiguousarray(g.numpy()), ctx.ncot)
+        return torch.from_numpy(gcot), None, None
+
+
+class _BoundaryRhs(torch.autograd.Function):
+    """Flat cotangents ``(3 nf,)`` and boundary uv ``(nb, 2)`` -> ``-L_IB u_B (n, 2)``."""
+
+    @staticmethod
+    def forward(ctx, cot, uv_b, rhs, n):
+        c = np.ascontiguousarray(cot.detach().numpy())
+        u = np.ascontiguousarray(uv_b.detach().numpy())
+        ctx.arrays = (c, u, *rhs)
+        return torch.from_numpy(PK.boundary_rhs(c, u, *rhs, n))
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, g):
+        gcot, guv = PK.boundary_rhs_backward(*ctx.arrays, np.ascontiguousarray(g.numpy()))
+        return torch.from_numpy(gcot), torch.from_numpy(guv), None, None
 
 
 class PatchSystemCache:
