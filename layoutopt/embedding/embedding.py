@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from layoutopt.embedding.geodesic import GeodesicSolver, PathSet, sleeve_from_polyline
+from layoutopt.embedding.geodesic import GeodesicSolver, PathSet, sleeves_from_polylines
 from layoutopt.embedding.trace import trace_many
 from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.io import atomic_write_json, read_json
@@ -224,7 +224,7 @@ def embed_cage(
 
     The cage is projected (:func:`~layoutopt.layout.cage.project_cage`: nodes at the closest
     surface points, orientation fixed); each segment's sleeve follows the projection of the
-    cage's straight edge (:func:`~layoutopt.embedding.geodesic.sleeve_from_polyline`).
+    cage's straight edge (:func:`~layoutopt.embedding.geodesic.sleeves_from_polylines`).
 
     Parameters are those of :func:`~layoutopt.layout.cage.project_cage`: a published cage comes in
     the mesh file's coordinates (``transform=True`` applies the mesh's normalization to it).
@@ -236,11 +236,14 @@ def embed_cage(
     """
     cage = project_cage(mesh, Vc, polys, transform)
     nodes = cage.nodes
-    sleeves = [
-        # Pin the ends to the nodes' faces: a point pushed inside by a hair may locate across an edge.
-        sleeve_from_polyline(mesh, line, first_face=nodes.face[a], last_face=nodes.face[b])
-        for (a, b), line in zip(cage.layout.segments, cage.polylines)
-    ]
+    seg = cage.layout.segments
+    # Pin the ends to the nodes' faces: a point pushed inside by a hair may locate across an edge.
+    sleeves = sleeves_from_polylines(
+        mesh,
+        cage.polylines,
+        first_faces=nodes.face[seg[:, 0]].tolist(),
+        last_faces=nodes.face[seg[:, 1]].tolist(),
+    )
     return cage.layout, Embedding(mesh, cage.layout, nodes, sleeves)
 
 

@@ -556,19 +556,58 @@ def sleeve_from_polyline(
     (n,) int64
         Face walk from the face of the first point (or ``first_face``) to that of the last.
     """
+    return sleeves_from_polylines(mesh, [points3d], spacing, [first_face], [last_face])[0]
+
+
+def sleeves_from_polylines(
+    mesh: TriMesh,
+    polylines: list[np.ndarray],
+    spacing: float | None = None,
+    first_faces: list[int | None] | None = None,
+    last_faces: list[int | None] | None = None,
+) -> list[np.ndarray]:
+    """:func:`sleeve_from_polyline` of many polylines, with one closest-point query for all of
+    their samples (the query builds a search tree of the mesh each time it is called).
+
+    Examples
+    --------
+    >>> sleeves = sleeves_from_polylines(mesh, lines, first_faces=fa, last_faces=fb)
+    """
+    h = 0.25 * mesh.mean_edge_length if spacing is None else float(spacing)
+    samples = [_polyline_samples(X, h) for X in polylines]
+    pts, _ = locate(mesh, np.concatenate(samples))
+    faces = np.split(pts.face, np.cumsum([len(x) for x in samples])[:-1])
+    P_all = np.split(pts.positions(mesh), np.cumsum([len(x) for x in samples])[:-1])
+    C = mesh.face_centroids
+    firsts = first_faces if first_faces is not None else [None] * len(polylines)
+    lasts = last_faces if last_faces is not None else [None] * len(polylines)
+    return [_walk_through(mesh, f, P, a, b, C) for f, P, a, b in zip(faces, P_all, firsts, lasts)]
+
+
+def _polyline_samples(points3d: np.ndarray, h: float) -> np.ndarray:
+    """The polyline's points with extra samples at most ``h`` apart along each piece."""
     X = np.asarray(points3d, dtype=np.float64)
     if X.ndim != 2 or X.shape[1] != 3 or len(X) == 0 or not np.isfinite(X).all():
         raise EmbeddingError(f"polyline must be a finite (p, 3) array, got shape {X.shape}")
-    h = 0.25 * mesh.mean_edge_length if spacing is None else float(spacing)
     if len(X) > 1:
         seg = np.linalg.norm(np.diff(X, axis=0), axis=1)
         n = np.maximum(1, np.ceil(seg / h).astype(np.int64))
         w = np.concatenate([np.arange(c) / c for c in n])
         i0 = np.repeat(np.arange(len(seg)), n)
         X = np.concatenate([(1 - w)[:, None] * X[i0] + w[:, None] * X[i0 + 1], X[-1:]])
-    pts, _ = locate(mesh, X)
-    f, P = pts.face, pts.positions(mesh)
-    C = mesh.face_centroids
+    return X
+
+
+def _walk_through(
+    mesh: TriMesh,
+    f: np.ndarray,
+    P: np.ndarray,
+    first_face: int | None,
+    last_face: int | None,
+    C: np.ndarray,
+) -> np.ndarray:
+    """Face walk through the located samples (faces ``f``, points ``P``), pinned to the end
+    faces when given; ``C`` holds the face centroids."""
     for face in (first_face, last_face):
         if face is not None and not 0 <= int(face) < mesh.num_faces:
             raise EmbeddingError(f"face {face} is outside the mesh")
