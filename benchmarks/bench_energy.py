@@ -44,7 +44,7 @@ from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.trace import trace_many
 from layoutopt.energy.distortion import distortion
 from layoutopt.energy.objective import Objective, ObjectiveWeights
-from layoutopt.energy.patches import PatchSystem, face_geometry
+from layoutopt.energy.patches import PatchSystem
 from layoutopt.overlay import overlay as overlay_mod
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
@@ -98,30 +98,6 @@ def time_energy_and_gradient(emb: Embedding, ov, weights: ObjectiveWeights, repe
     return out
 
 
-def time_factorization(emb: Embedding, ov, repeats: int) -> tuple[dict, dict]:
-    """The floor: SuperLU of the interior Laplacian the energy factors, and solves with it.
-
-    Returns
-    -------
-    times : dict
-        ``factorize``, ``solve`` (u and v together) and ``adjoint`` (transposed solve) timings.
-    system : dict
-        Size of the system: ``n``, ``nnz`` and the factor's ``fill`` (nonzeros of L + U).
-    """
-    d = torch.zeros((emb.layout.num_nodes, 2), dtype=torch.float64)
-    X = overlay_positions(emb, ov, d)
-    system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, len(X), emb.layout.num_patches)
-    geo = face_geometry(X, ov.F)
-    values = system.laplacian_values(geo.cot).detach().numpy()
-    pattern = system.pattern
-    fact, lu = common.timed(lambda: pattern.factorize(values), repeats)
-    rhs = np.random.default_rng(0).normal(size=(pattern.n, 2))
-    solve, _ = common.timed(lambda: lu.solve(rhs), repeats)
-    adjoint, _ = common.timed(lambda: lu.solve(rhs, trans="T"), repeats)
-    size = {"n": pattern.n, "nnz": pattern.nnz, "fill": int(lu.L.nnz + lu.U.nnz)}
-    return {"factorize": fact, "solve": solve, "adjoint": adjoint}, size
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--faces", type=int, default=6000, help="target face count of the bunny")
@@ -165,7 +141,7 @@ def main() -> None:
     eg = time_energy_and_gradient(emb, ov, weights, args.repeats)
 
     # (e) the floor.
-    floor, system_size = time_factorization(emb, ov, args.repeats)
+    floor, system_size = common.time_factorization(emb, ov, args.repeats)
 
     # Cross-check: the objective end to end on fresh embeddings (overlay not cached).
     obj = Objective(mesh, weights)

@@ -1,35 +1,44 @@
-"""Seconds per optimizer iteration on the bunny at two sizes, with the paper's Table 1 breakdown.
+"""Seconds per optimizer iteration on the bunny at two sizes, against one sparse factorization of
+the same system, alone and with other runs in parallel.
 
 Cases (:func:`common.bunny_case`, QuadriFlow layouts resampled once at the optimizer's spacing so
 that the measured iterations work on sampled arcs from the start):
 
 * ``6k``: the bunny remeshed to about 6,000 faces, about 150 patches (paper, Table 1: bunny,
-  6,000 faces, 148 patches, 16.0 s per iteration); target < 0.25 s per iteration;
+  6,000 faces, 148 patches, 16.0 s per iteration); target 0.03 s per iteration;
 * ``17k``: the bunny remeshed to about 17,000 faces, about 200 patches (Table 1's largest model,
-  spot: 17,018 faces, 206 patches, 58.8 s per iteration); target < 1 s per iteration.
+  spot: 17,018 faces, 206 patches, 58.8 s per iteration); target 0.08 s per iteration.
 
 Each case runs :class:`~layoutopt.optimize.optimizer.Optimizer` with the default
-:class:`~layoutopt.optimize.optimizer.OptimizerConfig` for ``--warmup`` iterations (numba kernels loaded,
-caches warm), then measures ``--iterations`` more, which include the resamplings at iterations 5
-and 20 of the schedule. Reported: the median and mean wall time of :meth:`Optimizer.step`, the
-median of each part of the history's ``seconds`` (``embed``: node moves, geodesic updates,
-resampling and overlays; ``eval``: energy forward; ``backprop``: gradient), each part's share of
-the measured wall time (Table 1's percentages), step acceptance and backtracking, and the ratio
-to the reference figures (C++, 12 cores, versus the cores here).
+:class:`~layoutopt.optimize.optimizer.OptimizerConfig` for ``--warmup`` iterations (numba kernels
+loaded, caches warm), then measures ``--iterations`` more (with the default schedule they include
+the resampling at iteration 5 or 25). Reported: the median and mean wall time of
+:meth:`Optimizer.step`, the median of each part of the history's ``seconds`` (``embed``: node
+moves, geodesic updates, resampling and overlays; ``eval``: energy forward; ``backprop``:
+gradient), each part's share of the measured wall time (Table 1's percentages), step acceptance
+and backtracking, the median time of one SuperLU factorization of the interior Laplacian of the
+last iterate's overlay (the natural floor of an iteration) and the ratio of the two.
+
+``--parallel N`` then starts ``N`` copies of the same measurement at once, each in its own
+process pinned to one thread (what ``snakemake --cores N`` does with ``N`` shapes), waits until
+all have built their case, lets them measure together and prints every copy's median beside the
+figure measured alone.
 
 Usage::
 
     python benchmarks/bench_optimize.py [--cases 6k,17k] [--iterations 20] [--warmup 3]
-        [--seed 0] [--threads 1] [--out benchmarks/results/bench_optimize.json]
-
-``--threads`` sets torch's intra-op threads (default 1, see :func:`common.set_threads`; 0 keeps
-torch's default).
+        [--seed 0] [--threads 1] [--parallel 0] [--out benchmarks/results/bench_optimize.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -37,11 +46,13 @@ import common
 
 from layoutopt.optimize.history import summarize_history
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.threads import set_threads
 
 #: name -> (target faces, target patches, target seconds per iteration, Table 1 model).
 CASES = {
-    "6k": (6000, 150, 0.25, "bunny"),
-    "17k": (17000, 200, 1.0, "spot"),
+    "6k": (6000, 150, 0.03, "bunny"),
+    "17k": (17000, 200, 0.08, "spot"),
 }
 
 
@@ -64,7 +75,9 @@ def measure(emb, iterations: int, warmup: int, config: OptimizerConfig) -> dict:
     dict
         :func:`~layoutopt.optimize.history.summarize_history` of the measured iterations, plus
         ``wall`` (:func:`common.summarize` of the iteration times), ``init_seconds``, the energy
-        at the start and the end, and the records.
+        at the start and the end, the records, and ``factorization`` (:func:`common.
+        time_factorization` of the last iterate) with ``ratio``, the median iteration over the
+        median factorization.
     """
     t0 = time.perf_counter()
     opt = Optimizer(emb, dataclasses.replace(config, iterations=warmup + iterations))
@@ -81,7 +94,48 @@ def measure(emb, iterations: int, warmup: int, config: OptimizerConfig) -> dict:
         energy_end=opt.current.energy,
         history=records,
     )
+    floor, system = common.time_factorization(opt.embedding, build_overlay(opt.embedding), 15)
+    r.update(
+        factorization=floor,
+        system=system,
+        ratio=r["wall"]["median"] / floor["factorize"]["median"],
+    )
     return r
+
+
+def wait_for_all(barrier: Path, me: int, total: int, timeout: float = 600.0) -> None:
+    """Mark worker ``me`` ready in the folder ``barrier`` and wait until ``total`` are."""
+    (barrier / f"ready_{me}").touch()
+    t0 = time.perf_counter()
+    while len(list(barrier.glob("ready_*"))) < total:
+        if time.perf_counter() - t0 > timeout:
+            raise SystemExit(f"worker {me}: the other workers did not get ready in {timeout} s")
+        time.sleep(0.05)
+
+
+def run_parallel(args: argparse.Namespace, copies: int) -> list[dict]:
+    """Run ``copies`` workers of this script at once, each on one thread; their case results."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+        env.update(OPENBLAS_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+        base = [sys.executable, __file__, "--cases", args.cases, "--threads", "1"]
+        base += ["--iterations", str(args.iterations), "--warmup", str(args.warmup)]
+        base += ["--seed", str(args.seed), "--barrier", str(tmp), "--workers", str(copies)]
+        if args.w_align is not None:
+            base += ["--w-align", str(args.w_align)]
+        procs = [
+            subprocess.Popen(
+                [*base, "--worker", str(i), "--out", str(tmp / f"w{i}.json")],
+                env=env,
+                stdout=subprocess.DEVNULL,
+            )
+            for i in range(copies)
+        ]
+        codes = [p.wait() for p in procs]
+        if any(codes):
+            raise SystemExit(f"parallel workers failed with exit codes {codes}")
+        return [json.loads((tmp / f"w{i}.json").read_text()) for i in range(copies)]
 
 
 def main() -> None:
@@ -90,15 +144,17 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=20, help="measured iterations per case")
     ap.add_argument("--warmup", type=int, default=3, help="iterations run before measuring")
     ap.add_argument("--seed", type=int, default=0, help="QuadriFlow seed")
-    ap.add_argument(
-        "--threads", type=int, default=1, help="torch threads (0: keep torch's default)"
-    )
+    ap.add_argument("--threads", type=int, default=1, help="threads for torch, numba and BLAS")
+    ap.add_argument("--parallel", type=int, default=0, help="then measure this many copies at once")
+    ap.add_argument("--worker", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--workers", type=int, default=1, help=argparse.SUPPRESS)
+    ap.add_argument("--barrier", type=Path, default=None, help=argparse.SUPPRESS)
     ap.add_argument(
         "--w-align", type=float, default=None, help="alignment weight (default: the library's)"
     )
     ap.add_argument("--out", type=Path, default=common.RESULTS / "bench_optimize.json")
     args = ap.parse_args()
-    threads = common.set_threads(args.threads or None)
+    threads = set_threads(args.threads)["torch"]
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in names if c not in CASES]
     if unknown:
@@ -114,6 +170,9 @@ def main() -> None:
         faces, patches, target, ref_name = CASES[name]
         case = common.bunny_case(faces, patches, OptimizerConfig().sample_spacing, args.seed)
         size = common.describe(case.embedding)
+        if args.worker is not None:
+            (args.barrier / name).mkdir(exist_ok=True)
+            wait_for_all(args.barrier / name, args.worker, args.workers)
         print(
             f"[{name}] bunny {size['mesh_faces']} faces, {size['patches']} patches, "
             f"{size['nodes']} nodes (setup {sum(case.setup_seconds.values()):.1f} s); "
@@ -133,6 +192,16 @@ def main() -> None:
         results[name] = r
 
     out = {"cases": results, "torch_threads": threads, "machine": common.machine()}
+    if args.worker is not None:
+        common.write_json(args.out, out)
+        return
+    if args.parallel > 0:
+        load_before = os.getloadavg()[0]
+        out["parallel"] = {
+            "copies": args.parallel,
+            "load_average_before": load_before,
+            "workers": run_parallel(args, args.parallel),
+        }
     common.write_json(args.out, out)
 
     rows = []
@@ -173,6 +242,25 @@ def main() -> None:
         "accepted, retries",
     )
     print(common.table(rows, header))
+    for name, r in results.items():
+        f = r["factorization"]["factorize"]["median"]
+        print(
+            f"[{name}] one factorization of the same system ({r['system']['n']} unknowns, "
+            f"{r['system']['nnz']} nonzeros): {f:.4f} s; iteration / factorization = "
+            f"{r['ratio']:.1f}"
+        )
+        if "parallel" in out:
+            others = [w["cases"][name] for w in out["parallel"]["workers"]]
+            meds = " / ".join(f"{w['wall']['median']:.3f}" for w in others)
+            ratios = " / ".join(f"{w['ratio']:.1f}" for w in others)
+            loads = " / ".join(
+                f"{w['machine']['load_average'][0]:.2f}" for w in out["parallel"]["workers"]
+            )
+            print(
+                f"[{name}] {len(others)} copies at once, 1 thread each: median {meds} s per "
+                f"iteration (alone {r['wall']['median']:.3f}); iteration / factorization "
+                f"{ratios}; load average at their end {loads}"
+            )
     for name, r in results.items():
         verdict = "meets" if r["meets_target"] else "MISSES"
         print(

@@ -120,6 +120,42 @@ def bunny_case(
     return BunnyCase(mesh, initial, emb, spacing, sec)
 
 
+def time_factorization(emb: Embedding, ov, repeats: int) -> tuple[dict, dict]:
+    """The floor: SuperLU of the interior Laplacian the energy factors, and solves with it.
+
+    Parameters
+    ----------
+    emb : Embedding
+    ov : Overlay
+        ``build_overlay(emb)``, valid.
+    repeats : int
+
+    Returns
+    -------
+    times : dict
+        ``factorize``, ``solve`` (u and v together) and ``adjoint`` (transposed solve) timings.
+    system : dict
+        Size of the system: ``n``, ``nnz`` and the factor's ``fill`` (nonzeros of L + U).
+    """
+    import torch
+
+    from layoutopt.energy.patches import PatchSystem, face_geometry
+    from layoutopt.overlay.positions import overlay_positions
+
+    d = torch.zeros((emb.layout.num_nodes, 2), dtype=torch.float64)
+    X = overlay_positions(emb, ov, d)
+    system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, len(X), emb.layout.num_patches)
+    geo = face_geometry(X, ov.F)
+    values = system.laplacian_values(geo.cot).detach().numpy()
+    pattern = system.pattern
+    fact, lu = timed(lambda: pattern.factorize(values), repeats)
+    rhs = np.random.default_rng(0).normal(size=(pattern.n, 2))
+    solve, _ = timed(lambda: lu.solve(rhs), repeats)
+    adjoint, _ = timed(lambda: lu.solve(rhs, trans="T"), repeats)
+    size = {"n": pattern.n, "nnz": pattern.nnz, "fill": int(lu.L.nnz + lu.U.nnz)}
+    return {"factorize": fact, "solve": solve, "adjoint": adjoint}, size
+
+
 def describe(emb: Embedding) -> dict:
     """Sizes of an embedding: mesh faces, patches, nodes, segments, path crossings."""
     lay = emb.layout
