@@ -39,12 +39,13 @@ def resample(
     mesh, lay = emb.mesh, emb.layout
     corners = np.flatnonzero(lay.is_corner)
     new_id = {int(c): i for i, c in enumerate(corners)}
-    faces_out = [emb.nodes.face[corners]]
-    bary_out = [emb.nodes.bary[corners]]
+    faces_out, points_out = [], []
     n_nodes = len(corners)
     arc_chains, arc_sleeves = [], []
+    X_all, rows, sleeve_faces, face_ptr = _arc_geometries(emb)
     for a in range(lay.num_arcs):
-        P, pf = emb.arc_geometry(a)
+        # The arc's polyline through its nodes and crossings, and the face of each piece.
+        P, pf = X_all[rows[a] : rows[a + 1]], sleeve_faces[face_ptr[a] : face_ptr[a + 1]]
         seg_len = np.linalg.norm(np.diff(P, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg_len)])
         L = cum[-1]
@@ -54,19 +55,51 @@ def resample(
         targets = L * np.arange(1, n_seg) / n_seg
         piece = np.clip(np.searchsorted(cum, targets, side="right") - 1, 0, len(pf) - 1)
         w = (targets - cum[piece]) / np.maximum(seg_len[piece], 1e-300)
-        X = (1 - w)[:, None] * P[piece] + w[:, None] * P[piece + 1]
-        face = pf[piece]
-        bary = push_inside(np.clip(barycentric(mesh, face, X), 0.0, 1.0), NODE_MARGIN)
+        points_out.append((1 - w)[:, None] * P[piece] + w[:, None] * P[piece + 1])
+        faces_out.append(pf[piece])
         chain = lay.arcs[a]
         ids = list(range(n_nodes, n_nodes + len(targets)))
         n_nodes += len(targets)
-        faces_out.append(face)
-        bary_out.append(bary)
         arc_chains.append([new_id[int(chain[0])], *ids, new_id[int(chain[-1])]])
         cuts = np.concatenate([[0], piece, [len(pf) - 1]])
         arc_sleeves.append([_dedupe(pf[cuts[i] : cuts[i + 1] + 1]) for i in range(len(cuts) - 1)])
-    nodes = SurfacePoints(np.concatenate(faces_out), np.concatenate(bary_out))
+    face = np.concatenate(faces_out)
+    bary = barycentric(mesh, face, np.concatenate(points_out))
+    bary = push_inside(np.clip(bary, 0.0, 1.0), NODE_MARGIN)
+    nodes = SurfacePoints(
+        np.concatenate([emb.nodes.face[corners], face]),
+        np.concatenate([emb.nodes.bary[corners], bary]),
+    )
     return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves)
+
+
+def _arc_geometries(emb: Embedding) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`Embedding.arc_geometry` of every arc, in flat arrays.
+
+    Returns
+    -------
+    X : (A + K + S, 3) array
+        Per arc its first node, then per segment its crossings and its end node.
+    rows : (A + 1,) int array
+        Arc ``a``'s polyline is ``X[rows[a]:rows[a + 1]]``.
+    faces : (K + S,) int array
+        The sleeves, in segment order: the face of each piece of the polylines.
+    face_ptr : (A + 1,) int array
+        Arc ``a``'s pieces lie in ``faces[face_ptr[a]:face_ptr[a + 1]]``.
+    """
+    lay, paths = emb.layout, emb.paths
+    arc, off = lay.segment_arc, paths.offsets
+    S, K = len(arc), int(off[-1])
+    seg = np.arange(S)
+    first = np.searchsorted(arc, np.arange(lay.num_arcs))
+    X = np.empty((lay.num_arcs + K + S, 3))
+    start = np.arange(lay.num_arcs) + off[first] + first
+    X[start] = paths.a[first].positions(emb.mesh)
+    X[arc[paths.segment] + 1 + np.arange(K) + paths.segment] = paths.crossing_points()
+    X[arc + 1 + off[1:] + seg] = paths.b.positions(emb.mesh)
+    rows = np.append(start, len(X))
+    face_ptr = np.append(paths.face_offsets[first], len(paths.faces))
+    return X, rows, paths.faces, face_ptr
 
 
 def arc_lengths(emb: Embedding) -> np.ndarray:
