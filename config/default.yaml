@@ -16,6 +16,9 @@ shapes:
     source: builtin:sphere
     faces: 3000
     layout: {method: cube, k: 1, perturb: 0.25, seed: 1}
+    # A sphere has no principal directions: the curvature field the alignment term follows is
+    # arbitrary, so the distortion alone decides (and puts the corners on an inscribed cube).
+    optimize: {w_align: 0}
   torus:
     source: builtin:torus
     faces: 3000
