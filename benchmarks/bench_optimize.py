@@ -43,6 +43,7 @@ import time
 from pathlib import Path
 
 import common
+import numpy as np
 
 from layoutopt.optimize.history import summarize_history
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
@@ -74,7 +75,8 @@ def measure(emb, iterations: int, warmup: int, config: OptimizerConfig) -> dict:
     -------
     dict
         :func:`~layoutopt.optimize.history.summarize_history` of the measured iterations, plus
-        ``wall`` (:func:`common.summarize` of the iteration times), ``init_seconds``, the energy
+        ``wall`` (:func:`common.summarize` of the iteration times), ``cpu`` (the same for the
+        process's CPU time, which other processes on a shared machine disturb less), ``init_seconds``, the energy
         at the start and the end, the records, and ``factorization`` (:func:`common.
         time_factorization` of the last iterate) with ``ratio``, the median iteration over the
         median factorization.
@@ -83,11 +85,13 @@ def measure(emb, iterations: int, warmup: int, config: OptimizerConfig) -> dict:
     opt = Optimizer(emb, dataclasses.replace(config, iterations=warmup + iterations))
     init_s = time.perf_counter() - t0
     e_start = opt.current.energy
-    opt.run(until_converged=False)
+    cpu = [time.process_time()]
+    opt.run(until_converged=False, callback=lambda rec: cpu.append(time.process_time()))
     records = opt.history[warmup:]
     r = summarize_history(opt.history, skip=warmup)
     r.update(
         wall=common.summarize([rec["seconds"]["total"] for rec in records]),
+        cpu=common.summarize(list(np.diff(cpu)[warmup:])),
         warmup=warmup,
         init_seconds=init_s,
         energy_start=e_start,
@@ -247,11 +251,13 @@ def main() -> None:
         print(
             f"[{name}] one factorization of the same system ({r['system']['n']} unknowns, "
             f"{r['system']['nnz']} nonzeros): {f:.4f} s; iteration / factorization = "
-            f"{r['ratio']:.1f}"
+            f"{r['ratio']:.1f}; CPU time per iteration: median {r['cpu']['median']:.3f} s"
         )
         if "parallel" in out:
             others = [w["cases"][name] for w in out["parallel"]["workers"]]
-            meds = " / ".join(f"{w['wall']['median']:.3f}" for w in others)
+            meds = " / ".join(
+                f"{w['wall']['median']:.3f} (cpu {w['cpu']['median']:.3f})" for w in others
+            )
             ratios = " / ".join(f"{w['ratio']:.1f}" for w in others)
             loads = " / ".join(
                 f"{w['machine']['load_average'][0]:.2f}" for w in out["parallel"]["workers"]
