@@ -91,7 +91,7 @@ def strip_times(history: list[dict]) -> list[dict]:
         (("--threads", 2), "cube.obj", "the checkpoint has threads=1, this run threads=2"),
         (("--perturb", 0.01), "cube.obj", "the checkpoint has perturb=0.0, this run perturb=0.01"),
         (("--seed", 4), "cube.obj", "the checkpoint has seed=0, this run seed=4"),
-        (("--sample-spacing", 0.05), "cube.obj", "the checkpoint has sample_spacing=0.03, this run sample_spacing=0.05"),
+        (("--sample-spacing", 0.05), "cube.obj", "the checkpoint has sample_spacing=None, this run sample_spacing=0.05"),
         (("--w-align", 0), "cube.obj", "the checkpoint has weights.w_align=0.1, this run weights.w_align=0.0"),
     ],
     ids=["layout", "threads", "perturb", "seed", "sample-spacing", "w-align"],
