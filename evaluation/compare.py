@@ -485,6 +485,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--figures", type=Path, help="figure folder (default: each model's folder)")
     ap.add_argument("--meshes", type=Path, default=SHARED_MESHES)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--w-corner", type=float, default=None, help="corner-angle weight (default: the config's)"
+    )
     args = ap.parse_args(argv)
 
     from layoutopt.threads import set_threads
@@ -493,6 +496,10 @@ def main(argv: list[str] | None = None) -> int:
     cfg = OptimizerConfig()
     if args.iterations is not None:
         cfg = dataclasses.replace(cfg, iterations=args.iterations)
+    if args.w_corner is not None:
+        cfg = dataclasses.replace(
+            cfg, weights=dataclasses.replace(cfg.weights, w_corner=args.w_corner)
+        )
     results = []
     for name in args.models.split(","):
         src = source_path(name, args.meshes)

@@ -12,11 +12,11 @@ a. :func:`sphere_cube_demo`: a cube layout (one patch per cube side, a few sampl
    angle between a corner and its rotated cube vertex is reported before and after. The run has
    no early stop; the iteration at which the optimizer's own convergence test (``patience``) would
    have stopped it is recorded, with the deviation there. ``sphere`` uses the default resampling
-   spacing (0.03, about 12 segments per arc), ``sphere_coarse`` a spacing of
-   :data:`COARSE_SPACING` (three segments per arc): with dense samples the arcs can lengthen by
-   wiggling, which the energy rewards on a sphere (the rectangle's sides are the arcs' lengths and
-   a spherical patch mapped onto a rectangle with geodesic side lengths is compressed), so the
-   corners need not go to the cube there.
+   spacing (set from the layout: three segments on the median arc), ``sphere_coarse`` a fixed
+   spacing of :data:`COARSE_SPACING`: with dense samples (five or more segments per arc) the arcs
+   can lengthen by wiggling, which the energy rewards on a sphere (the rectangle's sides are the
+   arcs' lengths and a spherical patch mapped onto a rectangle with geodesic side lengths is
+   compressed), so the corners need not go to the cube there.
 b. :func:`rounded_cube_demo`: ``3 x 3`` patches per side of a cube layout on a rounded cube from a
    perturbed start: the energy drops and no patch collapses (smallest patch area over the mean,
    from the overlay's ``patch_of_face`` and 3D face areas, before and after).
@@ -190,7 +190,7 @@ def sphere_cube_demo(
     tolerance_deg : float
         Largest corner deviation that counts as "at the cube".
     sample_spacing : float or None
-        Resampling spacing of the optimizer (``None``: the default, 0.03).
+        Resampling spacing of the optimizer (``None``: the default, set from the layout).
     pictures, progress : bool
     tag : str
         Prefix of the picture names.

@@ -27,7 +27,8 @@ def register(sub) -> None:
     o.add_argument(
         "--sample-spacing",
         type=number(float, lo, high=hi),
-        help=f"arc resampling spacing on the unit-area surface, {lo:g} to {hi:g} (default 0.03)",
+        help=f"arc resampling spacing on the unit-area surface, {lo:g} to {hi:g} (default: from "
+        "the layout, three segments on the median arc)",
     )
     o.add_argument("--seed", type=number(int, 0), default=0, help="seed of --perturb")
     o.add_argument(

@@ -17,6 +17,7 @@ import torch
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.energy.alignment import alignment_energy
+from layoutopt.energy.corners import corner_energy
 from layoutopt.energy.distortion import distortion
 from layoutopt.energy.hencky import hencky
 from layoutopt.energy.patches import PatchSystemCache
@@ -35,6 +36,7 @@ class ObjectiveWeights:
     w_iso: float = 0.5
     w_area: float = 0.5
     w_align: float = 0.1
+    w_corner: float = 0.0
     min_side: float = 0.02
     kind: str = "distortion"  # or "hencky" (Section 7.2 ablation)
 
@@ -123,6 +125,13 @@ class Objective:
                 )
                 terms["align"] = e_align.item()
                 total = total + w.w_align * e_align
+            if w.w_corner > 0:
+                e_corner, corner_stats = corner_energy(
+                    X, overlay.F, overlay.patch_of_face, overlay.corner_mask, n_patches
+                )
+                stats = {**stats, **corner_stats}
+                terms["corner"] = e_corner.item()
+                total = total + w.w_corner * e_corner
         except EmbeddingError as exc:
             return Evaluation(False, str(exc), seconds=seconds, overlay=overlay)
         t2 = time.perf_counter()

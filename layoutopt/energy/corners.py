@@ -1,0 +1,119 @@
+"""Patch corner angles of an overlay and a regularizer that keeps them away from degenerate values.
+
+A quad mesh extracted from a layout (paper Section 7.5) maps every patch corner onto a corner of
+its integer grid, so a patch whose corner angle on the surface is 180 degrees or more cannot
+hold a convex corner quad, and one near 0 degrees holds a sliver. The distortion energy sees a
+bad corner only through the few overlay faces around it, whose area is small, so it can trade a
+degenerate corner for a little energy elsewhere (measured on QuadriFlow layouts of the bunny and
+bob: corners of 4-16 and 200-270 degrees next to patches that bridge a feature). This term makes
+that trade visible: per (corner, patch) pair the relative deviation of the patch's angle at the
+corner from an even split of the angle around it,
+
+    ``E_corner = sum_(c, p) a_p / k_p * ((theta_cp - theta*_c) / theta*_c)^2``,
+
+with ``theta*_c = 2 pi / valence(c)`` (layout nodes lie strictly inside mesh faces, where the
+surface is flat), ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner
+stands for its share of the patch and the term integrates over the surface like the distortion
+energy. The areas are treated as constants of the evaluation (weights, not variables).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+def corner_angle_pairs(
+    Fo: np.ndarray, patch_of_face: np.ndarray, corner_mask: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The (corner, patch) pairs of an overlay and the face corners that make up their angles.
+
+    Returns
+    -------
+    face, local : (m,) int64 arrays
+        Overlay face and local corner (0..2) of every face corner at a layout corner.
+    pair : (m,) int64 array
+        Index of the (corner, patch) pair each of them belongs to.
+    vertex, patch : (K,) int64 arrays
+        Overlay vertex and patch of each pair.
+    """
+    Fo = np.asarray(Fo, dtype=np.int64)
+    label = np.asarray(patch_of_face, dtype=np.int64)
+    face, local = np.nonzero(np.asarray(corner_mask, dtype=bool)[Fo])
+    P = int(label.max()) + 1
+    key = Fo[face, local] * P + label[face]
+    ukey, pair = np.unique(key, return_inverse=True)
+    return face, local, pair.ravel(), ukey // P, ukey % P
+
+
+def corner_angles(
+    X: torch.Tensor, Fo: np.ndarray, patch_of_face: np.ndarray, corner_mask: np.ndarray
+) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+    """Angle of every patch at each of its corners, differentiable in ``X``.
+
+    Parameters
+    ----------
+    X : (nv, 3) float64 tensor
+        Overlay vertex positions.
+    Fo : (nf, 3) int array
+    patch_of_face : (nf,) int array
+    corner_mask : (nv,) bool array
+        Layout corners.
+
+    Returns
+    -------
+    theta : (K,) float64 tensor
+        Sum of the angles of the patch's faces at the corner (radians).
+    vertex, patch : (K,) int64 arrays
+    """
+    face, local, pair, vertex, patch = corner_angle_pairs(Fo, patch_of_face, corner_mask)
+    F = torch.as_tensor(np.asarray(Fo, dtype=np.int64)[face])
+    k = torch.as_tensor(local)
+    rows = torch.arange(len(face))
+    at = X[F[rows, k]]
+    u = X[F[rows, (k + 1) % 3]] - at
+    w = X[F[rows, (k + 2) % 3]] - at
+    # atan2 of |u x w| and u . w: accurate at every angle (acos is not near 0 and pi).
+    angle = torch.atan2(torch.linalg.cross(u, w).norm(dim=1), (u * w).sum(1))
+    theta = torch.zeros(len(vertex), dtype=X.dtype).index_add(0, torch.as_tensor(pair), angle)
+    return theta, vertex, patch
+
+
+def corner_energy(
+    X: torch.Tensor,
+    Fo: np.ndarray,
+    patch_of_face: np.ndarray,
+    corner_mask: np.ndarray,
+    num_patches: int,
+) -> tuple[torch.Tensor, dict]:
+    """The corner regularizer of the module docstring and a report.
+
+    Returns
+    -------
+    energy : float64 scalar tensor
+    stats : dict
+        ``corner_angles`` (K,) in degrees, ``corner_vertex``, ``corner_patch`` (K,),
+        ``min_corner_angle`` and ``max_corner_angle`` (degrees).
+    """
+    theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask)
+    valence = np.bincount(vertex)[vertex]
+    target = torch.as_tensor(2.0 * np.pi / valence)
+    Fo = np.asarray(Fo, dtype=np.int64)
+    with torch.no_grad():
+        P = X[torch.as_tensor(Fo)]
+        area = 0.5 * torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]).norm(dim=1)
+        patch_area = torch.zeros(num_patches, dtype=X.dtype).index_add(
+            0, torch.as_tensor(np.asarray(patch_of_face, dtype=np.int64)), area
+        )
+    corners_per_patch = torch.as_tensor(np.bincount(patch, minlength=num_patches), dtype=X.dtype)
+    weight = (patch_area / corners_per_patch.clamp(min=1))[torch.as_tensor(patch)]
+    energy = (weight * ((theta - target) / target) ** 2).sum()
+    deg = np.degrees(theta.detach().numpy())
+    stats = {
+        "corner_angles": deg,
+        "corner_vertex": vertex,
+        "corner_patch": patch,
+        "min_corner_angle": float(deg.min()),
+        "max_corner_angle": float(deg.max()),
+    }
+    return energy, stats
