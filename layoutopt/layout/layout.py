@@ -5,6 +5,14 @@ from outside (like the target mesh's faces). Nodes of valence >= 3 are corners; 
 are arc samples; an arc is a maximal chain corner - samples - corner; a patch is a polygon,
 seen as a cycle of oriented arcs. The rotation system (cyclic order of arcs at each corner) is
 implied by the patch cycles. See ``docs/contracts.md`` for the exact field conventions.
+
+*T-junctions* (paper, Appendix B). A valence-3 node where one patch's boundary goes straight on
+(the *bar* patch) while the third arc ends there (the *stem*) is a corner of the two patches on
+the stem's side and a sample on a side of the bar patch. Valence alone cannot tell it from a
+corner of all three, so the caller names them: ``tjunctions = {node: bar patch}``. The node
+stays a corner of the layout (an arc end: it carries its arcs, is kept by resampling and never
+merges); only the bar patch's polygon does not turn there. :attr:`Layout.patch_sides` splits
+every patch boundary at its own corners, so a side may consist of several arcs.
 """
 
 from __future__ import annotations
@@ -25,11 +33,27 @@ class Layout:
         Number of nodes (corners and arc samples), ids ``0 .. num_nodes - 1``.
     polygons : list of list of int
         Patch boundaries as node cycles, patch on the left (counter-clockwise from outside).
+    tjunctions : dict of int to int, optional
+        T-junctions (module docstring): node -> the patch for which it is a side sample. Each
+        node must have valence 3 and lie on that patch's boundary.
 
     Raises
     ------
     LayoutError
-        When the polygons do not form a connected, oriented, closed 2-manifold cell complex.
+        When the polygons do not form a connected, oriented, closed 2-manifold cell complex, or a
+        T-junction is not a valence-3 node on the boundary of its patch.
+
+    Attributes
+    ----------
+    tjunctions : dict of int to int
+        The T-junctions, by ascending node.
+    tjunction_patch : (N,) int64 array
+        Bar patch of every T-junction node, ``-1`` for the other nodes.
+    patch_sides : list of list of list of (int, int)
+        Per patch its sides: the ``(arc, sign)`` runs between consecutive corners of the patch,
+        in the order of :attr:`patches` (which starts every cycle at a corner of its patch).
+    patch_corners : list of (k_p,) int64 arrays
+        Per patch the corner node at the start of each side.
 
     Examples
     --------
@@ -37,10 +61,13 @@ class Layout:
     >>> layout.num_arcs, layout.genus, layout.rotation[0]
     """
 
-    def __init__(self, num_nodes: int, polygons: list[list[int]]):
+    def __init__(
+        self, num_nodes: int, polygons: list[list[int]], tjunctions: dict[int, int] | None = None
+    ):
         self.num_nodes = int(num_nodes)
         self.polygons = [[int(v) for v in p] for p in polygons]
         self._check_complex()
+        self._check_tjunctions(tjunctions or {})
         self._build_arcs()
         self._build_patches()
         self._build_rotation()
@@ -98,6 +125,28 @@ class Layout:
         if not self.is_corner.any():
             raise LayoutError("layout has no corner (no node of valence >= 3)")
 
+    def _check_tjunctions(self, tjunctions: dict[int, int]) -> None:
+        n, P = self.num_nodes, len(self.polygons)
+        tj: dict[int, int] = {}
+        for node, patch in sorted((int(a), int(b)) for a, b in dict(tjunctions).items()):
+            if not 0 <= node < n:
+                raise LayoutError(f"T-junction node {node} is outside 0..{n - 1}")
+            if not 0 <= patch < P:
+                raise LayoutError(f"T-junction node {node} names patch {patch}, outside 0..{P - 1}")
+            if self.valence[node] != 3:
+                raise LayoutError(
+                    f"T-junction node {node} has valence {self.valence[node]}; a T-junction is a "
+                    "node of valence 3"
+                )
+            if node not in self.polygons[patch]:
+                raise LayoutError(
+                    f"T-junction node {node} is not on the boundary of its patch {patch}"
+                )
+            tj[node] = patch
+        self.tjunctions = tj
+        self.tjunction_patch = np.full(n, -1, dtype=np.int64)
+        self.tjunction_patch[list(tj)] = list(tj.values())
+
     def _build_arcs(self) -> None:
         arcs: list[np.ndarray] = []
         edge_arc: dict[tuple[int, int], tuple[int, int]] = {}  # directed edge -> (arc, sign)
@@ -131,19 +180,28 @@ class Layout:
             self._segment_of_edge[(int(y), int(x))] = s
 
     def _build_patches(self) -> None:
-        patches = []
+        patches, patch_sides, patch_corners = [], [], []
         for pi, poly in enumerate(self.polygons):
-            k = next((i for i, v in enumerate(poly) if self.is_corner[v]), None)
+            # A node is a corner of this patch unless it is a T-junction on one of its sides.
+            turns = [bool(self.is_corner[v]) and self.tjunction_patch[v] != pi for v in poly]
+            k = next((i for i, t in enumerate(turns) if t), None)
             if k is None:
                 raise LayoutError(f"patch {pi} has no corner")
-            cyc = poly[k:] + poly[:k]
-            sides = []
+            cyc, turns = poly[k:] + poly[:k], turns[k:] + turns[:k]
+            arcs, sides, corners = [], [], []
             for i in range(len(cyc)):
                 if self.is_corner[cyc[i]]:
-                    arc, sign = self._edge_arc[(cyc[i], cyc[(i + 1) % len(cyc)])]
-                    sides.append((arc, sign))
-            patches.append(sides)
+                    arcs.append(self._edge_arc[(cyc[i], cyc[(i + 1) % len(cyc)])])
+                    if turns[i]:
+                        sides.append([])
+                        corners.append(cyc[i])
+                    sides[-1].append(arcs[-1])
+            patches.append(arcs)
+            patch_sides.append(sides)
+            patch_corners.append(np.array(corners, dtype=np.int64))
         self.patches = patches
+        self.patch_sides = patch_sides
+        self.patch_corners = patch_corners
 
     def _build_rotation(self) -> None:
         # A patch entered at corner c through segment i and left through segment o lies between o
@@ -199,15 +257,23 @@ class Layout:
     def genus(self) -> int:
         return (2 - self.euler_characteristic) // 2
 
+    @property
+    def num_tjunctions(self) -> int:
+        return len(self.tjunctions)
+
     @cached_property
     def patch_corner_counts(self) -> np.ndarray:
-        """(P,) number of corners (= arcs) on each patch boundary."""
-        return np.array([len(p) for p in self.patches], dtype=np.int64)
+        """(P,) number of corners (= sides) of each patch: its arcs, less its T-junctions."""
+        return np.array([len(p) for p in self.patch_sides], dtype=np.int64)
 
     @property
     def is_quad(self) -> np.ndarray:
-        """(P,) bool: patches with exactly four corners, the kind the distortion energy handles."""
+        """(P,) bool: patches with exactly four corners (rectangles in the distortion energy)."""
         return self.patch_corner_counts == 4
+
+    def with_tjunctions(self, tjunctions: dict[int, int]) -> Layout:
+        """The same complex with these T-junctions (``{}``: none)."""
+        return Layout(self.num_nodes, self.polygons, tjunctions)
 
     def segment_sides(self) -> np.ndarray:
         """(S, 2) patch on the left and on the right of each segment (directed in arc order)."""
@@ -225,12 +291,24 @@ class Layout:
             "arcs": self.num_arcs,
             "patches": self.num_patches,
             "quad_patches": int(self.is_quad.sum()),
+            "tjunctions": self.num_tjunctions,
             "genus": self.genus,
         }
 
     def to_dict(self) -> dict:
-        return {"num_nodes": self.num_nodes, "polygons": self.polygons}
+        """JSON form; ``tjunctions`` (``[[node, patch], ...]``) only when there are some."""
+        out = {"num_nodes": self.num_nodes, "polygons": self.polygons}
+        if self.tjunctions:
+            out["tjunctions"] = [[v, p] for v, p in self.tjunctions.items()]
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> Layout:
-        return cls(int(data["num_nodes"]), data["polygons"])
+        tj = data.get("tjunctions", [])
+        if not isinstance(tj, list) or not all(isinstance(x, list) and len(x) == 2 for x in tj):
+            raise LayoutError("layout tjunctions must be a list of [node, patch] pairs")
+        nodes = [int(v) for v, _ in tj]
+        if len(set(nodes)) != len(nodes):
+            v = next(v for v in nodes if nodes.count(v) > 1)
+            raise LayoutError(f"T-junction node {v} is listed twice")
+        return cls(int(data["num_nodes"]), data["polygons"], {int(v): int(p) for v, p in tj})
