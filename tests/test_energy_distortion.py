@@ -320,16 +320,17 @@ def test_system_reuse_matches_fresh_evaluation():
 # ---------------------------------------------------------------------------- invalid patches
 
 
-def test_non_quad_patch_is_rejected():
+def test_patch_with_fewer_than_three_corners_is_rejected():
+    """Any convex polygon is a domain (Appendix B), so 3 and 5 corners are fine; 2 are not."""
     V, F, label, corner = flat_grid(8, 2)
     corner[np.flatnonzero(corner)[0]] = False  # the outer corner (0, 0) of patch 0
-    with pytest.raises(EmbeddingError, match=r"patch 0 has 3 corners .* expected 4"):
+    assert PatchSystem(F, label, corner).num_corners[0] == 3
+    corner[4 * 9 + 0] = False  # and its corner (0.5, 0): two left
+    with pytest.raises(EmbeddingError, match=r"patch 0 has 2 corners .* needs at least 3"):
         PatchSystem(F, label, corner)
-    corner[2 * 9 + 0] = True  # a node in the middle of a side of patch 0, now 4 again
-    PatchSystem(F, label, corner)
-    corner[6 * 9 + 0] = True  # and one on a side of patch 2 (x = 0.75, y = 0): 5 corners
-    with pytest.raises(EmbeddingError, match="patch 2 has 5 corners"):
-        PatchSystem(F, label, corner)
+    corner[4 * 9 + 0] = True  # back: patch 0 is a triangle again
+    corner[6 * 9 + 0] = True  # and a node on a side of patch 2 (x = 0.75, y = 0): 5 corners
+    assert PatchSystem(F, label, corner).num_corners.tolist() == [3, 4, 5, 4]
 
 
 def test_annulus_and_split_patches_are_rejected():

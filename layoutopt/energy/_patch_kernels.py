@@ -227,14 +227,18 @@ def sides(bfrom, succ, is_corner_copy, copy_patch, P):
     Returns
     -------
     ncorner : (P,) int64
-        Corners on each patch's boundary; the rest is only meaningful when all are 4.
+        Corners on each patch's boundary; the rest is only meaningful when all are at least 3.
+    side_ptr : (P + 1,) int64
+        Patch ``p`` has the sides ``side_ptr[p] .. side_ptr[p + 1] - 1`` (``4 p + k`` when every
+        patch has 4 corners).
     order : (nb,) int64
         Boundary half-edges by side, then along the side.
     side, rank : (nb,) int64
-        Global side ``4 p + k`` and position along the side of every boundary half-edge (input
-        order).
-    corners : (P, 4) int64
-        Corner copy starting each side; side 0 starts at the patch's smallest corner copy.
+        Global side ``side_ptr[p] + k`` and position along the side of every boundary half-edge
+        (input order).
+    corners : (P, kmax) int64
+        Corner copy starting each side, ``-1`` past a patch's corner count; side 0 starts at the
+        patch's smallest corner copy.
     """
     nb = len(bfrom)
     ncorner = np.zeros(P, np.int64)
@@ -245,19 +249,25 @@ def sides(bfrom, succ, is_corner_copy, copy_patch, P):
             ncorner[p] += 1
             if first[p] < 0 or bfrom[i] < bfrom[first[p]]:
                 first[p] = i
+    side_ptr = np.zeros(P + 1, np.int64)
+    for p in range(P):
+        side_ptr[p + 1] = side_ptr[p] + ncorner[p]
     side = np.zeros(nb, np.int64)
     rank = np.zeros(nb, np.int64)
     order = np.zeros(nb, np.int64)
-    corners = np.zeros((P, 4), np.int64)
+    kmax = 0
     for p in range(P):
-        if ncorner[p] != 4:
-            return ncorner, order, side, rank, corners
-    length = np.zeros(4 * P, np.int64)
+        kmax = max(kmax, ncorner[p])
+    corners = np.full((P, kmax), -1, np.int64)
+    for p in range(P):
+        if ncorner[p] < 3:
+            return ncorner, side_ptr, order, side, rank, corners
+    length = np.zeros(side_ptr[P], np.int64)
     for p in range(P):
         i = first[p]
-        for k in range(4):
+        for k in range(ncorner[p]):
             corners[p, k] = bfrom[i]
-            s = 4 * p + k
+            s = side_ptr[p] + k
             r = 0
             while True:
                 side[i], rank[i] = s, r
@@ -266,12 +276,12 @@ def sides(bfrom, succ, is_corner_copy, copy_patch, P):
                 if is_corner_copy[bfrom[i]]:
                     break
             length[s] = r
-    offset = np.zeros(4 * P + 1, np.int64)
-    for s in range(4 * P):
+    offset = np.zeros(side_ptr[P] + 1, np.int64)
+    for s in range(side_ptr[P]):
         offset[s + 1] = offset[s] + length[s]
     for i in range(nb):
         order[offset[side[i]] + rank[i]] = i
-    return ncorner, order, side, rank, corners
+    return ncorner, side_ptr, order, side, rank, corners
 
 
 @njit(cache=True)

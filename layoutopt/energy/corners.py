@@ -15,6 +15,11 @@ with ``theta*_c = 2 pi / valence(c)`` (layout nodes lie strictly inside mesh fac
 surface is flat), ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner
 stands for its share of the patch and the term integrates over the surface like the distortion
 energy. The areas are treated as constants of the evaluation (weights, not variables).
+
+A T-junction (paper, Appendix B) is no corner of the patch on whose side it lies: that patch
+gets a straight angle there and no pair, and the two patches at the T-base split the other half
+turn, ``theta*_c = pi / 2``. In general ``theta*_c = (2 pi - pi t_c) / n_c`` over the ``n_c``
+pairs of ``c``, ``t_c = 1`` at a T-junction and ``0`` elsewhere.
 """
 
 from __future__ import annotations
@@ -24,9 +29,14 @@ import torch
 
 
 def corner_angle_pairs(
-    Fo: np.ndarray, patch_of_face: np.ndarray, corner_mask: np.ndarray
+    Fo: np.ndarray,
+    patch_of_face: np.ndarray,
+    corner_mask: np.ndarray,
+    tjunction_patch: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The (corner, patch) pairs of an overlay and the face corners that make up their angles.
+
+    A T-junction vertex makes no pair with the patch of ``tjunction_patch`` (``-1``: none).
 
     Returns
     -------
@@ -40,6 +50,9 @@ def corner_angle_pairs(
     Fo = np.asarray(Fo, dtype=np.int64)
     label = np.asarray(patch_of_face, dtype=np.int64)
     face, local = np.nonzero(np.asarray(corner_mask, dtype=bool)[Fo])
+    if tjunction_patch is not None:
+        keep = np.asarray(tjunction_patch, dtype=np.int64)[Fo[face, local]] != label[face]
+        face, local = face[keep], local[keep]
     P = int(label.max()) + 1
     key = Fo[face, local] * P + label[face]
     ukey, pair = np.unique(key, return_inverse=True)
@@ -47,7 +60,11 @@ def corner_angle_pairs(
 
 
 def corner_angles(
-    X: torch.Tensor, Fo: np.ndarray, patch_of_face: np.ndarray, corner_mask: np.ndarray
+    X: torch.Tensor,
+    Fo: np.ndarray,
+    patch_of_face: np.ndarray,
+    corner_mask: np.ndarray,
+    tjunction_patch: np.ndarray | None = None,
 ) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
     """Angle of every patch at each of its corners, differentiable in ``X``.
 
@@ -59,6 +76,8 @@ def corner_angles(
     patch_of_face : (nf,) int array
     corner_mask : (nv,) bool array
         Layout corners.
+    tjunction_patch : (nv,) int array or None
+        The patch each T-junction vertex is a side sample of (no corner angle), ``-1`` elsewhere.
 
     Returns
     -------
@@ -66,7 +85,9 @@ def corner_angles(
         Sum of the angles of the patch's faces at the corner (radians).
     vertex, patch : (K,) int64 arrays
     """
-    face, local, pair, vertex, patch = corner_angle_pairs(Fo, patch_of_face, corner_mask)
+    face, local, pair, vertex, patch = corner_angle_pairs(
+        Fo, patch_of_face, corner_mask, tjunction_patch
+    )
     F = torch.as_tensor(np.asarray(Fo, dtype=np.int64)[face])
     k = torch.as_tensor(local)
     rows = torch.arange(len(face))
@@ -85,8 +106,10 @@ def corner_energy(
     patch_of_face: np.ndarray,
     corner_mask: np.ndarray,
     num_patches: int,
+    tjunction_patch: np.ndarray | None = None,
 ) -> tuple[torch.Tensor, dict]:
-    """The corner regularizer of the module docstring and a report.
+    """The corner regularizer of the module docstring and a report (arguments: those of
+    :func:`corner_angles`).
 
     Returns
     -------
@@ -95,9 +118,12 @@ def corner_energy(
         ``corner_angles`` (K,) in degrees, ``corner_vertex``, ``corner_patch`` (K,),
         ``min_corner_angle`` and ``max_corner_angle`` (degrees).
     """
-    theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask)
-    valence = np.bincount(vertex)[vertex]
-    target = torch.as_tensor(2.0 * np.pi / valence)
+    theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask, tjunction_patch)
+    pairs = np.bincount(vertex)[vertex]
+    turn = np.full(len(vertex), 2.0 * np.pi)
+    if tjunction_patch is not None:
+        turn[np.asarray(tjunction_patch, dtype=np.int64)[vertex] >= 0] = np.pi
+    target = torch.as_tensor(turn / pairs)
     Fo = np.asarray(Fo, dtype=np.int64)
     with torch.no_grad():
         P = X[torch.as_tensor(Fo)]

@@ -1,8 +1,8 @@
 """Per-patch parametrization distortion of an overlay with an exact gradient (paper, Section 5.1).
 
-For each patch, the harmonic map onto its rectangle (:meth:`PatchSystem.harmonic_map`, see
-:mod:`layoutopt.energy.patches` for the input contract, the side split and the treatment of side
-and degenerate faces) gives per-face Jacobians ``J`` from the 3D triangle (in an orthonormal frame
+For each patch, the harmonic map onto its rectangle, or the convex polygon of a patch with 3 or
+more than 4 corners (:meth:`PatchSystem.harmonic_map`, see :mod:`layoutopt.energy.patches` for
+the input contract, the side split, the domains and the treatment of side and degenerate faces) gives per-face Jacobians ``J`` from the 3D triangle (in an orthonormal frame
 of its plane) to its uv triangle. Their signed singular values ``s_max = |z| + |w|`` and
 ``s_min = |z| - |w|`` come from the conformal / anticonformal split ``J = z + w conj`` (closed form,
 no cancellation near conformal maps), and
@@ -53,7 +53,8 @@ def distortion(
     energy : float64 scalar tensor
     stats : dict
         ``energy_per_patch (P,)``, ``W (P,)``, ``H (P,)``, ``clamped_patches`` (patches with
-        a clamped dimension, ids), ``flipped_faces`` (count), ``flipped (k,)`` face ids,
+        a clamped dimension, ids), ``equilateral_patches`` (triangle patches mapped onto the
+        equilateral triangle, ids), ``flipped_faces`` (count), ``flipped (k,)`` face ids,
         ``degenerate_faces`` (count), ``degenerate (k,)`` face ids, ``side_faces`` (count),
         ``side (k,)`` face ids and ``side_face_area`` (their total 3D area) of the faces left
         out of the sum, ``min_det`` (smallest ``det J`` of the other faces),
@@ -74,12 +75,12 @@ def distortion(
     )
     flipped = system.energy_faces[det <= 0]
     worst = int(torch.argmax(face_energy.detach()))
-    clamped = ((hm.W_raw < min_side) | (hm.H_raw < min_side)).detach().numpy()
     stats = {
         "energy_per_patch": per_patch.detach().numpy(),
         "W": hm.W.detach().numpy(),
         "H": hm.H.detach().numpy(),
-        "clamped_patches": np.flatnonzero(clamped),
+        "clamped_patches": np.flatnonzero(hm.clamped),
+        "equilateral_patches": np.flatnonzero(hm.equilateral),
         "flipped_faces": len(flipped),
         "flipped": flipped,
         "degenerate_faces": int(geo.degenerate.sum()),
@@ -178,6 +179,7 @@ def distortion_energy(
     w_area: float = 0.5,
     min_side: float = 0.02,
     num_patches: int | None = None,
+    tjunction_patch: np.ndarray | None = None,
 ) -> tuple[torch.Tensor, dict]:
     """Distortion energy of an overlay (builds a :class:`PatchSystem`; see the module docstring).
 
@@ -201,6 +203,8 @@ def distortion_energy(
     num_patches : int or None
         Number of layout patches; pass it so that a patch left without faces is reported (by
         default ``patch_of_face.max() + 1``, which cannot see a missing last patch).
+    tjunction_patch : (nv,) int array or None
+        The patch each T-junction vertex is a side sample of, ``-1`` elsewhere.
 
     Returns
     -------
@@ -209,5 +213,5 @@ def distortion_energy(
         See :func:`distortion`.
     """
     X = torch.as_tensor(X)
-    system = PatchSystem(Fo, patch_of_face, corner_mask, len(X), num_patches)
+    system = PatchSystem(Fo, patch_of_face, corner_mask, len(X), num_patches, tjunction_patch)
     return distortion(system, X, w_iso, w_area, min_side)

@@ -90,9 +90,10 @@ def hencky_energy(
     patch_of_face : (nf,) int array
         Patch label per face in ``[0, P)``.
     corner_mask : (nv,) bool array or None
-        Layout corners. The energy does not use them; given, the patches are checked to be quads
-        exactly as for :func:`~layoutopt.energy.distortion.distortion_energy`, so that both
-        objectives accept the same embeddings. ``None`` accepts disks with any number of corners.
+        Layout corners. The energy does not use them; given, the patches are checked to have at
+        least 3 corners exactly as for :func:`~layoutopt.energy.distortion.distortion_energy`, so
+        that both objectives accept the same embeddings. ``None`` accepts disks with any number
+        of corners.
     num_patches : int or None
         Number of layout patches, so that a patch left without faces is reported.
 

@@ -107,7 +107,12 @@ class Objective:
             n_patches = emb.layout.num_patches
             if w.w_dist > 0:
                 system = self.systems.get(
-                    overlay.F, overlay.patch_of_face, overlay.corner_mask, len(X), n_patches
+                    overlay.F,
+                    overlay.patch_of_face,
+                    overlay.corner_mask,
+                    len(X),
+                    n_patches,
+                    overlay.tjunction_patch,
                 )
                 if w.kind == "hencky":
                     e_dist, stats = hencky(system, X)
@@ -127,7 +132,12 @@ class Objective:
                 total = total + w.w_align * e_align
             if w.w_corner > 0:
                 e_corner, corner_stats = corner_energy(
-                    X, overlay.F, overlay.patch_of_face, overlay.corner_mask, n_patches
+                    X,
+                    overlay.F,
+                    overlay.patch_of_face,
+                    overlay.corner_mask,
+                    n_patches,
+                    overlay.tjunction_patch,
                 )
                 stats = {**stats, **corner_stats}
                 terms["corner"] = e_corner.item()

@@ -92,6 +92,9 @@ class Overlay:
         Layout patch of each face, ``-1`` where the embedding is invalid and no label applies.
     corner_mask : (nv,) bool
         Vertices that are layout corners.
+    tjunction_patch : (nv,) int64
+        For a T-junction node the patch on whose side it lies (``Layout.tjunction_patch``: not a
+        corner of that patch), ``-1`` elsewhere.
     patch_euler, patch_loops : (P,) int64
         Euler characteristic and boundary loop count of each patch cut open along its arcs
         (``-1`` when the patch has no region).
@@ -121,6 +124,7 @@ class Overlay:
     arc_edge_face: np.ndarray
     patch_of_face: np.ndarray
     corner_mask: np.ndarray
+    tjunction_patch: np.ndarray
     patch_euler: np.ndarray
     patch_loops: np.ndarray
     is_valid: bool
@@ -185,7 +189,7 @@ def build(
         Target surface.
     layout : Layout
         Uses ``num_nodes``, ``is_corner``, ``segments (S, 2)``, ``segment_arc (S,)``, ``arcs``,
-        ``patches`` and ``rotation`` (``docs/contracts.md``).
+        ``patches``, ``rotation`` and, when it has one, ``tjunction_patch`` (``docs/contracts.md``).
     nodes : SurfacePoints
         ``N = layout.num_nodes`` node positions, strictly inside their faces.
     offsets : (S + 1,) int
@@ -534,6 +538,8 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
     vref = np.concatenate([np.arange(n), kc, np.arange(N)])
     corner_mask = np.zeros(len(V), bool)
     corner_mask[P.nbase_node :] = np.asarray(layout.is_corner, bool)
+    tjunction_patch = np.full(len(V), -1, np.int64)
+    tjunction_patch[P.nbase_node :] = getattr(layout, "tjunction_patch", -1)
     num_patches = len(layout.patches)
     ov = Overlay(
         V=V,
@@ -548,6 +554,7 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
         arc_edge_face=P.pface,
         patch_of_face=-np.ones(len(tri), np.int64),
         corner_mask=corner_mask,
+        tjunction_patch=tjunction_patch,
         patch_euler=-np.ones(num_patches, np.int64),
         patch_loops=-np.ones(num_patches, np.int64),
         is_valid=False,
@@ -608,6 +615,7 @@ def _bare_overlay(mesh: TriMesh, layout, reason: str) -> Overlay:
         arc_edge_face=np.zeros(0, np.int64),
         patch_of_face=-np.ones(m, np.int64),
         corner_mask=np.zeros(mesh.num_vertices, bool),
+        tjunction_patch=np.full(mesh.num_vertices, -1, np.int64),
         patch_euler=-np.ones(num_patches, np.int64),
         patch_loops=-np.ones(num_patches, np.int64),
         is_valid=False,
