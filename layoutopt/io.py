@@ -5,7 +5,9 @@
 * Polygon OBJ files: cages (faces = patches), quad meshes and overlays (``g`` groups for patch
   labels, ``l`` lines for arcs) are all written by :func:`write_obj` and read by
   :func:`read_obj_polygons`, which names the file and line of anything malformed.
-* JSON with full float precision (``repr`` round-trips exactly), numpy values converted.
+* JSON with full float precision (``repr`` round-trips exactly), numpy values converted; among
+  them the cage JSON (:func:`write_cage_json`), a polygon cage with the T-junction list that an
+  OBJ cannot hold.
 
 Writes go to a temporary file in the target's folder, are flushed to disk and renamed over the
 target, so a crash never leaves a half-written result or checkpoint; the file gets the permissions
@@ -23,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from layoutopt.errors import LayoutoptError, MeshError
+from layoutopt.errors import LayoutError, LayoutoptError, MeshError
 
 
 def _umask() -> int:
@@ -106,6 +108,74 @@ def read_json(path: str | Path, what: str, error: type[LayoutoptError] = Layouto
         ) from None
     except OSError as exc:
         raise error(f"{path}: cannot read {what} file ({exc.strerror})") from None
+
+
+# ---------------------------------------------------------------------------- cage JSON
+CAGE_FORMAT = "layoutopt-cage"
+CAGE_VERSION = 1
+
+
+def write_cage_json(
+    path: str | Path,
+    Vc: np.ndarray,
+    polys: Sequence[Sequence[int]],
+    tjunctions: dict[int, int] | None = None,
+) -> None:
+    """Write a polygon cage and its T-junctions as JSON, atomically.
+
+    The file is ``{"format": "layoutopt-cage", "version": 1, "vertices": [[x, y, z], ...],
+    "polygons": [[i, j, ...], ...], "tjunctions": [[node, patch], ...]}``: 0-based vertex ids,
+    the polygons (patches) as in an OBJ cage, and for every T-junction the patch for which it is
+    a side sample (:class:`~layoutopt.layout.layout.Layout`).
+    """
+    atomic_write_json(
+        path,
+        {
+            "format": CAGE_FORMAT,
+            "version": CAGE_VERSION,
+            "vertices": np.asarray(Vc, dtype=np.float64),
+            "polygons": [[int(v) for v in p] for p in polys],
+            "tjunctions": [[int(v), int(p)] for v, p in sorted((tjunctions or {}).items())],
+        },
+    )
+
+
+def read_cage_json(
+    path: str | Path, data: Any = None
+) -> tuple[np.ndarray, list[list[int]], dict[int, int]]:
+    """Read a cage JSON (:func:`write_cage_json`); ``data`` is its parsed content when the caller
+    has read it already.
+
+    Returns
+    -------
+    Vc : (k, 3) float64 array
+    polygons : list of list of int
+    tjunctions : dict of int to int
+
+    Raises
+    ------
+    LayoutError
+        A missing or malformed file, one line naming it.
+    """
+    data = read_json(path, "cage", LayoutError) if data is None else data
+    if not isinstance(data, dict) or data.get("format") != CAGE_FORMAT:
+        raise LayoutError(f"{path}: not a {CAGE_FORMAT} file")
+    if data.get("version") != CAGE_VERSION:
+        raise LayoutError(f"{path}: unsupported cage version {data.get('version')!r}")
+    try:
+        Vc = np.array(data["vertices"], dtype=np.float64)
+        polys = [[int(v) for v in p] for p in data["polygons"]]
+        pairs = [(int(v), int(p)) for v, p in data.get("tjunctions", [])]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise LayoutError(f"{path}: malformed cage ({type(exc).__name__}: {exc})") from None
+    if Vc.ndim != 2 or Vc.shape[1] != 3 or not np.isfinite(Vc).all() or not polys:
+        raise LayoutError(f"{path}: a cage needs finite (k, 3) vertices and polygons")
+    if any(min(p, default=-1) < 0 or max(p, default=len(Vc)) >= len(Vc) for p in polys):
+        raise LayoutError(f"{path}: a polygon references a vertex outside 0..{len(Vc) - 1}")
+    tj = dict(pairs)
+    if len(tj) != len(pairs):
+        raise LayoutError(f"{path}: a T-junction node is listed twice")
+    return Vc, polys, tj
 
 
 # ---------------------------------------------------------------------------- OBJ

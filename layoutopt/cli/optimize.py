@@ -56,6 +56,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from layoutopt.layout.tjunctions import parse_tjunctions
     from layoutopt.optimize.run import optimize_run
 
     optimize_run(
@@ -70,5 +71,6 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         pictures=not args.no_pictures,
         threads=args.threads,
+        tjunctions=parse_tjunctions(args.tjunctions),
     )
     return 0

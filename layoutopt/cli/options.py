@@ -53,10 +53,20 @@ def add_threads(p: argparse.ArgumentParser) -> None:
 
 
 def add_mesh_layout(p: argparse.ArgumentParser) -> None:
-    """``--mesh`` and ``--layout`` (and ``--threads``)."""
+    """``--mesh``, ``--layout`` and ``--tjunctions`` (and ``--threads``)."""
     p.add_argument("--mesh", required=True, help="triangle mesh (OBJ, OFF, PLY)")
-    p.add_argument("--layout", required=True, help="polygon-cage OBJ or embedding JSON")
+    p.add_argument("--layout", required=True, help="polygon-cage OBJ, cage JSON or embedding JSON")
+    add_tjunctions(p)
     add_threads(p)
+
+
+def add_tjunctions(p: argparse.ArgumentParser) -> None:
+    """``--tjunctions``: T-junctions of an OBJ cage (:mod:`layoutopt.layout.tjunctions`)."""
+    p.add_argument(
+        "--tjunctions",
+        help="OBJ cage: mark T-junctions, 'auto' (every valence-3 vertex where exactly one patch "
+        "goes straight on, cage angle >= 150 degrees) or node ids N,M,... (0-based cage vertices)",
+    )
 
 
 def add_w_align(p: argparse.ArgumentParser) -> None:
@@ -88,8 +98,9 @@ def config_from(args: argparse.Namespace):
 def load_inputs(args: argparse.Namespace):
     """The mesh of ``--mesh`` and the layout and embedding of ``--layout``."""
     from layoutopt.embedding.embedding import load_layout
+    from layoutopt.layout.tjunctions import parse_tjunctions
     from layoutopt.surface.mesh import load_mesh
 
     mesh = load_mesh(args.mesh)
-    layout, emb = load_layout(args.layout, mesh)
+    layout, emb = load_layout(args.layout, mesh, parse_tjunctions(args.tjunctions))
     return mesh, layout, emb

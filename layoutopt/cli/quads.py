@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import add_threads, number
+from layoutopt.cli.options import add_threads, add_tjunctions, number
 
 
 def register(sub) -> None:
@@ -38,6 +38,7 @@ def register(sub) -> None:
         "reproduce its grid sizes",
     )
     q.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_tjunctions(q)
     add_threads(q)
     q.set_defaults(func=run)
 
@@ -46,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from layoutopt.embedding.embedding import load_layout
+    from layoutopt.layout.tjunctions import parse_tjunctions
     from layoutopt.quads.extract import extract_quads
     from layoutopt.quads.sizes import embedded_arc_lengths
     from layoutopt.surface.mesh import load_mesh
@@ -54,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     with tqdm(total=4, delay=1.0, disable=args.quiet, leave=False, unit="step") as bar:
         bar.set_description("loading", refresh=False)
         mesh = load_mesh(args.mesh)
-        _, emb = load_layout(args.embedding, mesh)
+        _, emb = load_layout(args.embedding, mesh, parse_tjunctions(args.tjunctions))
         lengths = embedded_arc_lengths(emb)
         bar.update()
         bar.set_description("chord sizes", refresh=False)

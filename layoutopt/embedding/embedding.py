@@ -16,9 +16,10 @@ import numpy as np
 from layoutopt.embedding.geodesic import GeodesicSolver, PathSet, sleeves_from_polylines
 from layoutopt.embedding.trace import trace_many
 from layoutopt.errors import EmbeddingError, LayoutError
-from layoutopt.io import atomic_write_json, read_json
+from layoutopt.io import CAGE_FORMAT, atomic_write_json, read_cage_json, read_json
 from layoutopt.layout.cage import load_cage, project_cage
 from layoutopt.layout.layout import Layout
+from layoutopt.layout.tjunctions import compact_tjunctions, mark_tjunctions
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints
 
@@ -218,7 +219,11 @@ class Embedding:
 
 # ---------------------------------------------------------------------- from a cage
 def embed_cage(
-    mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], transform: bool = True
+    mesh: TriMesh,
+    Vc: np.ndarray,
+    polys: list[list[int]],
+    transform: bool = True,
+    tjunctions: dict[int, int] | None = None,
 ) -> tuple[Layout, Embedding]:
     """Build a layout and its initial embedding from a polygon cage near the surface.
 
@@ -227,16 +232,22 @@ def embed_cage(
     cage's straight edge (:func:`~layoutopt.embedding.geodesic.sleeves_from_polylines`).
 
     Parameters are those of :func:`~layoutopt.layout.cage.project_cage`: a published cage comes in
-    the mesh file's coordinates (``transform=True`` applies the mesh's normalization to it).
+    the mesh file's coordinates (``transform=True`` applies the mesh's normalization to it);
+    ``tjunctions`` (``{cage vertex: bar patch}``, :mod:`layoutopt.layout.tjunctions`) makes the
+    layout's T-junctions.
 
     Examples
     --------
     >>> from layoutopt.layout.init import cube_cage
     >>> layout, emb = embed_cage(mesh, *cube_cage(k=1, fit_to=mesh.V), transform=False)
     """
+    if tjunctions:
+        Vc, polys, tjunctions = compact_tjunctions(Vc, polys, tjunctions)
     cage = project_cage(mesh, Vc, polys, transform)
+    # Projection keeps the node ids and the patch order (it may reverse every polygon).
+    layout = cage.layout.with_tjunctions(tjunctions) if tjunctions else cage.layout
     nodes = cage.nodes
-    seg = cage.layout.segments
+    seg = layout.segments
     # Pin the ends to the nodes' faces: a point pushed inside by a hair may locate across an edge.
     sleeves = sleeves_from_polylines(
         mesh,
@@ -244,12 +255,24 @@ def embed_cage(
         first_faces=nodes.face[seg[:, 0]].tolist(),
         last_faces=nodes.face[seg[:, 1]].tolist(),
     )
-    return cage.layout, Embedding(mesh, cage.layout, nodes, sleeves)
+    return layout, Embedding(mesh, layout, nodes, sleeves)
 
 
-def load_layout(path: str | Path, mesh: TriMesh) -> tuple[Layout, Embedding]:
-    """Load a layout for ``mesh`` from a polygon-cage OBJ (original coordinates) or an embedding
-    JSON.
+def load_layout(
+    path: str | Path, mesh: TriMesh, tjunctions: list[int] | str | None = None
+) -> tuple[Layout, Embedding]:
+    """Load a layout for ``mesh`` from a polygon-cage OBJ or cage JSON (original coordinates) or
+    an embedding JSON.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.obj``: a polygon cage; ``.json``: a cage JSON (:func:`layoutopt.io.write_cage_json`,
+        with its T-junctions) or an embedding JSON (:meth:`Embedding.save`).
+    mesh : TriMesh
+    tjunctions : list of int or "auto", optional
+        For an OBJ cage: the T-junctions to mark by the geometric rule of
+        :func:`~layoutopt.layout.tjunctions.mark_tjunctions` (a JSON file lists its own).
 
     Examples
     --------
@@ -258,6 +281,19 @@ def load_layout(path: str | Path, mesh: TriMesh) -> tuple[Layout, Embedding]:
     """
     path = Path(path)
     if path.suffix.lower() == ".json":
-        emb = Embedding.load(path, mesh)
+        if tjunctions is not None:
+            raise LayoutError(
+                f"{path}: T-junctions are marked on OBJ cages; a JSON layout lists its own"
+            )
+        data = read_json(path, "embedding", EmbeddingError)
+        if isinstance(data, dict) and data.get("format") == CAGE_FORMAT:
+            Vc, polys, tj = read_cage_json(path, data)
+            try:
+                return embed_cage(mesh, Vc, polys, tjunctions=tj)
+            except LayoutError as exc:
+                raise LayoutError(f"{path}: {exc}") from None
+        emb = Embedding.from_dict(data, mesh, str(path))
         return emb.layout, emb
-    return embed_cage(mesh, *load_cage(path))
+    Vc, polys = load_cage(path)
+    tj = None if tjunctions is None else mark_tjunctions(Vc, polys, tjunctions)
+    return embed_cage(mesh, Vc, polys, tjunctions=tj)

@@ -2,7 +2,9 @@
 
 New samples are placed at uniform arc length along each arc's current piecewise-geodesic
 embedding; the sleeves of the new segments are cut from the arc's concatenated sleeve, so the
-homotopy class of every arc is kept exactly. Corners never move and never merge.
+homotopy class of every arc is kept exactly. Corners never move and never merge; T-junctions
+(paper, Appendix B) are corners of the layout (arc ends of valence 3), so they are kept the same
+way, and keep their bar patch.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ def resample(
         np.concatenate([emb.nodes.face[corners], face]),
         np.concatenate([emb.nodes.bary[corners], bary]),
     )
-    return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves)
+    return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves, new_id)
 
 
 def _arc_geometries(emb: Embedding) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -205,7 +207,7 @@ def collapse_samples(
                 for j0, j1 in zip(kept[:-1], kept[1:])
             ]
         )
-    return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves), keep
+    return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves, new_id), keep
 
 
 def _rebuild(
@@ -214,8 +216,10 @@ def _rebuild(
     n_nodes: int,
     arc_chains: list[list[int]],
     arc_sleeves: list[list[np.ndarray]],
+    new_id: dict[int, int],
 ) -> Embedding:
-    """New layout from the same patches with new arc chains, sleeves matched by node pair."""
+    """New layout from the same patches with new arc chains, sleeves matched by node pair;
+    ``new_id`` maps old node ids to new ones (at least for every corner)."""
     lay = emb.layout
     polygons = []
     for cycle in lay.patches:
@@ -229,6 +233,6 @@ def _rebuild(
         for (x, y), sl in zip(zip(chain[:-1], chain[1:]), sleeves):
             sleeve_of[(x, y)] = sl
             sleeve_of[(y, x)] = sl[::-1]
-    layout = Layout(n_nodes, polygons)
+    layout = Layout(n_nodes, polygons, {new_id[v]: p for v, p in lay.tjunctions.items()})
     sleeves = [sleeve_of[(int(a), int(b))] for a, b in layout.segments]
     return Embedding(emb.mesh, layout, nodes, sleeves, solver=emb.solver)

@@ -104,11 +104,17 @@ def file_digest(path: str | Path, what: str, error: type[LayoutoptError]) -> dic
 
 
 def run_description(
-    mesh_path: str | Path, layout_path: str | Path, threads: int, seed: int, perturb: float
+    mesh_path: str | Path,
+    layout_path: str | Path,
+    threads: int,
+    seed: int,
+    perturb: float,
+    tjunctions: list[int] | str | None = None,
 ) -> dict:
     """What a checkpoint records about a run besides its configuration: the inputs' content
-    hashes, the thread count (it changes round-off), the perturbation and the version."""
-    return {
+    hashes, the thread count (it changes round-off), the perturbation, the T-junctions marked on
+    an OBJ cage (only when some are) and the version."""
+    out = {
         "layoutopt": __version__,
         "mesh": file_digest(mesh_path, "mesh", LayoutoptError),
         "layout": file_digest(layout_path, "layout", LayoutError),
@@ -116,6 +122,9 @@ def run_description(
         "seed": seed,
         "perturb": perturb,
     }
+    if tjunctions is not None:
+        out["tjunctions"] = tjunctions
+    return out
 
 
 def check_same_run(stored: dict, current: dict, name: str) -> None:
@@ -146,6 +155,7 @@ def optimize_run(
     pictures: bool = True,
     threads: int = 1,
     restart_other: bool = False,
+    tjunctions: list[int] | str | None = None,
 ) -> Optimizer:
     """Optimize an embedding and write everything into ``out``.
 
@@ -183,6 +193,8 @@ def optimize_run(
         With ``resume``: a checkpoint of another run, or a damaged one, starts a new run (with a
         notice on stderr) instead of raising. What a pipeline wants, where a changed input or
         option reruns the job and an interrupted job should continue.
+    tjunctions : list of int or "auto", optional
+        T-junctions to mark on an OBJ cage (:func:`~layoutopt.embedding.embedding.load_layout`).
 
     Raises
     ------
@@ -201,10 +213,10 @@ def optimize_run(
             f"perturb must be in [0, {MAX_PERTURB}] (unit-area units), got {perturb}"
         )
     mesh = load_mesh(mesh_path)
-    run_info = run_description(mesh_path, layout_path, threads, seed, perturb)
+    run_info = run_description(mesh_path, layout_path, threads, seed, perturb, tjunctions)
     opt = _resumed(out, mesh, cfg, run_info, restart_other) if resume else None
     if opt is None:
-        _, emb = load_layout(layout_path, mesh)
+        _, emb = load_layout(layout_path, mesh, tjunctions)
         if perturb > 0:
             emb = perturbed(emb, perturb, seed)
         opt = Optimizer(emb, cfg)
