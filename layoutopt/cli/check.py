@@ -43,9 +43,10 @@ def run(args: argparse.Namespace) -> int:
             f"surface: {s['vertices']} vertices, {s['faces']} faces, genus {s['genus']}, "
             f"{s['boundary_loops']} boundary loops"
         )
+        tj = f", {l['tjunctions']} T-junctions" if l["tjunctions"] else ""
         print(
             f"layout:  {l['corners']} corners, {l['samples']} samples, {l['arcs']} arcs, "
-            f"{l['patches']} patches ({l['quad_patches']} quads), genus {l['genus']}"
+            f"{l['patches']} patches ({l['quad_patches']} quads){tj}, genus {l['genus']}"
         )
         state = "usable" if verdict["valid"] else f"invalid: {verdict['reason']}"
         print(f"initial embedding: {state}")

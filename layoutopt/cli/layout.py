@@ -1,8 +1,10 @@
 """``layoutopt layout``: make an initial layout cage for a mesh.
 
-Each method is a function ``(args, mesh) -> (Vc, polys)`` in :data:`METHODS` with its options
-added in :func:`register`; the cage is written in the mesh file's own coordinates, as published
-layouts come, and its counts are printed.
+Each method is a function ``(args, mesh) -> (Vc, polys)`` (or ``(Vc, polys, tjunctions)``) in
+:data:`METHODS` with its options added in :func:`register`; the cage is written in the mesh
+file's own coordinates, as published layouts come, and its counts are printed. A ``.json``
+``--out`` writes the cage JSON (:func:`layoutopt.io.write_cage_json`), the only form that holds
+T-junctions (``--method from_quads --motorcycle``).
 """
 
 from __future__ import annotations
@@ -39,8 +41,8 @@ MAX_K = 100
 def _from_quads(args: argparse.Namespace, mesh):
     from layoutopt.errors import LayoutError, MeshError
     from layoutopt.io import read_obj_polygons
-    from layoutopt.layout.chords import arc_chords
-    from layoutopt.layout.init import layout_from_quad_mesh
+    from layoutopt.layout.chords import arc_chords, chord_equations
+    from layoutopt.layout.init import layout_from_motorcycle, layout_from_quad_mesh
     from layoutopt.layout.layout import Layout
 
     if args.from_quads is None:
@@ -48,16 +50,25 @@ def _from_quads(args: argparse.Namespace, mesh):
     V, polys = read_obj_polygons(args.from_quads, MeshError, "quad mesh")
     # --spacing is in unit-area units, like the optimizer's sample spacing.
     spacing = None if args.spacing is None else args.spacing / mesh.normalized().transform.scale
-    ql = layout_from_quad_mesh(V, polys, spacing=spacing, name=args.from_quads)
-    _, chords = arc_chords(Layout(len(ql.Vc), ql.polygons))
+    make = layout_from_motorcycle if args.motorcycle else layout_from_quad_mesh
+    ql = make(V, polys, spacing=spacing, name=args.from_quads)
+    layout = Layout(len(ql.Vc), ql.polygons, ql.tjunctions)
+    chord, chords = arc_chords(layout)
     c = ql.counts
     valence = ", ".join(f"{k} of valence {v}" for v, k in ql.irregular_valence.items())
+    extra = ""
+    if args.motorcycle:
+        equations = len(chord_equations(layout, chord, chords))
+        extra = (
+            f", {c['tjunctions']} T-junctions ({equations} side equations), "
+            f"{c['thin_patches']} patches one quad wide"
+        )
     print(
         f"{args.from_quads}: {c['quads']} quads, {c['irregular']} irregular vertices "
         f"({valence or 'none'}); layout: {c['corners']} corners, {c['arcs']} arcs, "
-        f"{c['patches']} patches, {chords} chords"
+        f"{c['patches']} patches, {chords} chords{extra}"
     )
-    return ql.Vc, ql.polygons
+    return ql.Vc, ql.polygons, ql.tjunctions
 
 
 #: Layout methods by name.
@@ -97,6 +108,12 @@ def register(sub) -> None:
         "--from-quads", help="from_quads: a closed pure-quad mesh OBJ whose base complex to take"
     )
     p.add_argument(
+        "--motorcycle",
+        action="store_true",
+        help="from_quads: the motorcycle graph (trails stopped at the first one they hit: fewer "
+        "patches, with T-junctions; needs a .json --out) instead of the base complex",
+    )
+    p.add_argument(
         "--spacing",
         type=number(float, 0, strict=True),
         help="from_quads: arc sample spacing on the unit-area surface (default: keep every "
@@ -107,25 +124,42 @@ def register(sub) -> None:
 
 
 def make_cage(args: argparse.Namespace):
-    """The cage of ``args.method`` for ``args.mesh``, perturbed by ``args.perturb``."""
+    """The cage of ``args.method`` for ``args.mesh``, perturbed by ``args.perturb``: ``(Vc,
+    polys, tjunctions)``."""
     from layoutopt.layout.init import perturb_cage
     from layoutopt.surface.mesh import load_mesh
 
     mesh = load_mesh(args.mesh, normalize=False)
-    Vc, polys = METHODS[args.method](args, mesh)
+    Vc, polys, *rest = METHODS[args.method](args, mesh)
     if args.perturb > 0:
         Vc = perturb_cage(Vc, polys, args.perturb, args.seed)
-    return Vc, polys
+    return Vc, polys, rest[0] if rest else {}
 
 
 def run(args: argparse.Namespace) -> int:
+    from layoutopt.errors import LayoutError
+    from layoutopt.io import write_cage_json
     from layoutopt.layout.cage import check_cage, save_cage
+    from layoutopt.layout.layout import Layout
 
-    Vc, polys = make_cage(args)
+    as_json = args.out.lower().endswith(".json")
+    if args.motorcycle and args.method != "from_quads":
+        raise LayoutError("--motorcycle applies to --method from_quads")
+    if args.motorcycle and not as_json:
+        raise LayoutError(
+            f"{args.out}: a motorcycle layout has T-junctions, which only a cage JSON holds; "
+            "give --out a .json name"
+        )
+    Vc, polys, tjunctions = make_cage(args)
     counts = check_cage(Vc, polys, name=args.out)
-    save_cage(args.out, Vc, polys)
+    if as_json:
+        Layout(len(Vc), polys, tjunctions)  # the T-junction list is valid
+        write_cage_json(args.out, Vc, polys, tjunctions)
+    else:
+        save_cage(args.out, Vc, polys)
+    tj = f" ({len(tjunctions)} T-junctions)" if tjunctions else ""
     print(
-        f"wrote {args.out}: {counts['corners']} corners, {counts['arcs']} arcs, "
+        f"wrote {args.out}: {counts['corners']} corners{tj}, {counts['arcs']} arcs, "
         f"{counts['faces']} patches, genus {counts['genus']}"
     )
     return 0

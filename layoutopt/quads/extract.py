@@ -28,6 +28,14 @@ the point lies on the surface.
 The result is checked with :class:`~layoutopt.layout.quadmesh.QuadMesh` (closed, manifold,
 consistently oriented, pure quads), its Euler characteristic against the surface's, and every
 vertex of valence other than 4 against the layout corner it must be.
+
+*T-junctions* (paper, Appendix B). A side of a patch may run through T-junctions, the corners
+of the patches across it; its grid points are those of its arcs one after the other (the chord
+integers make opposite sides equal, :mod:`layoutopt.quads.sizes`), so a T-junction is a grid
+vertex of the patch over its bar, on its side, and a corner of the two others: a regular vertex
+of the quad mesh (valence 4). The harmonic map parametrizes each side by arc length as a whole,
+so near a T-junction whose arcs' quad sizes differ the inner grid points lean towards it; the
+connectivity does not depend on it.
 """
 
 from __future__ import annotations
@@ -205,7 +213,12 @@ def extract_quads(
         raise EmbeddingError(f"invalid embedding: {ov.reason}")
     t1 = time.perf_counter()
     system = PatchSystem(
-        ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
+        ov.F,
+        ov.patch_of_face,
+        ov.corner_mask,
+        ov.num_vertices,
+        layout.num_patches,
+        ov.tjunction_patch,
     )
     turn = _turns(layout, system, ov)
     nm = sizes.patch_size
@@ -216,7 +229,7 @@ def extract_quads(
     is_node = ov.vkind == NODE
     node_vertex[ov.vref[is_node]] = np.flatnonzero(is_node)
     corners = np.flatnonzero(layout.is_corner)
-    arc_points, arc_vertices = _arc_points(layout, system, ov, sizes, turn, corners)
+    arc_points, arc_vertices = _arc_points(layout, system, ov, sizes, turn, corners, node_vertex)
     inner, inner_start = _interior_points(system, ov, uv, nm)
     V = np.concatenate([ov.V[node_vertex[corners]], arc_points, inner])
     Q, quad_patch = _quads(layout, nm, arc_vertices, len(corners) + len(arc_points) + inner_start)
@@ -304,11 +317,8 @@ def _patch_maps(
 
 
 def _patch_corner_nodes(layout) -> np.ndarray:
-    """(P, 4) corner node at the start of each side, in ``Layout.patches`` order."""
-    return np.array(
-        [[layout.arcs[a][0 if s > 0 else -1] for a, s in cyc] for cyc in layout.patches],
-        dtype=np.int64,
-    )
+    """(P, 4) corner node at the start of each side, in ``Layout.patch_sides`` order."""
+    return np.array(layout.patch_corners, dtype=np.int64).reshape(-1, 4)
 
 
 def _turns(layout, system: PatchSystem, ov: Overlay) -> np.ndarray:
@@ -363,20 +373,37 @@ def _flipped_faces(system: PatchSystem, uv: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------- grid points
 def _arc_points(
-    layout, system: PatchSystem, ov: Overlay, sizes: ChordSizes, turn: np.ndarray, corners
+    layout,
+    system: PatchSystem,
+    ov: Overlay,
+    sizes: ChordSizes,
+    turn: np.ndarray,
+    corners,
+    node_vertex: np.ndarray,
 ) -> tuple[np.ndarray, list[np.ndarray]]:
     """The ``k - 1`` points inside every arc at arc lengths ``j L / k``, and each arc's vertex ids.
 
-    The arc's polyline is the overlay side of the patch on its left (where it runs forward).
+    The arc's polyline is the overlay side of the patch on its left (where it runs forward), cut
+    at the nodes on that side (T-junctions) when the side has several arcs.
     """
     A = layout.num_arcs
     chains: list[np.ndarray] = [None] * A
     sides = system.side_chains()
-    for p, cyc in enumerate(layout.patches):
-        for k, (a, s) in enumerate(cyc):
-            if s > 0:
-                pairs = sides[p][(k - turn[p]) % 4]
-                chains[a] = np.concatenate([pairs[:1, 0], pairs[:, 1]])
+    for p, patch_sides in enumerate(layout.patch_sides):
+        for k, side in enumerate(patch_sides):
+            if all(s < 0 for _, s in side):
+                continue
+            pairs = sides[p][(k - turn[p]) % 4]
+            chain = np.concatenate([pairs[:1, 0], pairs[:, 1]])
+            if len(side) == 1:
+                chains[side[0][0]] = chain
+                continue
+            # Overlay position of every node on the side: each lies on the chain once.
+            where = {int(v): i for i, v in enumerate(chain) if ov.vkind[v] == NODE}
+            for a, s in side:
+                if s > 0:
+                    i, j = (where[int(node_vertex[layout.arcs[a][e]])] for e in (0, -1))
+                    chains[a] = chain[i : j + 1]
     k = sizes.arc_size
     lens = np.array([len(c) for c in chains], dtype=np.int64)
     flat = np.concatenate(chains)
@@ -494,19 +521,22 @@ def _quads(
     mp, np_ = m[p], n[p]
     i, j = q // (mp + 1), q % (mp + 1)
     G = inner_start[p] + (i - 1) * (mp - 1) + (j - 1)
-    lens = np.array([len(a) for a in arc_vertices], dtype=np.int64)
-    arc_start = np.concatenate([[0], np.cumsum(lens)[:-1]])
-    flat = np.concatenate(arc_vertices)
-    side_arc = np.array([[a for a, _ in cyc] for cyc in layout.patches], dtype=np.int64)
-    side_sign = np.array([[s for _, s in cyc] for cyc in layout.patches], dtype=np.int64)
-    # Position along each side (from its start corner), then along the arc.
+    # The vertices along every side from its start corner: its arcs' vertices one after the
+    # other (several arcs where the side runs through T-junctions).
+    side_vertices = []
+    for patch_sides in layout.patch_sides:
+        for side in patch_sides:
+            runs = [arc_vertices[a] if s > 0 else arc_vertices[a][::-1] for a, s in side]
+            side_vertices.append(np.concatenate([runs[0]] + [r[1:] for r in runs[1:]]))
+    lens = np.array([len(v) for v in side_vertices], dtype=np.int64).reshape(P, 4)
+    start = np.concatenate([[0], np.cumsum(lens.ravel())[:-1]]).reshape(P, 4)
+    flat = np.concatenate(side_vertices)
+    # Position along each side (from its start corner).
     along = [i, j, np_ - i, mp - j]
     on_side = [j == 0, i == np_, j == mp, i == 0]
-    side_len = [np_, mp, np_, mp]
     for k in range(4):
         sel = on_side[k]
-        a, s, t = side_arc[p[sel], k], side_sign[p[sel], k], along[k][sel]
-        G[sel] = flat[arc_start[a] + np.where(s > 0, t, side_len[k][sel] - t)]
+        G[sel] = flat[start[p[sel], k] + along[k][sel]]
     base = np.repeat(np.cumsum(size) - size, n * m)
     qp = np.repeat(np.arange(P), n * m)
     r = np.arange(len(qp)) - np.repeat(np.cumsum(n * m) - n * m, n * m)
@@ -519,7 +549,8 @@ def _quads(
 
 def _check(emb: Embedding, Q: np.ndarray, V: np.ndarray, corners: np.ndarray) -> QuadMesh:
     """Validate the quad mesh: manifold and oriented (:class:`QuadMesh`), the surface's Euler
-    characteristic, irregular vertices exactly at layout corners of their valence."""
+    characteristic, irregular vertices exactly at layout corners of their valence (a T-junction:
+    one quad in each of its two base patches, two in the patch over its bar, so valence 4)."""
     qm = QuadMesh(V, Q, name="extracted quad mesh")
     chi = 2 - 2 * emb.mesh.genus
     if qm.euler_characteristic != chi:
@@ -528,7 +559,8 @@ def _check(emb: Embedding, Q: np.ndarray, V: np.ndarray, corners: np.ndarray) ->
             f"surface {chi}"
         )
     want = np.full(qm.num_vertices, 4, dtype=np.int64)
-    want[: len(corners)] = emb.layout.valence[corners]
+    lay = emb.layout
+    want[: len(corners)] = lay.valence[corners] + (lay.tjunction_patch[corners] >= 0)
     if (qm.valence != want).any():
         v = int(np.flatnonzero(qm.valence != want)[0])
         raise LayoutError(

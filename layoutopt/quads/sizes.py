@@ -6,6 +6,17 @@ fixes every patch's grid. Patch ``p`` becomes an ``n x m`` grid, ``n`` the integ
 its sides 0 and 2 (``Layout.patches[p][0]``, ``[2]``), ``m`` that of sides 1 and 3, the
 convention of :class:`~layoutopt.layout.init.from_quads.QuadLayout`.
 
+With T-junctions (paper, Appendix B) a side may consist of several arcs and carries their sum;
+opposite sides must still carry equal counts, which ties chord integers by linear equations
+(:func:`~layoutopt.layout.chords.chord_equations`). The integers are then the solution of the
+integer program
+
+    ``minimize sum_c n_c |k_c - mean_c / h|``  subject to  ``A k = 0``, ``k_c >= 1`` integer,
+
+(``n_c`` arcs in chord ``c``, ``A`` the equations): as close to the target length as the
+equations allow, solved with HiGHS (``scipy.optimize.milp``). Without T-junctions there are no
+equations and its solution is the rounding below.
+
 The integers come
 
 * from a target edge length ``h``: ``k_c = max(1, round(mean embedded arc length of c / h))``
@@ -22,12 +33,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import Bounds, LinearConstraint, milp
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import LayoutError
-from layoutopt.layout.chords import arc_chords
+from layoutopt.layout.chords import arc_chords, chord_equations, patch_side_chords
 from layoutopt.layout.init.from_quads import QuadLayout
 from layoutopt.layout.layout import Layout
+
+#: Time limit (seconds) of one integer program.
+MILP_TIME_LIMIT = 60.0
 
 
 @dataclass(frozen=True)
@@ -41,7 +57,8 @@ class ChordSizes:
     sizes : (C,) int64
         Quads across each chord, ``>= 1``.
     patch_size : (P, 2) int64
-        ``(n, m)`` per patch: ``n`` quads along sides 0 and 2, ``m`` along sides 1 and 3.
+        ``(n, m)`` per patch: ``n`` quads along sides 0 and 2, ``m`` along sides 1 and 3 (sums
+        over the arcs of a side with T-junctions).
     mean_length : (C,) float64
         Mean embedded length of each chord's arcs; NaN when no lengths were given.
     edge_length : float or None
@@ -141,7 +158,8 @@ def chord_sizes(
     Raises
     ------
     LayoutError
-        A non-quad patch, a wrong number of integers, or one that is not an integer ``>= 1``.
+        A non-quad patch, a wrong number of integers, one that is not an integer ``>= 1``, or
+        (with T-junctions) integers that give two opposite sides of a patch different counts.
 
     Examples
     --------
@@ -162,8 +180,9 @@ def chord_sizes(
     if (k < 1).any():
         c = int(np.flatnonzero(k < 1)[0])
         raise LayoutError(f"chord {c} has size {k[c]}; every chord needs at least 1 quad")
-    sides = np.array([[arc for arc, _ in cyc] for cyc in layout.patches], dtype=np.int64)
-    patch_size = k[chord[sides[:, :2]]]
+    if layout.tjunctions:
+        _check_opposite_sides(layout, k[chord])
+    patch_size = (patch_side_chords(layout, chord, C) @ k).reshape(-1, 2)
     mean = np.full(C, np.nan)
     if arc_length is not None:
         L = _check_lengths(layout, arc_length)
@@ -189,8 +208,8 @@ def sizes_from_edge_length(layout: Layout, arc_length: np.ndarray, h: float) -> 
     """
     if not (np.isfinite(h) and h > 0):
         raise LayoutError(f"target edge length must be a positive number, got {h}")
-    mean = _chord_means(layout, arc_length)
-    return chord_sizes(layout, _rounded(mean, h), arc_length, float(h), "edge length")
+    program = _ChordProgram(layout, arc_length)
+    return chord_sizes(layout, program.integers(h), arc_length, float(h), "edge length")
 
 
 def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> ChordSizes:
@@ -215,21 +234,18 @@ def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> 
     """
     if not (isinstance(quads, (int, np.integer)) and quads >= 1):
         raise LayoutError(f"target quad count must be a positive integer, got {quads}")
-    chord, _ = arc_chords(layout)
-    mean = _chord_means(layout, arc_length)
-    sides = np.array([[arc for arc, _ in cyc] for cyc in layout.patches], dtype=np.int64)
-    c0, c1 = chord[sides[:, 0]], chord[sides[:, 1]]
+    program = _ChordProgram(layout, arc_length)
+    mean = program.mean
 
     def count(h: float) -> int:
-        k = _rounded(mean, h)
-        return int((k[c0] * k[c1]).sum())
+        return program.quads(program.integers(h))
 
     # Above 3 x the longest mean length every chord has one quad (the fewest possible); below
     # the shortest / (2 sqrt(quads) + 1) every single patch has more than ``quads``.
     hi = 3.0 * float(mean.max())
     lo = float(mean.min()) / (2.0 * np.sqrt(quads) + 1.0)
     if count(hi) >= quads:
-        return chord_sizes(layout, _rounded(mean, hi), arc_length, hi, "quad count")
+        return chord_sizes(layout, program.integers(hi), arc_length, hi, "quad count")
     for _ in range(200):
         mid = np.sqrt(lo * hi)
         if count(mid) >= quads:
@@ -239,7 +255,7 @@ def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> 
         if hi / lo < 1 + 1e-12:
             break
     h = lo if abs(count(lo) - quads) <= abs(count(hi) - quads) else hi
-    return chord_sizes(layout, _rounded(mean, h), arc_length, float(h), "quad count")
+    return chord_sizes(layout, program.integers(h), arc_length, float(h), "quad count")
 
 
 def sizes_from_quad_layout(
@@ -250,7 +266,8 @@ def sizes_from_quad_layout(
     ``layout`` must be the layout of ``quad_layout`` (e.g. the layout of an embedding made from its
     cage): the same patches in the same order, over the same corner nodes, each possibly
     traversed from another corner or the other way round (a cage reversed to match the surface's
-    orientation). Each arc gets the grid size of the quad-mesh patch side with the same two corners.
+    orientation). Each arc gets the quad count of the piece of its patch's boundary with the
+    same two end nodes (a whole side, or with T-junctions the part between two of them).
 
     Parameters
     ----------
@@ -282,9 +299,7 @@ def sizes_from_quad_layout(
     arc_size = np.zeros(layout.num_arcs, dtype=np.int64)
     for p, cyc in enumerate(layout.patches):
         qc = quad_layout.patch_corners[p].tolist()
-        size = {}
-        for i in range(4):
-            size[frozenset((qc[i], qc[(i + 1) % 4]))] = int(quad_layout.patch_size[p][i % 2])
+        size = {frozenset((u, v)): k for u, v, k in quad_layout.patch_pieces[p]}
         for arc, _ in cyc:
             ends = frozenset(layout.arcs[arc][[0, -1]].tolist())
             if ends not in size:
@@ -311,6 +326,72 @@ def sizes_from_quad_layout(
     return chord_sizes(layout, sizes, arc_length, None, "quad mesh")
 
 
+class _ChordProgram:
+    """Chord integers for target edge lengths: rounding, or with T-junctions the integer program
+    of the module docstring."""
+
+    def __init__(self, layout: Layout, arc_length: np.ndarray):
+        self.chord, C = arc_chords(layout)
+        L = _check_lengths(layout, arc_length)
+        self.arcs = np.bincount(self.chord, minlength=C)
+        self.mean = np.bincount(self.chord, weights=L, minlength=C) / self.arcs
+        self.A = chord_equations(layout, self.chord, C)
+        self.S = patch_side_chords(layout, self.chord, C)
+
+    def integers(self, h: float) -> np.ndarray:
+        """(C,) chord integers for the target edge length ``h``."""
+        if not len(self.A):
+            return _rounded(self.mean, h)
+        return _solve(self.A, self.mean / h, self.arcs.astype(np.float64))
+
+    def quads(self, k: np.ndarray) -> int:
+        """Quads of the mesh of the chord integers ``k``: ``sum_p n_p m_p``."""
+        nm = (self.S @ k).reshape(-1, 2)
+        return int((nm[:, 0] * nm[:, 1]).sum())
+
+
+def _solve(A: np.ndarray, x: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``argmin sum_c weight_c |k_c - x_c|`` over integers ``k >= 1`` with ``A k = 0``.
+
+    Variables ``(k, d)``, ``d_c >= |k_c - x_c|`` by the two inequalities ``k - d <= x`` and
+    ``k + d >= x``.
+    """
+    C = len(x)
+    I = sp.identity(C, format="csr")
+    constraints = [
+        LinearConstraint(sp.hstack([sp.csr_matrix(A), sp.csr_matrix((len(A), C))]), 0, 0),
+        LinearConstraint(sp.hstack([I, -I]), -np.inf, x),
+        LinearConstraint(sp.hstack([I, I]), x, np.inf),
+    ]
+    res = milp(
+        np.concatenate([np.zeros(C), weight]),
+        integrality=np.concatenate([np.ones(C), np.zeros(C)]),
+        bounds=Bounds(np.concatenate([np.ones(C), np.zeros(C)]), np.inf),
+        constraints=constraints,
+        options={"time_limit": MILP_TIME_LIMIT},
+    )
+    if res.status == 2:
+        raise LayoutError(
+            "no chord integers >= 1 give opposite sides of every patch equal quad counts: the "
+            f"integer program of the T-junctions' {len(A)} side equations is infeasible"
+        )
+    if res.x is None:
+        raise LayoutError(f"the chord integer program found no solution ({res.message})")
+    return np.rint(res.x[:C]).astype(np.int64)
+
+
+def _check_opposite_sides(layout: Layout, arc_size: np.ndarray) -> None:
+    """Opposite sides of every patch carry equal counts (sums over their arcs)."""
+    for p, sides in enumerate(layout.patch_sides):
+        n = [int(sum(arc_size[a] for a, _ in side)) for side in sides]
+        for i, j in ((0, 2), (1, 3)):
+            if n[i] != n[j]:
+                raise LayoutError(
+                    f"patch {p}: its opposite sides {i} and {j} carry {n[i]} and {n[j]} quads; "
+                    "they must carry the same number"
+                )
+
+
 def _check_lengths(layout: Layout, arc_length: np.ndarray) -> np.ndarray:
     L = np.asarray(arc_length, dtype=np.float64)
     if L.shape != (layout.num_arcs,):
@@ -318,13 +399,6 @@ def _check_lengths(layout: Layout, arc_length: np.ndarray) -> np.ndarray:
     if not (np.isfinite(L).all() and (L > 0).all()):
         raise LayoutError("arc lengths must be finite and positive")
     return L
-
-
-def _chord_means(layout: Layout, arc_length: np.ndarray) -> np.ndarray:
-    """(C,) mean length of each chord's arcs."""
-    chord, C = arc_chords(layout)
-    L = _check_lengths(layout, arc_length)
-    return np.bincount(chord, weights=L, minlength=C) / np.bincount(chord, minlength=C)
 
 
 def _rounded(mean: np.ndarray, h: float) -> np.ndarray:

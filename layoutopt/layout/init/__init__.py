@@ -1,5 +1,5 @@
 """Layout initialization: procedural cages, QuadriFlow coarse quad cages, and layouts read from
-an existing quad mesh (its base complex; its motorcycle graph as data).
+an existing quad mesh (its base complex; its motorcycle graph, with T-junctions).
 
 Every initializer returns a polygon cage ``(Vc (k, 3) float64, polys: list[list[int]])`` in the
 coordinates of the mesh it was given (the format and the checks: :mod:`layoutopt.layout.cage`;
@@ -10,6 +10,7 @@ coordinates of the mesh it was given (the format and the checks: :mod:`layoutopt
 from layoutopt.layout.init.from_quads import (
     MotorcycleGraph,
     QuadLayout,
+    layout_from_motorcycle,
     layout_from_quad_mesh,
     motorcycle_graph,
 )
@@ -20,6 +21,7 @@ __all__ = [
     "MotorcycleGraph",
     "QuadLayout",
     "cube_cage",
+    "layout_from_motorcycle",
     "layout_from_quad_mesh",
     "motorcycle_graph",
     "perturb_cage",

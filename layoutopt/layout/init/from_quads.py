@@ -16,8 +16,11 @@ quads. Two ways of stopping the separatrices give two partitions:
 * **Motorcycle graph** (:func:`motorcycle_graph`). All separatrices advance one edge per round
   and each stops at the first vertex that lies on a trail already (its own included). Cells are
   still rectangles, far fewer, but a trail ending on another one is a T-junction: a corner of the
-  two cells on its stem side and a sample on the side of the third. Layouts cannot hold
-  T-junctions yet, so the graph is returned as data only.
+  two cells on its stem side and a sample on the side of the third.
+  :func:`layout_from_motorcycle` makes it a layout with T-junctions (paper, Appendix B). A cell
+  whose boundary passes a vertex twice (*pinched*, e.g. wrapped around a handle) cannot be a
+  layout patch (a polygon visits each node once); such graphs are refused, with the counts:
+  splitting the cell would take a cut through it that no trail makes.
 
 A quad grid on a torus has no irregular vertex and no separatrix at all;
 :func:`layout_from_quad_mesh` then cuts it along two straight edge loops in each direction (see
@@ -27,7 +30,7 @@ boundary passes vertex 0 four times, which :class:`~layoutopt.layout.layout.Layo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -76,7 +79,15 @@ class QuadLayout:
     counts : dict
         ``quads``, ``quad_vertices``, ``genus``, ``irregular``, ``corners``, ``arcs``,
         ``samples``, ``patches`` and ``longest_separatrix`` (edges of the longest traced
-        separatrix or cut loop).
+        separatrix or cut loop); from a motorcycle graph its counts
+        (:class:`MotorcycleGraph`) with ``corners``, ``samples`` and ``quad_vertices``.
+    patch_pieces : list of list of (int, int, int)
+        Per patch its boundary counter-clockwise from corner 0 as ``(node, node, quads)``
+        pieces between consecutive nodes on it: the four sides, or with T-junctions their
+        parts.
+    tjunctions : dict of int to int
+        ``{node: patch}``: the T-junctions and the patch on whose side each lies
+        (``Layout(len(Vc), polygons, tjunctions)``); empty for a base complex.
     """
 
     Vc: np.ndarray
@@ -88,6 +99,8 @@ class QuadLayout:
     quad_patch: np.ndarray
     irregular_valence: dict[int, int]
     counts: dict[str, int]
+    patch_pieces: list[list[tuple[int, int, int]]]
+    tjunctions: dict[int, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -251,6 +264,10 @@ def layout_from_quad_mesh(
     corner_of_vertex = np.full(qm.num_vertices, -1, dtype=np.int64)
     corner_of_vertex[node_vertex[:num_corners]] = np.arange(num_corners)
     patch_corners = corner_of_vertex[qm.he_vertex[side_heads]].reshape(-1, 4)
+    pieces = [
+        [(int(c[i]), int(c[(i + 1) % 4]), int(nm[i % 2])) for i in range(4)]
+        for c, nm in zip(patch_corners, cells.size)
+    ]
     counts = {
         "quads": qm.num_quads,
         "quad_vertices": qm.num_vertices,
@@ -272,6 +289,7 @@ def layout_from_quad_mesh(
         quad_patch=cells.quad_cell,
         irregular_valence=qm.valence_histogram(),
         counts=counts,
+        patch_pieces=pieces,
     )
 
 
@@ -316,7 +334,12 @@ def motorcycle_graph(
     >>> len(mg.patch_size), len(mg.tjunctions)
     (6, 0)
     """
-    qm = QuadMesh(V, Q, name=name)
+    return _motorcycle_graph(QuadMesh(V, Q, name=name))
+
+
+def _motorcycle_graph(qm: QuadMesh) -> MotorcycleGraph:
+    """:func:`motorcycle_graph` of a checked quad mesh."""
+    name = qm.name
     _refuse_valence_two(qm)
     if not len(qm.irregular):
         raise LayoutError(f"{name}: no irregular vertex, so no motorcycles to trace")
@@ -363,6 +386,98 @@ def motorcycle_graph(
         irregular_valence=qm.valence_histogram(),
         counts=counts,
     )
+
+
+def layout_from_motorcycle(
+    V: np.ndarray,
+    Q: np.ndarray | list[list[int]],
+    spacing: float | None = None,
+    name: str = "quad mesh",
+) -> QuadLayout:
+    """The motorcycle graph of a closed pure-quad mesh as a quad layout with T-junctions.
+
+    Nodes are the graph's nodes (irregular vertices, T-junctions and crossings), arcs its trail
+    pieces, patches its rectangles; a patch's side is the chain of pieces between two of its
+    corners, and every T-junction is a side sample of the patch over its bar
+    (:attr:`QuadLayout.tjunctions`; paper, Appendix B).
+
+    Parameters
+    ----------
+    V, Q, name
+        As for :func:`motorcycle_graph`.
+    spacing : float, optional
+        Arc-sample spacing, as for :func:`layout_from_quad_mesh`.
+
+    Returns
+    -------
+    QuadLayout
+        ``Layout(len(ql.Vc), ql.polygons, ql.tjunctions)`` is its layout.
+
+    Raises
+    ------
+    MeshError, LayoutError
+        As for :func:`motorcycle_graph`; and a graph with pinched patches (module docstring).
+
+    Examples
+    --------
+    >>> ql = layout_from_motorcycle(Vq, Q)
+    >>> lay = Layout(len(ql.Vc), ql.polygons, ql.tjunctions)
+    >>> lay.num_tjunctions == ql.counts["tjunctions"]
+    True
+    """
+    qm = QuadMesh(V, Q, name=name)
+    mg = _motorcycle_graph(qm)
+    pinched = mg.counts["pinched_patches"]
+    if pinched:
+        p = next(i for i, sides in enumerate(mg.patch_sides) if _repeats(sides))
+        raise LayoutError(
+            f"{name}: motorcycle graph has {pinched} pinched patch(es) (first: patch {p}, whose "
+            "boundary passes a vertex twice, e.g. around a handle); a layout patch cannot visit "
+            "a node twice"
+        )
+    is_node = np.zeros(qm.num_vertices, bool)
+    is_node[mg.nodes] = True
+    Vc, node_vertex, arc_nodes, num_corners = _cage_nodes(qm, mg.arcs, is_node, spacing)
+    node_of = np.full(qm.num_vertices, -1, dtype=np.int64)
+    node_of[mg.nodes] = np.arange(num_corners)  # the corners come first, in vertex order
+    polygons, pieces = [], []
+    for sides in mg.patch_side_arcs:
+        poly: list[int] = []
+        row = []
+        for side in sides:
+            for a, sign in side:
+                chain = arc_nodes[a] if sign > 0 else arc_nodes[a][::-1]
+                poly.extend(chain[:-1])
+                row.append((int(chain[0]), int(chain[-1]), len(mg.arcs[a]) - 1))
+        polygons.append(poly)
+        pieces.append(row)
+    tjunctions = {int(node_of[v]): int(p) for v, p in zip(mg.tjunctions, mg.tjunction_patch)}
+    counts = {
+        **mg.counts,
+        "quad_vertices": qm.num_vertices,
+        "genus": qm.genus,
+        "corners": num_corners,
+        "samples": len(Vc) - num_corners,
+    }
+    return QuadLayout(
+        Vc=Vc,
+        polygons=polygons,
+        node_vertex=node_vertex,
+        patch_corners=node_of[mg.patch_corners],
+        patch_size=mg.patch_size,
+        patch_quads=mg.patch_quads,
+        quad_patch=mg.quad_patch,
+        irregular_valence=mg.irregular_valence,
+        counts=counts,
+        patch_pieces=pieces,
+        tjunctions=tjunctions,
+    )
+
+
+def _repeats(sides: list[np.ndarray]) -> bool:
+    """Whether a cell boundary given as side vertex chains passes a vertex twice."""
+    loop = np.concatenate([s[:-1] for s in sides])
+    return len(np.unique(loop)) < len(loop)
 
 
 # ---------------------------------------------------------------------- separatrices
