@@ -14,7 +14,7 @@ corner from an even split of the angle around it,
 with ``theta*_c = 2 pi / valence(c)`` (layout nodes lie strictly inside mesh faces, where the
 surface is flat), ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner
 stands for its share of the patch and the term integrates over the surface like the distortion
-energy. The areas are treated as constants of the evaluation (weights, not variables).
+energy (the areas are differentiated too, so the gradient is exact).
 """
 
 from __future__ import annotations
@@ -99,12 +99,11 @@ def corner_energy(
     valence = np.bincount(vertex)[vertex]
     target = torch.as_tensor(2.0 * np.pi / valence)
     Fo = np.asarray(Fo, dtype=np.int64)
-    with torch.no_grad():
-        P = X[torch.as_tensor(Fo)]
-        area = 0.5 * torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]).norm(dim=1)
-        patch_area = torch.zeros(num_patches, dtype=X.dtype).index_add(
-            0, torch.as_tensor(np.asarray(patch_of_face, dtype=np.int64)), area
-        )
+    P = X[torch.as_tensor(Fo)]
+    area = 0.5 * torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]).norm(dim=1)
+    patch_area = torch.zeros(num_patches, dtype=X.dtype).index_add(
+        0, torch.as_tensor(np.asarray(patch_of_face, dtype=np.int64)), area
+    )
     corners_per_patch = torch.as_tensor(np.bincount(patch, minlength=num_patches), dtype=X.dtype)
     weight = (patch_area / corners_per_patch.clamp(min=1))[torch.as_tensor(patch)]
     energy = (weight * ((theta - target) / target) ** 2).sum()
