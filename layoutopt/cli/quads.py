@@ -34,8 +34,8 @@ def register(sub) -> None:
     size.add_argument("--quads", type=number(int, 1), help="target quad count")
     size.add_argument(
         "--sizes-from",
-        help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads): "
-        "reproduce its grid sizes",
+        help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads, "
+        "its motorcycle graph for a layout with T-junctions): reproduce its grid sizes",
     )
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     add_tjunctions(q)
@@ -95,10 +95,13 @@ def _sizes(args: argparse.Namespace, layout, lengths):
         return sizes_for_quad_count(layout, lengths, args.quads)
     from layoutopt.errors import MeshError
     from layoutopt.io import read_obj_polygons
-    from layoutopt.layout.init import layout_from_quad_mesh
+    from layoutopt.layout.init import layout_from_motorcycle, layout_from_quad_mesh
 
     V, polys = read_obj_polygons(args.sizes_from, MeshError, "quad mesh")
-    # The embedding's layout is given; its quad mesh's base complex is only read for its grid
-    # sizes, so a degenerate one (many patches per irregular vertex) is fine here.
-    ql = layout_from_quad_mesh(V, polys, max_patches_per_irregular=None, name=args.sizes_from)
+    if layout.tjunctions:  # a layout with T-junctions comes from the motorcycle graph
+        ql = layout_from_motorcycle(V, polys, name=args.sizes_from)
+    else:
+        # The embedding's layout is given; its quad mesh's base complex is only read for its
+        # grid sizes, so a degenerate one (many patches per irregular vertex) is fine here.
+        ql = layout_from_quad_mesh(V, polys, max_patches_per_irregular=None, name=args.sizes_from)
     return sizes_from_quad_layout(layout, ql, lengths)

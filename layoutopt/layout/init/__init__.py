@@ -14,17 +14,27 @@ from layoutopt.layout.init.from_quads import (
     layout_from_quad_mesh,
     motorcycle_graph,
 )
-from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
+from layoutopt.layout.init.procedural import (
+    cube_cage,
+    cut_corner,
+    perturb_cage,
+    split_into_triangles,
+    split_with_tjunctions,
+    torus_grid_cage,
+)
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 
 __all__ = [
     "MotorcycleGraph",
     "QuadLayout",
     "cube_cage",
+    "cut_corner",
     "layout_from_motorcycle",
     "layout_from_quad_mesh",
     "motorcycle_graph",
     "perturb_cage",
     "quadriflow_cage",
+    "split_into_triangles",
+    "split_with_tjunctions",
     "torus_grid_cage",
 ]

@@ -1,5 +1,7 @@
 """Procedural layouts as polygon cages (the format: :mod:`layoutopt.layout.cage`): cube layouts,
-torus grids, and random perturbations of a cage's corners. Positions are rough: the caller
+torus grids, random perturbations of a cage's corners, and the general layouts of the paper's
+Appendix B made from a cage: a face split into two triangles, a corner cut off (pentagons and a
+triangle), a face split by an arc between two T-junctions. Positions are rough: the caller
 projects them onto the surface."""
 
 from __future__ import annotations
@@ -148,6 +150,113 @@ def perturb_cage(
             t = (s / s[-1])[1:-1, None]
             D[a[1:-1]] = (1.0 - t) * D[a[0]] + t * D[a[-1]]
     return Vc + D
+
+
+def split_into_triangles(
+    Vc: np.ndarray, polys: list[list[int]], face: int = 0
+) -> tuple[np.ndarray, list[list[int]]]:
+    """Quad ``face = [a, b, c, d]`` of a cage becomes the triangles ``[a, b, c]`` and
+    ``[a, c, d]`` (listed in its place).
+
+    Examples
+    --------
+    >>> Vc, polys = split_into_triangles(*cube_cage(fit_to=mesh.V))  # 5 quads, 2 triangles
+    """
+    if len(polys[face]) != 4:
+        raise LayoutError(
+            f"split_into_triangles: face {face} has {len(polys[face])} vertices, not 4"
+        )
+    a, b, c, d = polys[face]
+    return np.asarray(Vc, dtype=np.float64), [
+        *polys[:face],
+        [a, b, c],
+        [a, c, d],
+        *polys[face + 1 :],
+    ]
+
+
+def cut_corner(
+    Vc: np.ndarray, polys: list[list[int]], vertex: int = 0, t: float = 1.0 / 3.0
+) -> tuple[np.ndarray, list[list[int]]]:
+    """Cut a cage vertex off: a new vertex on each of its edges at ``t`` of the way, every face
+    at it gains a side (a cube's become pentagons) and a new face closes the cut (a triangle at
+    a valence-3 vertex). The vertex goes; the ids above it shift down by one.
+
+    Examples
+    --------
+    >>> Vc, polys = cut_corner(*cube_cage(fit_to=mesh.V))  # 3 quads, 3 pentagons, a triangle
+    """
+    X = [np.asarray(x, dtype=np.float64) for x in Vc]
+    new: dict[int, int] = {}
+
+    def on_edge(w: int) -> int:
+        if w not in new:
+            new[w] = len(X)
+            X.append((1.0 - t) * X[vertex] + t * X[w])
+        return new[w]
+
+    out, back = [], {}
+    for poly in polys:
+        if vertex not in poly:
+            out.append(list(poly))
+            continue
+        i = poly.index(vertex)
+        a, b = on_edge(poly[i - 1]), on_edge(poly[(i + 1) % len(poly)])
+        out.append([*poly[:i], a, b, *poly[i + 1 :]])
+        back[b] = a  # the closing face runs the other way along the cut
+    cap = [next(iter(back))]
+    while back[cap[-1]] != cap[0]:
+        cap.append(back[cap[-1]])
+    out.append(cap)
+    keep = [i for i in range(len(X)) if i != vertex]
+    remap = {old: i for i, old in enumerate(keep)}
+    return np.array([X[i] for i in keep]), [[remap[v] for v in p] for p in out]
+
+
+def split_with_tjunctions(
+    Vc: np.ndarray, polys: list[list[int]], face: int = 0
+) -> tuple[np.ndarray, list[list[int]], dict[int, int]]:
+    """Split quad ``face = [a, b, c, d]`` in two by an arc between the midpoints ``m1`` of
+    ``a b`` and ``m2`` of ``c d``: ``[a, m1, m2, d]`` and ``[m1, b, c, m2]`` in its place. The
+    faces across ``a b`` and ``c d`` go straight through the midpoints, T-junctions of theirs.
+
+    Returns
+    -------
+    Vc, polys
+        The cage, ``m1`` and ``m2`` appended to the vertices.
+    tjunctions : dict of int to int
+        ``{m1: face across a b, m2: face across c d}``
+        (:class:`~layoutopt.layout.layout.Layout`'s T-junction list).
+
+    Examples
+    --------
+    >>> Vc, polys, tj = split_with_tjunctions(*cube_cage(fit_to=mesh.V))
+    >>> Layout(len(Vc), polys, tj).is_quad.all()
+    True
+    """
+    if len(polys[face]) != 4:
+        raise LayoutError(
+            f"split_with_tjunctions: face {face} has {len(polys[face])} vertices, not 4"
+        )
+    a, b, c, d = polys[face]
+    Vc = np.asarray(Vc, dtype=np.float64)
+    m1, m2 = len(Vc), len(Vc) + 1
+    Vc = np.vstack([Vc, 0.5 * (Vc[a] + Vc[b]), 0.5 * (Vc[c] + Vc[d])])
+    out: list[list[int]] = []
+    tjunctions: dict[int, int] = {}
+    for i, poly in enumerate(polys):
+        if i == face:
+            out += [[a, m1, m2, d], [m1, b, c, m2]]
+            continue
+        poly = list(poly)
+        for (x, y), m in (((b, a), m1), ((d, c), m2)):
+            n = len(poly)
+            j = next((j for j in range(n) if (poly[j], poly[(j + 1) % n]) == (x, y)), None)
+            if j is not None:
+                poly.insert(j + 1, m)
+                tjunctions[m] = len(out)
+        out.append(poly)
+    return Vc, out, tjunctions
 
 
 def _cell_boundary(ids: np.ndarray, u0: int, v0: int, step: int) -> list[int]:
