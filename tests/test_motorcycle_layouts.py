@@ -20,7 +20,9 @@ from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.quads.baselines import same_sizes
 from layoutopt.quads.extract import extract_quads
+from layoutopt.quads.quality import patch_corner_angles
 from layoutopt.quads.sizes import (
     _solve,
     chord_sizes,
@@ -84,6 +86,11 @@ def test_extraction_reproduces_the_quad_mesh_through_tjunctions(rounded_quads, r
     assert all(qm.valence[corner_of[v]] == 4 for v in lay.tjunctions)
     # The grid of every patch: n x m quads, as the integers say.
     np.testing.assert_array_equal(np.bincount(qe.quad_patch), sizes.patch_size.prod(axis=1))
+    # Patch corner angles list the four corners of each patch, not its T-junctions.
+    A = patch_corner_angles(emb)
+    assert A.shape == (lay.num_patches, 4) and np.isfinite(A).all()
+    with pytest.raises(LayoutError, match="cannot be carried to a layout with T-junctions"):
+        same_sizes(sizes, lay)
 
 
 def test_chord_integers_are_consistent_across_tjunctions(rounded_quads):

@@ -220,13 +220,18 @@ def same_sizes(sizes: ChordSizes, layout: Layout) -> ChordSizes:
     ------
     LayoutError
         The patch or chord counts differ, or the grids disagree along a chord of ``layout``
-        (not the same layout).
+        (not the same layout), or ``layout`` has T-junctions (not supported).
 
     Examples
     --------
     >>> s1 = sizes_for_quad_count(optimized.layout, embedded_arc_lengths(optimized), 3500)
     >>> s0 = same_sizes(s1, initial.layout)
     """
+    if layout.tjunctions:
+        raise LayoutError(
+            "chord sizes cannot be carried to a layout with T-junctions: its patch grids do not "
+            "fix the integer of every arc on a side"
+        )
     chord, C = arc_chords(layout)
     P = layout.num_patches
     if len(sizes.patch_size) != P or sizes.num_chords != C:

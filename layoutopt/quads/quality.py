@@ -291,7 +291,8 @@ def patch_corner_angles(emb: Embedding, overlay=None) -> np.ndarray:
     -------
     (P, K) float64
         Row ``p``: the patch's angle at the corner where each of its sides starts, in
-        ``Layout.patches[p]`` order (``K`` the most sides of a patch; NaN pads shorter patches).
+        ``Layout.patch_corners[p]`` order (``K`` the most sides of a patch; NaN pads shorter
+        patches; a T-junction is no corner of the patch on whose side it lies).
 
     Raises
     ------
@@ -319,11 +320,10 @@ def patch_corner_angles(emb: Embedding, overlay=None) -> np.ndarray:
     N = lay.num_nodes
     key = ov.patch_of_face[f] * N + ov.vref[v]
     total = {int(x): s for x, s in zip(*_sum_by(key, ang[f, k]))}
-    K = max(len(cyc) for cyc in lay.patches)
+    K = max(len(c) for c in lay.patch_corners)
     out = np.full((lay.num_patches, K), np.nan)
-    for p, cyc in enumerate(lay.patches):
-        for i, (arc, sign) in enumerate(cyc):
-            node = int(lay.arcs[arc][0 if sign > 0 else -1])
+    for p, corners in enumerate(lay.patch_corners):
+        for i, node in enumerate(corners.tolist()):
             out[p, i] = total[p * N + node]
     return out
 
