@@ -45,6 +45,10 @@ from layoutopt.layout.layout import Layout
 #: Time limit (seconds) of one integer program.
 MILP_TIME_LIMIT = 60.0
 
+#: Relative bracket of ``h`` at which :func:`sizes_for_quad_count` stops when every count is an
+#: integer program (16 bisection steps instead of about 43).
+MILP_BRACKET = 1e-4
+
 
 @dataclass(frozen=True)
 class ChordSizes:
@@ -218,6 +222,9 @@ def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> 
     The count ``sum_p n_p m_p`` is a non-increasing step function of ``h``; a bisection on
     ``log h`` brackets the step where it crosses ``quads``, and the closer side wins (the larger
     count on a tie). Fewer quads than patches is not possible: every patch has at least one.
+    With T-junctions every count is an integer program (0.01 to 0.3 s on the bunny's
+    motorcycle layouts), so the bisection stops at a bracket of :data:`MILP_BRACKET` (relative)
+    instead of the float resolution; the count is then monotone only nearly.
 
     Parameters
     ----------
@@ -237,25 +244,33 @@ def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> 
     program = _ChordProgram(layout, arc_length)
     mean = program.mean
 
+    solved: dict[float, np.ndarray] = {}
+
+    def integers(h: float) -> np.ndarray:
+        if h not in solved:
+            solved[h] = program.integers(h)
+        return solved[h]
+
     def count(h: float) -> int:
-        return program.quads(program.integers(h))
+        return program.quads(integers(h))
 
     # Above 3 x the longest mean length every chord has one quad (the fewest possible); below
     # the shortest / (2 sqrt(quads) + 1) every single patch has more than ``quads``.
     hi = 3.0 * float(mean.max())
     lo = float(mean.min()) / (2.0 * np.sqrt(quads) + 1.0)
     if count(hi) >= quads:
-        return chord_sizes(layout, program.integers(hi), arc_length, hi, "quad count")
+        return chord_sizes(layout, integers(hi), arc_length, hi, "quad count")
+    bracket = MILP_BRACKET if len(program.A) else 1e-12
     for _ in range(200):
         mid = np.sqrt(lo * hi)
         if count(mid) >= quads:
             lo = mid
         else:
             hi = mid
-        if hi / lo < 1 + 1e-12:
+        if hi / lo < 1 + bracket:
             break
     h = lo if abs(count(lo) - quads) <= abs(count(hi) - quads) else hi
-    return chord_sizes(layout, program.integers(h), arc_length, float(h), "quad count")
+    return chord_sizes(layout, integers(h), arc_length, float(h), "quad count")
 
 
 def sizes_from_quad_layout(
