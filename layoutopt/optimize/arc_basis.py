@@ -16,6 +16,8 @@ where ``T_sc`` (2 x 2) carries a tangent vector from corner ``c``'s face frame i
 change of variables, this one keeps directions tangent and lengths unchanged). In matrix form
 ``d = B e`` with ``B`` unit lower-triangular (samples depend on corners, corners on nothing), so
 the gradient in the new variables is exactly ``B^T g``: a corner feels the pull of its arcs.
+"Corner" means a layout node of valence >= 3 (``Layout.is_corner``), an arc end; a T-junction
+(paper, Appendix B) is one, so it carries the two arcs of its bar like those of its stem.
 """
 
 from __future__ import annotations
