@@ -537,9 +537,7 @@ def sleeve_from_polyline(
 ) -> np.ndarray:
     """Sleeve following a 3D polyline near the surface (used to load a layout cage).
 
-    The polyline is sampled every ``spacing`` (default a quarter of the mean edge length), each
-    sample goes to its closest face, and consecutive faces that are not adjacent are joined by
-    dual shortest walks (face centroids, A*); back-and-forth detours are cancelled.
+    One polyline of :func:`sleeves_from_polylines`.
 
     Parameters
     ----------
@@ -556,47 +554,119 @@ def sleeve_from_polyline(
     (n,) int64
         Face walk from the face of the first point (or ``first_face``) to that of the last.
     """
-    X = np.asarray(points3d, dtype=np.float64)
-    if X.ndim != 2 or X.shape[1] != 3 or len(X) == 0 or not np.isfinite(X).all():
-        raise EmbeddingError(f"polyline must be a finite (p, 3) array, got shape {X.shape}")
+    faces, off = sleeves_from_polylines(
+        mesh,
+        [points3d],
+        spacing,
+        None if first_face is None else [first_face],
+        None if last_face is None else [last_face],
+    )
+    return faces[off[0] : off[1]]
+
+
+def sleeves_from_polylines(
+    mesh: TriMesh,
+    lines: Sequence[np.ndarray],
+    spacing: float | None = None,
+    first_faces: Sequence[int] | np.ndarray | None = None,
+    last_faces: Sequence[int] | np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sleeves following 3D polylines near the surface, as CSR (one closest-point query for all).
+
+    Each polyline is sampled every ``spacing`` (default a quarter of the mean edge length), each
+    sample goes to its closest face, and consecutive faces that are not adjacent are joined by
+    dual shortest walks (face centroids, A*); back-and-forth detours are cancelled. The walk
+    follows the polyline, so it keeps the polyline's homotopy class as long as the polyline
+    stays close to the surface (a cage edge, or a path of another triangulation of the same
+    surface, paper Section 7.3).
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    lines : sequence of (p_i, 3) arrays
+        The polylines; their first and last points should lie on the surface (the nodes).
+    spacing : float, optional
+    first_faces, last_faces : (L,) int arrays, optional
+        Faces each walk must start / end in (the nodes' faces), joined to the located ones if
+        they differ (a node pushed inside its face by a hair may locate in the neighbour).
+
+    Returns
+    -------
+    faces : (n,) int64
+    offsets : (L+1,) int64
+        Walk ``i`` is ``faces[offsets[i]:offsets[i+1]]``.
+
+    Examples
+    --------
+    >>> faces, off = sleeves_from_polylines(mesh, [emb.paths.path(s).points3d() for s in range(3)])
+    """
     h = 0.25 * mesh.mean_edge_length if spacing is None else float(spacing)
-    if len(X) > 1:
-        seg = np.linalg.norm(np.diff(X, axis=0), axis=1)
-        n = np.maximum(1, np.ceil(seg / h).astype(np.int64))
-        w = np.concatenate([np.arange(c) / c for c in n])
-        i0 = np.repeat(np.arange(len(seg)), n)
-        X = np.concatenate([(1 - w)[:, None] * X[i0] + w[:, None] * X[i0 + 1], X[-1:]])
-    pts, _ = locate(mesh, X)
-    f, P = pts.face, pts.positions(mesh)
+    L = len(lines)
+    samples, owner = [], []
+    for i, line in enumerate(lines):
+        X = np.asarray(line, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != 3 or len(X) == 0 or not np.isfinite(X).all():
+            raise EmbeddingError(f"polyline {i} must be a finite (p, 3) array, got shape {X.shape}")
+        if len(X) > 1:
+            seg = np.linalg.norm(np.diff(X, axis=0), axis=1)
+            n = np.maximum(1, np.ceil(seg / h).astype(np.int64))
+            w = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+            w = w / np.repeat(n, n)
+            i0 = np.repeat(np.arange(len(seg)), n)
+            X = np.concatenate([(1 - w)[:, None] * X[i0] + w[:, None] * X[i0 + 1], X[-1:]])
+        samples.append(X)
+        owner.append(np.full(len(X), i, np.int64))
+    if L == 0:
+        return np.zeros(0, np.int64), np.zeros(1, np.int64)
+    pts, _ = locate(mesh, np.concatenate(samples))
+    f, P, line_of = pts.face, pts.positions(mesh), np.concatenate(owner)
     C = mesh.V[mesh.F].mean(axis=1)
-    for face in (first_face, last_face):
-        if face is not None and not 0 <= int(face) < mesh.num_faces:
-            raise EmbeddingError(f"face {face} is outside the mesh")
-    if first_face is not None:
-        f = np.concatenate([[int(first_face)], f])
-        P = np.concatenate([C[[int(first_face)]], P])
-    if last_face is not None:
-        f = np.concatenate([f, [int(last_face)]])
-        P = np.concatenate([P, C[[int(last_face)]]])
+    ends = []
+    for faces, at_start in ((first_faces, True), (last_faces, False)):
+        if faces is None:
+            continue
+        faces = np.asarray(faces, dtype=np.int64).ravel()
+        if len(faces) != L:
+            raise EmbeddingError(f"{len(faces)} end faces for {L} polylines")
+        if len(faces) and (faces.min() < 0 or faces.max() >= mesh.num_faces):
+            bad = faces[(faces < 0) | (faces >= mesh.num_faces)][0]
+            raise EmbeddingError(f"face {bad} is outside the mesh")
+        # Sort key: before every sample of the line (-1) or after them all (+inf).
+        ends.append((faces, np.arange(L), -1.0 if at_start else np.inf))
+    rank = np.arange(len(f), dtype=np.float64)
+    if ends:
+        f = np.concatenate([f] + [e[0] for e in ends])
+        P = np.concatenate([P] + [C[e[0]] for e in ends])
+        line_of = np.concatenate([line_of] + [e[1] for e in ends])
+        rank = np.concatenate([rank] + [np.full(L, e[2]) for e in ends])
+        order = np.lexsort((rank, line_of))
+        f, P, line_of = f[order], P[order], line_of[order]
+    same_line = line_of[1:] == line_of[:-1]
     keep = np.ones(len(f), bool)
-    keep[1:] = f[1:] != f[:-1]
-    f, P = f[keep], P[keep]
-    if len(f) > 1:
-        adjacent = (mesh.FF[f[:-1]] == f[1:, None]).any(axis=1)
-        gap = np.flatnonzero(~adjacent)
-        wf, wo = K.dual_paths(f[gap], f[gap + 1], P[gap], P[gap + 1], mesh.FF, C)
-        pieces = [f[:1]]
-        g = 0
-        for i in range(len(f) - 1):
-            if adjacent[i]:
-                pieces.append(f[i + 1 : i + 2])
-            else:
-                pieces.append(wf[wo[g] + 1 : wo[g + 1]])
-                g += 1
-        f = np.concatenate(pieces)
-    out = np.empty(len(f), np.int64)
-    n = K.reduce_walk(f, 0, len(f), out)
-    return out[:n]
+    keep[1:] = ~same_line | (f[1:] != f[:-1])
+    f, P, line_of = f[keep], P[keep], line_of[keep]
+    same_line = line_of[1:] == line_of[:-1]
+    adjacent = (mesh.FF[f[:-1]] == f[1:, None]).any(axis=1)
+    gap = np.flatnonzero(same_line & ~adjacent)
+    wf, wo = K.dual_paths(f[gap], f[gap + 1], P[gap], P[gap + 1], mesh.FF, C)
+    # Splice each gap's walk (without its two ends) after the gap's first face.
+    fill = np.maximum(np.diff(wo) - 2, 0)
+    pieces = np.split(f, gap + 1)
+    inner = [wf[wo[g] + 1 : wo[g + 1] - 1] for g in range(len(gap))]
+    walk = np.concatenate(
+        [x for pair in zip(pieces, inner + [None]) for x in pair if x is not None]
+    )
+    walk_line = np.repeat(
+        line_of, 1 + np.bincount(gap, weights=fill, minlength=len(f)).astype(np.int64)
+    )
+    counts = np.bincount(walk_line, minlength=L)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    out = np.empty(len(walk), np.int64)
+    off = np.zeros(L + 1, np.int64)
+    for i in range(L):
+        n = K.reduce_walk(walk, starts[i], counts[i], out[off[i] :])
+        off[i + 1] = off[i] + n
+    return out[: off[-1]].copy(), off
 
 
 def update_sleeve(
