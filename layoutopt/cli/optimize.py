@@ -3,9 +3,28 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from layoutopt.cli.options import add_mesh_layout, config_from, number
+
+
+def face_counts(text: str) -> tuple[int, ...]:
+    """An argparse type: comma-separated face counts, each >= 4, strictly increasing."""
+    try:
+        counts = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"not a comma-separated list of integers: {text!r}"
+        ) from None
+    if min(counts) < 4 or any(b <= a for a, b in zip(counts, counts[1:])):
+        raise argparse.ArgumentTypeError(f"face counts must be >= 4 and increasing, got {text}")
+    return counts
+
+
+def face_count(text: str) -> tuple[int]:
+    """An argparse type: one face count >= 4, as the one coarse level."""
+    return (number(int, 4)(text),)
 
 
 def register(sub) -> None:
@@ -28,6 +47,25 @@ def register(sub) -> None:
         default=0.0,
         help="random initial node displacement, at most this far (unit-area units, <= 1)",
     )
+    levels = o.add_mutually_exclusive_group()
+    levels.add_argument(
+        "--coarse-faces",
+        type=face_count,
+        dest="levels",
+        metavar="N",
+        help="optimize on a remesh with about N faces first, then refine on the mesh",
+    )
+    levels.add_argument(
+        "--levels",
+        type=face_counts,
+        metavar="N1,N2,...",
+        help="coarse-to-fine face counts of the remeshes optimized before the mesh",
+    )
+    o.add_argument(
+        "--refine-iterations",
+        type=number(int, 1),
+        help="iterations on the mesh after coarser levels (default 60)",
+    )
     o.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")
@@ -37,11 +75,12 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from layoutopt.optimize.run import optimize_run
 
+    given = {k: getattr(args, k) for k in ("levels", "refine_iterations") if getattr(args, k)}
     optimize_run(
         mesh_path=args.mesh,
         layout_path=args.layout,
         out=Path(args.out),
-        config=config_from(args),
+        config=dataclasses.replace(config_from(args), **given),
         seed=args.seed,
         perturb=args.perturb,
         resume=args.resume,

@@ -37,6 +37,11 @@ class OptimizerConfig:
     ``eps = 1e-8``, a step growing from ``step_start`` to ``step_max = 1.5e-3``, resampling first at
     iteration 5 with an interval growing by 15, a sample spacing of about 0.03 on the unit-area
     surface, ``w_align = 0.1``; collapse and backtracking thresholds are this implementation's.
+
+    Multi-resolution (Section 7.3, :func:`layoutopt.optimize.multires.coarse_to_fine`):
+    ``levels`` are the face counts of coarser remeshes, coarse to fine, each optimized for
+    ``iterations`` before the embedding moves to the next and finally to the input mesh, which
+    gets ``refine_iterations``; empty ``levels`` is a single-resolution run.
     """
 
     iterations: int = 200
@@ -57,6 +62,8 @@ class OptimizerConfig:
     patience: int = 30
     checkpoint_every: int = 10
     weights: ObjectiveWeights = field(default_factory=ObjectiveWeights)
+    levels: tuple[int, ...] = ()
+    refine_iterations: int = 60
 
 
 @dataclass
@@ -103,6 +110,9 @@ class Optimizer:
     config : OptimizerConfig
     objective : Objective, optional
         Built from ``config.weights`` when omitted.
+    level : int
+        Resolution level, recorded in every history record (0, the coarsest, unless
+        :func:`~layoutopt.optimize.multires.coarse_to_fine` says otherwise).
     """
 
     def __init__(
@@ -110,8 +120,10 @@ class Optimizer:
         embedding: Embedding,
         config: OptimizerConfig | None = None,
         objective: Objective | None = None,
+        level: int = 0,
     ):
         self.config = config or OptimizerConfig()
+        self.level = level
         self.objective = objective or Objective(embedding.mesh, self.config.weights)
         self.embedding = embedding
         self.current = self.objective.evaluate(embedding)
@@ -129,8 +141,9 @@ class Optimizer:
         Returns the iteration's history record (also appended to :attr:`history`): ``energy``,
         ``terms``, ``step``, ``accepted``, ``retries``, ``rejections`` (the reason each rejected
         candidate was invalid), ``held_nodes``, ``resampled``, ``nodes``, ``flipped_faces``,
-        ``stall`` (iterations without improvement) and ``seconds`` (``embed`` / ``eval`` /
-        ``backprop``, the paper's Table 1 split, and ``total``, the whole iteration).
+        ``level`` (:attr:`level`), ``stall`` (iterations without improvement) and ``seconds``
+        (``embed`` / ``eval`` / ``backprop``, the paper's Table 1 split, and ``total``, the whole
+        iteration).
         """
         cfg, sch = self.config, self.schedule
         t_start = time.perf_counter()
@@ -196,6 +209,7 @@ class Optimizer:
             "resampled": resampled,
             "nodes": self.embedding.layout.num_nodes,
             "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
+            "level": self.level,
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
         }
         self._update_convergence()
@@ -334,4 +348,5 @@ class Optimizer:
             raise EmbeddingError(f"{state_path}: optimizer state does not match the embedding")
         opt.schedule = Schedule(**state["schedule"])
         opt.history = state["history"]
+        opt.level = int(opt.history[-1].get("level", 0)) if opt.history else 0
         return opt

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
 from layoutopt.io import atomic_write_json
 from layoutopt.layout.cage import save_cage
+from layoutopt.optimize.multires import coarse_to_fine, fine_config
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import Overlay
 from layoutopt.render import render_embedding
@@ -42,6 +44,10 @@ def render(emb: Embedding, out: Path, overlay: Overlay | None = None, **kwargs) 
     return render_embedding(emb, out, overlay if valid else None, **kwargs)
 
 
+def _announce_level(k: int, mesh) -> None:
+    print(f"level {k}: {mesh.num_faces} faces", file=sys.stderr)
+
+
 def optimize_run(
     mesh_path: str | Path,
     layout_path: str | Path,
@@ -61,7 +67,9 @@ def optimize_run(
     count, the configuration and the version, then one record per iteration),
     ``direction_field.json`` (singularities of the alignment field, when ``w_align > 0``) and,
     with ``pictures``, ``before.png`` and ``after.png``. Checkpoints (``checkpoint_*.json``) are
-    written during the run; ``resume`` continues from them.
+    written during the run; ``resume`` continues from them. With ``config.levels`` the run goes
+    coarse to fine (:func:`~layoutopt.optimize.multires.coarse_to_fine`); checkpoints are
+    written on the input mesh's level only.
 
     Parameters
     ----------
@@ -91,7 +99,7 @@ def optimize_run(
     mesh = load_mesh(mesh_path)
     cfg = config or OptimizerConfig()
     if resume and (out / "checkpoint_state.json").is_file():
-        opt = Optimizer.resume(out, mesh, cfg)
+        opt = Optimizer.resume(out, mesh, fine_config(cfg))
     else:
         _, emb = load_layout(layout_path, mesh)
         if perturb > 0:
@@ -100,11 +108,15 @@ def optimize_run(
         write_results(opt.embedding, out, "initial")
         if pictures:
             render(opt.embedding, out / "before.png", opt.current.overlay)
+        if cfg.levels:
+            opt = coarse_to_fine(opt.embedding, cfg, on_level=_announce_level if progress else None)
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.iterations, initial=opt.schedule.iteration, unit="it", leave=False)
+        bar = tqdm(
+            total=opt.config.iterations, initial=opt.schedule.iteration, unit="it", leave=False
+        )
 
     def tick(rec: dict) -> None:
         bar.update(1)

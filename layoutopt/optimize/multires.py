@@ -1,0 +1,140 @@
+"""Coarse-to-fine optimization (paper Section 7.3).
+
+The embedding's representation does not depend on the mesh resolution, so most of the
+optimization can run on a coarse remesh of the surface, where an iteration is cheaper, and the
+result moves to the fine mesh for a short refinement:
+
+1. the input (fine) mesh is remeshed isotropically to each face count of
+   ``OptimizerConfig.levels`` (coarse to fine), keeping the fine mesh's frame;
+2. the initial embedding moves to the coarsest level
+   (:func:`~layoutopt.embedding.transfer.transfer`: nodes to closest points, sleeves along the
+   old paths, so every arc keeps its homotopy class) and is optimized there for
+   ``config.iterations``;
+3. the result moves level by level up to the input mesh, which gets
+   ``config.refine_iterations``.
+
+Every history record carries its ``level`` (0 the coarsest; the input mesh is
+``len(config.levels)``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.embedding.transfer import transfer
+from layoutopt.errors import EmbeddingError, MeshError
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.remesh import isotropic_remesh
+
+
+def remesh_level(mesh: TriMesh, faces: int) -> TriMesh:
+    """``mesh`` isotropically remeshed to about ``faces`` faces, in ``mesh``'s frame.
+
+    The remesh is not normalized again: it keeps ``mesh``'s coordinates and transform, so that
+    both are one surface in one frame (its area differs from ``mesh``'s by the remeshing error,
+    well under 1% at a few thousand faces).
+
+    Examples
+    --------
+    >>> coarse = remesh_level(mesh, 3000)
+    >>> coarse.transform == mesh.transform
+    True
+    """
+    V, F = isotropic_remesh(mesh.V, mesh.F, target_faces=int(faces), name=mesh.name)
+    return TriMesh(V, F, name=f"{mesh.name} at {len(F)} faces", transform=mesh.transform)
+
+
+def transfer_valid(embedding: Embedding, mesh: TriMesh) -> Embedding:
+    """:func:`~layoutopt.embedding.transfer.transfer`, checked by the overlay.
+
+    Raises
+    ------
+    EmbeddingError
+        The transferred embedding is invalid; the one-line message is the overlay's reason
+        (which arcs cross or touch, or where the cyclic order changed).
+    MeshError
+        The meshes are not one surface in one frame.
+    """
+    moved = transfer(embedding, mesh)
+    overlay = build_overlay(moved)
+    if not overlay.is_valid:
+        raise EmbeddingError(
+            f"transfer to {mesh.name} ({mesh.num_faces} faces) is invalid: {overlay.reason}"
+        )
+    return moved
+
+
+def fine_config(config: OptimizerConfig) -> OptimizerConfig:
+    """The configuration of the input-mesh level: ``refine_iterations`` iterations when there
+    are coarser levels, ``config`` itself otherwise."""
+    if not config.levels:
+        return config
+    return dataclasses.replace(config, iterations=config.refine_iterations)
+
+
+def coarse_to_fine(
+    embedding: Embedding,
+    config: OptimizerConfig,
+    callback: Callable[[dict], bool | None] | None = None,
+    on_level: Callable[[int, TriMesh], None] | None = None,
+) -> Optimizer:
+    """Optimize on the coarse levels of ``config.levels``; return the input mesh's optimizer.
+
+    Parameters
+    ----------
+    embedding : Embedding
+        A valid initial embedding on the input (finest) mesh.
+    config : OptimizerConfig
+        ``levels`` (face counts, strictly increasing and below the input mesh's) and
+        ``iterations`` for each of them; ``refine_iterations`` for the input mesh.
+    callback : callable, optional
+        Called with every coarse iteration's record (see :meth:`Optimizer.run`).
+    on_level : callable, optional
+        Called with the level index and its mesh before each coarse level runs (progress).
+
+    Returns
+    -------
+    Optimizer
+        On the input mesh, at level ``len(config.levels)``, started from the transferred
+        result and configured by :func:`fine_config`, with the coarse levels' records already in
+        its history; ``run()`` refines.
+
+    Raises
+    ------
+    MeshError
+        Levels that are not increasing and below the input mesh's face count, or a remesh that
+        changed the topology.
+    EmbeddingError
+        A transfer gives an invalid embedding (the message names the arcs).
+
+    Examples
+    --------
+    >>> cfg = OptimizerConfig(levels=(3000,), refine_iterations=50)
+    >>> opt = coarse_to_fine(emb, cfg)
+    >>> opt.run()  # refine on emb.mesh
+    >>> sorted({rec["level"] for rec in opt.history})
+    [0, 1]
+    """
+    fine = embedding.mesh
+    levels = [int(n) for n in config.levels]
+    if levels and (any(b <= a for a, b in zip(levels, levels[1:])) or levels[-1] >= fine.num_faces):
+        raise MeshError(
+            f"levels {levels} must increase and stay below the input mesh's {fine.num_faces} faces"
+        )
+    history: list[dict] = []
+    current = embedding
+    for k, faces in enumerate(levels):
+        mesh = remesh_level(fine, faces)
+        if on_level is not None:
+            on_level(k, mesh)
+        opt = Optimizer(transfer_valid(current, mesh), config, level=k)
+        opt.history = history
+        opt.run(callback=callback)
+        current = opt.embedding
+    out = Optimizer(transfer_valid(current, fine), fine_config(config), level=len(levels))
+    out.history = history
+    return out
