@@ -150,7 +150,7 @@ def test_optimize_with_alignment_reports_field_singularities(files, tmp_path):
     assert set(hist["records"][-1]["terms"]) == {"dist", "align"}
 
 
-def test_invalid_initial_embedding_is_reported_not_optimized(files, tmp_path, capsys):
+def test_invalid_initial_embedding_is_repaired_and_optimized(files, tmp_path, capsys):
     # a cage whose corners are scrambled crosses its own arcs on the surface
     from layoutopt.layout.cage import load_cage
 
@@ -163,8 +163,9 @@ def test_invalid_initial_embedding_is_reported_not_optimized(files, tmp_path, ca
         [*args, "--out", str(tmp_path / "run"), "--iterations", "2", "--quiet", "--no-pictures"]
     )
     err = capsys.readouterr().err
-    assert code == 2 and "initial embedding is invalid" in err and err.count("\n") == 1
-    assert not (tmp_path / "run" / "optimized.json").exists()
+    assert code == 0 and err.count("\n") == 1
+    assert "initial embedding is invalid (arcs cross" in err and "repaired" in err
+    assert (tmp_path / "run" / "optimized.json").exists()
 
 
 def test_pipeline_scripts(tmp_path):

@@ -1,4 +1,5 @@
-"""``layoutopt check``: surface and layout counts, and whether the initial embedding is usable."""
+"""``layoutopt check``: surface and layout counts, whether the initial embedding is usable, and
+whether it needed a repair (paper Section 7.1, Appendix C) and got one."""
 
 from __future__ import annotations
 
@@ -20,9 +21,12 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from layoutopt.energy.objective import Objective
+    from layoutopt.optimize.start import initial_embedding
 
     mesh, layout, emb = load_inputs(args)
-    ev = Objective(mesh, config_from(args).weights).evaluate(emb, grad=False)
+    config = config_from(args)
+    objective = Objective(mesh, config.weights)
+    ev = objective.evaluate(emb, grad=False)
     paths = emb.paths
     verdict = {
         "valid": ev.valid,
@@ -34,7 +38,20 @@ def run(args: argparse.Namespace) -> int:
         "vertex_passages": int((paths.vertex >= 0).sum()),
         "flipped_faces": int(ev.stats.get("flipped_faces", 0)),
     }
-    report = {"surface": mesh.summary(), "layout": layout.summary(), "embedding": verdict}
+    # Section 7.1 / Appendix C: what optimize would start from when the projection is invalid
+    start = initial_embedding(emb, config.sample_spacing)
+    repair = {"needed": not start.projected_valid, "succeeded": None, "error": None}
+    if start.repaired:
+        rep = objective.evaluate(start.embedding, grad=False)
+        repair.update(succeeded=True, nodes=start.embedding.layout.num_nodes, energy=rep.energy)
+    elif repair["needed"]:
+        repair.update(succeeded=False, error=start.repair_error)
+    report = {
+        "surface": mesh.summary(),
+        "layout": layout.summary(),
+        "embedding": verdict,
+        "repair": repair,
+    }
     if args.json:
         print(json.dumps(report, indent=1))
     else:
@@ -49,4 +66,13 @@ def run(args: argparse.Namespace) -> int:
         )
         state = "usable" if verdict["valid"] else f"invalid: {verdict['reason']}"
         print(f"initial embedding: {state}")
+        if start.repaired:
+            print(
+                f"repair: succeeded, arcs re-routed between the same corners ({repair['nodes']} "
+                f"nodes, energy {repair['energy']:.6g}); optimize starts from it"
+            )
+        elif repair["needed"]:
+            print(f"repair: failed: {repair['error']}")
+        else:
+            print("repair: not needed")
     return 0

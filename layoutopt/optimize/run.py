@@ -14,6 +14,7 @@ from layoutopt.io import atomic_write_json
 from layoutopt.layout.cage import save_cage
 from layoutopt.optimize.multires import coarse_to_fine, fine_config
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.start import initial_embedding
 from layoutopt.overlay.overlay import Overlay
 from layoutopt.render import render_embedding
 from layoutopt.surface.mesh import load_mesh
@@ -69,7 +70,8 @@ def optimize_run(
     with ``pictures``, ``before.png`` and ``after.png``. Checkpoints (``checkpoint_*.json``) are
     written during the run; ``resume`` continues from them. With ``config.levels`` the run goes
     coarse to fine (:func:`~layoutopt.optimize.multires.coarse_to_fine`); checkpoints are
-    written on the input mesh's level only.
+    written on the input mesh's level only. An invalid initial embedding is repaired
+    (:func:`~layoutopt.optimize.start.initial_embedding`, one line on stderr says so).
 
     Parameters
     ----------
@@ -102,6 +104,10 @@ def optimize_run(
         opt = Optimizer.resume(out, mesh, fine_config(cfg))
     else:
         _, emb = load_layout(layout_path, mesh)
+        start = initial_embedding(emb, cfg.sample_spacing)
+        if start.repaired:
+            print(f"layoutopt: {start.note()}", file=sys.stderr)
+        emb = start.valid_embedding()
         if perturb > 0:
             emb = perturbed(emb, perturb, seed)
         opt = Optimizer(emb, cfg)
