@@ -6,8 +6,8 @@ or a broken cyclic order (noisy surfaces, coarse cages, corners moved past each 
 points to any embedding procedure that guarantees validity, e.g. Born et al. 2021 ("Layout
 Embedding via Combinatorial Optimization"); this module follows their construction:
 
-* **Routing mesh.** A refinable copy of the surface's triangulation with every edge split at its
-  midpoint and every corner inserted as a vertex. Arcs are routed as vertex paths of it: two
+* **Routing mesh.** A refinable copy of the surface's triangulation, subdivided 1-to-4 at the
+  edge midpoints, with every corner inserted as a vertex. Arcs are routed as vertex paths of it: two
   such paths can only meet at a vertex, so paths with disjoint inner vertices never cross. The
   mesh's own vertices are obstacles that no path passes through, so consecutive path edges lie
   in one face or in two faces across an edge (no path needs a fan of faces around a vertex).
@@ -284,33 +284,50 @@ class _Router:
     """The routing mesh (a refinement of ``mesh`` whose triangles each lie in one face of it),
     the embedded paths and the sectors at the corners.
 
-    Vertices ``0 .. n-1`` are the mesh's; later ones are corners and split points. ``tris`` are
-    counter-clockwise like the mesh's faces; ``tri_face`` is the mesh face containing each.
+    Vertices ``0 .. n-1`` are the mesh's, ``n + e`` the midpoint of edge ``e``; later ones are
+    corners and split points. ``tris`` are counter-clockwise like the mesh's faces;
+    ``tri_face`` is the mesh face containing each.
     """
 
     def __init__(self, mesh: TriMesh, corner_points: SurfacePoints, corner_ids: np.ndarray):
         self.mesh = mesh
         self.VF = _vertex_faces(mesh)
-        self.X: list[tuple[float, float, float]] = [tuple(x) for x in mesh.V.tolist()]
-        self.tris: list[list[int]] = mesh.F.tolist()
-        self.tri_face: list[int] = list(range(mesh.num_faces))
-        self.face_tris: list[list[int]] = [[f] for f in range(mesh.num_faces)]
-        self.vtris: list[set[int]] = [set() for _ in range(mesh.num_vertices)]
+        # The 1-to-4 midpoint subdivision of the mesh: vertex n + e is the midpoint of edge e.
+        n, F, FE = mesh.num_vertices, mesh.F, mesh.FE + mesh.num_vertices
+        mid = 0.5 * (mesh.V[mesh.E[:, 0]] + mesh.V[mesh.E[:, 1]])
+        self.X: list[tuple[float, float, float]] = [
+            tuple(x) for x in np.concatenate([mesh.V, mid]).tolist()
+        ]
+        # corner triangles at F[:, 0], F[:, 1], F[:, 2], then the middle one (counter-clockwise)
+        T = np.stack(
+            [
+                np.stack([F[:, 0], FE[:, 0], FE[:, 2]], 1),
+                np.stack([FE[:, 0], F[:, 1], FE[:, 1]], 1),
+                np.stack([FE[:, 2], FE[:, 1], F[:, 2]], 1),
+                FE,
+            ],
+            axis=1,
+        ).reshape(-1, 3)
+        self.tris: list[list[int]] = T.tolist()
+        self.tri_face: list[int] = np.repeat(np.arange(mesh.num_faces), 4).tolist()
+        self.face_tris: list[list[int]] = [[4 * f + i for i in range(4)] for f in range(len(F))]
+        nv = len(self.X)
+        self.vtris: list[set[int]] = [set() for _ in range(nv)]
         self.edge_tris: dict[tuple[int, int], list[int]] = {}
         for t, (a, b, c) in enumerate(self.tris):
             for v in (a, b, c):
                 self.vtris[v].add(t)
             for e in ((a, b), (b, c), (c, a)):
                 self.edge_tris.setdefault(_key(*e), []).append(t)
-        self.nbrs: list[set[int]] = [set() for _ in range(mesh.num_vertices)]
+        self.nbrs: list[set[int]] = [set() for _ in range(nv)]
         for a, b in self.edge_tris:
             self.nbrs[a].add(b)
             self.nbrs[b].add(a)
         # Mesh vertices are obstacles: paths run through points on edges and inside faces only,
         # so consecutive path edges lie in the same face or in two faces across an edge.
-        self.blocked: list[bool] = [True] * mesh.num_vertices
+        self.blocked: list[bool] = [True] * n + [False] * len(mid)
         #: corners and path vertices (blocked, unlike mesh vertices, by the layout)
-        self.taken: list[bool] = [False] * mesh.num_vertices
+        self.taken: list[bool] = [False] * nv
         self.path_edges: set[tuple[int, int]] = set()
         #: per corner vertex: {segment id: the path vertex next to the corner}
         self.leaving: dict[int, dict[int, int]] = {}
@@ -320,8 +337,6 @@ class _Router:
         self.paths: dict[int, list[int]] = {}
         self.corner_points = corner_points
         self.corner_ids = corner_ids
-        for a, b in mesh.E.tolist():
-            self._split(a, b)
         P = corner_points.positions(mesh)
         for node, f, x in zip(corner_ids.tolist(), corner_points.face.tolist(), P):
             v = self._insert(f, x)

@@ -3,10 +3,9 @@ Section 7.1 "Noise" and Appendix C).
 
 :func:`initial_embedding` checks the projected embedding with the overlay; when it is invalid it
 routes the arcs anew (:func:`layoutopt.embedding.repair.route_arcs`, valid by construction with a
-node at every path vertex) and then thins the nodes out towards the optimizer's sample spacing,
-keeping only thinnings the overlay accepts (:func:`thinned`): a node every few hundredths of
-the surface's size instead of every half edge makes each optimizer iteration cheaper, and the
-geodesics between the remaining nodes pull the routed paths straight.
+node at every path vertex) and then thins the nodes out, keeping only thinnings the overlay
+accepts (:func:`thinned`). The geodesics between the remaining nodes pull the routed paths
+straight, and the optimizer's first resampling puts samples back at its own spacing.
 """
 
 from __future__ import annotations
@@ -19,6 +18,12 @@ from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.repair import RoutedArcs, route_arcs
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
+
+#: Node spacing of the thinned repair, in optimizer sample spacings. Routed paths zigzag through
+#: the routing mesh; the longer the geodesics that replace them, the straighter the start. On
+#: the bunny (6k faces, 150 QuadriFlow patches, a forced repair) 150 iterations end at energy
+#: 1125 from a repair thinned to 1 spacing, 374 from 2 and 162 from 4 (the projection: 35).
+THIN_SPACINGS = 4.0
 
 
 @dataclass
@@ -72,14 +77,15 @@ class InitialEmbedding:
 
 
 def initial_embedding(embedding: Embedding, spacing: float) -> InitialEmbedding:
-    """The projection if the overlay accepts it, else its repair thinned towards ``spacing``.
+    """The projection if the overlay accepts it, else its repair thinned towards
+    :data:`THIN_SPACINGS` times ``spacing``.
 
     Parameters
     ----------
     embedding : Embedding
         The projected (cage) or loaded embedding.
     spacing : float
-        Target node spacing of the repaired arcs (the optimizer's ``sample_spacing``).
+        The optimizer's ``sample_spacing``.
 
     Examples
     --------
@@ -91,7 +97,7 @@ def initial_embedding(embedding: Embedding, spacing: float) -> InitialEmbedding:
     if overlay.is_valid:
         return InitialEmbedding(embedding, True)
     try:
-        repaired = thinned(route_arcs(embedding), spacing)
+        repaired = thinned(route_arcs(embedding), THIN_SPACINGS * spacing)
     except EmbeddingError as exc:
         return InitialEmbedding(embedding, False, overlay.reason, repair_error=str(exc))
     return InitialEmbedding(repaired, False, overlay.reason, repaired=True)
