@@ -97,4 +97,4 @@ def test_cli_coarse_faces_and_levels(tmp_path, capsys):
     assert main([*base, "--out", str(tmp_path / "d"), "--coarse-faces", "50000", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "must increase and stay below the input mesh's 5120 faces" in err
-    assert err.count("\n") == 1
+    assert err.count("\n") == 1 and not (tmp_path / "d" / "initial.json").exists()

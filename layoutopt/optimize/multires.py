@@ -9,7 +9,8 @@ result moves to the fine mesh for a short refinement:
 2. the initial embedding moves to the coarsest level
    (:func:`~layoutopt.embedding.transfer.transfer`: nodes to closest points, sleeves along the
    old paths, so every arc keeps its homotopy class) and is optimized there for
-   ``config.iterations``;
+   ``config.iterations``, stopping after ``config.coarse_patience`` iterations without
+   improvement;
 3. the result moves level by level up to the input mesh, which gets
    ``config.refine_iterations``.
 
@@ -68,6 +69,22 @@ def transfer_valid(embedding: Embedding, mesh: TriMesh) -> Embedding:
     return moved
 
 
+def check_levels(levels, mesh: TriMesh) -> list[int]:
+    """The face counts of the coarse levels, checked: strictly increasing, below ``mesh``'s.
+
+    Raises
+    ------
+    MeshError
+        One line naming the levels and the mesh's face count.
+    """
+    levels = [int(n) for n in levels]
+    if any(b <= a for a, b in zip(levels, levels[1:])) or any(n >= mesh.num_faces for n in levels):
+        raise MeshError(
+            f"levels {levels} must increase and stay below the input mesh's {mesh.num_faces} faces"
+        )
+    return levels
+
+
 def fine_config(config: OptimizerConfig) -> OptimizerConfig:
     """The configuration of the input-mesh level: ``refine_iterations`` iterations when there
     are coarser levels, ``config`` itself otherwise."""
@@ -89,8 +106,9 @@ def coarse_to_fine(
     embedding : Embedding
         A valid initial embedding on the input (finest) mesh.
     config : OptimizerConfig
-        ``levels`` (face counts, strictly increasing and below the input mesh's) and
-        ``iterations`` for each of them; ``refine_iterations`` for the input mesh.
+        ``levels`` (face counts, strictly increasing and below the input mesh's), and
+        ``iterations`` and ``coarse_patience`` for each of them; ``refine_iterations`` for the
+        input mesh.
     callback : callable, optional
         Called with every coarse iteration's record (see :meth:`Optimizer.run`).
     on_level : callable, optional
@@ -120,18 +138,15 @@ def coarse_to_fine(
     [0, 1]
     """
     fine = embedding.mesh
-    levels = [int(n) for n in config.levels]
-    if levels and (any(b <= a for a, b in zip(levels, levels[1:])) or levels[-1] >= fine.num_faces):
-        raise MeshError(
-            f"levels {levels} must increase and stay below the input mesh's {fine.num_faces} faces"
-        )
+    levels = check_levels(config.levels, fine)
     history: list[dict] = []
     current = embedding
+    coarse = dataclasses.replace(config, patience=config.coarse_patience)
     for k, faces in enumerate(levels):
         mesh = remesh_level(fine, faces)
         if on_level is not None:
             on_level(k, mesh)
-        opt = Optimizer(transfer_valid(current, mesh), config, level=k)
+        opt = Optimizer(transfer_valid(current, mesh), coarse, level=k)
         opt.history = history
         opt.run(callback=callback)
         current = opt.embedding

@@ -40,8 +40,10 @@ class OptimizerConfig:
 
     Multi-resolution (Section 7.3, :func:`layoutopt.optimize.multires.coarse_to_fine`):
     ``levels`` are the face counts of coarser remeshes, coarse to fine, each optimized for
-    ``iterations`` before the embedding moves to the next and finally to the input mesh, which
-    gets ``refine_iterations``; empty ``levels`` is a single-resolution run.
+    ``iterations`` (stopping after ``coarse_patience`` iterations without improvement: a coarse
+    level only needs to come near its optimum) before the embedding moves to the next and
+    finally to the input mesh, which gets ``refine_iterations``; empty ``levels`` is a
+    single-resolution run.
     """
 
     iterations: int = 200
@@ -64,6 +66,7 @@ class OptimizerConfig:
     weights: ObjectiveWeights = field(default_factory=ObjectiveWeights)
     levels: tuple[int, ...] = ()
     refine_iterations: int = 60
+    coarse_patience: int = 10
 
 
 @dataclass

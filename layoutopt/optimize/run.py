@@ -12,7 +12,7 @@ from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
 from layoutopt.io import atomic_write_json
 from layoutopt.layout.cage import save_cage
-from layoutopt.optimize.multires import coarse_to_fine, fine_config
+from layoutopt.optimize.multires import check_levels, coarse_to_fine, fine_config
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.start import initial_embedding
 from layoutopt.overlay.overlay import Overlay
@@ -100,6 +100,7 @@ def optimize_run(
     out.mkdir(parents=True, exist_ok=True)
     mesh = load_mesh(mesh_path)
     cfg = config or OptimizerConfig()
+    check_levels(cfg.levels, mesh)
     if resume and (out / "checkpoint_state.json").is_file():
         opt = Optimizer.resume(out, mesh, fine_config(cfg))
     else:

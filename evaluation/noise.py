@@ -1,0 +1,182 @@
+"""Robustness to noise (paper Section 7.1 "Noise", Figure 8), with and without the repair of
+invalid initial embeddings (Appendix C).
+
+The bunny (pymeshlab's, isotropically remeshed to ``--faces``) gets one QuadriFlow layout of about
+``--patches`` patches, computed on the clean surface. For each noise level ``a`` the vertices
+are displaced along their normals by ``U(-a, a)`` times the mean edge length
+(:func:`layoutopt.surface.shapes.noisy`), the surface is normalized again, and the same cage (in
+the surface file's coordinates) is projected onto it. Per level:
+
+* **projection**: is the projected embedding valid? If so it is optimized (``--iterations``,
+  default configuration otherwise): energy before and after, and whether the result is valid;
+* **repair**: the repaired embedding (:func:`layoutopt.optimize.start.initial_embedding`; when
+  the projection is valid the repair is run anyway, marked "not needed", to show what it costs)
+  is checked and optimized the same way.
+
+Writes ``noise.json`` and, per level and start, ``before.png`` / ``after.png`` into ``--out``,
+and prints the table. Slow (minutes): not part of the test suite.
+
+Usage::
+
+    python -m evaluation.noise --out DIR [--faces 6000] [--patches 150] [--levels 0,0.25,0.5,1]
+        [--iterations 150] [--seed 0] [--threads 1] [--no-pictures]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from layoutopt.embedding.embedding import Embedding, embed_cage
+from layoutopt.embedding.repair import route_arcs
+from layoutopt.errors import LayoutoptError
+from layoutopt.io import atomic_write_json
+from layoutopt.layout.init import quadriflow_cage
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.run import render
+from layoutopt.optimize.start import THIN_SPACINGS, initial_embedding, thinned
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.shapes import builtin, noisy
+from layoutopt.threads import set_threads
+
+
+def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None) -> dict:
+    """Optimize a valid embedding; energies, validity and time, pictures into ``folder``."""
+    t0 = time.perf_counter()
+    opt = Optimizer(emb, config)
+    e0 = opt.current.energy
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        render(emb, folder / "before.png", opt.current.overlay)
+    opt.run()
+    if folder is not None:
+        render(opt.embedding, folder / "after.png", opt.current.overlay)
+    return {
+        "energy_before": e0,
+        "energy_after": opt.current.energy,
+        "drop_pct": 100.0 * (e0 - opt.current.energy) / e0,
+        "valid_after": bool(build_overlay(opt.embedding).is_valid),
+        "iterations": len(opt.history),
+        "seconds": time.perf_counter() - t0,
+        "nodes_before": emb.layout.num_nodes,
+    }
+
+
+def level_row(
+    V, F, cage, level: float, seed: int, config: OptimizerConfig, out: Path | None
+) -> dict:
+    """One noise level: the projection and the repair, each checked and optimized."""
+    Vn, Fn = (V, F) if level == 0 else noisy(V, F, level, seed)
+    mesh = TriMesh(Vn, Fn, name=f"bunny, noise {level}").normalized()
+    _, emb = embed_cage(mesh, *cage)  # the cage is in the file's coordinates
+
+    def folder(name: str) -> Path | None:
+        return None if out is None else out / f"noise_{level:g}" / name
+
+    start = initial_embedding(emb, config.sample_spacing)
+    row = {"noise": level, "faces": mesh.num_faces, "projection_valid": start.projected_valid}
+    row["projection_reason"] = start.projected_reason
+    row["projection"] = (
+        optimized(emb, config, folder("projection")) if start.projected_valid else None
+    )
+    # the repair, also where the projection needs none (then forced, to compare)
+    t0 = time.perf_counter()
+    try:
+        rep = (
+            start.embedding
+            if start.repaired
+            else thinned(route_arcs(emb), THIN_SPACINGS * config.sample_spacing)
+        )
+        error = ""
+    except LayoutoptError as exc:
+        rep, error = None, str(exc)
+    row["repair"] = {
+        "needed": not start.projected_valid,
+        "valid": rep is not None and bool(build_overlay(rep).is_valid),
+        "error": error,
+        "seconds": time.perf_counter() - t0,
+    }
+    if row["repair"]["valid"]:
+        row["repair"].update(optimized(rep, config, folder("repair")))
+    return row
+
+
+def table(rows: list[dict]) -> str:
+    head = ("noise", "projection", "E before -> after (drop)", "valid after", "repair",
+            "E before -> after (drop)", "valid after")  # fmt: skip
+
+    def run(r):
+        if r is None or "energy_before" not in r:
+            return "-", "-"
+        e = f"{r['energy_before']:.4g} -> {r['energy_after']:.4g} ({r['drop_pct']:.1f}%)"
+        return e, "yes" if r["valid_after"] else "NO"
+
+    lines = []
+    for row in rows:
+        rep = row["repair"]
+        state = ("needed" if rep["needed"] else "not needed") + (
+            ", valid" if rep["valid"] else f", FAILED: {rep['error']}"
+        )
+        lines.append(
+            (
+                f"{row['noise']:g}",
+                "valid" if row["projection_valid"] else "INVALID",
+                *run(row["projection"]),
+                state,
+                *run(rep),
+            )
+        )
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *lines)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    return "\n".join(
+        [fmt.format(*head), fmt.format(*("-" * w for w in widths))]
+        + [fmt.format(*r) for r in lines]
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--faces", type=int, default=6000)
+    ap.add_argument("--patches", type=int, default=150)
+    ap.add_argument("--levels", default="0,0.25,0.5,1")
+    ap.add_argument("--iterations", type=int, default=150)
+    ap.add_argument("--seed", type=int, default=0, help="noise and QuadriFlow seed")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--no-pictures", action="store_true")
+    args = ap.parse_args(argv)
+    set_threads(args.threads)
+    args.out.mkdir(parents=True, exist_ok=True)
+    V, F = builtin("bunny", faces=args.faces)
+    clean = TriMesh(V, F, name="bunny").normalized()
+    Vc, polys = quadriflow_cage(clean.V, clean.F, args.patches, seed=args.seed, name="bunny")
+    cage = (clean.transform.invert(Vc), polys)
+    config = OptimizerConfig(iterations=args.iterations)
+    rows = []
+    for level in (float(x) for x in args.levels.split(",")):
+        print(f"noise {level:g} ...", flush=True)
+        rows.append(
+            level_row(V, F, cage, level, args.seed, config, None if args.no_pictures else args.out)
+        )
+    result = {
+        "rows": rows,
+        "faces": args.faces,
+        "patches": len(polys),
+        "iterations": args.iterations,
+        "threads": args.threads,
+        "load_average": list(os.getloadavg()),
+    }
+    atomic_write_json(args.out / "noise.json", result)
+    print(table(rows))
+    print(
+        f"bunny {args.faces} faces, {len(polys)} patches, {args.iterations} iterations cap, "
+        f"{args.threads} thread(s), load average {os.getloadavg()[0]:.2f}; wrote {args.out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
