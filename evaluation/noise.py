@@ -44,9 +44,13 @@ from layoutopt.threads import set_threads
 
 
 def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None) -> dict:
-    """Optimize a valid embedding; energies, validity and time, pictures into ``folder``."""
+    """Optimize a valid embedding; energies, validity and time, pictures into ``folder``
+    (``refused`` instead when the optimizer refuses the start, e.g. a non-finite energy)."""
     t0 = time.perf_counter()
-    opt = Optimizer(emb, config)
+    try:
+        opt = Optimizer(emb, config)
+    except LayoutoptError as exc:
+        return {"refused": str(exc), "nodes_before": emb.layout.num_nodes}
     e0 = opt.current.energy
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
@@ -109,6 +113,8 @@ def table(rows: list[dict]) -> str:
             "E before -> after (drop)", "valid after")  # fmt: skip
 
     def run(r):
+        if r is not None and "refused" in r:
+            return f"refused: {r['refused']}", "-"
         if r is None or "energy_before" not in r:
             return "-", "-"
         e = f"{r['energy_before']:.4g} -> {r['energy_after']:.4g} ({r['drop_pct']:.1f}%)"
