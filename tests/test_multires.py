@@ -98,3 +98,29 @@ def test_cli_coarse_faces_and_levels(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "must increase and stay below the input mesh's 5120 faces" in err
     assert err.count("\n") == 1 and not (tmp_path / "d" / "initial.json").exists()
+
+
+def test_cli_resumes_the_input_mesh_level(tmp_path, capsys):
+    V, F = shapes.icosphere(4, radius=2.0)
+    write_mesh(tmp_path / "sphere.obj", V, F)
+    Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=V)
+    save_cage(tmp_path / "cube.obj", perturb_cage(Vc, polys, 0.3, seed=1), polys)
+    base = [
+        "optimize",
+        "--mesh",
+        str(tmp_path / "sphere.obj"),
+        "--layout",
+        str(tmp_path / "cube.obj"),
+    ]
+    base += ["--iterations", "6", "--coarse-faces", "600", "--quiet", "--no-pictures"]
+    out = ["--out", str(tmp_path / "run")]
+    assert main([*base, *out, "--refine-iterations", "5"]) == 0
+    full = json.loads((tmp_path / "run" / "history.json").read_text())["records"]
+    assert main([*base, "--out", str(tmp_path / "cut"), "--refine-iterations", "2"]) == 0
+    # the checkpoint holds the coarse records and two of the input mesh's; three more follow
+    assert (
+        main([*base, "--out", str(tmp_path / "cut"), "--refine-iterations", "5", "--resume"]) == 0
+    )
+    resumed = json.loads((tmp_path / "cut" / "history.json").read_text())["records"]
+    assert [r["level"] for r in resumed] == [r["level"] for r in full]
+    assert [r["energy"] for r in resumed] == [r["energy"] for r in full]

@@ -182,7 +182,7 @@ def test_genus_mismatch_is_still_a_one_line_error(tmp_path, capsys):
 def test_check_reports_the_repair(tmp_path, capsys):
     V, F = shapes.icosphere(3, radius=2.0)
     write_mesh(tmp_path / "sphere.obj", V, F)
-    Vc, polys = cube_cage(k=1, fit_to=V)
+    Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=V)
     save_cage(tmp_path / "cube.obj", Vc, polys)
     Vc = Vc.copy()
     Vc[[0, 7]] = Vc[[7, 0]]  # scrambled corners: crossing arcs

@@ -131,9 +131,9 @@ def test_genus2_quadriflow_layout_3k_to_12k():
 def test_an_invalid_result_names_the_crossing_arcs(sphere_levels):
     coarse, fine = sphere_levels
     Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=coarse.V)
-    # this perturbation tangles two arcs; the transfer keeps the tangle and says where it is
-    _, emb = embed_cage(coarse, perturb_cage(Vc, polys, 0.9, seed=3), polys, transform=False)
-    assert not build_overlay(emb).is_valid
+    Vc[[0, 7]] = Vc[[7, 0]]  # scrambled corners tangle the arcs; the transfer keeps the tangle
+    _, emb = embed_cage(coarse, Vc, polys, transform=False)
+    assert build_overlay(emb).reason.startswith("arcs cross")
     with pytest.raises(EmbeddingError, match=r"^transfer to sphere at \d+ faces .*arcs cross: "
                        r"segments \d+ \(arc \d+\) and \d+ \(arc \d+\)") as err:  # fmt: skip
         transfer_valid(emb, fine)

@@ -30,8 +30,43 @@ def _torus_grid(args: argparse.Namespace, mesh):
     return torus_grid_cage(args.k, max(3, args.k // 2), samples_per_arc=1)
 
 
+#: Bounds of ``--patches`` and ``--k``: beyond them a layout has more patches than a mesh this
+#: tool handles has room for (each patch needs a few dozen triangles).
+MAX_PATCHES = 100_000
+MAX_K = 100
+
+
+def _from_quads(args: argparse.Namespace, mesh):
+    from layoutopt.errors import LayoutError, MeshError
+    from layoutopt.io import read_obj_polygons
+    from layoutopt.layout.chords import arc_chords
+    from layoutopt.layout.init import layout_from_quad_mesh
+    from layoutopt.layout.layout import Layout
+
+    if args.from_quads is None:
+        raise LayoutError("--method from_quads needs --from-quads Q.obj")
+    V, polys = read_obj_polygons(args.from_quads, MeshError, "quad mesh")
+    # --spacing is in unit-area units, like the optimizer's sample spacing.
+    spacing = None if args.spacing is None else args.spacing / mesh.normalized().transform.scale
+    ql = layout_from_quad_mesh(V, polys, spacing=spacing, name=args.from_quads)
+    _, chords = arc_chords(Layout(len(ql.Vc), ql.polygons))
+    c = ql.counts
+    valence = ", ".join(f"{k} of valence {v}" for v, k in ql.irregular_valence.items())
+    print(
+        f"{args.from_quads}: {c['quads']} quads, {c['irregular']} irregular vertices "
+        f"({valence or 'none'}); layout: {c['corners']} corners, {c['arcs']} arcs, "
+        f"{c['patches']} patches, {chords} chords"
+    )
+    return ql.Vc, ql.polygons
+
+
 #: Layout methods by name.
-METHODS = {"quadriflow": _quadriflow, "cube": _cube, "torus_grid": _torus_grid}
+METHODS = {
+    "quadriflow": _quadriflow,
+    "cube": _cube,
+    "torus_grid": _torus_grid,
+    "from_quads": _from_quads,
+}
 
 
 def register(sub) -> None:
@@ -40,18 +75,33 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output cage OBJ (the mesh file's coordinates)")
     p.add_argument("--method", default="quadriflow", choices=sorted(METHODS))
     p.add_argument(
-        "--patches", type=number(int, 1), default=150, help="quadriflow: target patch count"
+        "--patches",
+        type=number(int, 1, high=MAX_PATCHES),
+        default=150,
+        help=f"quadriflow: target patch count, 1 to {MAX_PATCHES}",
     )
     p.add_argument(
-        "--k", type=number(int, 1), default=1, help="cube: patches per side; torus_grid: n"
+        "--k",
+        type=number(int, 1, high=MAX_K),
+        default=1,
+        help=f"cube: patches per side; torus_grid: n (1 to {MAX_K})",
     )
     p.add_argument(
         "--perturb",
-        type=number(float, 0),
+        type=number(float, 0, high=1.0),
         default=0.0,
-        help="random corner displacement, relative to the mean arc chord",
+        help="random corner displacement relative to the mean arc chord, 0 to 1",
     )
     p.add_argument("--seed", type=number(int, 0), default=0)
+    p.add_argument(
+        "--from-quads", help="from_quads: a closed pure-quad mesh OBJ whose base complex to take"
+    )
+    p.add_argument(
+        "--spacing",
+        type=number(float, 0, strict=True),
+        help="from_quads: arc sample spacing on the unit-area surface (default: keep every "
+        "quad vertex)",
+    )
     add_threads(p)
     p.set_defaults(func=run)
 

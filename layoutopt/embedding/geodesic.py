@@ -620,7 +620,7 @@ def sleeves_from_polylines(
         return np.zeros(0, np.int64), np.zeros(1, np.int64)
     pts, _ = locate(mesh, np.concatenate(samples))
     f, P, line_of = pts.face, pts.positions(mesh), np.concatenate(owner)
-    C = mesh.V[mesh.F].mean(axis=1)
+    C = mesh.face_centroids
     ends = []
     for faces, at_start in ((first_faces, True), (last_faces, False)):
         if faces is None:

@@ -33,6 +33,11 @@ class SurfacePoints:
         Face of each point.
     bary : (k, 3) float64
         Barycentric coordinates with respect to ``F[face]``; rows sum to one.
+
+    Examples
+    --------
+    >>> pts = SurfacePoints([0, 5], [[1 / 3, 1 / 3, 1 / 3], [0.2, 0.3, 0.5]])
+    >>> pts.positions(mesh)  # (2, 3)
     """
 
     face: np.ndarray
@@ -115,11 +120,13 @@ def locate(
         The closest points, strictly inside their faces.
     distance : (k,) array
         Distance from each query to its closest point.
-    """
-    import igl
 
+    Examples
+    --------
+    >>> points, distance = locate(mesh, np.array([[0.0, 0.0, 1.0]]))
+    """
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
-    sqd, face, closest = igl.point_mesh_squared_distance(X, mesh.V, mesh.F)
+    sqd, face, closest = mesh.aabb.squared_distance(mesh.V, mesh.F, X)
     face = np.asarray(face, dtype=np.int64).ravel()
     bary = np.clip(barycentric(mesh, face, np.asarray(closest)), 0.0, 1.0)
     bary /= bary.sum(axis=1, keepdims=True)
