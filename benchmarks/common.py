@@ -78,7 +78,9 @@ class BunnyCase:
     setup_seconds: dict
 
 
-def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, seed: int = 0):
+def bunny_case(
+    faces: int = 6000, patches: int = 150, spacing: float | None = None, seed: int = 0
+) -> BunnyCase:
     """Build the benchmark case (see the module docstring).
 
     Parameters
@@ -87,8 +89,9 @@ def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, see
         Target face count of the remeshed bunny.
     patches : int
         Target patch count of the QuadriFlow layout.
-    spacing : float
-        Arc sample spacing of the resampled embedding (unit-area units; the optimizer's default).
+    spacing : float or None
+        Arc sample spacing of the resampled embedding (unit-area units); ``None`` uses the
+        optimizer's default, :func:`~layoutopt.embedding.resample.layout_spacing` of the layout.
     seed : int
         QuadriFlow seed.
 
@@ -96,7 +99,7 @@ def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, see
     -------
     BunnyCase
     """
-    from layoutopt.embedding.resample import resample
+    from layoutopt.embedding.resample import layout_spacing, resample
     from layoutopt.layout.init import quadriflow_cage
 
     sec = {}
@@ -108,11 +111,49 @@ def bunny_case(faces: int = 6000, patches: int = 150, spacing: float = 0.03, see
     _, initial = embed_cage(mesh, Vc, polys, transform=False)
     initial.paths  # noqa: B018  (shorten the projected sleeves now, inside the timed setup)
     t3 = time.perf_counter()
+    if spacing is None:
+        spacing = layout_spacing(initial)
     emb = resample(initial, spacing)
     emb.paths  # noqa: B018
     t4 = time.perf_counter()
     sec.update(remesh=t1 - t0, quadriflow=t2 - t1, embed=t3 - t2, resample=t4 - t3)
     return BunnyCase(mesh, initial, emb, spacing, sec)
+
+
+def time_factorization(emb: Embedding, ov, repeats: int) -> tuple[dict, dict]:
+    """The floor: SuperLU of the interior Laplacian the energy factors, and solves with it.
+
+    Parameters
+    ----------
+    emb : Embedding
+    ov : Overlay
+        ``build_overlay(emb)``, valid.
+    repeats : int
+
+    Returns
+    -------
+    times : dict
+        ``factorize``, ``solve`` (u and v together) and ``adjoint`` (transposed solve) timings.
+    system : dict
+        Size of the system: ``n``, ``nnz`` and the factor's ``fill`` (nonzeros of L + U).
+    """
+    import torch
+
+    from layoutopt.energy.patches import PatchSystem, face_geometry
+    from layoutopt.overlay.positions import overlay_positions
+
+    d = torch.zeros((emb.layout.num_nodes, 2), dtype=torch.float64)
+    X = overlay_positions(emb, ov, d)
+    system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, len(X), emb.layout.num_patches)
+    geo = face_geometry(X, ov.F)
+    values = system.laplacian_values(geo.cot).detach().numpy()
+    pattern = system.pattern
+    fact, lu = timed(lambda: pattern.factorize(values), repeats)
+    rhs = np.random.default_rng(0).normal(size=(pattern.n, 2))
+    solve, _ = timed(lambda: lu.solve(rhs), repeats)
+    adjoint, _ = timed(lambda: lu.solve(rhs, trans="T"), repeats)
+    size = {"n": pattern.n, "nnz": pattern.nnz, "fill": int(lu.L.nnz + lu.U.nnz)}
+    return {"factorize": fact, "solve": solve, "adjoint": adjoint}, size
 
 
 def describe(emb: Embedding) -> dict:

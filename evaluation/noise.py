@@ -36,7 +36,7 @@ from layoutopt.io import atomic_write_json
 from layoutopt.layout.init import quadriflow_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import render
-from layoutopt.optimize.start import THIN_SPACINGS, initial_embedding, thinned
+from layoutopt.optimize.start import initial_embedding, thin_spacing, thinned
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.shapes import builtin, noisy
@@ -80,7 +80,7 @@ def level_row(
     def folder(name: str) -> Path | None:
         return None if out is None else out / f"noise_{level:g}" / name
 
-    start = initial_embedding(emb, config.sample_spacing)
+    start = initial_embedding(emb, config)
     row = {"noise": level, "faces": mesh.num_faces, "projection_valid": start.projected_valid}
     row["projection_reason"] = start.projected_reason
     row["projection"] = (
@@ -92,7 +92,7 @@ def level_row(
         rep = (
             start.embedding
             if start.repaired
-            else thinned(route_arcs(emb), THIN_SPACINGS * config.sample_spacing)
+            else thinned(route_arcs(emb), thin_spacing(emb, config))
         )
         error = ""
     except LayoutoptError as exc:

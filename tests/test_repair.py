@@ -20,7 +20,8 @@ from layoutopt.optimize.start import initial_embedding, thinned
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface import shapes
 
-SPACING = OptimizerConfig().sample_spacing
+#: A node spacing for the thinning tests (the optimizer's own default depends on the layout).
+SPACING = 0.03
 
 
 def measured_rotation(emb: Embedding, c: int) -> list[int]:
@@ -76,7 +77,7 @@ def test_noisy_sphere_projection_is_repaired_and_optimizes(noisy_sphere_cube):
     assert broken_corners(rep) == []
     # the optimizer takes over from the thinned repair: every accepted iterate is valid and the
     # energy comes down
-    start = initial_embedding(emb, SPACING)
+    start = initial_embedding(emb)
     assert start.repaired and not start.projected_valid and "arcs cross" in start.projected_reason
     opt = Optimizer(start.valid_embedding(), OptimizerConfig(iterations=40))
     e0 = opt.current.energy

@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         "flipped_faces": int(ev.stats.get("flipped_faces", 0)),
     }
     # Section 7.1 / Appendix C: what optimize would start from when the projection is invalid
-    start = initial_embedding(emb, config.sample_spacing)
+    start = initial_embedding(emb, config)
     repair = {"needed": not start.projected_valid, "succeeded": None, "error": None}
     if start.repaired:
         rep = objective.evaluate(start.embedding, grad=False)

@@ -39,12 +39,13 @@ def resample(
     mesh, lay = emb.mesh, emb.layout
     corners = np.flatnonzero(lay.is_corner)
     new_id = {int(c): i for i, c in enumerate(corners)}
-    faces_out = [emb.nodes.face[corners]]
-    bary_out = [emb.nodes.bary[corners]]
+    faces_out, points_out = [], []
     n_nodes = len(corners)
     arc_chains, arc_sleeves = [], []
+    X_all, rows, sleeve_faces, face_ptr = _arc_geometries(emb)
     for a in range(lay.num_arcs):
-        P, pf = emb.arc_geometry(a)
+        # The arc's polyline through its nodes and crossings, and the face of each piece.
+        P, pf = X_all[rows[a] : rows[a + 1]], sleeve_faces[face_ptr[a] : face_ptr[a + 1]]
         seg_len = np.linalg.norm(np.diff(P, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg_len)])
         L = cum[-1]
@@ -54,19 +55,75 @@ def resample(
         targets = L * np.arange(1, n_seg) / n_seg
         piece = np.clip(np.searchsorted(cum, targets, side="right") - 1, 0, len(pf) - 1)
         w = (targets - cum[piece]) / np.maximum(seg_len[piece], 1e-300)
-        X = (1 - w)[:, None] * P[piece] + w[:, None] * P[piece + 1]
-        face = pf[piece]
-        bary = push_inside(np.clip(barycentric(mesh, face, X), 0.0, 1.0), NODE_MARGIN)
+        points_out.append((1 - w)[:, None] * P[piece] + w[:, None] * P[piece + 1])
+        faces_out.append(pf[piece])
         chain = lay.arcs[a]
         ids = list(range(n_nodes, n_nodes + len(targets)))
         n_nodes += len(targets)
-        faces_out.append(face)
-        bary_out.append(bary)
         arc_chains.append([new_id[int(chain[0])], *ids, new_id[int(chain[-1])]])
         cuts = np.concatenate([[0], piece, [len(pf) - 1]])
         arc_sleeves.append([_dedupe(pf[cuts[i] : cuts[i + 1] + 1]) for i in range(len(cuts) - 1)])
-    nodes = SurfacePoints(np.concatenate(faces_out), np.concatenate(bary_out))
+    face = np.concatenate(faces_out)
+    bary = barycentric(mesh, face, np.concatenate(points_out))
+    bary = push_inside(np.clip(bary, 0.0, 1.0), NODE_MARGIN)
+    nodes = SurfacePoints(
+        np.concatenate([emb.nodes.face[corners], face]),
+        np.concatenate([emb.nodes.bary[corners], bary]),
+    )
     return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves)
+
+
+def _arc_geometries(emb: Embedding) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`Embedding.arc_geometry` of every arc, in flat arrays.
+
+    Returns
+    -------
+    X : (A + K + S, 3) array
+        Per arc its first node, then per segment its crossings and its end node.
+    rows : (A + 1,) int array
+        Arc ``a``'s polyline is ``X[rows[a]:rows[a + 1]]``.
+    faces : (K + S,) int array
+        The sleeves, in segment order: the face of each piece of the polylines.
+    face_ptr : (A + 1,) int array
+        Arc ``a``'s pieces lie in ``faces[face_ptr[a]:face_ptr[a + 1]]``.
+    """
+    lay, paths = emb.layout, emb.paths
+    arc, off = lay.segment_arc, paths.offsets
+    S, K = len(arc), int(off[-1])
+    seg = np.arange(S)
+    first = np.searchsorted(arc, np.arange(lay.num_arcs))
+    X = np.empty((lay.num_arcs + K + S, 3))
+    start = np.arange(lay.num_arcs) + off[first] + first
+    X[start] = paths.a[first].positions(emb.mesh)
+    X[arc[paths.segment] + 1 + np.arange(K) + paths.segment] = paths.crossing_points()
+    X[arc + 1 + off[1:] + seg] = paths.b.positions(emb.mesh)
+    rows = np.append(start, len(X))
+    face_ptr = np.append(paths.face_offsets[first], len(paths.faces))
+    return X, rows, paths.faces, face_ptr
+
+
+def arc_lengths(emb: Embedding) -> np.ndarray:
+    """(A,) embedded length of every arc (the sum of its segments' geodesic lengths)."""
+    lay = emb.layout
+    return np.bincount(lay.segment_arc, weights=emb.paths.lengths, minlength=lay.num_arcs)
+
+
+def layout_spacing(emb: Embedding, segments_per_arc: int = 3) -> float:
+    """Sample spacing that splits the median arc of ``emb`` into ``segments_per_arc`` segments.
+
+    The paper asks for "a target edge length dependent on the input surface" (Section 7) and uses
+    about 0.03 on unit-area surfaces for layouts of 100 to 200 patches, whose arcs are 0.05 to
+    0.1 long: two to three segments per arc. Scaling the spacing with the layout keeps that
+    resolution for coarse layouts too (a cube layout's arcs are ten times longer), where a fixed
+    0.03 puts a dozen samples on every arc and the optimizer crawls.
+
+    Examples
+    --------
+    >>> emb = resample(emb, layout_spacing(emb))
+    """
+    if segments_per_arc < 1:
+        raise ValueError(f"segments_per_arc must be at least 1, got {segments_per_arc}")
+    return float(np.median(arc_lengths(emb))) / segments_per_arc
 
 
 def sample_turn_angles(emb: Embedding) -> np.ndarray:
@@ -79,15 +136,17 @@ def sample_turn_angles(emb: Embedding) -> np.ndarray:
     has = off[1:] > off[:-1]
     after_a = np.where(has[:, None], C[np.minimum(off[:-1], len(C) - 1)], P[seg[:, 1]])
     before_b = np.where(has[:, None], C[np.maximum(off[1:] - 1, 0)], P[seg[:, 0]])
+    # A sample ends exactly one segment of its arc and starts the next one.
+    n = np.flatnonzero(~lay.is_corner)
+    seg_in = np.empty(lay.num_nodes, np.int64)
+    seg_out = np.empty(lay.num_nodes, np.int64)
+    seg_in[seg[:, 1]] = np.arange(len(seg))
+    seg_out[seg[:, 0]] = np.arange(len(seg))
+    u = before_b[seg_in[n]] - P[n]
+    w = after_a[seg_out[n]] - P[n]
+    cos = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1))
     angle = np.full(lay.num_nodes, np.nan)
-    for chain, segs in zip(lay.arcs, lay.arc_segments):
-        if len(segs) < 2:
-            continue
-        n = chain[1:-1]
-        u = before_b[segs[:-1]] - P[n]
-        w = after_a[segs[1:]] - P[n]
-        cos = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1))
-        angle[n] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    angle[n] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     return angle
 
 
@@ -115,7 +174,9 @@ def collapse_samples(
     drop = np.zeros(lay.num_nodes, bool)
     if min_angle > 0:
         drop |= sample_turn_angles(emb) < min_angle
-    for a in range(lay.num_arcs):
+    # The walk below drops a sample only after a segment shorter than min_length.
+    short_arcs = np.unique(lay.segment_arc[lengths < min_length])
+    for a in short_arcs:
         chain, segs = lay.arcs[a], lay.arc_segments[a]
         acc = 0.0
         for j in range(1, len(chain) - 1):
@@ -124,8 +185,10 @@ def collapse_samples(
                 drop[chain[j]] = True
             elif not drop[chain[j]]:
                 acc = 0.0
-        if len(chain) > 2 and drop[chain[1:-1]].all():
-            drop[chain[len(chain) // 2]] = False
+    if drop.any():
+        for chain in lay.arcs:
+            if len(chain) > 2 and drop[chain[1:-1]].all():
+                drop[chain[len(chain) // 2]] = False
     keep = np.flatnonzero(~drop)
     if not drop.any():
         return emb, keep

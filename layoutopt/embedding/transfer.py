@@ -78,11 +78,11 @@ def transfer(embedding: Embedding, other_mesh: TriMesh) -> Embedding:
             f"{dist[n]:.3g} from {other_mesh.name} (surface size {size:.3g})"
         )
     seg = embedding.layout.segments
-    faces, off = sleeves_from_polylines(
-        other_mesh, segment_polylines(embedding), first_faces=nodes.face[seg[:, 0]],
-        last_faces=nodes.face[seg[:, 1]],
+    sleeves = sleeves_from_polylines(
+        other_mesh, segment_polylines(embedding), first_faces=nodes.face[seg[:, 0]].tolist(),
+        last_faces=nodes.face[seg[:, 1]].tolist(),
     )  # fmt: skip
-    moved = Embedding(other_mesh, embedding.layout, nodes, (faces, off))
+    moved = Embedding(other_mesh, embedding.layout, nodes, sleeves)
     moved.paths  # noqa: B018  (shorten now: sleeve errors belong to the transfer)
     return moved
 

@@ -220,7 +220,7 @@ def optimize_run(
     initial = None
     if opt is None:
         _, emb = load_layout(layout_path, mesh)
-        start = initial_embedding(emb, cfg.sample_spacing)
+        start = initial_embedding(emb, cfg)
         if start.repaired:
             print(f"layoutopt: {start.note()}", file=sys.stderr)
         emb = start.valid_embedding()

@@ -16,13 +16,16 @@ import numpy as np
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.repair import RoutedArcs, route_arcs
+from layoutopt.embedding.resample import layout_spacing
 from layoutopt.errors import EmbeddingError
+from layoutopt.optimize.optimizer import OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
 
 #: Node spacing of the thinned repair, in optimizer sample spacings. Routed paths zigzag through
 #: the routing mesh; the longer the geodesics that replace them, the straighter the start. On
-#: the bunny (6k faces, 150 QuadriFlow patches, a forced repair) 150 iterations end at energy
-#: 1125 from a repair thinned to 1 spacing, 374 from 2 and 162 from 4 (the projection: 35).
+#: the bunny (6k faces, 150 QuadriFlow patches, a forced repair, a fixed spacing of 0.03) 150
+#: iterations ended at energy 1125 from a repair thinned to 1 spacing, 374 from 2 and 162 from 4
+#: (the projection: 35).
 THIN_SPACINGS = 4.0
 
 
@@ -76,20 +79,32 @@ class InitialEmbedding:
         return self.embedding
 
 
-def initial_embedding(embedding: Embedding, spacing: float) -> InitialEmbedding:
+def thin_spacing(embedding: Embedding, config: OptimizerConfig | None = None) -> float:
+    """:data:`THIN_SPACINGS` times the optimizer's sample spacing for ``embedding`` (its
+    ``sample_spacing``, or the layout's spacing when that is ``None``)."""
+    cfg = config or OptimizerConfig()
+    spacing = cfg.sample_spacing
+    if spacing is None:
+        spacing = layout_spacing(embedding, cfg.segments_per_arc)
+    return THIN_SPACINGS * spacing
+
+
+def initial_embedding(
+    embedding: Embedding, config: OptimizerConfig | None = None
+) -> InitialEmbedding:
     """The projection if the overlay accepts it, else its repair thinned towards
-    :data:`THIN_SPACINGS` times ``spacing``.
+    :func:`thin_spacing`.
 
     Parameters
     ----------
     embedding : Embedding
         The projected (cage) or loaded embedding.
-    spacing : float
-        The optimizer's ``sample_spacing``.
+    config : OptimizerConfig, optional
+        The run's configuration (its sample spacing); the defaults when omitted.
 
     Examples
     --------
-    >>> start = initial_embedding(emb, OptimizerConfig().sample_spacing)
+    >>> start = initial_embedding(emb)
     >>> print(start.note())
     >>> opt = Optimizer(start.valid_embedding())
     """
@@ -97,7 +112,7 @@ def initial_embedding(embedding: Embedding, spacing: float) -> InitialEmbedding:
     if overlay.is_valid:
         return InitialEmbedding(embedding, True)
     try:
-        repaired = thinned(route_arcs(embedding), THIN_SPACINGS * spacing)
+        repaired = thinned(route_arcs(embedding), thin_spacing(embedding, config))
     except EmbeddingError as exc:
         return InitialEmbedding(embedding, False, overlay.reason, repair_error=str(exc))
     return InitialEmbedding(repaired, False, overlay.reason, repaired=True)
