@@ -45,20 +45,28 @@ from layoutopt.threads import set_threads
 
 def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None) -> dict:
     """Optimize a valid embedding; energies, validity and time, pictures into ``folder``
-    (``refused`` instead when the optimizer refuses the start, e.g. a non-finite energy)."""
+    (``refused`` instead when the optimizer refuses the start, e.g. a non-finite energy;
+    ``crashed`` says why a run stopped with an exception, the energies are its last iterate's)."""
     t0 = time.perf_counter()
     try:
         opt = Optimizer(emb, config)
     except LayoutoptError as exc:
         return {"refused": str(exc), "nodes_before": emb.layout.num_nodes}
+    except ArithmeticError as exc:  # the energy kernels divide by zero on degenerate faces
+        return {"refused": f"{type(exc).__name__}: {exc}", "nodes_before": emb.layout.num_nodes}
     e0 = opt.current.energy
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
         render(emb, folder / "before.png", opt.current.overlay)
-    opt.run()
+    crash = ""
+    try:
+        opt.run()
+    except Exception as exc:  # recorded, not hidden: the table shows it
+        crash = f"{type(exc).__name__} at iteration {opt.schedule.iteration}: {exc}"
     if folder is not None:
         render(opt.embedding, folder / "after.png", opt.current.overlay)
     return {
+        "crashed": crash,
         "energy_before": e0,
         "energy_after": opt.current.energy,
         "drop_pct": 100.0 * (e0 - opt.current.energy) / e0,
@@ -118,6 +126,8 @@ def table(rows: list[dict]) -> str:
         if r is None or "energy_before" not in r:
             return "-", "-"
         e = f"{r['energy_before']:.4g} -> {r['energy_after']:.4g} ({r['drop_pct']:.1f}%)"
+        if r.get("crashed"):
+            e += f" CRASHED ({r['crashed'].split(':')[0]})"
         return e, "yes" if r["valid_after"] else "NO"
 
     lines = []
