@@ -70,26 +70,18 @@ def quadriflow_cage(
         No run produced a closed, manifold, pure-quad cage with the surface's genus and no
         valence-2 vertex; the message gives the last reason.
     """
-    from pyQuadriFlow import pyQuadriFlow
-
     mesh = TriMesh(V, F, name=name)
     if mesh.boundary_loops:
         raise LayoutError(f"{name}: quadriflow_cage needs a closed surface, this one has boundary")
     if target_patches < 6:
         raise LayoutError(f"{name}: target_patches must be at least 6, got {target_patches}")
-    verts, tris = mesh.V.tolist(), mesh.F.tolist()
     request, best, reason, gains = int(target_patches), None, "no run", []
     for run in range(max_runs):
         try:
-            out = pyQuadriFlow.pyquadriflow(
-                request, int(seed) + run, verts, tris, False, False, False, False, False
-            )
-            Vc, polys = _clean(mesh, out, name)
+            Vc, polys = quadriflow_quads(mesh, request, int(seed) + run, name)
+            _refuse_samples(Vc, polys, name)
         except LayoutError as exc:
             reason = str(exc)
-            continue
-        except Exception as exc:  # the binding raises a bare Exception on internal errors
-            reason = f"{name}: QuadriFlow failed ({exc})"
             continue
         err = abs(len(polys) - target_patches) / target_patches
         if best is None or err < best[0]:
@@ -105,10 +97,48 @@ def quadriflow_cage(
     return best[1], best[2]
 
 
-def _clean(mesh: TriMesh, out: dict, name: str) -> tuple[np.ndarray, list[list[int]]]:
-    """QuadriFlow output as a checked cage oriented like the surface."""
-    import igl
+def quadriflow_quads(
+    mesh: TriMesh, quads: int, seed: int, name: str = "mesh"
+) -> tuple[np.ndarray, list[list[int]]]:
+    """One QuadriFlow run: a closed pure-quad mesh of about ``quads`` quads, checked and oriented.
 
+    Parameters
+    ----------
+    mesh : TriMesh
+        Closed surface.
+    quads : int
+        Requested quad count (QuadriFlow lands within about 20%).
+    seed : int
+        QuadriFlow seed.
+    name : str
+        Shown in error messages.
+
+    Returns
+    -------
+    Vq : (k, 3) float64
+        Quad-mesh vertices near the surface, in the coordinates of ``mesh``.
+    quads : list of list of int
+        Quads, counter-clockwise seen from outside like the surface's faces. Vertices of
+        valence 2 may occur (they are arc samples of the cage).
+
+    Raises
+    ------
+    LayoutError
+        QuadriFlow failed, or its mesh is not a closed, oriented, manifold cage with the
+        surface's genus.
+    """
+    import igl
+    from pyQuadriFlow import pyQuadriFlow
+
+    try:
+        # Flags off: preserve sharp, preserve boundary, adaptive scale, aggressive SAT,
+        # minimum-cost flow.
+        flags = (False,) * 5
+        out = pyQuadriFlow.pyquadriflow(
+            int(quads), int(seed), mesh.V.tolist(), mesh.F.tolist(), *flags
+        )
+    except Exception as exc:  # the binding raises a bare Exception on internal errors
+        raise LayoutError(f"{name}: QuadriFlow failed ({exc})") from None
     Q = np.asarray(out["faces"], dtype=np.int64).reshape(-1, 4)
     P = np.asarray(out["vertices"], dtype=np.float64).reshape(-1, 3)
     if len(Q) == 0:
@@ -125,10 +155,15 @@ def _clean(mesh: TriMesh, out: dict, name: str) -> tuple[np.ndarray, list[list[i
     if np.einsum("ij,ij->", nq, mesh.face_normals[face]) < 0:
         Q = Q[:, ::-1]
     polys = Q.tolist()
-    stats = check_cage(Vc, polys, genus=mesh.genus, name=f"{name}: QuadriFlow cage")
-    if stats["samples"]:
-        raise LayoutError(
-            f"{name}: QuadriFlow cage has {stats['samples']} vertices of valence 2 (patches with "
-            f"three corners)"
-        )
+    check_cage(Vc, polys, genus=mesh.genus, name=f"{name}: QuadriFlow cage")
     return Vc, polys
+
+
+def _refuse_samples(Vc: np.ndarray, polys: list[list[int]], name: str) -> None:
+    """A QuadriFlow cage is a layout only without valence-2 vertices (patches of 3 corners)."""
+    samples = check_cage(Vc, polys)["samples"]
+    if samples:
+        raise LayoutError(
+            f"{name}: QuadriFlow cage has {samples} vertices of valence 2 (patches with three "
+            f"corners)"
+        )
