@@ -15,7 +15,32 @@ from layoutopt.cli.options import add_threads, number
 def _quadriflow(args: argparse.Namespace, mesh):
     from layoutopt.layout.init import quadriflow_cage
 
-    return quadriflow_cage(mesh.V, mesh.F, args.patches, seed=args.seed, name=args.mesh)
+    patches = 150 if args.patches is None else args.patches
+    return quadriflow_cage(mesh.V, mesh.F, patches, seed=args.seed, name=args.mesh)
+
+
+def _auto(args: argparse.Namespace, mesh):
+    from layoutopt.layout.init.auto import auto_layout
+    from layoutopt.overlay.validate import cage_conflicts
+
+    target = mesh.normalized()
+    lay = auto_layout(
+        mesh.V,
+        mesh.F,
+        patches=args.patches,
+        max_deviation=args.max_deviation,
+        seed=args.seed,
+        check=lambda Vc, polys: cage_conflicts(target, Vc, polys),
+        name=args.mesh,
+    )
+    valences = ", ".join(f"{c} of valence {v}" for v, c in lay.irregular_valence.items())
+    print(
+        f"auto layout: {lay.patches} patches (from {lay.counts['fine_quads']} QuadriFlow quads), "
+        f"deviation {lay.deviation:.4f} of the diagonal (bound {lay.counts['max_deviation']:g}), "
+        f"irregular corners: {valences or 'none'}"
+        + ("" if lay.reached else "; the deviation bound stopped it above the patch target")
+    )
+    return lay.Vc, lay.polys
 
 
 def _cube(args: argparse.Namespace, mesh):
@@ -31,7 +56,7 @@ def _torus_grid(args: argparse.Namespace, mesh):
 
 
 #: Layout methods by name.
-METHODS = {"quadriflow": _quadriflow, "cube": _cube, "torus_grid": _torus_grid}
+METHODS = {"quadriflow": _quadriflow, "cube": _cube, "torus_grid": _torus_grid, "auto": _auto}
 
 
 def register(sub) -> None:
@@ -40,7 +65,15 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output cage OBJ (the mesh file's coordinates)")
     p.add_argument("--method", default="quadriflow", choices=sorted(METHODS))
     p.add_argument(
-        "--patches", type=number(int, 1), default=150, help="quadriflow: target patch count"
+        "--patches",
+        type=number(int, 1),
+        help="target patch count (default 150)",
+    )
+    p.add_argument(
+        "--max-deviation",
+        type=number(float),
+        help="auto: largest surface-to-cage distance relative to the bounding-box diagonal "
+        "(default 0.05)",
     )
     p.add_argument(
         "--k", type=number(int, 1), default=1, help="cube: patches per side; torus_grid: n"

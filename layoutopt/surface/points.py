@@ -7,6 +7,7 @@ well-defined face and tangent plane and a path leaving it never starts on an edg
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,11 +117,24 @@ def locate(
     distance : (k,) array
         Distance from each query to its closest point.
     """
-    import igl
-
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
-    sqd, face, closest = igl.point_mesh_squared_distance(X, mesh.V, mesh.F)
+    sqd, face, closest = _tree(mesh).squared_distance(mesh.V, mesh.F, X)
     face = np.asarray(face, dtype=np.int64).ravel()
     bary = np.clip(barycentric(mesh, face, np.asarray(closest)), 0.0, 1.0)
     bary /= bary.sum(axis=1, keepdims=True)
     return SurfacePoints(face, push_inside(bary, eps)), np.sqrt(np.asarray(sqd).ravel())
+
+
+#: libigl AABB trees of the meshes :func:`locate` has seen (a mesh is immutable; building the
+#: tree dominates a query of a few points, and a cage's edges are located one by one).
+_TREES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _tree(mesh: TriMesh):
+    import igl
+
+    tree = _TREES.get(mesh)
+    if tree is None:
+        tree = _TREES[mesh] = igl.AABB()
+        tree.init(mesh.V, mesh.F)
+    return tree

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import heapq
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -62,6 +63,10 @@ from layoutopt.surface.mesh import TriMesh
 #: caller gives none.
 DEFAULT_MAX_DEVIATION = 0.05
 
+#: Patch count aimed at when the caller gives none. The deviation bound alone would let flat
+#: regions grow without limit while features keep small patches.
+DEFAULT_PATCHES = 150
+
 #: Fewest patches one may ask for (a cube's six).
 MIN_PATCHES = 6
 
@@ -72,14 +77,15 @@ MAX_CORNER_ANGLE = 160.0
 #: Smallest cosine between a corner's surface normal and its quad's normal in a changed quad.
 MIN_NORMAL_COS = -0.3
 
-#: Every edge an operation changes is sampled at :data:`EDGE_SAMPLES` points (ends included)
-#: that are projected onto the surface: a sample farther from the surface than ``MAX_SAG``
-#: times the edge's length (an edge spanning more than about 106 degrees of a cylinder: a
-#: chord through a finger), or consecutive samples whose surface normals have a cosine below
-#: ``JUMP_COS`` (an edge across a feature thinner than it, an ear's two rims), would make its
-#: projected arc ambiguous.
-EDGE_SAMPLES = 7
+#: Tests of every edge an operation changes, whose projection onto the surface must be one
+#: unambiguous curve: its midpoint at most ``MAX_SAG`` times its length from the surface (a
+#: cylinder's chord passes at about 106 degrees of arc: a chord through a finger fails), and,
+#: when its ends' normals have a cosine below ``SUSPECT_COS``, no two consecutive of
+#: ``EDGE_SAMPLES`` points along it projecting to normals with a cosine below ``JUMP_COS``
+#: (an edge across a feature thinner than it, between an ear's two rims).
 MAX_SAG = 0.25
+SUSPECT_COS = 0.5
+EDGE_SAMPLES = 7
 JUMP_COS = -0.2
 
 #: Each round of collapses keeps this fraction of the quads; rotations and smoothing follow.
@@ -90,6 +96,12 @@ MAX_TRIES = 2
 
 #: QuadriFlow runs (seeds ``seed, seed + 1, ...``) tried for the fine mesh.
 MAX_QUADRIFLOW_RUNS = 4
+
+#: A fine mesh is taken at once when it deviates at most this fraction of the bound.
+FINE_DEVIATION = 0.6
+
+#: Reruns with frozen regions after a result fails the caller's ``check``.
+MAX_REPAIRS = 3
 
 
 @dataclass
@@ -135,11 +147,12 @@ class AutoLayout:
     irregular_valence : dict
         ``{valence: count}`` of the corners whose valence is not 4.
     reached : bool
-        Whether the requested patch count was reached (always true without a request).
+        Whether the patch count aimed at was reached.
     counts : dict
         ``fine_quads``, ``polychord_collapses``, ``diagonal_collapses``, ``doublets``,
-        ``rotations``, ``refused`` (per reason), ``max_deviation`` (the bound used), ``seconds``
-        (``quadriflow``, ``simplify``).
+        ``rotations``, ``refused`` (per reason), ``repairs`` (reruns after a failed ``check``),
+        ``frozen`` (fine vertices frozen by them), ``max_deviation`` (the bound used),
+        ``seconds`` (``quadriflow``, ``simplify``, ``check``).
     """
 
     Vc: np.ndarray
@@ -159,6 +172,7 @@ def auto_layout(
     seed: int = 0,
     fine_quads: int | None = None,
     weights: CostWeights | None = None,
+    check: Callable[[np.ndarray, list[list[int]]], tuple[np.ndarray, str] | None] | None = None,
     name: str = "mesh",
 ) -> AutoLayout:
     """A coarse pure-quad layout that keeps the surface's features (see the module docstring).
@@ -170,9 +184,9 @@ def auto_layout(
     F : (m, 3) array of int
         Surface triangles, oriented outward.
     patches : int, optional
-        Approximate patch count wanted: the simplification stops there, or earlier when no
-        collapse keeps the deviation within the bound (then ``reached`` is false). ``None``:
-        as few patches as the bound allows.
+        Approximate patch count wanted (default :data:`DEFAULT_PATCHES`): the simplification
+        stops there, or above it when no collapse keeps the deviation within the bound (then
+        ``reached`` is false).
     max_deviation : float, optional
         Bound on the largest surface-to-cage distance relative to the bounding-box diagonal;
         :data:`DEFAULT_MAX_DEVIATION` when not given.
@@ -183,6 +197,12 @@ def auto_layout(
         ``patches``.
     weights : CostWeights, optional
         Collapse-cost weights.
+    check : callable, optional
+        ``check(Vc, polys)`` tests a result in a way this stage cannot (whether the initial
+        embedding is valid: :func:`layoutopt.overlay.validate.cage_conflicts`); it returns
+        ``None`` when the result passes, else the cage vertices where it fails and a reason.
+        The simplification is then run again from the same fine mesh with the fine vertices
+        around those places frozen, up to :data:`MAX_REPAIRS` times.
     name : str
         Shown in error messages.
 
@@ -194,16 +214,16 @@ def auto_layout(
     ------
     LayoutError
         ``patches`` below :data:`MIN_PATCHES`, a non-positive ``max_deviation``, a surface with
-        boundary, QuadriFlow failing, or a fine mesh already farther from the surface than the
-        bound.
+        boundary, QuadriFlow failing, a fine mesh already farther from the surface than the
+        bound, or a result that ``check`` still refuses after the repairs.
 
     Examples
     --------
     >>> from layoutopt.surface.shapes import builtin
     >>> V, F = builtin("bunny", faces=6000)
-    >>> lay = auto_layout(V, F, max_deviation=0.05)
-    >>> lay.deviation <= 0.05, all(len(p) == 4 for p in lay.polys)
-    (True, True)
+    >>> lay = auto_layout(V, F, patches=150)
+    >>> lay.patches <= 150, lay.deviation <= 0.05, all(len(p) == 4 for p in lay.polys)
+    (True, True, True)
     """
     if patches is not None and patches < MIN_PATCHES:
         raise LayoutError(f"{name}: patches must be at least {MIN_PATCHES}, got {patches}")
@@ -213,13 +233,26 @@ def auto_layout(
     mesh = TriMesh(V, F, name=name)
     if mesh.boundary_loops:
         raise LayoutError(f"{name}: auto_layout needs a closed surface, this one has boundary")
-    fine = fine_quads if fine_quads is not None else max(1500, 6 * (patches or 0))
+    target = DEFAULT_PATCHES if patches is None else int(patches)
+    fine = fine_quads if fine_quads is not None else max(1500, 6 * target)
     t0 = time.perf_counter()
-    Xq, Q = _fine_mesh(mesh, fine, seed, name)
+    Xq, Q = _fine_mesh(mesh, fine, bound, seed, name)
     t1 = time.perf_counter()
-    simp = _Simplifier(mesh, Xq, Q, bound, weights or CostWeights(), name)
-    simp.run(patches)
-    Vc, Qc = simp.result()
+    frozen = np.zeros(len(Xq), bool)
+    t_check = 0.0
+    for repair in range(MAX_REPAIRS + 1):
+        simp = _Simplifier(mesh, Xq, Q, bound, weights or CostWeights(), frozen, name)
+        simp.run(target)
+        Vc, Qc = simp.result()
+        t = time.perf_counter()
+        failure = None if check is None else check(Vc, Qc.tolist())
+        t_check += time.perf_counter() - t
+        if failure is None:
+            break
+        where, reason = failure
+        if repair == MAX_REPAIRS or not len(where):
+            raise LayoutError(f"{name}: auto layout refused after {repair} repair(s): {reason}")
+        frozen |= _near(Xq, Vc, Qc, where)
     t2 = time.perf_counter()
     polys = Qc.tolist()
     check_cage(Vc, polys, genus=mesh.genus, name=f"{name}: auto layout")
@@ -227,8 +260,10 @@ def auto_layout(
     counts = {
         "fine_quads": len(Q),
         **simp.counts,
+        "repairs": repair,
+        "frozen": int(frozen.sum()),
         "max_deviation": bound,
-        "seconds": {"quadriflow": t1 - t0, "simplify": t2 - t1},
+        "seconds": {"quadriflow": t1 - t0, "simplify": t2 - t1 - t_check, "check": t_check},
     }
     return AutoLayout(
         Vc=Vc,
@@ -236,22 +271,50 @@ def auto_layout(
         deviation=cage_deviation(mesh.V, mesh.F, Vc, polys),
         patches=len(polys),
         irregular_valence=qm.valence_histogram(),
-        reached=patches is None or len(polys) <= patches,
+        reached=len(polys) <= target,
         counts=counts,
     )
 
 
-def _fine_mesh(mesh: TriMesh, quads: int, seed: int, name: str) -> tuple[np.ndarray, np.ndarray]:
-    """A fine QuadriFlow mesh; another seed when a run fails."""
-    reason = ""
+def _fine_mesh(
+    mesh: TriMesh, quads: int, bound: float, seed: int, name: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """A fine QuadriFlow mesh well within the deviation bound; other seeds when a run fails or
+    deviates more than :data:`FINE_DEVIATION` of the bound (QuadriFlow sometimes cuts a thin
+    feature even at fine resolutions), the closest run when none does."""
+    reason, best = "", None
     for run in range(MAX_QUADRIFLOW_RUNS):
         try:
             Xq, polys = quadriflow_quads(mesh, quads, seed + run, name)
         except LayoutError as exc:
             reason = str(exc)
             continue
-        return Xq, np.asarray(polys, dtype=np.int64)
-    raise LayoutError(f"{reason} (after {MAX_QUADRIFLOW_RUNS} QuadriFlow runs)")
+        dev = cage_deviation(mesh.V, mesh.F, Xq, polys)
+        if best is None or dev < best[0]:
+            best = (dev, Xq, np.asarray(polys, dtype=np.int64))
+        if dev <= FINE_DEVIATION * bound:
+            break
+    if best is None:
+        raise LayoutError(f"{reason} (after {MAX_QUADRIFLOW_RUNS} QuadriFlow runs)")
+    if best[0] > bound:
+        raise LayoutError(
+            f"{name}: the fine QuadriFlow mesh ({len(best[2])} quads) already deviates "
+            f"{best[0]:.4f} of the diagonal from the surface, more than max_deviation {bound:g}; "
+            f"ask for a larger bound or more fine quads"
+        )
+    return best[1], best[2]
+
+
+def _near(Xq: np.ndarray, Vc: np.ndarray, Qc: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """Fine vertices within reach of some cage vertices: closer to one than its longest edge."""
+    E = np.concatenate([Qc[:, [0, 1]], Qc[:, [1, 2]], Qc[:, [2, 3]], Qc[:, [3, 0]]])
+    length = np.linalg.norm(Vc[E[:, 0]] - Vc[E[:, 1]], axis=1)
+    reach = np.zeros(len(Vc))
+    np.maximum.at(reach, E[:, 0], length)
+    np.maximum.at(reach, E[:, 1], length)
+    where = np.asarray(where, dtype=np.int64)
+    d = np.linalg.norm(Xq[:, None, :] - Vc[where][None, :, :], axis=2)
+    return (d <= reach[where][None, :]).any(axis=1)
 
 
 def _irr(valence: np.ndarray) -> np.ndarray:
@@ -269,6 +332,7 @@ class _Simplifier:
         Q: np.ndarray,
         bound: float,
         weights: CostWeights,
+        frozen: np.ndarray,
         name: str,
     ):
         import igl
@@ -284,13 +348,14 @@ class _Simplifier:
             np.add.at(vn, mesh.F[:, k], mesh.face_normals_unnormalized)
         self.vertex_normals = vn / np.linalg.norm(vn, axis=1, keepdims=True)
         self.em = EditableQuadMesh(Xq, Q, self.project(Xq)[1])
+        self.frozen = frozen
         self.vver = [0] * len(self.em.X)
         self.counts = {
             "polychord_collapses": 0,
             "diagonal_collapses": 0,
             "doublets": 0,
             "rotations": 0,
-            "refused": {"topology": 0, "shape": 0, "deviation": 0},
+            "refused": {"topology": 0, "frozen": 0, "shape": 0, "deviation": 0},
         }
         n_before = self.em.num_quads
         self.em.begin()
@@ -299,12 +364,6 @@ class _Simplifier:
         self.em.commit()
         self.counts["doublets"] += n_before - self.em.num_quads
         self.refresh()
-        if self.d2.max() > self.bound**2:
-            raise LayoutError(
-                f"{name}: the fine QuadriFlow mesh ({self.em.num_quads} quads) already deviates "
-                f"{np.sqrt(self.d2.max()) / self.diag:.4f} of the diagonal from the surface, "
-                f"more than max_deviation {bound:g}; ask for a larger bound or more fine quads"
-            )
 
     # ------------------------------------------------------------------ geometry
     def project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -331,22 +390,37 @@ class _Simplifier:
         rows, cols = np.nonzero((mask[Q] | mask[np.roll(Q, -1, axis=1)]) & ~bad[:, None])
         if len(rows):
             A, B = Q[rows, cols], Q[rows, (cols + 1) % 4]
-            bad[rows[self._strays(em.X[A], em.X[B])]] = True
+            bad[rows[self._strays(em.X[A], em.X[B], em.N[A], em.N[B])]] = True
         return bad
 
-    def _strays(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """Per segment ``A[i] B[i]``: whether its straight segment strays from the surface, so
-        that the arc projected from it would be ambiguous. Of :data:`EDGE_SAMPLES` points along
-        it, one farther from the surface than :data:`MAX_SAG` times the segment's length (a
-        chord through a finger), or two consecutive ones whose closest surface points have
-        normals with a cosine below :data:`JUMP_COS` (a jump between two sides of a thin
-        feature; going around a rounded rim turns the normal gradually)."""
-        t = np.linspace(0.0, 1.0, EDGE_SAMPLES)[1:-1][None, :, None]
-        S = (1.0 - t) * A[:, None] + t * B[:, None]
-        C, N = self.project(S.reshape(-1, 3))
-        C, N = C.reshape(S.shape), N.reshape(S.shape)
-        sag = np.linalg.norm(C - S, axis=2).max(axis=1) > MAX_SAG * np.linalg.norm(B - A, axis=1)
-        return sag | (np.einsum("ksj,ksj->ks", N[:, 1:], N[:, :-1]) < JUMP_COS).any(axis=1)
+    def _strays(self, A: np.ndarray, B: np.ndarray, NA: np.ndarray, NB: np.ndarray) -> np.ndarray:
+        """Per segment ``A[i] B[i]`` (surface normals ``NA[i]``, ``NB[i]`` at its ends): whether
+        the straight segment strays from the surface, so that the arc projected from it would be
+        ambiguous. Its midpoint farther from the surface than :data:`MAX_SAG` times its length
+        (a chord through a finger, or across a gap), or, where the ends' normals differ by more
+        than ``arccos(`` :data:`SUSPECT_COS` ``)``, two consecutive of :data:`EDGE_SAMPLES`
+        points along it whose closest surface points have normals with a cosine below
+        :data:`JUMP_COS` (a jump between two sides of a thin feature; going around a rounded
+        rim turns the normal gradually)."""
+        mid = 0.5 * (A + B)
+        C, _ = self.project(mid)
+        out = np.linalg.norm(C - mid, axis=1) > MAX_SAG * np.linalg.norm(B - A, axis=1)
+        check = np.flatnonzero(~out & (np.einsum("ij,ij->i", NA, NB) < SUSPECT_COS))
+        if len(check):
+            t = np.linspace(0.0, 1.0, EDGE_SAMPLES)[None, :, None]
+            S = (1.0 - t) * A[check, None] + t * B[check, None]
+            _, N = self.project(S.reshape(-1, 3))
+            N = N.reshape(S.shape)
+            out[check] = (np.einsum("ksj,ksj->ks", N[:, 1:], N[:, :-1]) < JUMP_COS).any(axis=1)
+        return out
+
+    def touches_frozen(self, live: list[int]) -> bool:
+        """Whether the open transaction changed a frozen vertex or a quad holding one."""
+        em = self.em
+        verts = set(em.touched_vertices)
+        for g in live:
+            verts.update(em.quads[g])
+        return bool(self.frozen[list(verts)].any())
 
     # ------------------------------------------------------------------ deviation bookkeeping
     def refresh(self) -> None:
@@ -432,39 +506,45 @@ class _Simplifier:
             return self.em.collapse_diagonal(f, k, *next(iter(place.values())))
         return self.em.collapse_chord(op[1], place)
 
-    def attempt(self, op: tuple, commit: bool) -> float | None:
-        """Try ``op`` at each of its placements: the deviation (absolute) of the first that is
-        valid, well shaped and within the bound, else ``None``; kept when ``commit``, undone
-        otherwise."""
+    def attempt(self, op: tuple) -> tuple[float, tuple] | None:
+        """Apply ``op`` at the first of its placements that is valid, well shaped and within
+        the bound, and leave its transaction open: returns its deviation (absolute) and the
+        owner update for :meth:`keep`, or ``None`` (nothing changed) when no placement passes.
+        The cheap tests go first, the edge projections (:meth:`misshapen`) last."""
         em = self.em
-        before = em.num_quads
         why = "topology"
         for place in self._placements(op):
             em.begin()
             if not self._apply(op, place):
                 em.rollback()
                 continue
-            if self.misshapen([g for g in em.touched if em.quads[g] is not None], em.moved).any():
+            live = [g for g in em.touched if em.quads[g] is not None]
+            if self.touches_frozen(live):
                 em.rollback()
-                why = "shape"
-                continue
+                why = "frozen"
+                break
             res = self.deviation_after()
             if res is None:
                 em.rollback()
                 why = "deviation" if why != "shape" else why
                 continue
-            if not commit:
+            if self.misshapen(live, em.moved).any():
                 em.rollback()
-                return res[0]
-            em.commit()
-            self.adopt(res[1])
-            key = "diagonal_collapses" if op[0] == "diag" else "polychord_collapses"
-            self.counts[key] += 1
-            removed = before - em.num_quads
-            self.counts["doublets"] += removed - (1 if op[0] == "diag" else len(op[1]))
-            return res[0]
+                why = "shape"
+                continue
+            return res
         self.counts["refused"][why] += 1
         return None
+
+    def keep(self, op: tuple, update: tuple, before: int) -> None:
+        """Commit the open transaction of :meth:`attempt` (``before``: the quad count then)."""
+        em = self.em
+        em.commit()
+        self.adopt(update)
+        key = "diagonal_collapses" if op[0] == "diag" else "polychord_collapses"
+        self.counts[key] += 1
+        removed = before - em.num_quads
+        self.counts["doublets"] += removed - (1 if op[0] == "diag" else len(op[1]))
 
     # ------------------------------------------------------------------ costs
     def diag_costs(self, ops: list[tuple]) -> np.ndarray:
@@ -553,9 +633,8 @@ class _Simplifier:
     def _candidates(self, quads) -> list[tuple]:
         return [("diag", f, k) for f in quads if self.em.quads[f] is not None for k in (0, 1)]
 
-    def run(self, target: int | None) -> None:
+    def run(self, goal: int) -> None:
         em = self.em
-        goal = MIN_PATCHES if target is None else target
         start = em.num_quads
         # Rounds of collapses, each removing a fraction of the quads, then rotations and
         # smoothing (which ends with an exact refresh of the owners).
@@ -603,16 +682,23 @@ class _Simplifier:
                 if op[0] == "diag":
                     push_all([op])
                 continue
-            dev = self.attempt(op, commit=full)
-            if dev is None:
+            before = em.num_quads
+            res = self.attempt(op)
+            if res is None:
                 tries[op] = tries.get(op, 0) + 1
                 if op[0] == "diag" and tries[op] < MAX_TRIES:
                     refused.setdefault(op[1], set()).add(op)
                 latest.pop(op, None)
                 continue
             if not full:
-                push(op, cost * (1.0 + self.w.deviation * (dev / self.bound) ** 2), full=True)
-                continue
+                # The deviation factor raised the cost: keep the collapse only if it still
+                # beats the next candidate, else queue it again at its full cost.
+                cost *= 1.0 + self.w.deviation * (res[0] / self.bound) ** 2
+                if heap and cost > heap[0][0]:
+                    em.rollback()
+                    push(op, cost, full=True)
+                    continue
+            self.keep(op, res[1], before)
             latest.pop(op, None)
             changed = [g for g in em.touched if em.quads[g] is not None]
             # Refused candidates next to the change get another chance.
@@ -644,7 +730,11 @@ class _Simplifier:
                 em.begin()
                 ok = em.rotate_edge(u, v, turn)
                 live = [g for g in em.touched if em.quads[g] is not None]
-                if ok and not self.misshapen(live, new_edge).any():
+                if (
+                    ok
+                    and not self.touches_frozen(live)
+                    and not self.misshapen(live, new_edge).any()
+                ):
                     res = self.deviation_after()
                     if res is not None:
                         em.commit()
@@ -693,9 +783,12 @@ class _Simplifier:
         np.add.at(S, E[:, 1], X[E[:, 0]])
         deg = np.bincount(E.ravel(), minlength=n)[:, None]
         delta = S / deg - X
+        delta[self.frozen[used]] = 0.0
         N = em.N[used]
         delta -= np.einsum("ij,ij->i", delta, N)[:, None] * N
         Y, NY = self.project(X + step * delta)
+        still = self.frozen[used]
+        Y[still], NY[still] = X[still], em.N[used][still]
         old, old_n = em.X[used].copy(), em.N[used].copy()
         shape_before = self.misshapen(ids, used)
         em.X[used], em.N[used] = Y, NY

@@ -1,0 +1,54 @@
+"""Whether a polygon cage gives a valid initial embedding, and where it fails.
+
+:func:`cage_conflicts` is the test that layout makers of the layout stage cannot run themselves
+(embedding and overlay come later in the data flow): :func:`layoutopt.layout.init.auto.auto_layout`
+takes it as its ``check`` and refines the places it names.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from layoutopt.embedding.embedding import embed_cage
+from layoutopt.errors import EmbeddingError
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.surface.mesh import TriMesh
+
+
+def cage_conflicts(
+    mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], transform: bool = True
+) -> tuple[np.ndarray, str] | None:
+    """Embed a cage (:func:`~layoutopt.embedding.embedding.embed_cage`) and check its overlay.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    Vc : (k, 3) array of float
+        Cage vertices, in the mesh's original coordinates when ``transform`` (as published
+        layouts come) or in its current ones.
+    polys : list of list of int
+        Cage patches; every vertex used (then node ``i`` is cage vertex ``i``).
+    transform : bool
+        Apply ``mesh.transform`` to the cage first.
+
+    Returns
+    -------
+    None or (where, reason)
+        ``None`` when the initial embedding is valid; else the cage vertices at the ends of the
+        two segments that cross or touch (empty when the failure has no such place: a changed
+        cyclic order, a lost patch, nodes on one point) and the one-line reason.
+
+    Examples
+    --------
+    >>> from layoutopt.layout.init import cube_cage
+    >>> cage_conflicts(mesh, *cube_cage(k=1, fit_to=mesh.V), transform=False) is None
+    True
+    """
+    try:
+        layout, emb = embed_cage(mesh, Vc, polys, transform)
+    except EmbeddingError as exc:
+        return np.zeros(0, np.int64), str(exc)
+    ov = build_overlay(emb)
+    if ov.is_valid:
+        return None
+    return np.unique(layout.segments[ov.conflict_segments]), ov.reason
