@@ -151,8 +151,10 @@ class AutoLayout:
     counts : dict
         ``fine_quads``, ``polychord_collapses``, ``diagonal_collapses``, ``doublets``,
         ``rotations``, ``refused`` (per reason), ``repairs`` (reruns after a failed ``check``),
-        ``frozen`` (fine vertices frozen by them), ``max_deviation`` (the bound used),
-        ``seconds`` (``quadriflow``, ``simplify``, ``check``).
+        ``frozen`` (fine vertices frozen by them), ``bound_gap`` (the most the tracked
+        per-vertex bounds exceeded the exact deviation at a refresh, relative to the diagonal),
+        ``max_deviation`` (the bound used), ``seconds`` (``quadriflow``, ``simplify``,
+        ``check``).
     """
 
     Vc: np.ndarray
@@ -173,6 +175,7 @@ def auto_layout(
     fine_quads: int | None = None,
     weights: CostWeights | None = None,
     check: Callable[[np.ndarray, list[list[int]]], tuple[np.ndarray, str] | None] | None = None,
+    exact_deviation: bool = False,
     name: str = "mesh",
 ) -> AutoLayout:
     """A coarse pure-quad layout that keeps the surface's features (see the module docstring).
@@ -203,6 +206,10 @@ def auto_layout(
         ``None`` when the result passes, else the cage vertices where it fails and a reason.
         The simplification is then run again from the same fine mesh with the fine vertices
         around those places frozen, up to :data:`MAX_REPAIRS` times.
+    exact_deviation : bool
+        Test every candidate with the exact :func:`~layoutopt.layout.cage.cage_deviation` of
+        the whole cage instead of the local bound (tens of times slower; for measurements,
+        ``benchmarks/bench_init.py``).
     name : str
         Shown in error messages.
 
@@ -241,7 +248,9 @@ def auto_layout(
     frozen = np.zeros(len(Xq), bool)
     t_check = 0.0
     for repair in range(MAX_REPAIRS + 1):
-        simp = _Simplifier(mesh, Xq, Q, bound, weights or CostWeights(), frozen, name)
+        simp = _Simplifier(
+            mesh, Xq, Q, bound, weights or CostWeights(), frozen, exact_deviation, name
+        )
         simp.run(target)
         Vc, Qc = simp.result()
         t = time.perf_counter()
@@ -333,11 +342,12 @@ class _Simplifier:
         bound: float,
         weights: CostWeights,
         frozen: np.ndarray,
+        exact: bool,
         name: str,
     ):
         import igl
 
-        self.mesh, self.name, self.w = mesh, name, weights
+        self.mesh, self.name, self.w, self.exact = mesh, name, weights, exact
         self.P = np.ascontiguousarray(mesh.V)
         self.diag = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
         self.bound = bound * self.diag
@@ -356,6 +366,7 @@ class _Simplifier:
             "doublets": 0,
             "rotations": 0,
             "refused": {"topology": 0, "frozen": 0, "shape": 0, "deviation": 0},
+            "bound_gap": 0.0,
         }
         n_before = self.em.num_quads
         self.em.begin()
@@ -432,6 +443,10 @@ class _Simplifier:
         tree = igl.AABB()
         tree.init(X, T)
         d2, tri, _ = tree.squared_distance(X, T, self.P)
+        if hasattr(self, "d2"):
+            # How far the tracked bounds had drifted above the exact distances.
+            gap = (np.sqrt(self.d2.max()) - np.sqrt(np.max(d2))) / self.diag
+            self.counts["bound_gap"] = max(self.counts["bound_gap"], float(gap))
         self.d2 = np.asarray(d2, dtype=np.float64)
         self.owner = ids[np.asarray(tri) % len(Qc)]
         self.points_of: dict[int, list[int]] = {int(f): [] for f in ids}
@@ -456,9 +471,17 @@ class _Simplifier:
         pts = np.array(pts, dtype=np.int64)
         d2, arg = points_to_quads(self.P[pts], C)
         worst = float(d2.max())
-        if worst > self.bound**2:
+        # The exact test replaces the bound's only in measurements (``exact_deviation``); the
+        # cost keeps the local value either way.
+        tested = self._exact_deviation() ** 2 if self.exact else worst
+        if tested > self.bound**2:
             return None
         return np.sqrt(worst), (pts, d2, np.array(cand, dtype=np.int64)[arg])
+
+    def _exact_deviation(self) -> float:
+        """The current cage's :func:`~layoutopt.layout.cage.cage_deviation`, absolute."""
+        X, Qc, _ = self.em.arrays()
+        return cage_deviation(self.P, self.mesh.F, X, Qc.tolist()) * self.diag
 
     def adopt(self, update: tuple) -> None:
         """Commit new owners of the affected vertices (after a committed transaction)."""
