@@ -63,7 +63,7 @@ def register(sub) -> None:
     p = sub.add_parser("layout", help="make an initial layout cage for a mesh")
     p.add_argument("--mesh", required=True, help="triangle mesh (OBJ, OFF, PLY)")
     p.add_argument("--out", required=True, help="output cage OBJ (the mesh file's coordinates)")
-    p.add_argument("--method", default="quadriflow", choices=sorted(METHODS))
+    p.add_argument("--method", default="auto", choices=sorted(METHODS))
     p.add_argument(
         "--patches",
         type=number(int, 1),

@@ -1,41 +1,52 @@
 """Automatic coarse quad layouts that keep a surface's features: a fine QuadriFlow mesh simplified.
 
-A coarse QuadriFlow mesh bridges features thinner than its quads (an ear ends up inside one
-patch), while a fine one follows the surface but is far too fine for a layout, and its base
-complex is degenerate. :func:`auto_layout` starts from a fine QuadriFlow mesh and simplifies it
-greedily, in the spirit of Daniels et al. 2008 ("Quadrilateral mesh simplification") and Tarini
-et al. 2010 ("Practical quad mesh simplification"), with the local operations of
-:mod:`layoutopt.layout.init.quadops`:
+A coarse QuadriFlow mesh bridges features thinner than its quads (the bunny's ears end up inside
+single patches), while a fine one follows the surface but is far too fine for a layout, and its
+base complex is degenerate. :func:`auto_layout` starts from a fine QuadriFlow mesh (about 1,500
+quads) and simplifies it greedily, in the spirit of Daniels et al. 2008 ("Quadrilateral mesh
+simplification") and Tarini et al. 2010 ("Practical quad mesh simplification"), with the local
+operations of :mod:`layoutopt.layout.init.quadops`:
 
-* **Collapses.** Polychord collapses (a whole ring of quads goes, its two sides merge, no vertex
-  changes valence) where a ring allows one, and diagonal collapses (one quad goes, two opposite
-  corners merge at their midpoint, projected onto the surface) everywhere else. A fine
-  field-aligned mesh has few polychords, and nearly all of its quads lie on one or two long
-  self-intersecting ones, which cannot collapse: diagonal collapses do most of the work.
-* **Order.** The cheapest candidate goes first; the cost is the length of what disappears (the
-  diagonal, or the mean width of the ring, times sqrt 2), so the smallest quads go first and the
-  sizes stay uniform, times factors for the regularity of the result (the change in
-  ``sum |valence - 4|`` of the vertices involved, the edge-length aspect ratio of the quads
-  around the merged vertices) and for the deviation it brings (below).
-* **Deviation bound.** The largest distance from a surface vertex to the cage (its quads
-  fan-triangulated, as :func:`~layoutopt.layout.cage.cage_deviation` measures it) must stay
-  within ``max_deviation`` of the bounding-box diagonal; a collapse that would push it past is
-  refused. Every surface vertex keeps its distance to one *owner* quad, an upper bound of its
-  distance to the cage; a collapse recomputes it only for the vertices owned by the quads it
-  changes, against the changed quads and their neighbours (a fraction of a millisecond, where
-  the exact measure costs about 15 ms per candidate on a 2,000-quad mesh). Every vertex's
-  bound stays at most the bound, so the cage honours it; owners are refreshed exactly (closest
-  quads) every few percent of the simplification.
-* **Cleanup and smoothing.** Valence-2 vertices (an arc sample between two patches that would
-  then have three corners) are dissolved, merging their two quads, by every operation that
-  creates one; collapses, rotations and moves that fold a quad against the surface are
-  refused. Between rounds of collapses, edges are rotated where that lowers the valence
-  irregularity without lengthening the edge much, and vertices are relaxed towards the mean
-  of their neighbours in the surface's tangent plane (moves that break the deviation bound or
-  fold a quad are undone).
+* **Collapses.** Polychord collapses (a ring of quads goes, its two sides merge, no valence
+  changes) where a ring allows one, diagonal collapses (one quad goes, two opposite corners
+  merge, at the centroid of their new neighbours or at the diagonal's midpoint, projected onto
+  the surface) everywhere else. A fine field-aligned mesh has few polychords, and nearly all of
+  its quads lie on one or two long self-intersecting ones, which cannot collapse (QuadriFlow at
+  2,000 quads: 2 to 4 polychords on the bunny, spot, kitten, bob and hand, none of the long ones
+  simple): diagonal collapses do most of the work, polychords the short rings around thin parts.
+* **Order.** The cheapest candidate goes first. The cost is the length of what disappears (the
+  diagonal, or sqrt 2 times the ring's mean width), so the smallest quads go first and sizes stay
+  uniform, times factors for the regularity of the result (the change of ``sum |valence - 4|``
+  over the vertices involved, the edge-length ratio of the quads around the merged vertices) and
+  for the deviation it brings (:class:`CostWeights`); the cost without the deviation factor is a
+  lower bound, so candidates are queued by it and completed when they come up (lazy greedy).
+* **Deviation bound.** The largest distance from a surface vertex to the cage (quads
+  fan-triangulated, as :func:`~layoutopt.layout.cage.cage_deviation` measures it) stays within
+  ``max_deviation`` of the bounding-box diagonal. Every surface vertex keeps its distance to one
+  *owner* quad, an upper bound of its distance to the cage; a collapse recomputes it only for the
+  vertices owned by the quads it changes, against the changed quads and their neighbours, and is
+  refused when one passes the bound. All bounds stay within it, so the cage does; owners are
+  refreshed exactly after each round. Measured (``benchmarks/bench_init.py --exact``): the exact
+  measure costs 7 to 20 ms per candidate on the fine meshes, the local test a fraction of a
+  millisecond, and the exact test per candidate gives the same layouts.
+* **Shape.** Changed quads must be convex with corners of at most :data:`MAX_CORNER_ANGLE`
+  seen along their normal and face the surface at every corner, and every changed edge must
+  project onto the surface as one curve: its midpoint near the surface (:data:`MAX_SAG`) and,
+  between surface parts facing apart, no jump from one side of a thin feature to the other
+  (:data:`JUMP_COS`). Without these, cage edges cut through fingers or across an ear's rims and
+  their projected arcs cross.
+* **Cleanup and smoothing.** A vertex of valence 2 (an arc sample between two patches that would
+  then have three corners each) is dissolved by the operation that creates it, its two quads
+  merged. After each round of collapses (20% of the quads), edges are rotated where that lowers
+  ``sum (valence - 4)^2`` without lengthening them much, and vertices are relaxed towards their
+  neighbours in the tangent plane; moves that break the bound or the shape tests are undone.
+* **Validity.** Whether the initial embedding of the result is valid is decided later in the
+  data flow (:func:`layoutopt.overlay.validate.cage_conflicts`); given as ``check``, it names
+  the corners where arcs cross, and the simplification reruns from the same fine mesh with the
+  fine vertices around them frozen.
 
-The result is a closed pure-quad cage with the surface's genus, each quad a patch and each
-vertex a corner (valence >= 3), in the coordinates of ``V``.
+The result is a closed pure-quad cage with the surface's genus (collapses keep ``V - E + F``),
+each quad a patch and each vertex a corner (valence >= 3), in the coordinates of ``V``.
 """
 
 from __future__ import annotations
@@ -89,7 +100,7 @@ EDGE_SAMPLES = 7
 JUMP_COS = -0.2
 
 #: Each round of collapses keeps this fraction of the quads; rotations and smoothing follow.
-ROUND_KEEP = 0.85
+ROUND_KEEP = 0.8
 
 #: A candidate refused this many times in a round is not tried again in it.
 MAX_TRIES = 2
@@ -98,7 +109,7 @@ MAX_TRIES = 2
 MAX_QUADRIFLOW_RUNS = 4
 
 #: A fine mesh is taken at once when it deviates at most this fraction of the bound.
-FINE_DEVIATION = 0.6
+FINE_DEVIATION = 0.8
 
 #: Reruns with frozen regions after a result fails the caller's ``check``.
 MAX_REPAIRS = 3
@@ -370,7 +381,7 @@ class _Simplifier:
         }
         n_before = self.em.num_quads
         self.em.begin()
-        if not self.em._remove_doublets(set(range(len(self.em.X)))):
+        if not self.em.remove_doublets(set(range(len(self.em.X)))):
             raise LayoutError(f"{name}: fine QuadriFlow mesh has a doublet that cannot be removed")
         self.em.commit()
         self.counts["doublets"] += n_before - self.em.num_quads

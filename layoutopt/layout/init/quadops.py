@@ -196,8 +196,10 @@ class EditableQuadMesh:
         return all(self.star_ok(v) for v in vertices)
 
     # ------------------------------------------------------------------ doublets
-    def _remove_doublets(self, candidates: set[int]) -> bool:
-        """Dissolve every valence-2 vertex among ``candidates`` (and those it creates)."""
+    def remove_doublets(self, candidates: set[int]) -> bool:
+        """Dissolve every valence-2 vertex among ``candidates`` and those that creates, each
+        with its two quads becoming one; ``False`` when one cannot go (its two quads share
+        their far corner as well). Within a transaction, like the other operations."""
         todo = [v for v in candidates if len(self.vf[v]) == 2]
         while todo:
             v = todo.pop()
@@ -226,7 +228,7 @@ class EditableQuadMesh:
         """Remove doublets, then check the stars that can have changed: of the vertices whose
         quads changed and of their neighbours in the touched quads (an edge to a merged vertex
         may double an existing one)."""
-        if not self._remove_doublets(changed):
+        if not self.remove_doublets(changed):
             return False
         around = {v for v in self.touched_vertices if self.vf[v]}
         for f in self.touched:
