@@ -16,7 +16,6 @@ from layoutopt.layout.init import quadriflow_cage
 from layoutopt.layout.init._auto_kernels import misshapen_quads, points_to_quads
 from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.quadops import EditableQuadMesh
-from layoutopt.layout.init.quadriflow import quadriflow_quads as quadriflow_quads_of
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.overlay.validate import cage_conflicts
 from layoutopt.surface import shapes
@@ -291,7 +290,7 @@ def test_unreachable_bound_and_open_surface():
         auto_layout(*shapes.plane(6, 6))
 
 
-def test_check_failures_freeze_the_place_and_rerun():
+def test_check_failures_cap_the_edges_there_and_rerun():
     V, F = shapes.icosphere(3)
     first = []
 
@@ -302,21 +301,18 @@ def test_check_failures_freeze_the_place_and_rerun():
         return np.array([0]), "arcs cross (simulated)"
 
     lay = auto_layout(V, F, patches=30, fine_quads=400, check=once)
-    assert lay.counts["repairs"] == 1 and lay.counts["frozen"] > 0
-    # The fine vertices closer to the failing corner than its longest edge keep their
-    # QuadriFlow positions: the same QuadriFlow run (same seed) has them, and the second result
-    # holds every one of them.
+    assert lay.counts["repairs"] == 1 and lay.counts["caps"] >= 3
+    # Near the edges at the corner that failed (none joins two failing corners here), the
+    # rerun's edges are at most half as long as those were.
     Vc, polys = first[0]
-    reach = max(
-        np.linalg.norm(Vc[p[i]] - Vc[p[i - 1]])
-        for p in polys
-        for i in range(4)
-        if 0 in (p[i], p[i - 1])
-    )
-    Xq, _ = quadriflow_quads_of(TriMesh(V, F), 400, 0)
-    frozen = Xq[np.linalg.norm(Xq - Vc[0], axis=1) <= reach]
-    assert len(frozen) == lay.counts["frozen"]
-    assert np.linalg.norm(frozen[:, None] - lay.Vc[None], axis=2).min(axis=1).max() == 0.0
+    failed = [(p[i - 1], p[i]) for p in polys for i in range(4) if 0 in (p[i - 1], p[i])]
+    ends = np.array([(p[i - 1], p[i]) for p in lay.polys for i in range(4)])
+    A, B = lay.Vc[ends[:, 0]], lay.Vc[ends[:, 1]]
+    for a, b in failed:
+        length = np.linalg.norm(Vc[a] - Vc[b])
+        near = np.linalg.norm(0.5 * (A + B) - 0.5 * (Vc[a] + Vc[b]), axis=1) <= length
+        assert near.any() and np.linalg.norm(A - B, axis=1)[near].max() <= 0.5 * length + 1e-12
+    assert len(lay.polys) >= len(polys)
     with pytest.raises(LayoutError, match="refused after 0 repair.*: cyclic order differs"):
         auto_layout(
             V, F, patches=30, fine_quads=400, check=lambda *a: (np.zeros(0), "cyclic order differs")

@@ -34,9 +34,11 @@ def cage_conflicts(
     Returns
     -------
     None or (where, reason)
-        ``None`` when the initial embedding is valid; else the cage vertices at the ends of the
-        two segments that cross or touch (empty when the failure has no such place: a changed
-        cyclic order, a lost patch, nodes on one point) and the one-line reason.
+        ``None`` when the initial embedding is valid; else the ends of the segment to blame of
+        the two that cross or touch (the one whose embedded path is longer relative to the
+        straight line between its ends: a projected cage edge that detours around a gap or a
+        crease), empty when the failure has no such place (a changed cyclic order, a lost
+        patch, nodes on one point), and the one-line reason.
 
     Examples
     --------
@@ -51,4 +53,11 @@ def cage_conflicts(
     ov = build_overlay(emb)
     if ov.is_valid:
         return None
-    return np.unique(layout.segments[ov.conflict_segments]), ov.reason
+    segs = ov.conflict_segments
+    if not len(segs):
+        return np.zeros(0, np.int64), ov.reason
+    P = emb.node_positions()
+    ends = layout.segments[segs]
+    chord = np.linalg.norm(P[ends[:, 0]] - P[ends[:, 1]], axis=1)
+    detour = emb.paths.lengths[segs] / np.maximum(chord, 1e-300)
+    return ends[int(np.argmax(detour))], ov.reason

@@ -43,7 +43,7 @@ operations of :mod:`layoutopt.layout.init.quadops`:
 * **Validity.** Whether the initial embedding of the result is valid is decided later in the
   data flow (:func:`layoutopt.overlay.validate.cage_conflicts`); given as ``check``, it names
   the corners where arcs cross, and the simplification reruns from the same fine mesh with the
-  fine vertices around them frozen.
+  edges near the crossing ones capped at half their length.
 
 The result is a closed pure-quad cage with the surface's genus (collapses keep ``V - E + F``),
 each quad a patch and each vertex a corner (valence >= 3), in the coordinates of ``V``.
@@ -102,6 +102,9 @@ JUMP_COS = -0.2
 #: Each round of collapses keeps this fraction of the quads; rotations and smoothing follow.
 ROUND_KEEP = 0.8
 
+#: Cost factor of collapsing a quad that fails the shape tests (they go first).
+DEFECT_PRIORITY = 0.01
+
 #: A candidate refused this many times in a round is not tried again in it.
 MAX_TRIES = 2
 
@@ -111,8 +114,13 @@ MAX_QUADRIFLOW_RUNS = 4
 #: A fine mesh is taken at once when it deviates at most this fraction of the bound.
 FINE_DEVIATION = 0.8
 
-#: Reruns with frozen regions after a result fails the caller's ``check``.
+#: Reruns with capped edge lengths after a result fails the caller's ``check``.
 MAX_REPAIRS = 3
+
+#: A repair caps the edges within ``CAP_REACH`` times the length of a crossing edge from its
+#: midpoint to ``CAP_FRACTION`` times that length.
+CAP_REACH = 1.0
+CAP_FRACTION = 0.5
 
 
 @dataclass
@@ -160,9 +168,11 @@ class AutoLayout:
     reached : bool
         Whether the patch count aimed at was reached.
     counts : dict
-        ``fine_quads``, ``polychord_collapses``, ``diagonal_collapses``, ``doublets``,
-        ``rotations``, ``refused`` (per reason), ``repairs`` (reruns after a failed ``check``),
-        ``frozen`` (fine vertices frozen by them), ``bound_gap`` (the most the tracked
+        ``fine_quads``, ``start_quads`` (after removing QuadriFlow's doublets), and the
+        operations done (repairs' reruns included): ``polychord_collapses``,
+        ``diagonal_collapses``, ``doublets``, ``rotations``, ``refused`` (per reason);
+        ``repairs`` (reruns after a failed ``check``),
+        ``caps`` (edge-length caps they set), ``bound_gap`` (the most the tracked
         per-vertex bounds exceeded the exact deviation at a refresh, relative to the diagonal),
         ``max_deviation`` (the bound used), ``seconds`` (``quadriflow``, ``simplify``,
         ``check``).
@@ -215,8 +225,9 @@ def auto_layout(
         ``check(Vc, polys)`` tests a result in a way this stage cannot (whether the initial
         embedding is valid: :func:`layoutopt.overlay.validate.cage_conflicts`); it returns
         ``None`` when the result passes, else the cage vertices where it fails and a reason.
-        The simplification is then run again from the same fine mesh with the fine vertices
-        around those places frozen, up to :data:`MAX_REPAIRS` times.
+        The simplification is then run again from the same fine mesh with the edges near
+        the failing edges capped at :data:`CAP_FRACTION` of their length, up to
+        :data:`MAX_REPAIRS` times.
     exact_deviation : bool
         Test every candidate with the exact :func:`~layoutopt.layout.cage.cage_deviation` of
         the whole cage instead of the local bound (tens of times slower; for measurements,
@@ -256,13 +267,10 @@ def auto_layout(
     t0 = time.perf_counter()
     Xq, Q = _fine_mesh(mesh, fine, bound, seed, name)
     t1 = time.perf_counter()
-    frozen = np.zeros(len(Xq), bool)
+    simp = _Simplifier(mesh, Xq, Q, bound, weights or CostWeights(), exact_deviation, name)
+    simp.run(target)
     t_check = 0.0
     for repair in range(MAX_REPAIRS + 1):
-        simp = _Simplifier(
-            mesh, Xq, Q, bound, weights or CostWeights(), frozen, exact_deviation, name
-        )
-        simp.run(target)
         Vc, Qc = simp.result()
         t = time.perf_counter()
         failure = None if check is None else check(Vc, Qc.tolist())
@@ -272,7 +280,7 @@ def auto_layout(
         where, reason = failure
         if repair == MAX_REPAIRS or not len(where):
             raise LayoutError(f"{name}: auto layout refused after {repair} repair(s): {reason}")
-        frozen |= _near(Xq, Vc, Qc, where)
+        simp.repair(_caps(Vc, Qc, where), target)
     t2 = time.perf_counter()
     polys = Qc.tolist()
     check_cage(Vc, polys, genus=mesh.genus, name=f"{name}: auto layout")
@@ -281,7 +289,7 @@ def auto_layout(
         "fine_quads": len(Q),
         **simp.counts,
         "repairs": repair,
-        "frozen": int(frozen.sum()),
+        "caps": len(simp.caps),
         "max_deviation": bound,
         "seconds": {"quadriflow": t1 - t0, "simplify": t2 - t1 - t_check, "check": t_check},
     }
@@ -325,16 +333,17 @@ def _fine_mesh(
     return best[1], best[2]
 
 
-def _near(Xq: np.ndarray, Vc: np.ndarray, Qc: np.ndarray, where: np.ndarray) -> np.ndarray:
-    """Fine vertices within reach of some cage vertices: closer to one than its longest edge."""
+def _caps(Vc: np.ndarray, Qc: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """Edge-length caps around the cage edges between the vertices ``where`` (those of the
+    segments that crossed; every edge at them when none joins two): per edge its midpoint,
+    the reach ``CAP_REACH`` times its length and the cap ``CAP_FRACTION`` times it."""
     E = np.concatenate([Qc[:, [0, 1]], Qc[:, [1, 2]], Qc[:, [2, 3]], Qc[:, [3, 0]]])
-    length = np.linalg.norm(Vc[E[:, 0]] - Vc[E[:, 1]], axis=1)
-    reach = np.zeros(len(Vc))
-    np.maximum.at(reach, E[:, 0], length)
-    np.maximum.at(reach, E[:, 1], length)
-    where = np.asarray(where, dtype=np.int64)
-    d = np.linalg.norm(Xq[:, None, :] - Vc[where][None, :, :], axis=2)
-    return (d <= reach[where][None, :]).any(axis=1)
+    E = np.unique(np.sort(E, axis=1), axis=0)
+    inside = np.isin(E, np.asarray(where, dtype=np.int64))
+    pick = inside.all(axis=1) if inside.all(axis=1).any() else inside.any(axis=1)
+    A, B = Vc[E[pick, 0]], Vc[E[pick, 1]]
+    L = np.linalg.norm(A - B, axis=1)
+    return np.column_stack([0.5 * (A + B), CAP_REACH * L, CAP_FRACTION * L])
 
 
 def _irr(valence: np.ndarray) -> np.ndarray:
@@ -352,7 +361,6 @@ class _Simplifier:
         Q: np.ndarray,
         bound: float,
         weights: CostWeights,
-        frozen: np.ndarray,
         exact: bool,
         name: str,
     ):
@@ -369,14 +377,15 @@ class _Simplifier:
             np.add.at(vn, mesh.F[:, k], mesh.face_normals_unnormalized)
         self.vertex_normals = vn / np.linalg.norm(vn, axis=1, keepdims=True)
         self.em = EditableQuadMesh(Xq, Q, self.project(Xq)[1])
-        self.frozen = frozen
+        self.caps = np.zeros((0, 5))  # rows: centre (3), reach, largest edge length
+        self.snapshots: list[tuple] = []
         self.vver = [0] * len(self.em.X)
         self.counts = {
             "polychord_collapses": 0,
             "diagonal_collapses": 0,
             "doublets": 0,
             "rotations": 0,
-            "refused": {"topology": 0, "frozen": 0, "shape": 0, "deviation": 0},
+            "refused": {"topology": 0, "capped": 0, "shape": 0, "deviation": 0},
             "bound_gap": 0.0,
         }
         n_before = self.em.num_quads
@@ -385,6 +394,12 @@ class _Simplifier:
             raise LayoutError(f"{name}: fine QuadriFlow mesh has a doublet that cannot be removed")
         self.em.commit()
         self.counts["doublets"] += n_before - self.em.num_quads
+        # Quads of the fine mesh that fail the shape tests (a few, e.g. an edge whose straight
+        # segment passes closer to another part of the surface) are collapsed first: their
+        # projected arcs detour, and cross the arcs around once those have grown long. The
+        # operations check what they change, so no new ones appear.
+        alive = self.em.alive_quads()
+        self.defective = set(np.array(alive)[self.misshapen(alive, range(len(self.em.X)))].tolist())
         self.refresh()
 
     # ------------------------------------------------------------------ geometry
@@ -436,13 +451,17 @@ class _Simplifier:
             out[check] = (np.einsum("ksj,ksj->ks", N[:, 1:], N[:, :-1]) < JUMP_COS).any(axis=1)
         return out
 
-    def touches_frozen(self, live: list[int]) -> bool:
-        """Whether the open transaction changed a frozen vertex or a quad holding one."""
-        em = self.em
-        verts = set(em.touched_vertices)
-        for g in live:
-            verts.update(em.quads[g])
-        return bool(self.frozen[list(verts)].any())
+    def over_caps(self, quads) -> np.ndarray:
+        """Per quad: an edge longer than a repair's cap with its midpoint within that cap's
+        reach."""
+        quads = list(quads)
+        if not len(self.caps) or not quads:
+            return np.zeros(len(quads), bool)
+        Q = np.array([self.em.quads[g] for g in quads])
+        A, B = self.em.X[Q], self.em.X[np.roll(Q, -1, axis=1)]
+        mid, length = 0.5 * (A + B), np.linalg.norm(A - B, axis=2)
+        d = np.linalg.norm(mid[:, :, None] - self.caps[None, None, :, :3], axis=3)
+        return ((d <= self.caps[:, 3]) & (length[..., None] > self.caps[:, 4])).any(axis=(1, 2))
 
     # ------------------------------------------------------------------ deviation bookkeeping
     def refresh(self) -> None:
@@ -497,6 +516,7 @@ class _Simplifier:
     def adopt(self, update: tuple) -> None:
         """Commit new owners of the affected vertices (after a committed transaction)."""
         pts, d2, owners = update
+        self.defective -= self.em.touched
         for g in self.em.touched:
             if g in self.points_of:
                 self.points_of[g] = []
@@ -553,9 +573,9 @@ class _Simplifier:
                 em.rollback()
                 continue
             live = [g for g in em.touched if em.quads[g] is not None]
-            if self.touches_frozen(live):
+            if self.over_caps(live).any():
                 em.rollback()
-                why = "frozen"
+                why = "capped"
                 break
             res = self.deviation_after()
             if res is None:
@@ -668,11 +688,12 @@ class _Simplifier:
         return [("diag", f, k) for f in quads if self.em.quads[f] is not None for k in (0, 1)]
 
     def run(self, goal: int) -> None:
+        """Rounds of collapses, each removing a fraction of the quads, then rotations and
+        smoothing (which ends with an exact refresh of the owners); a snapshot before each."""
         em = self.em
-        start = em.num_quads
-        # Rounds of collapses, each removing a fraction of the quads, then rotations and
-        # smoothing (which ends with an exact refresh of the owners).
+        self.counts.setdefault("start_quads", em.num_quads)
         while em.num_quads > goal:
+            self.snapshots.append((em.state(), list(self.vver)))
             done = self._collapse_round(max(goal, int(em.num_quads * ROUND_KEEP)))
             self._rotate()
             self._smooth()
@@ -681,7 +702,24 @@ class _Simplifier:
         for _ in range(2):
             self._rotate()
             self._smooth()
-        self.counts["start_quads"] = start
+
+    def repair(self, caps: np.ndarray, goal: int) -> None:
+        """Add edge-length caps and run again from the last snapshot none of whose quads break
+        them (rounds before it would have run the same way, caps or not)."""
+        self.caps = np.concatenate([self.caps, caps])
+        keep = 0
+        for i, (state, _) in enumerate(self.snapshots):
+            self.em.restore(state)
+            if self.over_caps(self.em.alive_quads()).any():
+                break
+            keep = i
+        state, vver = self.snapshots[keep]
+        del self.snapshots[keep:]
+        self.em.restore(state)
+        self.vver = list(vver)
+        del self.d2  # the tracked bounds belonged to the state left
+        self.refresh()
+        self.run(goal)
 
     def _collapse_round(self, stop_at: int) -> bool:
         """Collapse the cheapest candidates until ``stop_at`` quads; ``False`` when none is left."""
@@ -700,7 +738,7 @@ class _Simplifier:
         def push_all(ops):
             diag = [op for op in ops if op[0] == "diag"]
             for op, c in zip(diag, self.diag_costs(diag) if diag else ()):
-                push(op, float(c))
+                push(op, float(c) * (DEFECT_PRIORITY if op[1] in self.defective else 1.0))
             for op in ops:
                 if op[0] == "chord":
                     push(op, self.chord_cost(op))
@@ -766,7 +804,7 @@ class _Simplifier:
                 live = [g for g in em.touched if em.quads[g] is not None]
                 if (
                     ok
-                    and not self.touches_frozen(live)
+                    and not self.over_caps(live).any()
                     and not self.misshapen(live, new_edge).any()
                 ):
                     res = self.deviation_after()
@@ -817,21 +855,18 @@ class _Simplifier:
         np.add.at(S, E[:, 1], X[E[:, 0]])
         deg = np.bincount(E.ravel(), minlength=n)[:, None]
         delta = S / deg - X
-        delta[self.frozen[used]] = 0.0
         N = em.N[used]
         delta -= np.einsum("ij,ij->i", delta, N)[:, None] * N
         Y, NY = self.project(X + step * delta)
-        still = self.frozen[used]
-        Y[still], NY[still] = X[still], em.N[used][still]
         old, old_n = em.X[used].copy(), em.N[used].copy()
-        shape_before = self.misshapen(ids, used)
+        shape_before, caps_before = self.misshapen(ids, used), self.over_caps(ids)
         em.X[used], em.N[used] = Y, NY
         for v in used.tolist():
             self.vver[v] += 1
         for _ in range(4):
             self.refresh()
             bad_pts = np.flatnonzero(self.d2 > self.bound**2)
-            bad = self.misshapen(ids, used) & ~shape_before
+            bad = (self.misshapen(ids, used) & ~shape_before) | (self.over_caps(ids) & ~caps_before)
             bad_quads = set(self.owner[bad_pts].tolist()) | set(ids[bad].tolist())
             if not bad_quads:
                 return

@@ -107,6 +107,24 @@ class EditableQuadMesh:
         return self.X[used], np.searchsorted(used, Q), ids
 
     # ------------------------------------------------------------------ transactions
+    def state(self) -> tuple:
+        """A copy of the whole mesh, for :meth:`restore`."""
+        return (
+            [None if q is None else list(q) for q in self.quads],
+            [set(s) for s in self.vf],
+            self.X.copy(),
+            self.N.copy(),
+            self.num_quads,
+        )
+
+    def restore(self, state: tuple) -> None:
+        """Go back to a :meth:`state` (which stays usable)."""
+        quads, vf, X, N, self.num_quads = state
+        self.quads = [None if q is None else list(q) for q in quads]
+        self.vf = [set(s) for s in vf]
+        self.X, self.N = X.copy(), N.copy()
+        self._log = None
+
     def begin(self) -> None:
         """Start recording changes (:meth:`rollback` undoes them, :meth:`commit` keeps them)."""
         self._log = []
