@@ -41,8 +41,8 @@ operations of :mod:`layoutopt.layout.init.quadops`:
   ``sum (valence - 4)^2`` without lengthening them much, and vertices are relaxed towards their
   neighbours in the tangent plane; moves that break the bound or the shape tests are undone.
 * **Validity.** The fine mesh has a few quads that fail these tests (QuadriFlow at 1,500 quads on
-  the bunny, spot and hand: 13 to 35 of 1,200 to 1,600); they are collapsed first, since their detouring arcs cross the arcs
-  around once those have grown long. Whether the result's initial embedding is valid is decided
+  the bunny, spot and hand: 13 to 35 of 1,200 to 1,600); they are collapsed first, since their
+  detouring arcs cross the arcs around once those have grown long. Whether the result's initial embedding is valid is decided
   later in the data flow (:func:`layoutopt.overlay.validate.cage_conflicts`); given as
   ``check``, it names the edge to blame where arcs cross, and the simplification resumes from
   the last round before the edges around it grew longer than half its length, with them capped
