@@ -26,9 +26,12 @@ operations of :mod:`layoutopt.layout.init.quadops`:
   *owner* quad, an upper bound of its distance to the cage; a collapse recomputes it only for the
   vertices owned by the quads it changes, against the changed quads and their neighbours, and is
   refused when one passes the bound. All bounds stay within it, so the cage does; owners are
-  refreshed exactly after each round. Measured (``benchmarks/bench_init.py --exact``): the exact
-  measure costs 7 to 20 ms per candidate on the fine meshes, the local test a fraction of a
-  millisecond, and the exact test per candidate gives the same layouts.
+  refreshed exactly after each round. Measured (``benchmarks/bench_init.py --exact``, bunny,
+  spot, kitten, bob, bob_small, hand): one exact evaluation costs 4 to 15 ms on the fine meshes
+  (33 ms on the 16k-face hand), the local test a fraction of a millisecond; testing every
+  candidate exactly made the runs 3 to 10 times slower and gave the same layouts (patches and
+  deviations identical), and the tracked bounds were at most 0.008 of the diagonal above the
+  exact distances.
 * **Shape.** Changed quads must be convex with corners of at most :data:`MAX_CORNER_ANGLE`
   seen along their normal and face the surface at every corner, and every changed edge must
   project onto the surface as one curve: its midpoint near the surface (:data:`MAX_SAG`) and,
