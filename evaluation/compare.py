@@ -488,6 +488,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--w-corner", type=float, default=None, help="corner-angle weight (default: the config's)"
     )
+    ap.add_argument(
+        "--corner-tolerance",
+        type=float,
+        default=None,
+        help="relative corner-angle deviation left free (default: the config's)",
+    )
     args = ap.parse_args(argv)
 
     from layoutopt.threads import set_threads
@@ -496,10 +502,11 @@ def main(argv: list[str] | None = None) -> int:
     cfg = OptimizerConfig()
     if args.iterations is not None:
         cfg = dataclasses.replace(cfg, iterations=args.iterations)
-    if args.w_corner is not None:
-        cfg = dataclasses.replace(
-            cfg, weights=dataclasses.replace(cfg.weights, w_corner=args.w_corner)
-        )
+    for key in ("w_corner", "corner_tolerance"):
+        if getattr(args, key) is not None:
+            cfg = dataclasses.replace(
+                cfg, weights=dataclasses.replace(cfg.weights, **{key: getattr(args, key)})
+            )
     results = []
     for name in args.models.split(","):
         src = source_path(name, args.meshes)

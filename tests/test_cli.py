@@ -147,7 +147,7 @@ def test_optimize_with_alignment_reports_field_singularities(files, tmp_path):
     field = json.loads((tmp_path / "direction_field.json").read_text())
     assert field["total_index"] == pytest.approx(2.0)  # Poincare-Hopf on a sphere
     hist = json.loads((tmp_path / "history.json").read_text())
-    assert set(hist["records"][-1]["terms"]) == {"dist", "align"}
+    assert set(hist["records"][-1]["terms"]) == {"dist", "align", "corner"}
 
 
 def test_invalid_initial_embedding_is_repaired_and_optimized(files, tmp_path, capsys):

@@ -98,12 +98,15 @@ def test_three_by_three_cube_layout_converges_without_collapsing_a_patch():
         a = patch_areas(opt.current.overlay)
         ratios.append(a.min() / a.mean())
 
-    opt = Optimizer(emb, OptimizerConfig())
+    # The default settings but for the cap: the corner regularizer keeps the 46 valence-4 corners
+    # near 90 degrees while the 8 cube corners travel, which takes them about 400 iterations to
+    # within a degree (200 at w_corner = 0, ending at a higher distortion: 1.049 against 1.034).
+    opt = Optimizer(emb, OptimizerConfig(iterations=400))
     e0 = opt.current.energy
     opt.run(callback=watch)
     assert min(ratios) > 0.25
     assert opt.current.energy < 0.8 * e0
-    assert angles(cube_corners(opt.embedding), targets).max() < 4.0
+    assert angles(cube_corners(opt.embedding), targets).max() < 2.0
     assert opt.embedding.layout.num_patches == 54
 
 

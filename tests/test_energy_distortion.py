@@ -379,3 +379,15 @@ def test_bad_positions_are_rejected():
         distortion(system, torch.tensor(V, dtype=torch.float32))
     with pytest.raises(EmbeddingError, match="expected"):
         distortion(system, torch.tensor(V[:-1]))
+
+
+def test_a_collapsed_uv_triangle_gives_an_infinite_energy_not_an_exception():
+    # s_min = 0 makes 1 / s_min^2 infinite; the objective turns that into an invalid embedding
+    from layoutopt.energy.distortion import face_distortion
+
+    X = torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], dtype=torch.float64)
+    F = np.array([[0, 1, 2]])
+    uv = torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], dtype=torch.float64)  # on a line
+    A2 = torch.tensor([1.0], dtype=torch.float64)
+    energy, s_max, s_min = face_distortion(X, F, uv, F, A2, np.array([0]), 0.5, 0.5)
+    assert s_min[0] == 0.0 and not np.isfinite(float(energy[0]))

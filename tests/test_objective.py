@@ -100,7 +100,7 @@ def test_public_distortion_api(sphere_cube):
 
     layout, emb = sphere_cube
     value, grad = distortion(emb.mesh, layout, emb)
-    ev = Objective(emb.mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb)
+    ev = Objective(emb.mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(emb)
     assert value == ev.energy == ev.terms["dist"] and grad.shape == (layout.num_nodes, 2)
     assert np.array_equal(grad, ev.grad)
     # the arguments must belong together

@@ -1069,13 +1069,13 @@ def test_real_embedding_energy(real_embeddings):
     from layoutopt.energy.patches import PatchSystem
 
     mesh, layout, emb = real_embeddings["sphere"]
-    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb, grad=False)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(emb, grad=False)
     assert ev.valid, ev.reason
     assert 1 < ev.energy < 2 * layout.num_patches, ev.energy
 
     mesh, layout, emb = real_embeddings["torus"]
     moved = pushed_inside(emb)
-    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(moved, grad=False)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(moved, grad=False)
     assert ev.valid, ev.reason
     assert 1 < ev.energy < 2 * layout.num_patches, ev.energy
     p = moved.paths
@@ -1093,10 +1093,15 @@ def test_real_embedding_energy_torus(real_embeddings):
     from layoutopt.layout.init.procedural import torus_grid_cage
 
     mesh, layout, tight = real_embeddings["torus"]
-    assert Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(tight, grad=False).energy > 1e4
+    assert (
+        Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0))
+        .evaluate(tight, grad=False)
+        .energy
+        > 1e4
+    )
     Vc, polys = torus_grid_cage(4, 3, samples_per_arc=2)
     layout, emb = embed_cage(mesh, Vc, polys, transform=False)
-    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb, grad=False)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(emb, grad=False)
     assert ev.valid and ev.energy < 2 * layout.num_patches, ev.energy
 
 
@@ -1137,7 +1142,7 @@ def test_real_embedding_gradient_sphere(real_embeddings):
     from layoutopt.energy.objective import Objective, ObjectiveWeights
 
     mesh, layout, emb = real_embeddings["sphere"]
-    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(emb)
     assert ev.valid, ev.reason
     ov = build_overlay(emb)
     picks = [(i, 0) for i in range(0, layout.num_nodes, 4)]
@@ -1153,7 +1158,7 @@ def test_real_embedding_gradient_torus(real_embeddings):
 
     mesh, layout, emb0 = real_embeddings["torus"]
     emb = pushed_inside(emb0)
-    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(emb)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(emb)
     assert ev.valid, ev.reason
     ov = build_overlay(emb)
     assert ov.stats["vertex_passages"] > 0 and ov.stats["pieces_along_edges"] > 0

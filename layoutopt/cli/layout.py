@@ -15,7 +15,32 @@ from layoutopt.cli.options import add_threads, number
 def _quadriflow(args: argparse.Namespace, mesh):
     from layoutopt.layout.init import quadriflow_cage
 
-    return quadriflow_cage(mesh.V, mesh.F, args.patches, seed=args.seed, name=args.mesh)
+    patches = 150 if args.patches is None else args.patches
+    return quadriflow_cage(mesh.V, mesh.F, patches, seed=args.seed, name=args.mesh)
+
+
+def _auto(args: argparse.Namespace, mesh):
+    from layoutopt.layout.init.auto import auto_layout
+    from layoutopt.overlay.validate import cage_conflicts
+
+    target = mesh.normalized()
+    lay = auto_layout(
+        mesh.V,
+        mesh.F,
+        patches=args.patches,
+        max_deviation=args.max_deviation,
+        seed=args.seed,
+        check=lambda Vc, polys: cage_conflicts(target, Vc, polys),
+        name=args.mesh,
+    )
+    valences = ", ".join(f"{c} of valence {v}" for v, c in lay.irregular_valence.items())
+    print(
+        f"auto layout: {lay.patches} patches (from {lay.counts['fine_quads']} QuadriFlow quads), "
+        f"deviation {lay.deviation:.4f} of the diagonal (bound {lay.counts['max_deviation']:g}), "
+        f"irregular corners: {valences or 'none'}"
+        + ("" if lay.reached else "; the deviation bound stopped it above the patch target")
+    )
+    return lay.Vc, lay.polys
 
 
 def _cube(args: argparse.Namespace, mesh):
@@ -62,6 +87,7 @@ def _from_quads(args: argparse.Namespace, mesh):
 
 #: Layout methods by name.
 METHODS = {
+    "auto": _auto,
     "quadriflow": _quadriflow,
     "cube": _cube,
     "torus_grid": _torus_grid,
@@ -73,12 +99,17 @@ def register(sub) -> None:
     p = sub.add_parser("layout", help="make an initial layout cage for a mesh")
     p.add_argument("--mesh", required=True, help="triangle mesh (OBJ, OFF, PLY)")
     p.add_argument("--out", required=True, help="output cage OBJ (the mesh file's coordinates)")
-    p.add_argument("--method", default="quadriflow", choices=sorted(METHODS))
+    p.add_argument("--method", default="auto", choices=sorted(METHODS))
     p.add_argument(
         "--patches",
         type=number(int, 1, high=MAX_PATCHES),
-        default=150,
-        help=f"quadriflow: target patch count, 1 to {MAX_PATCHES}",
+        help=f"auto, quadriflow: target patch count, 1 to {MAX_PATCHES} (default 150)",
+    )
+    p.add_argument(
+        "--max-deviation",
+        type=number(float),
+        help="auto: largest surface-to-cage distance relative to the bounding-box diagonal "
+        "(default 0.05)",
     )
     p.add_argument(
         "--k",

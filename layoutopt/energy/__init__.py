@@ -46,7 +46,7 @@ def distortion(mesh, layout, embedding, grad: bool = True) -> tuple[float, np.nd
         raise EmbeddingError("the mesh is not the embedding's mesh")
     if layout is not embedding.layout:
         raise EmbeddingError("the layout is not the embedding's layout")
-    ev = Objective(mesh, ObjectiveWeights(w_align=0.0)).evaluate(embedding, grad=grad)
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(embedding, grad=grad)
     if not ev.valid:
         raise EmbeddingError(f"invalid embedding: {ev.reason}")
     return ev.energy, ev.grad

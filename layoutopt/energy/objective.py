@@ -30,13 +30,28 @@ from layoutopt.surface.mesh import TriMesh
 
 @dataclass
 class ObjectiveWeights:
-    """Weights of ``E = w_dist E_dist + w_align E_align`` (paper Section 7 defaults)."""
+    """Weights of ``E = w_dist E_dist + w_align E_align + w_corner E_corner``.
+
+    ``w_dist``, ``w_iso``, ``w_area``, ``w_align`` and ``min_side`` are the paper's (Section 7).
+    ``w_corner`` and ``corner_tolerance`` set this implementation's corner regularizer
+    (:mod:`layoutopt.energy.corners`): patch corner angles deviating from an even split by more
+    than the tolerance (relative) are penalized, which keeps corners away from 0 and 180
+    degrees, where quad extraction cannot place a convex corner quad, and leaves corners inside
+    the band alone. Measured with ``evaluation/compare.py`` (QuadriFlow layouts of about 150
+    patches, ~3,600 quads; ``docs/evaluation.md``), min scaled Jacobian / max angle of the quads
+    without the term -> with (30, 0.1): bob 0.14 / 168 -> 0.65 / 139 degrees, kitten 0.17 / 161
+    -> 0.63 / 136, spot 0.22 / 165 -> 0.32 / 160, with final distortions within 1%. A tolerance
+    of 0 (a pull towards the even split everywhere) trapped a cube layout 11 degrees from the
+    cube's corners; 0.25 left bob's corners at 160 degrees. ``w_corner = 0`` is the paper's
+    energy.
+    """
 
     w_dist: float = 1.0
     w_iso: float = 0.5
     w_area: float = 0.5
     w_align: float = 0.1
-    w_corner: float = 0.0
+    w_corner: float = 30.0
+    corner_tolerance: float = 0.1
     min_side: float = 0.02
     kind: str = "distortion"  # or "hencky" (Section 7.2 ablation)
 
@@ -127,7 +142,12 @@ class Objective:
                 total = total + w.w_align * e_align
             if w.w_corner > 0:
                 e_corner, corner_stats = corner_energy(
-                    X, overlay.F, overlay.patch_of_face, overlay.corner_mask, n_patches
+                    X,
+                    overlay.F,
+                    overlay.patch_of_face,
+                    overlay.corner_mask,
+                    n_patches,
+                    w.corner_tolerance,
                 )
                 stats = {**stats, **corner_stats}
                 terms["corner"] = e_corner.item()
