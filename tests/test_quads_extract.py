@@ -283,6 +283,36 @@ def test_cli_quads_from_a_quad_count(cli_files, tmp_path, capsys):
     assert "6 quads, 8 vertices" in capsys.readouterr().out
 
 
+def test_cli_same_grids_carry_integers_to_another_embedding_of_the_layout(
+    cli_files, tmp_path, capsys
+):
+    # the pipeline's fair comparison: a resampled (renumbered) embedding of the same layout gets
+    # the same patch grids and so the same quad and vertex counts
+    from layoutopt.embedding.embedding import Embedding
+    from layoutopt.embedding.resample import resample
+
+    mesh = load_mesh(cli_files / "m.obj")
+    resample(Embedding.load(cli_files / "e.json", mesh), 0.05).save(tmp_path / "r.json")
+    m = str(cli_files / "m.obj")
+    ours, other = tmp_path / "ours.obj", tmp_path / "other.obj"
+    base = ["quads", "--mesh", m, "--quiet"]
+    assert (
+        main(
+            [*base, "--embedding", str(cli_files / "e.json"), "--out", str(ours), "--quads", "150"]
+        )
+        == 0
+    )
+    args = [*base, "--embedding", str(tmp_path / "r.json"), "--out", str(other)]
+    assert main([*args, "--same-grids-as", str(ours)]) == 0
+    a, b = (json.loads(sidecar_path(x).read_text())["chords"] for x in (ours, other))
+    assert a["patch_size"] == b["patch_size"] and a["num_quads"] == b["num_quads"]
+    assert len(read_obj_polygons(ours)[1]) == len(read_obj_polygons(other)[1])
+    capsys.readouterr()
+    sidecar_path(ours).write_text("{}")
+    assert main([*args, "--same-grids-as", str(ours)]) == 2
+    assert "no patch grids" in capsys.readouterr().err
+
+
 def test_cli_layout_from_quads_then_sizes_from_reproduce_the_quad_mesh(cli_files, tmp_path, capsys):
     cage = tmp_path / "cage.obj"
     m = str(cli_files / "m.obj")

@@ -37,6 +37,11 @@ def register(sub) -> None:
         help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads): "
         "reproduce its grid sizes",
     )
+    size.add_argument(
+        "--same-grids-as",
+        help="a quad mesh this command extracted from another embedding of the same layout: "
+        "the same chord integers (read from its .quads.json sidecar), for fair comparisons",
+    )
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     add_threads(q)
     q.set_defaults(func=run)
@@ -80,10 +85,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _sizes(args: argparse.Namespace, layout, lengths):
-    """The chord integers of whichever of ``--edge-length``, ``--quads``, ``--sizes-from`` was given."""
+    """The chord integers of whichever of ``--edge-length``, ``--quads``, ``--sizes-from`` or
+    ``--same-grids-as`` was given."""
     from layoutopt.quads.sizes import (
         sizes_for_quad_count,
         sizes_from_edge_length,
+        sizes_from_patch_grids,
         sizes_from_quad_layout,
     )
 
@@ -91,6 +98,19 @@ def _sizes(args: argparse.Namespace, layout, lengths):
         return sizes_from_edge_length(layout, lengths, args.edge_length)
     if args.quads is not None:
         return sizes_for_quad_count(layout, lengths, args.quads)
+    if args.same_grids_as is not None:
+        from layoutopt.errors import LayoutError
+        from layoutopt.io import read_json
+        from layoutopt.quads.extract import sidecar_path
+
+        side = read_json(sidecar_path(args.same_grids_as), "quad sidecar", LayoutError)
+        try:
+            grids = side["chords"]["patch_size"]
+        except (KeyError, TypeError):
+            raise LayoutError(
+                f"{sidecar_path(args.same_grids_as)}: no patch grids (not written by layoutopt quads)"
+            ) from None
+        return sizes_from_patch_grids(layout, grids, source=f"same grids as {args.same_grids_as}")
     from layoutopt.errors import MeshError
     from layoutopt.io import read_obj_polygons
     from layoutopt.layout.init import layout_from_quad_mesh

@@ -20,12 +20,11 @@ import numpy as np
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.resample import resample
 from layoutopt.errors import EmbeddingError, LayoutError
-from layoutopt.layout.chords import arc_chords
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.overlay.overlay import build_overlay
-from layoutopt.quads.sizes import ChordSizes, chord_sizes
+from layoutopt.quads.sizes import ChordSizes, sizes_from_patch_grids
 from layoutopt.surface.mesh import TriMesh
 
 #: Smoothing rounds of :func:`laplacian_smoothed`.
@@ -227,26 +226,9 @@ def same_sizes(sizes: ChordSizes, layout: Layout) -> ChordSizes:
     >>> s1 = sizes_for_quad_count(optimized.layout, embedded_arc_lengths(optimized), 3500)
     >>> s0 = same_sizes(s1, initial.layout)
     """
-    chord, C = arc_chords(layout)
-    P = layout.num_patches
-    if len(sizes.patch_size) != P or sizes.num_chords != C:
-        raise LayoutError(
-            f"chord sizes are for {len(sizes.patch_size)} patches and {sizes.num_chords} chords, "
-            f"the layout has {P} and {C}: not the same layout"
-        )
-    sides = np.array([[arc for arc, _ in cyc] for cyc in layout.patches], dtype=np.int64)
-    nm = sizes.patch_size
-    arc = sides.ravel()
-    k = np.stack([nm[:, 0], nm[:, 1], nm[:, 0], nm[:, 1]], axis=1).ravel()
-    per_chord = np.zeros(C, dtype=np.int64)
-    per_chord[chord[arc]] = k
-    if (per_chord[chord[arc]] != k).any():
-        i = int(np.flatnonzero(per_chord[chord[arc]] != k)[0])
-        raise LayoutError(
-            f"patch {i // 4} side {i % 4}: its grid size differs along chord {chord[arc[i]]} of "
-            f"the layout: not the same layout"
-        )
-    return chord_sizes(layout, per_chord, edge_length=sizes.edge_length, source=sizes.source)
+    return sizes_from_patch_grids(
+        layout, sizes.patch_size, edge_length=sizes.edge_length, source=sizes.source
+    )
 
 
 def quadriflow_at_count(

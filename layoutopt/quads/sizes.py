@@ -77,8 +77,9 @@ class ChordSizes:
         Returns
         -------
         dict
-            ``source``, ``edge_length``, ``num_chords``, ``num_quads`` and ``chords``: one entry
-            per chord with its ``size``, ``arcs`` (ids) and ``mean_length``.
+            ``source``, ``edge_length``, ``num_chords``, ``num_quads``, ``chords`` (one entry
+            per chord with its ``size``, ``arcs`` (ids) and ``mean_length``) and ``patch_size``
+            (each patch's ``n x m``, which :func:`sizes_from_patch_grids` reads back).
         """
         chords = [
             {
@@ -95,6 +96,7 @@ class ChordSizes:
             "num_chords": self.num_chords,
             "num_quads": self.num_quads,
             "chords": chords,
+            "patch_size": self.patch_size.tolist(),
         }
 
     def summary(self) -> str:
@@ -330,3 +332,52 @@ def _chord_means(layout: Layout, arc_length: np.ndarray) -> np.ndarray:
 def _rounded(mean: np.ndarray, h: float) -> np.ndarray:
     """``max(1, round(mean / h))``, halves rounded up."""
     return np.maximum(1, np.floor(mean / h + 0.5)).astype(np.int64)
+
+
+def sizes_from_patch_grids(
+    layout: Layout,
+    patch_size: np.ndarray,
+    edge_length: float | None = None,
+    source: str = "patch grids",
+) -> ChordSizes:
+    """Chord integers that give every patch the grid ``patch_size[p] = (n, m)``.
+
+    What carries one extraction's integers to another embedding of the same layout: embeddings
+    of one layout may number their nodes and arcs differently (resampling adds and removes
+    samples), but keep its patches and each patch's first side
+    (:func:`~layoutopt.embedding.resample.resample`).
+
+    Parameters
+    ----------
+    layout : Layout
+    patch_size : (P, 2) int array
+        Quads along sides 0/2 and 1/3 of each patch (:attr:`ChordSizes.patch_size`, also in the
+        sidecar JSON of a saved extraction).
+    edge_length : float, optional
+    source : str
+
+    Raises
+    ------
+    LayoutError
+        The patch count differs, or the grids disagree along a chord of ``layout`` (not the same
+        layout).
+    """
+    chord, C = arc_chords(layout)
+    nm = np.asarray(patch_size, dtype=np.int64)
+    P = layout.num_patches
+    if nm.shape != (P, 2):
+        raise LayoutError(
+            f"patch grids are for {len(nm)} patches, the layout has {P}: not the same layout"
+        )
+    sides = np.array([[arc for arc, _ in cyc] for cyc in layout.patches], dtype=np.int64)
+    arc = sides.ravel()
+    k = np.stack([nm[:, 0], nm[:, 1], nm[:, 0], nm[:, 1]], axis=1).ravel()
+    per_chord = np.zeros(C, dtype=np.int64)
+    per_chord[chord[arc]] = k
+    if (per_chord[chord[arc]] != k).any():
+        i = int(np.flatnonzero(per_chord[chord[arc]] != k)[0])
+        raise LayoutError(
+            f"patch {i // 4} side {i % 4}: its grid size differs along chord {chord[arc[i]]} of "
+            f"the layout: not the same layout"
+        )
+    return chord_sizes(layout, per_chord, edge_length=edge_length, source=source)
