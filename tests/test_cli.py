@@ -147,10 +147,10 @@ def test_optimize_with_alignment_reports_field_singularities(files, tmp_path):
     field = json.loads((tmp_path / "direction_field.json").read_text())
     assert field["total_index"] == pytest.approx(2.0)  # Poincare-Hopf on a sphere
     hist = json.loads((tmp_path / "history.json").read_text())
-    assert set(hist["records"][-1]["terms"]) == {"dist", "align"}
+    assert set(hist["records"][-1]["terms"]) == {"dist", "align", "corner"}
 
 
-def test_invalid_initial_embedding_is_reported_not_optimized(files, tmp_path, capsys):
+def test_invalid_initial_embedding_is_repaired_and_optimized(files, tmp_path, capsys):
     # a cage whose corners are scrambled crosses its own arcs on the surface
     from layoutopt.layout.cage import load_cage
 
@@ -163,8 +163,9 @@ def test_invalid_initial_embedding_is_reported_not_optimized(files, tmp_path, ca
         [*args, "--out", str(tmp_path / "run"), "--iterations", "2", "--quiet", "--no-pictures"]
     )
     err = capsys.readouterr().err
-    assert code == 2 and "initial embedding is invalid" in err and err.count("\n") == 1
-    assert not (tmp_path / "run" / "optimized.json").exists()
+    assert code == 0 and err.count("\n") == 1
+    assert "initial embedding is invalid (arcs cross" in err and "repaired" in err
+    assert (tmp_path / "run" / "optimized.json").exists()
 
 
 def test_pipeline_scripts(tmp_path):

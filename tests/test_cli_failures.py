@@ -24,7 +24,7 @@ import layoutopt.optimize.run as run_module
 from layoutopt.cli import main
 from layoutopt.errors import EmbeddingError
 from layoutopt.io import atomic_write_bytes, write_mesh
-from layoutopt.layout.cage import load_cage, save_cage
+from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.optimize.optimizer import CHECKPOINT, read_checkpoint
 from layoutopt.optimize.run import MAX_PERTURB, RESULT_FILES, STATUS, optimize_run
@@ -382,22 +382,9 @@ def test_a_resume_without_pictures_drops_the_stale_after_picture(files, tmp_path
 
 # ---- row: a failed optimize
 def test_a_failed_optimize_leaves_no_folder(files, tmp_path, capsys):
-    Vc, polys = load_cage(files / "cube.obj")
-    Vc = Vc.copy()
-    Vc[[0, 7]] = Vc[[7, 0]]  # scrambled corners: the arcs cross
-    save_cage(tmp_path / "bad.obj", Vc, polys)
+    # scrambled corners are repaired now (Appendix C); a start tangled by --perturb is not
     out = tmp_path / "a" / "b" / "run"
-    code, err = cli(
-        capsys,
-        "optimize",
-        "--mesh",
-        files / "sphere.obj",
-        "--layout",
-        tmp_path / "bad.obj",
-        "--out",
-        out,
-        "--quiet",
-    )
+    code, err = cli(capsys, *optimize(files, out, "--perturb", 1, "--seed", 3))
     assert code == 2 and err.startswith("layoutopt: error: initial embedding is invalid: ")
     assert not (tmp_path / "a").exists()
 

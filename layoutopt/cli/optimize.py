@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from layoutopt.cli.options import add_mesh_layout, add_w_align, config_from, number
@@ -13,6 +14,24 @@ SAMPLE_SPACING_RANGE = (0.001, 1.0)
 #: Bound of ``--perturb``; the same as :data:`layoutopt.optimize.run.MAX_PERTURB` (not imported
 #: here: building the parser must not load the library).
 MAX_PERTURB = 1.0
+
+
+def face_counts(text: str) -> tuple[int, ...]:
+    """An argparse type: comma-separated face counts, each >= 4, strictly increasing."""
+    try:
+        counts = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"not a comma-separated list of integers: {text!r}"
+        ) from None
+    if min(counts) < 4 or any(b <= a for a, b in zip(counts, counts[1:])):
+        raise argparse.ArgumentTypeError(f"face counts must be >= 4 and increasing, got {text}")
+    return counts
+
+
+def face_count(text: str) -> tuple[int]:
+    """An argparse type: one face count >= 4, as the one coarse level."""
+    return (number(int, 4)(text),)
 
 
 def register(sub) -> None:
@@ -38,6 +57,25 @@ def register(sub) -> None:
         help="random initial move of every node, up to this distance on the unit-area surface "
         f"(its area scaled to 1), 0 to {MAX_PERTURB:g}",
     )
+    levels = o.add_mutually_exclusive_group()
+    levels.add_argument(
+        "--coarse-faces",
+        type=face_count,
+        dest="levels",
+        metavar="N",
+        help="optimize on a remesh with about N faces first, then refine on the mesh",
+    )
+    levels.add_argument(
+        "--levels",
+        type=face_counts,
+        metavar="N1,N2,...",
+        help="coarse-to-fine face counts of the remeshes optimized before the mesh",
+    )
+    o.add_argument(
+        "--refine-iterations",
+        type=number(int, 1),
+        help="iterations on the mesh after coarser levels (default 60)",
+    )
     o.add_argument(
         "--resume",
         action="store_true",
@@ -59,11 +97,12 @@ def run(args: argparse.Namespace) -> int:
     from layoutopt.layout.tjunctions import parse_tjunctions
     from layoutopt.optimize.run import optimize_run
 
+    given = {k: getattr(args, k) for k in ("levels", "refine_iterations") if getattr(args, k)}
     optimize_run(
         mesh_path=args.mesh,
         layout_path=args.layout,
         out=Path(args.out),
-        config=config_from(args),
+        config=dataclasses.replace(config_from(args), **given),
         seed=args.seed,
         perturb=args.perturb,
         resume=args.resume,

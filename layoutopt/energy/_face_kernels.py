@@ -12,6 +12,12 @@ Faces are read from ``X (nv, 3)`` through ``F (m, 3)`` (and uv from ``uv (nc, 2)
 ``FC (m, 3)``) and gradients are scattered back into arrays of the inputs' shapes, face by face in
 order, so results do not depend on threads. Per face, ``P (1, 3, 3)`` holds its corners (and ``Q``
 their uv); corner ``k``'s edges are ``a_k = P[k+1] - P[k]`` and ``b_k = P[k-1] - P[k]``.
+
+Every kernel uses numba's ``error_model="numpy"``: a division by zero gives ``inf`` or ``nan``
+as in numpy (and in the torch code these kernels replaced) instead of raising
+``ZeroDivisionError``. A face whose uv triangle collapses has ``s_min = 0`` and an infinite
+``1 / s_min^2``: the energy is then not finite, which the objective reports as an invalid
+embedding and the optimizer rejects like any other invalid step.
 """
 
 from __future__ import annotations
@@ -20,12 +26,12 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cross(u0, u1, u2, v0, v1, v2):
     return u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _longest_first(P, f):
     """Index of the corner that starts the longest edge of face ``f`` (first one on ties)."""
     best = -1.0
@@ -42,7 +48,7 @@ def _longest_first(P, f):
     return kb
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _face_corners(X, F, f, P):
     """Copy the corners of face ``f`` into the scratch ``P (1, 3, 3)``."""
     for k in range(3):
@@ -50,7 +56,7 @@ def _face_corners(X, F, f, P):
             P[0, k, i] = X[F[f, k], i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def geometry_forward(X, F, tol):
     """Twice the area (floored at ``tol`` times the squared longest edge), corner dot products.
 
@@ -103,7 +109,7 @@ def geometry_forward(X, F, tol):
     return A2, dots, degenerate, lmax2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def geometry_backward(X, F, A2, dots, degenerate, tol, gA2, gdots, gcot):
     """``dL/dX (nv, 3)`` from the gradients of ``A2``, ``dots`` and ``cot = dots / A2``."""
     m = F.shape[0]
@@ -168,7 +174,7 @@ def geometry_backward(X, F, A2, dots, degenerate, tol, gA2, gdots, gcot):
     return gX
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jacobian(P, Q, A2, f, k0):
     """Entries ``a, c`` (first column) and ``b, d`` (second) of the face's Jacobian, and the
     intermediate quantities the backward pass needs."""
@@ -192,7 +198,7 @@ def _jacobian(P, Q, A2, f, k0):
     return a, b, c, d, l, l2, g12, q1u, q1v, q2u, q2v, D
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _face_uv(uv, FC, f, Q):
     """Copy the uv of the corners of face ``f`` into the scratch ``Q (1, 3, 2)``."""
     for k in range(3):
@@ -200,7 +206,7 @@ def _face_uv(uv, FC, f, Q):
         Q[0, k, 1] = uv[FC[f, k], 1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def distortion_forward(X, F, uv, FC, A2, faces, w_iso, w_area):
     """For each face ``f = faces[i]``: ``0.5 A2 (w_iso (1 / s_min^2 + s_max^2) + w_area
     (1 - s_min s_max)^2)`` and ``s_max, s_min`` (signed), as
@@ -229,7 +235,7 @@ def distortion_forward(X, F, uv, FC, A2, faces, w_iso, w_area):
     return energy, s_max, s_min
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def distortion_backward(X, F, uv, FC, A2, faces, w_iso, w_area, g):
     """``dL/dX (nv, 3)``, ``dL/duv (nc, 2)`` and ``dL/dA2 (nf,)`` from ``g = dL/d energy``."""
     gX = np.zeros(X.shape)

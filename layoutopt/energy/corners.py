@@ -106,10 +106,11 @@ def corner_energy(
     patch_of_face: np.ndarray,
     corner_mask: np.ndarray,
     num_patches: int,
+    tolerance: float = 0.0,
     tjunction_patch: np.ndarray | None = None,
 ) -> tuple[torch.Tensor, dict]:
     """The corner regularizer of the module docstring and a report (arguments: those of
-    :func:`corner_angles`).
+    :func:`corner_angles`; only relative deviations beyond ``tolerance`` count).
 
     Returns
     -------
@@ -132,7 +133,8 @@ def corner_energy(
     )
     corners_per_patch = torch.as_tensor(np.bincount(patch, minlength=num_patches), dtype=X.dtype)
     weight = (patch_area / corners_per_patch.clamp(min=1))[torch.as_tensor(patch)]
-    energy = (weight * ((theta - target) / target) ** 2).sum()
+    excess = torch.clamp(torch.abs(theta - target) / target - tolerance, min=0.0)
+    energy = (weight * excess**2).sum()
     deg = np.degrees(theta.detach().numpy())
     stats = {
         "corner_angles": deg,

@@ -49,8 +49,9 @@ CHECKPOINT = "checkpoint.json"
 CHECKPOINT_FORMAT = "layoutopt-checkpoint"
 CHECKPOINT_VERSION = 1
 CHECKPOINT_KEYS = ("iteration", "run", "config", "embedding", "adam", "schedule", "history")
-#: Configuration fields a resumed run may change: they cap or pace the run, not its iterates.
-RESUMABLE = ("iterations", "checkpoint_every")
+#: Configuration fields a resumed run may change: they cap or pace the run, not its iterates
+#: (``refine_iterations`` is the cap of a coarse-to-fine run's last level).
+RESUMABLE = ("iterations", "checkpoint_every", "refine_iterations")
 
 
 @dataclass
@@ -65,6 +66,13 @@ class OptimizerConfig:
     ``segments_per_arc`` segments, about 0.03 for the paper's layouts of 100 to 200 patches); the
     arc basis, the samples' step cap, collapse and backtracking thresholds are this
     implementation's (module docstring).
+
+    Multi-resolution (Section 7.3, :func:`layoutopt.optimize.multires.coarse_to_fine`):
+    ``levels`` are the face counts of coarser remeshes, coarse to fine, each optimized for
+    ``iterations`` (stopping after ``coarse_patience`` iterations without improvement: a coarse
+    level only needs to come near its optimum) before the embedding moves to the next and
+    finally to the input mesh, which gets ``refine_iterations``; empty ``levels`` is a
+    single-resolution run.
 
     Attributes
     ----------
@@ -102,6 +110,9 @@ class OptimizerConfig:
     patience: int = 30
     checkpoint_every: int = 10
     weights: ObjectiveWeights = field(default_factory=ObjectiveWeights)
+    levels: tuple[int, ...] = ()
+    refine_iterations: int = 60
+    coarse_patience: int = 10
 
 
 @dataclass
@@ -149,6 +160,9 @@ class Optimizer:
     config : OptimizerConfig
     objective : Objective, optional
         Built from ``config.weights`` when omitted.
+    level : int
+        Resolution level, recorded in every history record (0, the coarsest, unless
+        :func:`~layoutopt.optimize.multires.coarse_to_fine` says otherwise).
     """
 
     def __init__(
@@ -156,8 +170,10 @@ class Optimizer:
         embedding: Embedding,
         config: OptimizerConfig | None = None,
         objective: Objective | None = None,
+        level: int = 0,
     ):
         self.config = config or OptimizerConfig()
+        self.level = level
         self.objective = objective or Objective(embedding.mesh, self.config.weights)
         self.embedding = embedding
         self.current = self.objective.evaluate(embedding)
@@ -179,9 +195,9 @@ class Optimizer:
         Returns the iteration's history record (also appended to :attr:`history`): ``energy``,
         ``terms``, ``step``, ``accepted``, ``retries``, ``rejections`` (the reason each rejected
         candidate was invalid), ``held_nodes``, ``resampled``, ``spacing`` (of the last
-        resampling, 0 before the first), ``nodes``, ``flipped_faces``,
-        ``stall`` (iterations without improvement) and ``seconds`` (``embed`` / ``eval`` /
-        ``backprop``, the paper's Table 1 split, and ``total``, the whole iteration).
+        resampling, 0 before the first), ``nodes``, ``flipped_faces``, ``level``
+        (:attr:`level`), ``stall`` (iterations without improvement) and ``seconds`` (``embed`` /
+        ``eval`` / ``backprop``, the paper's Table 1 split, and ``total``, the whole iteration).
         """
         cfg, sch = self.config, self.schedule
         t_start = time.perf_counter()
@@ -253,6 +269,7 @@ class Optimizer:
             "spacing": sch.spacing,
             "nodes": self.embedding.layout.num_nodes,
             "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
+            "level": self.level,
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
         }
         self._update_convergence()
@@ -460,7 +477,10 @@ class Optimizer:
                 raise ValueError(f"optimizer moments do not fit the embedding's {n} nodes")
             opt.schedule = Schedule(**state["schedule"])
             opt.history = list(state["history"])
-            if len(opt.history) != opt.schedule.iteration:
+            # coarse-to-fine: the history starts with the coarse levels' records
+            opt.level = int(opt.history[-1].get("level", 0)) if opt.history else 0
+            own = sum(1 for r in opt.history if r.get("level", 0) == opt.level)
+            if own != opt.schedule.iteration:
                 raise ValueError("history length differs from the iteration count")
         except LayoutoptError as exc:
             raise CheckpointError(f"{exc}; {restart_hint(name)}") from None

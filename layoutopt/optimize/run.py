@@ -7,6 +7,13 @@ other files are left alone), so no picture or field of another run survives besi
 The checkpoint (:meth:`~layoutopt.optimize.optimizer.Optimizer.save_checkpoint`) records the
 run's configuration, thread count, perturbation and the SHA-256 of its mesh and layout files;
 ``resume`` continues only the same run and refuses anything else in one line.
+
+An invalid initial embedding is repaired first
+(:func:`~layoutopt.optimize.start.initial_embedding`; one line on stderr says so). With
+``config.levels`` the coarse levels (:func:`~layoutopt.optimize.multires.coarse_to_fine`) run
+before the folder is touched, like the input checks; the folder then records the input mesh's
+level (its checkpoints, its status), and ``initial.*`` / ``before.png`` show the start before
+the coarse levels.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from layoutopt.embedding.embedding import Embedding, load_layout
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutError, LayoutoptError
 from layoutopt.io import atomic_write_json
 from layoutopt.layout.cage import save_cage
+from layoutopt.optimize.multires import check_levels, coarse_to_fine, fine_config
 from layoutopt.optimize.optimizer import (
     CHECKPOINT,
     Optimizer,
@@ -31,6 +39,7 @@ from layoutopt.optimize.optimizer import (
     read_checkpoint,
     restart_hint,
 )
+from layoutopt.optimize.start import initial_embedding
 from layoutopt.overlay.overlay import Overlay, build_overlay
 from layoutopt.render import render_embedding
 from layoutopt.surface.mesh import load_mesh
@@ -143,6 +152,10 @@ def check_same_run(stored: dict, current: dict, name: str) -> None:
         raise CheckpointError(f"{name}: {diff}; {restart_hint(name)}")
 
 
+def _announce_level(k: int, mesh) -> None:
+    print(f"level {k}: {mesh.num_faces} faces", file=sys.stderr)
+
+
 def optimize_run(
     mesh_path: str | Path,
     layout_path: str | Path,
@@ -213,13 +226,22 @@ def optimize_run(
             f"perturb must be in [0, {MAX_PERTURB}] (unit-area units), got {perturb}"
         )
     mesh = load_mesh(mesh_path)
+    check_levels(cfg.levels, mesh)
     run_info = run_description(mesh_path, layout_path, threads, seed, perturb, tjunctions)
-    opt = _resumed(out, mesh, cfg, run_info, restart_other) if resume else None
+    opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
+    initial = None
     if opt is None:
         _, emb = load_layout(layout_path, mesh, tjunctions)
+        start = initial_embedding(emb, cfg)
+        if start.repaired:
+            print(f"layoutopt: {start.note()}", file=sys.stderr)
+        emb = start.valid_embedding()
         if perturb > 0:
             emb = perturbed(emb, perturb, seed)
         opt = Optimizer(emb, cfg)
+        if cfg.levels:
+            initial = opt.embedding
+            opt = coarse_to_fine(initial, cfg, on_level=_announce_level if progress else None)
     opt.run_info = run_info
     created = _missing_ancestor(out)
     try:
@@ -227,7 +249,7 @@ def optimize_run(
     except OSError as exc:
         raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
     try:
-        _write_folder(opt, out, mesh, progress, pictures)
+        _write_folder(opt, out, mesh, progress, pictures, initial)
     except KeyboardInterrupt:
         _write_status(out, opt, "interrupted")
         k, j = opt.schedule.iteration, opt.checkpointed
@@ -270,17 +292,22 @@ def _resumed(
         return None
 
 
-def _write_folder(opt: Optimizer, out: Path, mesh, progress: bool, pictures: bool) -> None:
-    """Everything :func:`optimize_run` writes once the inputs are known to be good."""
+def _write_folder(
+    opt: Optimizer, out: Path, mesh, progress: bool, pictures: bool, initial=None
+) -> None:
+    """Everything :func:`optimize_run` writes once the inputs are known to be good; ``initial``
+    is the start before coarse levels (``opt``'s own start by default)."""
     cfg = opt.config
     new = opt.checkpointed is None
     if new:
         _remove(out, RESULT_FILES)
     _write_status(out, opt, "running")
     if new:
-        write_results(opt.embedding, out, "initial")
+        start = opt.embedding if initial is None else initial
+        write_results(start, out, "initial")
         if pictures:
-            render(opt.embedding, out / "before.png", opt.current.overlay)
+            overlay = opt.current.overlay if initial is None else build_overlay(start)
+            render(start, out / "before.png", overlay)
     elif pictures and not (out / "before.png").is_file() and (out / "initial.json").is_file():
         # The run started with --no-pictures: draw its start from the saved initial state.
         start = Embedding.load(out / "initial.json", mesh)

@@ -1,5 +1,6 @@
-"""Layout initialization: procedural cages, QuadriFlow coarse quad cages, and layouts read from
-an existing quad mesh (its base complex; its motorcycle graph, with T-junctions).
+"""Layout initialization: procedural cages, QuadriFlow coarse quad cages, automatic layouts that
+keep features (a fine QuadriFlow mesh simplified, :mod:`~layoutopt.layout.init.auto`), and layouts
+read from an existing quad mesh (its base complex; its motorcycle graph, with T-junctions).
 
 Every initializer returns a polygon cage ``(Vc (k, 3) float64, polys: list[list[int]])`` in the
 coordinates of the mesh it was given (the format and the checks: :mod:`layoutopt.layout.cage`;
@@ -7,6 +8,7 @@ coordinates of the mesh it was given (the format and the checks: :mod:`layoutopt
 :func:`layoutopt.embedding.embed_cage` turns a cage into a layout and an initial embedding.
 """
 
+from layoutopt.layout.init.auto import AutoLayout, auto_layout
 from layoutopt.layout.init.from_quads import (
     MotorcycleGraph,
     QuadLayout,
@@ -25,8 +27,10 @@ from layoutopt.layout.init.procedural import (
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 
 __all__ = [
+    "AutoLayout",
     "MotorcycleGraph",
     "QuadLayout",
+    "auto_layout",
     "cube_cage",
     "cut_corner",
     "layout_from_motorcycle",
