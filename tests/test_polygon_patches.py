@@ -200,7 +200,7 @@ def test_corner_regularizer_skips_the_bar_patch_of_a_tjunction():
     _, _, _, vertex0, patch0 = corner_angle_pairs(F, label, corner)
     assert sorted(patch0[vertex0 == t].tolist()) == [0, 1, 2]
     # The base patches split a half turn there: 90 degrees each, their even split, costs nothing.
-    E, st = corner_energy(torch.tensor(V), F, label, corner, 3, tj)
+    E, st = corner_energy(torch.tensor(V), F, label, corner, 3, tjunction_patch=tj)
     v, p, deg = st["corner_vertex"], st["corner_patch"], st["corner_angles"]
     np.testing.assert_allclose(deg[v == t], 90.0, rtol=1e-12)
     n = np.bincount(v)[v]
