@@ -1,17 +1,22 @@
 # Default pipeline run on built-in data (generated shapes and pymeshlab's bundled bunny).
-# Each shape: a mesh source (builtin:<name> or a file path), the remeshing target, and how the
-# initial layout is made. Outputs go to <results>/<shape>/.
+# Keys are described in config/schema.yaml. Each shape: a mesh source (builtin:<name> or a file
+# path), the remeshing target, and how the initial layout is made; outputs go to
+# <results>/<shape>/, the tables to <results>/report.md.
 results: results
-# Optimizer options for every shape (iterations, w_align, sample_spacing; a shape's own
-# `optimize:` entry overrides them). Unset keys keep layoutopt's defaults; 150 iterations keep
-# the default run to about a minute on 2 cores.
+# Optimizer options for every shape (a shape's own `optimize:` entry overrides them). Unset keys
+# keep layoutopt's defaults; 150 iterations keep the default run to a few minutes on 2 cores.
 optimize: {iterations: 150}
+# Quad extraction: about this many quads per shape; QuadriFlow at the same count as a peer.
+quads: {quads: 3000, quadriflow: true}
 
 shapes:
   bunny:
     source: builtin:bunny
     faces: 6000
-    layout: {method: quadriflow, patches: 150, seed: 0}
+    # the automatic feature-following layout (150 patches; no feature inside one patch)
+    layout: {method: auto, patches: 150, seed: 0}
+    # coarse-to-fine: optimize on a 2,000-face remesh first, then refine on the 6,000 faces
+    optimize: {coarse_faces: 2000, refine_iterations: 60}
   sphere:
     source: builtin:sphere
     faces: 3000
@@ -19,7 +24,9 @@ shapes:
     # A sphere has no principal directions: the curvature field the alignment term follows is
     # arbitrary, so the distortion alone decides (and puts the corners on an inscribed cube).
     optimize: {w_align: 0}
+    quads: {quads: 600}
   torus:
     source: builtin:torus
     faces: 3000
     layout: {method: torus_grid, k: 6, seed: 0}
+    quads: {quads: 1200}

@@ -1,8 +1,8 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: >
   layoutopt pipeline configuration. `snakemake --configfile my.yaml` replaces config/default.yaml
-  (the two are not merged); a key that is not listed here, a wrong type or a missing mesh file
-  fails before any job runs.
+  (the two are not merged); a key that is not listed here, a wrong type or a missing input file
+  fails before any job runs, with one line naming the key.
 type: object
 additionalProperties: false
 required: [shapes]
@@ -14,13 +14,17 @@ properties:
   skip_missing:
     type: boolean
     default: false
-    description: skip (with a message) shapes whose mesh or layout file does not exist, instead of failing
+    description: skip (with a message) shapes and pairs whose input files do not exist, instead of failing
   optimize:
     $ref: "#/$defs/optimize"
+  quads:
+    $ref: "#/$defs/quads"
   shapes:
     type: object
     minProperties: 1
-    description: one entry per model; the key names the output folder results/<shape>/
+    description: one entry per model; the key names its output folder results/<shape>/
+    propertyNames:
+      pattern: "^[A-Za-z0-9_-]+$"
     additionalProperties:
       type: object
       additionalProperties: false
@@ -46,16 +50,39 @@ properties:
           required: [method]
           properties:
             method:
-              enum: [quadriflow, cube, torus_grid, file]
-            patches: {type: integer, minimum: 1}
+              enum: [auto, quadriflow, cube, torus_grid, file, from_quads]
+              description: >
+                auto: a feature-following quad layout; quadriflow: a coarse QuadriFlow mesh;
+                cube / torus_grid: procedural; file: your polygon cage (path); from_quads: the
+                base complex of your quad mesh (path)
+            patches: {type: integer, minimum: 3}
+            max_deviation: {type: number, exclusiveMinimum: 0, maximum: 1}
             k: {type: integer, minimum: 1}
-            perturb: {type: number, minimum: 0}
+            perturb: {type: number, minimum: 0, maximum: 1}
             seed: {type: integer, minimum: 0}
             path:
               type: string
-              description: "method file: a polygon-cage OBJ in the mesh file's coordinates"
+              description: "file: a polygon-cage OBJ in the mesh file's coordinates; from_quads: a closed quad mesh OBJ"
         optimize:
           $ref: "#/$defs/optimize"
+        quads:
+          $ref: "#/$defs/quads"
+  pairs:
+    type: object
+    description: >
+      co-segmentation pairs: one layout on two surfaces (the layout of shape `a` carried to
+      shape `b`), the map between them and normal-cluster labels transferred from a to b
+    propertyNames:
+      pattern: "^[A-Za-z0-9_-]+$"
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [a, b]
+      properties:
+        a: {type: string, description: a shape of `shapes`}
+        b: {type: string, description: a shape of `shapes`}
+        k: {type: integer, minimum: 2, maximum: 64, description: number of normal clusters}
+        iterations: {type: integer, minimum: 1}
 $defs:
   optimize:
     type: object
@@ -64,4 +91,15 @@ $defs:
     properties:
       iterations: {type: integer, minimum: 1}
       w_align: {type: number, minimum: 0}
+      w_corner: {type: number, minimum: 0}
       sample_spacing: {type: number, exclusiveMinimum: 0}
+      coarse_faces: {type: integer, minimum: 100, description: optimize on a remesh this coarse first}
+      refine_iterations: {type: integer, minimum: 1}
+  quads:
+    type: object
+    additionalProperties: false
+    description: quad extraction; one of quads (a target count) or edge_length
+    properties:
+      quads: {type: integer, minimum: 6}
+      edge_length: {type: number, exclusiveMinimum: 0}
+      quadriflow: {type: boolean, description: extract the QuadriFlow peer at the same quad count}

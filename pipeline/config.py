@@ -28,14 +28,36 @@ def check_config(config: dict, schema_path: str | Path) -> None:
 
 
 def needed_files(shape: dict) -> list[str]:
-    """The input files a shape reads: a mesh file source, a user's layout cage."""
+    """The input files a shape reads: a mesh file source, a user's layout cage or quad mesh."""
     need = [] if shape["source"].startswith("builtin:") else [shape["source"]]
     lay = shape.get("layout", {})
-    if lay.get("method") == "file":
+    if lay.get("method") in ("file", "from_quads"):
         if "path" not in lay:
-            raise ConfigError("layout method 'file' needs a 'path'")
+            raise ConfigError(f"layout method '{lay['method']}' needs a 'path'")
         need.append(lay["path"])
     return need
+
+
+def usable_pairs(config: dict, shapes: dict) -> tuple[dict, list[str]]:
+    """The co-segmentation pairs whose two shapes are usable, and a message per skipped one.
+
+    Raises
+    ------
+    ConfigError
+        A pair naming a shape that the configuration does not have, or one shape twice.
+    """
+    pairs, skipped = {}, []
+    for name, pair in config.get("pairs", {}).items():
+        for side in ("a", "b"):
+            if pair[side] not in config["shapes"]:
+                raise ConfigError(f"pairs.{name}.{side}: no shape named {pair[side]!r}")
+        if pair["a"] == pair["b"]:
+            raise ConfigError(f"pairs.{name}: a and b are the same shape")
+        if pair["a"] in shapes and pair["b"] in shapes:
+            pairs[name] = pair
+        else:
+            skipped.append(f"skipping pair {name}: one of its shapes was skipped")
+    return pairs, skipped
 
 
 def usable_shapes(config: dict, skip_missing: bool) -> tuple[dict, list[str]]:

@@ -16,13 +16,28 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The rules of the workflow, each of which a full run must execute.
-STAGES = {"mesh", "layout", "check", "render_initial", "optimize", "summary"}
+STAGES = {
+    "mesh",
+    "layout",
+    "check",
+    "render_initial",
+    "optimize",
+    "quads",
+    "baseline_laplacian",
+    "quads_same_grids",
+    "quadriflow",
+    "evaluate",
+    "figures",
+    "summary",
+    "report",
+}
 
 
 def tiny_config(results: Path) -> dict:
     return {
         "results": str(results),
         "optimize": {"iterations": 3},
+        "quads": {"quads": 150},
         "shapes": {
             "ball": {
                 "source": "builtin:sphere",
@@ -52,7 +67,7 @@ def snakemake(*args: str, cwd: Path = ROOT, check: bool = True) -> subprocess.Co
 def workdir(tmp_path_factory) -> Path:
     """A working folder with the tiny config and links to what the Snakefile reads."""
     d = tmp_path_factory.mktemp("pipeline")
-    for name in ("config", "pipeline", "envs"):
+    for name in ("config", "pipeline", "envs", "report", "evaluation"):
         (d / name).symlink_to(ROOT / name)
     (d / "tiny.yaml").write_text(yaml.safe_dump(tiny_config(d / "results")))
     return d
@@ -93,6 +108,12 @@ def local_run(workdir) -> Path:
 def test_run_then_rerun_is_a_no_op(workdir, local_run):
     summary = json.loads((local_run / "summary.json").read_text())
     assert summary["ball"]["iterations"] == 3 and summary["ball"]["patches"] == 6
+    report = (local_run / "report.md").read_text()
+    for method in ("ours", "laplacian", "unoptimized", "quadriflow"):
+        assert f"| {method} |" in report
+        ev = json.loads((local_run / "ball" / "evaluate" / f"{method}.json").read_text())
+        assert ev["quads"] > 0 and -1 <= ev["sj_min"] <= 1
+    assert "Embed. (%)" in report  # the runtime table
     again = snakemake("--cores", "2", "--configfile", "tiny.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr
 
@@ -100,9 +121,13 @@ def test_run_then_rerun_is_a_no_op(workdir, local_run):
 def test_the_cluster_executor_runs_the_same_workflow(local_run, tmp_path):
     cfg = tiny_config(tmp_path / "results")
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(cfg))
-    for name in ("config", "pipeline", "envs", "profiles"):
+    for name in ("config", "pipeline", "envs", "profiles", "report", "evaluation"):
         (tmp_path / name).symlink_to(ROOT / name)
-    snakemake("--profile", "profiles/local-cluster", "--configfile", "tiny.yaml", cwd=tmp_path)
+    # up to the optimization's summary: the executor, not the later stages, is under test here
+    summary = str(tmp_path / "results" / "summary.json")
+    snakemake(
+        "--profile", "profiles/local-cluster", "--configfile", "tiny.yaml", summary, cwd=tmp_path
+    )
     local = json.loads((local_run / "summary.json").read_text())["ball"]
     cluster = json.loads((tmp_path / "results" / "summary.json").read_text())["ball"]
     # the same numbers through another executor (threads pinned, files only)

@@ -5,13 +5,17 @@ its corner graph, the post-processing of Lyon et al. 2021
 (:func:`layoutopt.quads.baselines.laplacian_smoothed`), and writes the smoothed embedding
 (``laplacian.json``, ``laplacian.obj``) and ``laplacian_report.json`` into ``--out``; extract its
 quads with ``layoutopt quads --embedding DIR/laplacian.json``.
+
+``baseline quadriflow`` is the peer a user would otherwise pick: a QuadriFlow quad mesh of the
+surface at a quad count (within 5%; ``--like Q.obj`` takes the count of another quad mesh),
+written as OBJ in the surface file's coordinates with a JSON report beside it.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import add_mesh_layout, number
+from layoutopt.cli.options import add_mesh_layout, add_threads, number
 
 
 def register(sub) -> None:
@@ -31,6 +35,15 @@ def register(sub) -> None:
         help="fraction of the way to the neighbours' mean per round, in (0, 1] (default 0.5)",
     )
     lap.set_defaults(func=run_laplacian)
+    qf = kinds.add_parser("quadriflow", help="a QuadriFlow quad mesh at a given quad count")
+    qf.add_argument("--mesh", required=True, help="triangle mesh (OBJ, OFF, PLY)")
+    count = qf.add_mutually_exclusive_group(required=True)
+    count.add_argument("--quads", type=number(int, 1), help="target quad count")
+    count.add_argument("--like", help="a quad mesh OBJ whose quad count to match")
+    qf.add_argument("--out", required=True, help="output quad mesh OBJ")
+    qf.add_argument("--seed", type=number(int, 0), default=0)
+    add_threads(qf)
+    qf.set_defaults(func=run_quadriflow)
 
 
 def run_laplacian(args: argparse.Namespace) -> int:
@@ -51,4 +64,24 @@ def run_laplacian(args: argparse.Namespace) -> int:
     stop = f"; stopped early: {sm.stopped}" if sm.stopped else ""
     print(f"{sm.rounds} smoothing rounds{stop}")
     print(f"wrote {', '.join(str(out / f) for f in [*files, 'laplacian_report.json'])}")
+    return 0
+
+
+def run_quadriflow(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from layoutopt.errors import MeshError
+    from layoutopt.io import atomic_write_json, read_obj_polygons, write_mesh
+    from layoutopt.quads.baselines import quadriflow_at_count
+    from layoutopt.surface.mesh import load_mesh
+
+    mesh = load_mesh(args.mesh)
+    quads = args.quads
+    if quads is None:
+        quads = len(read_obj_polygons(args.like, MeshError, "quad mesh")[1])
+    Vq, Q, info = quadriflow_at_count(mesh, quads, seed=args.seed)
+    out = Path(args.out)
+    write_mesh(out, mesh.transform.invert(Vq), Q)
+    atomic_write_json(out.with_suffix(".quadriflow.json"), {"target": quads, **info})
+    print(f"wrote {out}: {len(Q)} quads for a target of {quads}")
     return 0

@@ -60,12 +60,19 @@ def add_mesh_layout(p: argparse.ArgumentParser) -> None:
 
 
 def add_w_align(p: argparse.ArgumentParser) -> None:
-    """``--w-align``, the weight of the alignment term (Section 5.2)."""
+    """``--w-align``, the weight of the alignment term (Section 5.2), and ``--w-corner``, the
+    weight of the corner regularizer (:mod:`layoutopt.energy.corners`)."""
     lo, hi = W_ALIGN_RANGE
     p.add_argument(
         "--w-align",
         type=number(float, lo, high=hi),
         help=f"alignment weight, {lo:g} (off) to {hi:g} (default 0.1)",
+    )
+    p.add_argument(
+        "--w-corner",
+        type=number(float, lo, high=hi),
+        help=f"corner-angle regularizer weight, {lo:g} (off: the paper's energy) to {hi:g} "
+        "(default 30)",
     )
 
 
@@ -80,8 +87,9 @@ def config_from(args: argparse.Namespace):
         if getattr(args, k, None) is not None
     }
     weights = cfg.weights
-    if getattr(args, "w_align", None) is not None:
-        weights = dataclasses.replace(weights, w_align=args.w_align)
+    for key in ("w_align", "w_corner"):
+        if getattr(args, key, None) is not None:
+            weights = dataclasses.replace(weights, **{key: getattr(args, key)})
     return dataclasses.replace(cfg, weights=weights, **given)
 
 
