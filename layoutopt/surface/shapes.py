@@ -69,6 +69,65 @@ def cylinder(
     return V, _grid_faces(segments, rings + 1, wrap_u=True, wrap_v=False)
 
 
+def polar_disk(rings: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Flat unit disk in z = 0: a centre vertex and ``rings`` rings of ``6 k`` vertices.
+
+    Consecutive rings are joined by a strip of triangles chosen by angle, so every triangle has
+    at most one edge on the outer circle (no boundary vertex has a single face) and the triangles
+    are close to equilateral: ``6 rings^2`` faces.
+    """
+    pts = [np.zeros((1, 2))]
+    faces = []
+    start = [0]
+    for k in range(1, rings + 1):
+        a = 2 * np.pi * np.arange(6 * k) / (6 * k)
+        pts.append(k / rings * np.stack([np.cos(a), np.sin(a)], axis=1))
+        start.append(start[-1] + (1 if k == 1 else 6 * (k - 1)))
+    for k in range(1, rings + 1):
+        inner_n, outer_n = max(1, 6 * (k - 1)), 6 * k
+        i0, o0 = start[k - 1], start[k]
+        i, o = 0, 0
+        # walk both rings by angle, always advancing the one whose next vertex comes first
+        while i < (inner_n if k > 1 else 0) or o < outer_n:
+            ai = (i + 1) / inner_n if k > 1 else np.inf
+            ao = (o + 1) / outer_n
+            if k > 1 and ai < ao and i < inner_n:
+                faces.append([i0 + i % inner_n, o0 + o % outer_n, i0 + (i + 1) % inner_n])
+                i += 1
+            else:
+                inner = i0 + (i % inner_n if k > 1 else 0)
+                faces.append([inner, o0 + o % outer_n, o0 + (o + 1) % outer_n])
+                o += 1
+    P = np.concatenate(pts)
+    return np.column_stack([P, np.zeros(len(P))]), np.asarray(faces, dtype=np.int64)
+
+
+def hemisphere(rings: int = 16, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Upper unit hemisphere (a disk: one boundary loop, the equator), from :func:`polar_disk`
+    with the disk radius ``r`` mapped to the polar angle ``r pi / 2``."""
+    V, F = polar_disk(rings)
+    r = np.linalg.norm(V[:, :2], axis=1)
+    phi = 0.5 * np.pi * r
+    scale = np.where(r > 0, np.sin(phi) / np.where(r > 0, r, 1.0), 0.0)
+    return radius * np.column_stack([V[:, :2] * scale[:, None], np.cos(phi)]), F
+
+
+def tube(
+    segments: int = 32,
+    rings: int = 16,
+    radius: float = 1.0,
+    height: float = 2.0,
+    waist: float = 0.3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Open tube (two boundary loops) around the z axis, narrowed to ``1 - waist`` of its radius
+    at mid-height: :func:`cylinder` with ``r(z) = radius (1 - waist sin(pi z / height))``, curved
+    (negative Gaussian curvature) unlike the cylinder."""
+    V, F = cylinder(segments, rings, radius, height)
+    V = V.copy()
+    V[:, :2] *= (1.0 - waist * np.sin(np.pi * V[:, 2] / height))[:, None]
+    return V, F
+
+
 def cube_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Integer lattice on the surface of the cube ``[0, n]^3``, shared by the six faces.
 
@@ -252,7 +311,7 @@ def bundled_bunny_path() -> str:
 #: Normal-noise amplitude (times the mean edge length) of the ``noisy_*`` built-in shapes.
 NOISE_AMPLITUDE = 0.25
 
-_BASE_SHAPES = ("sphere", "rounded_cube", "torus", "genus2", "bunny")
+_BASE_SHAPES = ("sphere", "rounded_cube", "torus", "genus2", "bunny", "hemisphere", "tube")
 
 
 def builtin_names() -> list[str]:
@@ -267,8 +326,12 @@ def builtin(
 
     ``sphere`` (icosphere, 5120 faces), ``rounded_cube`` (4800), ``torus`` (R = 1, r = 0.4, 2304,
     the geometry :func:`layoutopt.layout.init.procedural.torus_grid_cage` matches), ``genus2`` (6000)
-    and ``bunny`` (pymeshlab's bunny, 56k faces); ``noisy_<shape>`` adds :func:`noisy`
-    displacements to ``<shape>``. Coordinates are the generators' own (not normalized).
+    and ``bunny`` (pymeshlab's bunny, 56k faces); with boundary, ``hemisphere`` (a disk, 1536
+    faces) and ``tube`` (two boundary loops, 1024 faces), the geometries of
+    :func:`~layoutopt.layout.init.procedural.hemisphere_grid_cage` and
+    :func:`~layoutopt.layout.init.procedural.tube_grid_cage`; ``noisy_<shape>`` adds
+    :func:`noisy` displacements to ``<shape>``. Coordinates are the generators' own (not
+    normalized).
 
     Parameters
     ----------
@@ -304,6 +367,10 @@ def builtin(
         V, F = torus()
     elif base == "genus2":
         V, F = genus2(target_faces=faces or 6000)
+    elif base == "hemisphere":
+        V, F = hemisphere()
+    elif base == "tube":
+        V, F = tube()
     else:
         mesh = load_mesh(bundled_bunny_path(), normalize=False)
         V, F = mesh.V, mesh.F
