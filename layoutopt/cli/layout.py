@@ -15,7 +15,9 @@ from layoutopt.cli.options import add_threads, number
 def _quadriflow(args: argparse.Namespace, mesh):
     from layoutopt.layout.init import quadriflow_cage
 
-    return quadriflow_cage(mesh.V, mesh.F, args.patches, seed=args.seed, name=args.mesh)
+    return quadriflow_cage(
+        mesh.V, mesh.F, args.patches, seed=args.seed, name=args.mesh, cap=mesh.boundary_loops > 0
+    )
 
 
 def _cube(args: argparse.Namespace, mesh):
@@ -107,7 +109,8 @@ def register(sub) -> None:
 
 
 def make_cage(args: argparse.Namespace):
-    """The cage of ``args.method`` for ``args.mesh``, perturbed by ``args.perturb``."""
+    """The cage of ``args.method`` for ``args.mesh``, perturbed by ``args.perturb``, and the
+    mesh's boundary loop count."""
     from layoutopt.layout.init import perturb_cage
     from layoutopt.surface.mesh import load_mesh
 
@@ -115,14 +118,14 @@ def make_cage(args: argparse.Namespace):
     Vc, polys = METHODS[args.method](args, mesh)
     if args.perturb > 0:
         Vc = perturb_cage(Vc, polys, args.perturb, args.seed)
-    return Vc, polys
+    return Vc, polys, mesh.boundary_loops
 
 
 def run(args: argparse.Namespace) -> int:
     from layoutopt.layout.cage import check_cage, save_cage
 
-    Vc, polys = make_cage(args)
-    counts = check_cage(Vc, polys, name=args.out)
+    Vc, polys, loops = make_cage(args)
+    counts = check_cage(Vc, polys, name=args.out, boundary_loops=loops or None)
     save_cage(args.out, Vc, polys)
     print(
         f"wrote {args.out}: {counts['corners']} corners, {counts['arcs']} arcs, "

@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.io import read_obj_polygons, write_obj
 from layoutopt.layout.layout import Layout
+from layoutopt.surface.boundary import boundary_of
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, locate
 
@@ -70,15 +71,20 @@ def cage_arcs(polys: list[list[int]], num_vertices: int) -> list[np.ndarray]:
     Raises
     ------
     LayoutError
-        The cage is not a valid layout (see :class:`~layoutopt.layout.layout.Layout`).
+        The cage is not a valid layout, closed or open (:func:`open_layout`).
     """
-    return Layout(num_vertices, polys).arcs
+    return open_layout(num_vertices, polys).arcs
 
 
 def check_cage(
-    Vc: np.ndarray, polys: list[list[int]], genus: int | None = None, name: str = "cage"
+    Vc: np.ndarray,
+    polys: list[list[int]],
+    genus: int | None = None,
+    name: str = "cage",
+    boundary_loops: int | None = None,
 ) -> dict[str, int]:
-    """Check that a cage is a closed, oriented, connected cell complex; count its parts.
+    """Check that a cage is a closed (or open, see ``boundary_loops``), oriented, connected cell
+    complex; count its parts.
 
     The checks are :class:`~layoutopt.layout.layout.Layout`'s (closed, oriented, manifold at
     every corner, connected, no corner-free loop), plus the vertex array's shape and the genus.
@@ -93,30 +99,40 @@ def check_cage(
         Required genus (the surface's).
     name : str
         Shown in error messages.
+    boundary_loops : int, optional
+        Required number of boundary loops (the surface's); a positive count accepts an open cage
+        (:func:`open_layout`).
 
     Returns
     -------
     dict
         ``vertices``, ``edges``, ``faces``, ``euler`` (``V - E + F``), ``genus``, ``corners``,
-        ``samples``, ``arcs``.
+        ``samples``, ``arcs`` (and ``boundary_loops`` for an open cage).
 
     Raises
     ------
     LayoutError
-        Whatever :class:`Layout` rejects, or a genus other than ``genus``; prefixed by ``name``.
+        Whatever :class:`Layout` rejects, or a genus or boundary loop count other than the
+        required ones; prefixed by ``name``.
     """
     Vc = np.asarray(Vc)
     if Vc.ndim != 2 or Vc.shape[1] != 3:
         raise LayoutError(f"{name}: vertex array has shape {Vc.shape}, expected (k, 3)")
     try:
-        layout = Layout(len(Vc), polys)
+        layout = open_layout(len(Vc), polys) if boundary_loops else Layout(len(Vc), polys)
     except LayoutError as exc:
         raise LayoutError(f"{name}: {exc}") from None
     chi = layout.euler_characteristic
+    if boundary_loops is not None and layout.num_boundary_loops != boundary_loops:
+        raise LayoutError(
+            f"{name}: cage has {layout.num_boundary_loops} boundary loop(s), the surface "
+            f"{boundary_loops}"
+        )
     if genus is not None and layout.genus != genus:
         raise LayoutError(
             f"{name}: cage has genus {layout.genus} (Euler characteristic {chi}), the surface {genus}"
         )
+    extra = {"boundary_loops": layout.num_boundary_loops} if layout.num_boundary_loops else {}
     return {
         "vertices": len(Vc),
         "edges": layout.num_segments,
@@ -126,7 +142,28 @@ def check_cage(
         "corners": layout.num_corners,
         "samples": layout.num_samples,
         "arcs": layout.num_arcs,
+        **extra,
     }
+
+
+def open_layout(num_vertices: int, polys: list[list[int]], corners=None) -> Layout:
+    """The layout of a cage that may be open (for a surface with boundary).
+
+    A cage polygon is a patch with its corners among its vertices; on the cage's boundary a
+    vertex of valence 2 is the corner of its one patch (the corner of a grid on a disk, of a quad
+    cage of an open surface), not a sample. ``corners`` overrides that: the valence-2 boundary
+    vertices that are corners, the others being samples of boundary arcs (an embedding's JSON
+    keeps them so).
+    """
+    if corners is None:
+        directed = {(a, b) for p in polys for a, b in zip(p, [*p[1:], *p[:1]])}
+        valence: dict[int, int] = {}
+        for a, b in {(min(e), max(e)) for e in directed}:
+            valence[a] = valence.get(a, 0) + 1
+            valence[b] = valence.get(b, 0) + 1
+        rim = {a for a, b in directed if (b, a) not in directed}
+        corners = sorted(v for v in rim if valence[v] == 2)
+    return Layout(num_vertices, polys, corners, allow_boundary=True)
 
 
 def cage_deviation(V: np.ndarray, F: np.ndarray, Vc: np.ndarray, polys: list[list[int]]) -> float:
@@ -180,13 +217,24 @@ class ProjectedCage:
 
 
 def project_cage(
-    mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], transform: bool = True
+    mesh: TriMesh,
+    Vc: np.ndarray,
+    polys: list[list[int]],
+    transform: bool = True,
+    corners: list[int] | None = None,
 ) -> ProjectedCage:
     """Project a polygon cage onto a surface: nodes, orientation, edge polylines.
 
     Each cage vertex goes to its closest surface point. The cage's orientation is checked against
     the surface's normals and reversed when it disagrees (a reversed cage flips every cyclic
     order). The geodesic engine builds each segment's initial sleeve from its polyline.
+
+    On a surface with boundary the cage must be open, with as many boundary loops as the surface
+    (paper, Appendix B). Each cage boundary loop follows the surface boundary loop closest to it
+    on average, one cage loop per surface loop; its vertices snap to their closest points on that
+    loop (at least ``NODE_MARGIN`` from its vertices, along its edges) and must go around it once,
+    in order. A cage loop further than :data:`BOUNDARY_SNAP_TOLERANCE` times its mean edge length
+    from its surface loop is rejected.
 
     Parameters
     ----------
@@ -198,30 +246,45 @@ def project_cage(
         Cage faces (patches).
     transform : bool
         Apply ``mesh.transform`` (the normalization) to the cage first.
+    corners : list of int, optional
+        Valence-2 boundary vertices that are patch corners (open cages); by default all of them
+        (:func:`open_layout`).
 
     Raises
     ------
     LayoutError
-        The cage is not a valid layout, its genus differs from the surface's, or the surface has
-        a boundary.
+        The cage is not a valid layout, its genus or boundary loop count differs from the
+        surface's, or a cage boundary loop does not fit a surface boundary loop.
     EmbeddingError
         Two nodes land on the same surface point.
     """
-    if mesh.boundary_loops:
-        raise LayoutError(
-            f"{mesh.name}: surface has {mesh.boundary_loops} boundary loop(s); layouts on surfaces "
-            "with boundary are not supported yet (closed surfaces only)"
-        )
+    if corners is not None:
+        rank = {v: i for i, v in enumerate(sorted({v for p in polys for v in p}))}
+        corners = [rank[c] for c in corners if c in rank]
     Vc, polys = compact_cage(Vc, polys)
     X = mesh.transform.apply(Vc) if transform else np.asarray(Vc, dtype=np.float64)
-    layout = Layout(len(X), polys)
+    if mesh.boundary_loops:
+        layout = open_layout(len(X), polys, corners)
+        if layout.num_boundary_loops != mesh.boundary_loops:
+            raise LayoutError(
+                f"{mesh.name}: surface has {mesh.boundary_loops} boundary loop(s), the layout "
+                f"{layout.num_boundary_loops}"
+            )
+    else:
+        layout = Layout(len(X), polys)
     if layout.genus != mesh.genus:
         raise LayoutError(
             f"layout genus {layout.genus} differs from the surface's genus {mesh.genus}"
         )
     nodes, _ = locate(mesh, X, eps=NODE_MARGIN)
     if cage_orientation(mesh, X, polys, nodes) < 0:
-        layout = Layout(len(X), [p[::-1] for p in polys])
+        reversed_polys = [p[::-1] for p in polys]
+        if layout.num_boundary_loops:
+            layout = Layout(len(X), reversed_polys, layout.named_corners, allow_boundary=True)
+        else:
+            layout = Layout(len(X), reversed_polys)
+    if layout.num_boundary_loops:
+        nodes = _snap_boundary_loops(mesh, X, layout, nodes)
     P = nodes.positions(mesh)
     _check_distinct(P, mesh.mean_edge_length * 1e-6)
     spacing = mesh.mean_edge_length / SAMPLES_PER_EDGE_LENGTH
@@ -233,6 +296,49 @@ def project_cage(
         line[0], line[-1] = P[a], P[b]
         polylines.append(line)
     return ProjectedCage(layout, nodes, polylines)
+
+
+#: Largest distance of a cage boundary loop from the surface boundary loop it snaps to, relative
+#: to the loop's mean cage edge length (:func:`project_cage`).
+BOUNDARY_SNAP_TOLERANCE = 1.0
+
+
+def _snap_boundary_loops(
+    mesh: TriMesh, X: np.ndarray, layout: Layout, nodes: SurfacePoints
+) -> SurfacePoints:
+    """Nodes with every cage boundary loop snapped onto its surface boundary loop (see
+    :func:`project_cage`)."""
+    bd = boundary_of(mesh)
+    nodes = nodes.copy()
+    owner = -np.ones(bd.num_loops, np.int64)
+    for i, loop in enumerate(layout.boundary_loops):
+        mean = [bd.closest(X[loop], np.full(len(loop), j))[2].mean() for j in range(bd.num_loops)]
+        j = int(np.argmin(mean))
+        if owner[j] >= 0:
+            raise LayoutError(
+                f"cage boundary loops {owner[j]} and {i} both follow surface boundary loop {j}"
+            )
+        owner[j] = i
+        h, s, dist = bd.closest(X[loop], np.full(len(loop), j))
+        edge = float(np.linalg.norm(X[np.roll(loop, -1)] - X[loop], axis=1).mean())
+        if dist.max() > BOUNDARY_SNAP_TOLERANCE * edge:
+            raise LayoutError(
+                f"cage boundary loop {i} passes {dist.max():.3g} from surface boundary loop {j}, "
+                f"more than {BOUNDARY_SNAP_TOLERANCE} times its mean edge length {edge:.3g}"
+            )
+        q = bd.arclength(h, s)
+        winding = int(
+            round(float(np.mod(np.roll(q, -1) - q, bd.perimeter[j]).sum()) / bd.perimeter[j])
+        )
+        if winding != 1:
+            raise LayoutError(
+                f"cage boundary loop {i} goes {winding} times around surface boundary loop {j}: "
+                "its vertices are out of order along it"
+            )
+        snapped = bd.points(h, np.clip(s, NODE_MARGIN, 1.0 - NODE_MARGIN))
+        nodes.face[loop] = snapped.face
+        nodes.bary[loop] = snapped.bary
+    return nodes
 
 
 def cage_orientation(

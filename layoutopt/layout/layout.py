@@ -5,6 +5,13 @@ from outside (like the target mesh's faces). Nodes of valence >= 3 are corners; 
 are arc samples; an arc is a maximal chain corner - samples - corner; a patch is a polygon,
 seen as a cycle of oriented arcs. The rotation system (cyclic order of arcs at each corner) is
 implied by the patch cycles. See ``docs/contracts.md`` for the exact field conventions.
+
+*Open layouts* (for surfaces with boundary, paper Appendix B) have edges with a patch on one side
+only: the *boundary edges*, which form the layout's boundary loops, walked with the patches on
+their left. A boundary node has two boundary edges; a valence-2 boundary node may be a corner of
+its one patch (the corner of a grid on a disk), so such corners are named explicitly
+(``corners``). The rotation at a boundary corner is an open fan, from its outgoing boundary
+segment counter-clockwise to its incoming one.
 """
 
 from __future__ import annotations
@@ -25,21 +32,37 @@ class Layout:
         Number of nodes (corners and arc samples), ids ``0 .. num_nodes - 1``.
     polygons : list of list of int
         Patch boundaries as node cycles, patch on the left (counter-clockwise from outside).
+    corners : iterable of int, optional
+        Nodes that are corners whatever their valence: valence-2 nodes on the layout boundary
+        that are patch corners (valence-2 nodes elsewhere are always samples).
+    allow_boundary : bool
+        Accept edges with a patch on one side only (an open layout, for a surface with boundary).
 
     Raises
     ------
     LayoutError
-        When the polygons do not form a connected, oriented, closed 2-manifold cell complex.
+        When the polygons do not form a connected, oriented 2-manifold cell complex (closed unless
+        ``allow_boundary``).
 
     Examples
     --------
     >>> layout = Layout(8, polygons)  # a cube layout: 8 corners, 6 quad patches
     >>> layout.num_arcs, layout.genus, layout.rotation[0]
+    >>> disk = Layout(9, grid_2x2, corners=[0, 2, 6, 8], allow_boundary=True)
+    >>> disk.num_boundary_loops, disk.boundary_loops[0]
     """
 
-    def __init__(self, num_nodes: int, polygons: list[list[int]]):
+    def __init__(
+        self,
+        num_nodes: int,
+        polygons: list[list[int]],
+        corners=(),
+        allow_boundary: bool = False,
+    ):
         self.num_nodes = int(num_nodes)
         self.polygons = [[int(v) for v in p] for p in polygons]
+        self.allow_boundary = bool(allow_boundary)
+        self._marked = sorted({int(c) for c in corners})
         self._check_complex()
         self._build_arcs()
         self._build_patches()
@@ -66,11 +89,12 @@ class Layout:
                         f"{directed[(a, b)]} and {pi}): non-manifold or inconsistently oriented"
                     )
                 directed[(a, b)] = pi
-        for a, b in directed:
-            if (b, a) not in directed:
-                raise LayoutError(
-                    f"edge ({a}, {b}) has a patch on one side only: the cage is not closed"
-                )
+        boundary = [(a, b) for a, b in directed if (b, a) not in directed]
+        if boundary and not self.allow_boundary:
+            a, b = boundary[0]
+            raise LayoutError(
+                f"edge ({a}, {b}) has a patch on one side only: the cage is not closed"
+            )
         used = np.zeros(n, bool)
         for poly in self.polygons:
             used[poly] = True
@@ -80,7 +104,11 @@ class Layout:
         nbrs: list[list[int]] = [[] for _ in range(n)]
         for a, b in directed:
             nbrs[a].append(b)
+        for a, b in boundary:
+            nbrs[b].append(a)
         self._neighbours = nbrs
+        self._boundary_edges = boundary
+        self._check_boundary()
         self.valence = np.array([len(x) for x in nbrs], dtype=np.int64)
         # connectivity of the node graph
         seen = np.zeros(n, bool)
@@ -95,8 +123,48 @@ class Layout:
         if not seen.all():
             raise LayoutError("layout graph is not connected")
         self.is_corner = self.valence >= 3
+        for c in self._marked:
+            if not 0 <= c < n:
+                raise LayoutError(f"corner {c} is outside 0..{n - 1}")
+            if self.valence[c] == 2 and not self.is_boundary_node[c]:
+                raise LayoutError(
+                    f"node {c} is named a corner but has valence 2 away from the layout boundary"
+                )
+            self.is_corner[c] = True
         if not self.is_corner.any():
             raise LayoutError("layout has no corner (no node of valence >= 3)")
+
+    def _check_boundary(self) -> None:
+        """Every node has no boundary edge or one in and one out; the boundary edges form loops."""
+        n = self.num_nodes
+        out = -np.ones(n, np.int64)
+        into = np.zeros(n, np.int64)
+        for a, b in self._boundary_edges:
+            if out[a] >= 0:
+                raise LayoutError(
+                    f"node {a} is pinched: the layout boundary passes it twice (non-manifold)"
+                )
+            out[a] = b
+            into[b] += 1
+        self.is_boundary_node = out >= 0
+        bad = np.flatnonzero(into != self.is_boundary_node)
+        if len(bad):
+            raise LayoutError(
+                f"node {int(bad[0])} is pinched: the layout boundary passes it twice (non-manifold)"
+            )
+        loops: list[np.ndarray] = []
+        seen = np.zeros(n, bool)
+        for a, _ in self._boundary_edges:  # directed edges in insertion (polygon) order
+            if seen[a]:
+                continue
+            cyc = [a]
+            seen[a] = True
+            while not seen[out[cyc[-1]]]:
+                cyc.append(int(out[cyc[-1]]))
+                seen[cyc[-1]] = True
+            loops.append(np.array(cyc, dtype=np.int64))
+        #: Layout boundary loops: node cycles walked with the patches on the left.
+        self.boundary_loops = loops
 
     def _build_arcs(self) -> None:
         arcs: list[np.ndarray] = []
@@ -114,7 +182,7 @@ class Layout:
                 for x, y in zip(chain, chain[1:]):
                     edge_arc[(x, y)] = (ai, 1)
                     edge_arc[(y, x)] = (ai, -1)
-        if len(edge_arc) != len(self._directed):
+        if len(edge_arc) != len(self._directed) + len(self._boundary_edges):
             raise LayoutError("layout has a closed loop of valence-2 nodes without corners")
         self.arcs = arcs
         self._edge_arc = edge_arc
@@ -159,9 +227,11 @@ class Layout:
                 nxt[c][o_seg] = i_seg
         rotation = {}
         for c, succ in nxt.items():
-            start = min(succ)
+            # a boundary corner's fan is open: it starts at the segment no patch enters through
+            open_start = set(succ) - set(succ.values())
+            start = min(open_start) if open_start else min(succ)
             order = [start]
-            while succ[order[-1]] != start:
+            while order[-1] in succ and succ[order[-1]] != start:
                 order.append(succ[order[-1]])
                 if len(order) > len(succ):
                     break
@@ -196,8 +266,39 @@ class Layout:
         return self.num_corners - self.num_arcs + self.num_patches
 
     @property
+    def num_boundary_loops(self) -> int:
+        return len(self.boundary_loops)
+
+    @property
     def genus(self) -> int:
-        return (2 - self.euler_characteristic) // 2
+        """Genus from ``chi = 2 - 2 g - b`` (``b`` boundary loops)."""
+        return (2 - self.euler_characteristic - self.num_boundary_loops) // 2
+
+    @cached_property
+    def is_boundary_arc(self) -> np.ndarray:
+        """(A,) bool: arcs made of boundary edges (a patch on one side only)."""
+        b = self._boundary_set
+        # an arc's edges are all boundary edges or none (a boundary node has two boundary edges)
+        return np.array(
+            [(int(a[0]), int(a[1])) in b or (int(a[1]), int(a[0])) in b for a in self.arcs],
+            dtype=bool,
+        )
+
+    @cached_property
+    def _boundary_set(self) -> set:
+        return set(self._boundary_edges)
+
+    @property
+    def is_boundary_segment(self) -> np.ndarray:
+        """(S,) bool: segments on boundary arcs."""
+        return self.is_boundary_arc[self.segment_arc]
+
+    @cached_property
+    def boundary_forward(self) -> np.ndarray:
+        """(S,) bool: boundary segments directed (in arc order) like their boundary loop, i.e.
+        with their patch on the left; False for every other segment."""
+        b = self._boundary_set
+        return np.array([(int(x), int(y)) in b for x, y in self.segments], dtype=bool)
 
     @cached_property
     def patch_corner_counts(self) -> np.ndarray:
@@ -218,8 +319,8 @@ class Layout:
         return sides[self.segment_arc]
 
     def summary(self) -> dict:
-        """Counts shown by ``layoutopt check``."""
-        return {
+        """Counts shown by ``layoutopt check`` (``boundary_loops`` for open layouts only)."""
+        out = {
             "corners": self.num_corners,
             "samples": self.num_samples,
             "arcs": self.num_arcs,
@@ -227,10 +328,30 @@ class Layout:
             "quad_patches": int(self.is_quad.sum()),
             "genus": self.genus,
         }
+        if self.num_boundary_loops:
+            out["boundary_loops"] = self.num_boundary_loops
+        return out
+
+    @property
+    def named_corners(self) -> list[int]:
+        """Corners of valence 2 (boundary corners named explicitly, see ``corners``)."""
+        return [c for c in self._marked if self.valence[c] == 2]
 
     def to_dict(self) -> dict:
-        return {"num_nodes": self.num_nodes, "polygons": self.polygons}
+        """``num_nodes`` and ``polygons``; open layouts add ``boundary_loops`` and the valence-2
+        ``corners``."""
+        out = {"num_nodes": self.num_nodes, "polygons": self.polygons}
+        if self.num_boundary_loops:
+            out["boundary_loops"] = self.num_boundary_loops
+            out["corners"] = self.named_corners
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> Layout:
-        return cls(int(data["num_nodes"]), data["polygons"])
+        loops = int(data.get("boundary_loops", 0))
+        layout = cls(int(data["num_nodes"]), data["polygons"], data.get("corners", ()), loops > 0)
+        if layout.num_boundary_loops != loops:
+            raise LayoutError(
+                f"layout has {layout.num_boundary_loops} boundary loops, its file says {loops}"
+            )
+        return layout

@@ -13,16 +13,24 @@ from layoutopt.layout.init.from_quads import (
     layout_from_quad_mesh,
     motorcycle_graph,
 )
-from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
+from layoutopt.layout.init.procedural import (
+    cube_cage,
+    hemisphere_grid_cage,
+    perturb_cage,
+    torus_grid_cage,
+    tube_grid_cage,
+)
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 
 __all__ = [
     "MotorcycleGraph",
     "QuadLayout",
     "cube_cage",
+    "hemisphere_grid_cage",
     "layout_from_quad_mesh",
     "motorcycle_graph",
     "perturb_cage",
     "quadriflow_cage",
     "torus_grid_cage",
+    "tube_grid_cage",
 ]

@@ -1,5 +1,6 @@
 """Procedural layouts as polygon cages (the format: :mod:`layoutopt.layout.cage`): cube layouts,
-torus grids, and random perturbations of a cage's corners. Positions are rough: the caller
+torus grids, grids on the built-in hemisphere and tube (open layouts), and random perturbations
+of a cage's corners. Positions are rough: the caller
 projects them onto the surface."""
 
 from __future__ import annotations
@@ -103,6 +104,56 @@ def torus_grid_cage(
     rho = major_radius + minor_radius * np.cos(W)
     P = np.stack([rho * np.cos(U), rho * np.sin(U), minor_radius * np.sin(W)], -1).reshape(-1, 3)
     return compact_cage(P, polys)
+
+
+def hemisphere_grid_cage(n: int = 2, radius: float = 1.0) -> tuple[np.ndarray, list[list[int]]]:
+    """``n x n`` grid of quad patches covering the hemisphere of
+    :func:`layoutopt.surface.shapes.hemisphere` (an open layout with one boundary loop).
+
+    The square ``[-1, 1]^2`` is mapped onto the unit disk by the elliptical map
+    ``(x sqrt(1 - y^2 / 2), y sqrt(1 - x^2 / 2))`` and the disk onto the hemisphere like the
+    shape's mesh. The square's four corners become valence-2 corners on the equator.
+
+    Returns
+    -------
+    Vc : ((n+1)^2, 3) float64
+        Points on the smooth hemisphere; ``4 n`` of them on its boundary.
+    polys : list of list of int
+        ``n^2`` patches, counter-clockwise seen from outside.
+    """
+    if n < 1:
+        raise LayoutError(f"hemisphere_grid_cage: need n >= 1, got {n}")
+    ids = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    polys = [_cell_boundary(ids, i, j, 1) for i in range(n) for j in range(n)]
+    X, Y = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
+    x, y = (X * np.sqrt(1 - Y**2 / 2)).ravel(), (Y * np.sqrt(1 - X**2 / 2)).ravel()
+    r = np.hypot(x, y)
+    phi = 0.5 * np.pi * np.minimum(r, 1.0)
+    scale = np.where(r > 0, np.sin(phi) / np.where(r > 0, r, 1.0), 0.0)
+    return radius * np.column_stack([x * scale, y * scale, np.cos(phi)]), polys
+
+
+def tube_grid_cage(
+    n: int = 4, m: int = 2, radius: float = 1.0, height: float = 2.0, waist: float = 0.3
+) -> tuple[np.ndarray, list[list[int]]]:
+    """``n x m`` grid of quad patches covering the tube of :func:`layoutopt.surface.shapes.tube`
+    (an open layout with two boundary loops): ``n`` around the z axis, ``m`` along it.
+
+    Returns
+    -------
+    Vc : (n (m+1), 3) float64
+        Points on the smooth tube; the rings ``z = 0`` and ``z = height`` lie on its boundary.
+    polys : list of list of int
+        ``n m`` patches, counter-clockwise seen from outside.
+    """
+    if n < 3 or m < 1:
+        raise LayoutError(f"tube_grid_cage: need n >= 3 and m >= 1, got n={n}, m={m}")
+    ids = np.arange(n * (m + 1)).reshape(n, m + 1)
+    ids = np.concatenate([ids, ids[:1]], axis=0)  # repeat the first column past the seam
+    polys = [_cell_boundary(ids, i, j, 1) for i in range(n) for j in range(m)]
+    U, Z = np.meshgrid(2 * np.pi * np.arange(n) / n, np.linspace(0, height, m + 1), indexing="ij")
+    rho = radius * (1.0 - waist * np.sin(np.pi * Z / height))
+    return np.stack([rho * np.cos(U), rho * np.sin(U), Z], -1).reshape(-1, 3), polys
 
 
 def perturb_cage(

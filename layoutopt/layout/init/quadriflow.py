@@ -11,6 +11,15 @@ A vertex of valence 2 in the quad mesh would be an arc sample of the cage, not a
 patches next to it would have three corners; runs producing one are rejected and retried with
 another seed, like runs that fail or change the topology.
 
+QuadriFlow meshes closed surfaces only (its output of an open mesh closes the holes). For a
+surface with boundary each boundary loop is capped by a fan around its centroid, the capped surface
+is quad meshed, and the quads whose centres lie closest to a cap are dropped: the open cage left
+has the surface's boundary loops, its boundary vertices near the surface's, which
+:func:`~layoutopt.layout.cage.project_cage` snaps onto them (paper, Appendix B). Runs whose cage
+does not have the surface's boundary loops, or has a boundary vertex too far from the surface
+boundary to snap, are retried like the others. On the open hand (810 vertices) a request of 250
+gives about 100 patches.
+
 Coarse QuadriFlow meshes bridge features thinner than a patch: on pymeshlab's bunny the ears get
 no corner below about 500 patches (they end up inside patches at their base). The topology stays
 right, but such a start is far from a good embedding; :func:`~layoutopt.layout.cage.cage_deviation`
@@ -23,7 +32,8 @@ from __future__ import annotations
 import numpy as np
 
 from layoutopt.errors import LayoutError
-from layoutopt.layout.cage import check_cage
+from layoutopt.layout.cage import BOUNDARY_SNAP_TOLERANCE, check_cage, open_layout
+from layoutopt.surface.boundary import boundary_of
 from layoutopt.surface.mesh import TriMesh
 
 #: Relative patch-count error at which :func:`quadriflow_cage` stops correcting the request.
@@ -37,8 +47,10 @@ def quadriflow_cage(
     seed: int = 0,
     max_runs: int = 8,
     name: str = "mesh",
+    cap: bool = False,
 ) -> tuple[np.ndarray, list[list[int]]]:
-    """Quad layout from a coarse QuadriFlow remesh of a closed surface.
+    """Quad layout from a coarse QuadriFlow remesh of a closed surface (or, with ``cap``, of an
+    open one with its holes capped; see the module docstring).
 
     Parameters
     ----------
@@ -56,6 +68,9 @@ def quadriflow_cage(
         early once within :data:`ACCEPT_TOLERANCE`.
     name : str
         Shown in error messages.
+    cap : bool
+        Accept a surface with boundary: cap its holes, drop the quads over the caps; the cage is
+        open, with the surface's boundary loops. Without it such a surface is rejected.
 
     Returns
     -------
@@ -67,8 +82,9 @@ def quadriflow_cage(
     Raises
     ------
     LayoutError
-        No run produced a closed, manifold, pure-quad cage with the surface's genus and no
-        valence-2 vertex; the message gives the last reason.
+        A surface with boundary without ``cap``, or no run produced a manifold pure-quad cage with
+        the surface's genus and boundary loops (closed for a closed surface) and no valence-2
+        vertex off the boundary; the message gives the last reason.
 
     Examples
     --------
@@ -78,18 +94,22 @@ def quadriflow_cage(
     from pyQuadriFlow import pyQuadriFlow
 
     mesh = TriMesh(V, F, name=name)
-    if mesh.boundary_loops:
-        raise LayoutError(f"{name}: quadriflow_cage needs a closed surface, this one has boundary")
+    if mesh.boundary_loops and not cap:
+        raise LayoutError(
+            f"{name}: quadriflow_cage needs a closed surface, this one has boundary (cap=True "
+            "caps its holes)"
+        )
     if target_patches < 6:
         raise LayoutError(f"{name}: target_patches must be at least 6, got {target_patches}")
-    verts, tris = mesh.V.tolist(), mesh.F.tolist()
+    Vq, Fq = capped(mesh) if mesh.boundary_loops else (mesh.V, mesh.F)
+    verts, tris = Vq.tolist(), Fq.tolist()
     request, best, reason, gains = int(target_patches), None, "no run", []
     for run in range(max_runs):
         try:
             out = pyQuadriFlow.pyquadriflow(
                 request, int(seed) + run, verts, tris, False, False, False, False, False
             )
-            Vc, polys = _clean(mesh, out, name)
+            Vc, polys = _clean(mesh, out, name, Vq, Fq)
         except LayoutError as exc:
             reason = str(exc)
             continue
@@ -110,14 +130,41 @@ def quadriflow_cage(
     return best[1], best[2]
 
 
-def _clean(mesh: TriMesh, out: dict, name: str) -> tuple[np.ndarray, list[list[int]]]:
-    """QuadriFlow output as a checked cage oriented like the surface."""
+def capped(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray]:
+    """The surface with every boundary loop closed by a fan of triangles around its centroid.
+
+    Returns
+    -------
+    V : (n + L, 3) float64
+        The mesh's vertices, then one centre per boundary loop.
+    F : (m + nb, 3) int64
+        The mesh's faces, then the caps' (oriented like the mesh), one per boundary edge.
+    """
+    bd = boundary_of(mesh)
+    centres, caps = [], []
+    for i in range(bd.num_loops):
+        a, b = bd.loop_ptr[i], bd.loop_ptr[i + 1]
+        centres.append(mesh.V[bd.start[a:b]].mean(axis=0))
+        # the surface lies left of its boundary half-edges: the cap runs them backwards
+        c = np.full(b - a, mesh.num_vertices + i)
+        caps.append(np.stack([bd.end[a:b], bd.start[a:b], c], axis=1))
+    return np.concatenate([mesh.V, centres]), np.concatenate([mesh.F, *caps])
+
+
+def _clean(
+    mesh: TriMesh, out: dict, name: str, Vq: np.ndarray, Fq: np.ndarray
+) -> tuple[np.ndarray, list[list[int]]]:
+    """QuadriFlow output of ``(Vq, Fq)`` (the surface, capped if open) as a checked cage oriented
+    like the surface, without the quads over the caps."""
     import igl
 
     Q = np.asarray(out["faces"], dtype=np.int64).reshape(-1, 4)
     P = np.asarray(out["vertices"], dtype=np.float64).reshape(-1, 3)
     if len(Q) == 0:
         raise LayoutError(f"{name}: QuadriFlow returned no faces")
+    if len(Fq) > mesh.num_faces:
+        _, face, _ = igl.point_mesh_squared_distance(P[Q].mean(axis=1), Vq, Fq)
+        Q = Q[face < mesh.num_faces]
     used = np.unique(Q)
     remap = -np.ones(len(P), np.int64)
     remap[used] = np.arange(len(used))
@@ -130,10 +177,31 @@ def _clean(mesh: TriMesh, out: dict, name: str) -> tuple[np.ndarray, list[list[i
     if np.einsum("ij,ij->", nq, mesh.face_normals[face]) < 0:
         Q = Q[:, ::-1]
     polys = Q.tolist()
-    stats = check_cage(Vc, polys, genus=mesh.genus, name=f"{name}: QuadriFlow cage")
+    stats = check_cage(
+        Vc,
+        polys,
+        genus=mesh.genus,
+        name=f"{name}: QuadriFlow cage",
+        boundary_loops=mesh.boundary_loops or None,
+    )
+    if mesh.boundary_loops:
+        _check_boundary_reach(mesh, Vc, polys, name)
     if stats["samples"]:
         raise LayoutError(
             f"{name}: QuadriFlow cage has {stats['samples']} vertices of valence 2 (patches with "
             f"three corners)"
         )
     return Vc, polys
+
+
+def _check_boundary_reach(mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], name: str) -> None:
+    """Every cage boundary vertex close enough to the surface boundary to snap onto it."""
+    bd = boundary_of(mesh)
+    for i, loop in enumerate(open_layout(len(Vc), polys).boundary_loops):
+        edge = float(np.linalg.norm(Vc[np.roll(loop, -1)] - Vc[loop], axis=1).mean())
+        far = float(bd.distance(Vc[loop]).max())
+        if far > BOUNDARY_SNAP_TOLERANCE * edge:
+            raise LayoutError(
+                f"{name}: QuadriFlow cage boundary loop {i} passes {far:.3g} from the surface "
+                f"boundary, more than {BOUNDARY_SNAP_TOLERANCE} times its mean edge {edge:.3g}"
+            )
