@@ -28,6 +28,7 @@ SURFACE_COLOR = (0.86, 0.86, 0.84)
 ARC_COLOR = (0.80, 0.10, 0.10)
 CORNER_COLOR = (0.10, 0.10, 0.10)
 SAMPLE_COLOR = (0.15, 0.30, 0.85)
+BOUNDARY_COLOR = (0.10, 0.65, 0.25)
 EDGE_COLOR = (0.10, 0.10, 0.10)
 BACKGROUND = (1.0, 1.0, 1.0)
 #: Picture formats written (PIL's names); the file name's suffix picks one.
@@ -107,11 +108,20 @@ def render_layout(
     diag = float(np.linalg.norm(V.max(0) - V.min(0)))
     surf = _polydata(pv, V, F)
     plotter = _plotter(pv, window_size)
+    # A surface with boundary: its inside, seen through the holes, is culled, and its boundary
+    # drawn as a thicker tube beneath the arcs (boundary arcs run on it).
+    rim = _boundary_polylines(F)
+    culling = {"culling": "back"} if rim else {}
     if face_labels is not None:
         surf.cell_data["rgb"] = (patch_colors(face_labels) * 255).astype(np.uint8)
-        plotter.add_mesh(surf, scalars="rgb", rgb=True, smooth_shading=False)
+        plotter.add_mesh(surf, scalars="rgb", rgb=True, smooth_shading=False, **culling)
     else:
-        plotter.add_mesh(surf, color=SURFACE_COLOR, smooth_shading=True)
+        plotter.add_mesh(surf, color=SURFACE_COLOR, smooth_shading=True, **culling)
+    if rim:
+        plotter.add_mesh(
+            _lines(pv, [V[r] for r in rim]).tube(radius=1.6 * tube_radius * diag, n_sides=10),
+            color=BOUNDARY_COLOR,
+        )
     lifted = [_lift(V, F, np.asarray(p, dtype=np.float64), lift * diag) for p in polylines]
     lines = [p for p in lifted if len(p) >= 2]
     if lines:
@@ -305,6 +315,25 @@ def _polydata(pv, V: np.ndarray, F) -> object:
     else:
         cells = np.concatenate([[len(p), *p] for p in F]) if len(F) else np.zeros(0)
     return pv.PolyData(V, np.asarray(cells, dtype=np.int64))
+
+
+def _boundary_polylines(F: np.ndarray) -> list[np.ndarray]:
+    """Vertex chains of the boundary loops of a triangle mesh (each closed: first == last)."""
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = he[:, 0] * (int(F.max()) + 1) + he[:, 1]
+    twin = he[:, 1] * (int(F.max()) + 1) + he[:, 0]
+    rim = he[~np.isin(key, twin)]
+    nxt = dict(zip(rim[:, 0].tolist(), rim[:, 1].tolist()))
+    loops, seen = [], set()
+    for v0 in rim[:, 0].tolist():
+        if v0 in seen:
+            continue
+        chain = [v0]
+        while nxt[chain[-1]] != v0:
+            chain.append(nxt[chain[-1]])
+        seen.update(chain)
+        loops.append(np.array([*chain, v0], np.int64))
+    return loops
 
 
 def _fan_triangles(F) -> np.ndarray:

@@ -13,6 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from layoutopt.embedding.boundary import (
+    boundary_locations,
+    boundary_paths,
+    boundary_tangents,
+    merge_paths,
+    take_sleeves,
+    walk_boundary_nodes,
+)
 from layoutopt.embedding.geodesic import GeodesicSolver, PathSet, sleeves_from_polylines
 from layoutopt.embedding.trace import trace_many
 from layoutopt.errors import EmbeddingError, LayoutError
@@ -90,17 +98,65 @@ class Embedding:
             )
         if (nodes.bary < 0).any() or np.abs(nodes.bary.sum(1) - 1).max() > 1e-9:
             raise EmbeddingError("node barycentric coordinates must be >= 0 and sum to 1")
+        if mesh.boundary_loops or lay.num_boundary_loops:
+            if lay.num_boundary_loops != mesh.boundary_loops:
+                raise LayoutError(
+                    f"layout has {lay.num_boundary_loops} boundary loop(s), the surface "
+                    f"{mesh.boundary_loops}"
+                )
+            boundary_locations(mesh, nodes, self.boundary_nodes)
+
+    @property
+    def boundary_nodes(self) -> np.ndarray:
+        """Ids of the nodes on the layout's boundary loops (boundary points, on boundary edges)."""
+        return np.flatnonzero(self.layout.is_boundary_node)
+
+    def boundary_tangents(self) -> np.ndarray:
+        """(N, 2) unit direction of the surface boundary at each boundary node, forward along its
+        loop in the node's face frame; zero rows for the other nodes. A boundary node moves only
+        along it (:meth:`moved_with_transport`)."""
+        T = np.zeros((self.layout.num_nodes, 2))
+        ids = self.boundary_nodes
+        if len(ids):
+            T[ids] = boundary_tangents(self.mesh, self.nodes, ids)
+        return T
 
     # ------------------------------------------------------------------ derived
     @property
     def paths(self) -> PathSet:
         """:class:`~layoutopt.embedding.geodesic.PathSet` of all segments (computed once)."""
         if self._paths is None:
-            seg = self.layout.segments
-            self._paths = self.solver.shortest_paths(
-                self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self._sleeves
-            )
+            lay = self.layout
+            seg = lay.segments
+            if not lay.num_boundary_loops:
+                self._paths = self.solver.shortest_paths(
+                    self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self._sleeves
+                )
+            else:
+                # geodesics inside their sleeves; boundary arcs along the boundary (their stored
+                # sleeves are derived data and are not needed)
+                inner = np.flatnonzero(~lay.is_boundary_segment)
+                sl = take_sleeves(self._sleeves, lay.num_segments, inner)
+                self._paths = self._merged(
+                    self.solver.shortest_paths(
+                        self.nodes[seg[inner, 0]], self.nodes[seg[inner, 1]], sl
+                    )
+                    if len(inner)
+                    else None,
+                    self.nodes,
+                )
         return self._paths
+
+    def _merged(self, inner: PathSet | None, nodes: SurfacePoints) -> PathSet:
+        """All paths from those of the inner segments and the boundary paths between ``nodes``."""
+        lay = self.layout
+        bseg = lay.is_boundary_segment
+        b = np.flatnonzero(bseg)
+        seg = lay.segments[b]
+        outer = boundary_paths(
+            self.solver, nodes[seg[:, 0]], nodes[seg[:, 1]], lay.boundary_forward[b]
+        )
+        return merge_paths(bseg, inner, outer)
 
     @property
     def sleeves(self) -> list[np.ndarray]:
@@ -116,6 +172,11 @@ class Embedding:
     ) -> tuple[Embedding, np.ndarray | None]:
         """Move nodes along straightest geodesics; keep every segment's homotopy class.
 
+        A boundary node moves along the surface boundary instead (paper, Appendix B): by the
+        component of its displacement along its boundary edge, walked over successive boundary
+        edges (:meth:`boundary_tangents`; the other component is ignored), and its vectors turn
+        with the boundary's direction.
+
         Parameters
         ----------
         deltas : (N, 2) array
@@ -127,22 +188,52 @@ class Embedding:
         Returns
         -------
         Embedding, (N, 2) array or None
+
+        Raises
+        ------
+        EmbeddingError
+            Malformed moves, or a node off the boundary whose straightest geodesic runs into it.
         """
         deltas = np.asarray(deltas, dtype=np.float64)
         if deltas.shape != (self.layout.num_nodes, 2) or not np.isfinite(deltas).all():
             raise EmbeddingError(
                 f"node moves must be finite with shape ({self.layout.num_nodes}, 2)"
             )
-        walks = trace_many(self.mesh, self.nodes, deltas)
+        bnodes = self.boundary_nodes
+        if len(bnodes):
+            inner_deltas = deltas.copy()
+            inner_deltas[bnodes] = 0.0
+            walks = trace_many(self.mesh, self.nodes, inner_deltas)
+        else:
+            walks = trace_many(self.mesh, self.nodes, deltas)
         if walks.hit_boundary.any():
             raise EmbeddingError(
                 f"node {int(np.flatnonzero(walks.hit_boundary)[0])} ran into the surface boundary"
             )
+        if len(bnodes):
+            walks = walk_boundary_nodes(self.mesh, walks, self.nodes, bnodes, deltas)
         seg = self.layout.segments
         nodes = walks.end
-        paths = self.solver.update_paths(
-            self.paths, nodes[seg[:, 0]], nodes[seg[:, 1]], walks, seg[:, 0], seg[:, 1]
-        )
+        if not self.layout.num_boundary_loops:
+            paths = self.solver.update_paths(
+                self.paths, nodes[seg[:, 0]], nodes[seg[:, 1]], walks, seg[:, 0], seg[:, 1]
+            )
+        else:
+            inner = np.flatnonzero(~self.layout.is_boundary_segment)
+            si = seg[inner]
+            paths = self._merged(
+                self.solver.update_paths(
+                    self.paths.select(inner),
+                    nodes[si[:, 0]],
+                    nodes[si[:, 1]],
+                    walks,
+                    si[:, 0],
+                    si[:, 1],
+                )
+                if len(inner)
+                else None,
+                nodes,
+            )
         carried = None if vectors is None else walks.transport(vectors)
         return Embedding(self.mesh, self.layout, nodes, paths=paths, solver=self.solver), carried
 
@@ -218,7 +309,11 @@ class Embedding:
 
 # ---------------------------------------------------------------------- from a cage
 def embed_cage(
-    mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], transform: bool = True
+    mesh: TriMesh,
+    Vc: np.ndarray,
+    polys: list[list[int]],
+    transform: bool = True,
+    corners: list[int] | None = None,
 ) -> tuple[Layout, Embedding]:
     """Build a layout and its initial embedding from a polygon cage near the surface.
 
@@ -227,14 +322,15 @@ def embed_cage(
     cage's straight edge (:func:`~layoutopt.embedding.geodesic.sleeves_from_polylines`).
 
     Parameters are those of :func:`~layoutopt.layout.cage.project_cage`: a published cage comes in
-    the mesh file's coordinates (``transform=True`` applies the mesh's normalization to it).
+    the mesh file's coordinates (``transform=True`` applies the mesh's normalization to it); on a
+    surface with boundary the cage's boundary loops snap to the surface's.
 
     Examples
     --------
     >>> from layoutopt.layout.init import cube_cage
     >>> layout, emb = embed_cage(mesh, *cube_cage(k=1, fit_to=mesh.V), transform=False)
     """
-    cage = project_cage(mesh, Vc, polys, transform)
+    cage = project_cage(mesh, Vc, polys, transform, corners)
     nodes = cage.nodes
     seg = cage.layout.segments
     # Pin the ends to the nodes' faces: a point pushed inside by a hair may locate across an edge.

@@ -253,6 +253,34 @@ class PathSet:
         )
         return PathSet(self.mesh, self.a[idx], self.b[idx], arrays)
 
+    @staticmethod
+    def concatenate(parts: list[PathSet]) -> PathSet:
+        """The segments of ``parts`` (on one mesh) one after the other, as one :class:`PathSet`."""
+        shift = np.cumsum([0] + [p.num_crossings for p in parts])
+        off = np.concatenate([[0]] + [p.offsets[1:] + s for p, s in zip(parts, shift)])
+        fields = ("faces", "edges", "t", "vertex", "E2", "P", "Q", "from_a", "to_b")
+        cat = {f: np.concatenate([getattr(p, f) for p in parts]) for f in fields}
+        per_seg = {f: np.concatenate([getattr(p, f) for p in parts]) for f in ("A2", "B2")}
+        arrays = (
+            cat["faces"],
+            off.astype(np.int64),
+            cat["edges"],
+            cat["t"],
+            cat["vertex"],
+            cat["E2"],
+            cat["P"],
+            cat["Q"],
+            cat["from_a"],
+            cat["to_b"],
+            per_seg["A2"],
+            per_seg["B2"],
+            np.concatenate([p.lengths for p in parts]),
+            np.concatenate([p.status for p in parts]),
+        )
+        a = SurfacePoints.concatenate([p.a for p in parts])
+        b = SurfacePoints.concatenate([p.b for p in parts])
+        return PathSet(parts[0].mesh, a, b, arrays)
+
 
 def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """Concatenation of ``arange(s, s + c)`` for each pair (vectorized)."""

@@ -2,13 +2,15 @@
 
 New samples are placed at uniform arc length along each arc's current piecewise-geodesic
 embedding; the sleeves of the new segments are cut from the arc's concatenated sleeve, so the
-homotopy class of every arc is kept exactly. Corners never move and never merge.
+homotopy class of every arc is kept exactly. Corners never move and never merge. The new samples
+of a boundary arc are boundary points (:func:`~layoutopt.embedding.boundary.place_on_boundary`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from layoutopt.embedding.boundary import place_on_boundary
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.layout.layout import Layout
 from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, barycentric, push_inside
@@ -66,6 +68,9 @@ def resample(
     face = np.concatenate(faces_out)
     bary = barycentric(mesh, face, np.concatenate(points_out))
     bary = push_inside(np.clip(bary, 0.0, 1.0), NODE_MARGIN)
+    if lay.num_boundary_loops:
+        arc_of = np.repeat(np.arange(lay.num_arcs), [len(p) for p in points_out])
+        face, bary = place_on_boundary(emb, np.concatenate(points_out), arc_of, face, bary)
     nodes = SurfacePoints(
         np.concatenate([emb.nodes.face[corners], face]),
         np.concatenate([emb.nodes.bary[corners], bary]),
@@ -229,6 +234,11 @@ def _rebuild(
         for (x, y), sl in zip(zip(chain[:-1], chain[1:]), sleeves):
             sleeve_of[(x, y)] = sl
             sleeve_of[(y, x)] = sl[::-1]
-    layout = Layout(n_nodes, polygons)
+    if lay.num_boundary_loops:
+        # valence-2 corners stay corners: they are the ends of the new arc chains
+        ends = {c for chain in arc_chains for c in (chain[0], chain[-1])}
+        layout = Layout(n_nodes, polygons, sorted(ends), allow_boundary=True)
+    else:
+        layout = Layout(n_nodes, polygons)
     sleeves = [sleeve_of[(int(a), int(b))] for a, b in layout.segments]
     return Embedding(emb.mesh, layout, nodes, sleeves, solver=emb.solver)

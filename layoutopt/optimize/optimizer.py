@@ -39,6 +39,7 @@ import numpy as np
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.resample import collapse_samples, layout_spacing, resample
+from layoutopt.embedding.trace import trace_many
 from layoutopt.energy.objective import Objective, ObjectiveWeights
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutoptError
 from layoutopt.io import atomic_write_text, json_text, read_json
@@ -213,7 +214,20 @@ class Optimizer:
             move = np.where(hold[:, None], 0.0, np.minimum(step, cap)[:, None] * direction)
             if basis is not None:
                 move = np.where(hold[:, None], 0.0, basis.apply(move))
-            cand, m_moved = self.embedding.moved_with_transport(move, self.adam.m)
+            try:
+                cand, m_moved = self.embedding.moved_with_transport(move, self.adam.m)
+            except EmbeddingError as exc:
+                # on a surface with boundary a node off it can run into it: a failed candidate
+                if not self.embedding.mesh.boundary_loops:
+                    raise
+                t_embed += time.perf_counter() - t0
+                rejections.append(str(exc))
+                culprits = self._boundary_runner(move)
+                if len(culprits) and not hold[culprits].all():
+                    hold[culprits] = True
+                else:
+                    step *= 0.5
+                continue
             t_embed += time.perf_counter() - t0
             cand_ev = self.objective.evaluate(cand)
             t_embed += cand_ev.seconds["embed"]
@@ -275,6 +289,12 @@ class Optimizer:
         sample = ~lay.is_corner
         cap[sample] = cfg.sample_step_ratio * 0.5 * h[sample]
         return cap
+
+    def _boundary_runner(self, move: np.ndarray) -> np.ndarray:
+        """Nodes off the boundary whose move runs into the surface boundary (held next try)."""
+        emb = self.embedding
+        inner = np.where(emb.layout.is_boundary_node[:, None], 0.0, move)
+        return np.flatnonzero(trace_many(emb.mesh, emb.nodes, inner).hit_boundary)
 
     def _conflict_nodes(self, ev) -> np.ndarray:
         """Ends of the segments named by a crossing or touching failure (empty otherwise)."""

@@ -52,8 +52,10 @@ from pathlib import Path
 import numpy as np
 
 from layoutopt.embedding.embedding import Embedding
+from layoutopt.embedding.geodesic import _ranges
 from layoutopt.io import write_obj
 from layoutopt.overlay import _overlay_kernels as kern
+from layoutopt.surface.boundary import boundary_of
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints
 
@@ -376,9 +378,14 @@ class _Pieces:
             i = dup[0]
             self.touch = (int(rv[order[i]]), int(rs[order[i]]), int(rs[order[i + 1]]))
 
+        # ---- nodes on boundary edges of the surface split those edges like crossings
+        self.bnode, self.bedge, self.bt = _boundary_nodes(mesh, layout, nodes)
+        self.node_edge = -np.ones(N, np.int64)
+        self.node_edge[self.bnode] = self.bedge
+
         # ---- pieces along a target edge: both ends on one side of their face
         self.along = -np.ones(len(pu), np.int64)
-        if any_flagged:
+        if any_flagged or len(self.bnode):
             self._find_along(mesh, edges, pu, pw, pface, kept_cross, nbase_node)
 
         self.segments, self.offsets, self.edges, self.t = segments, offsets, edges, t
@@ -414,6 +421,18 @@ class _Pieces:
             e = edges[flat[vc]]
             on = (E[e] == vid[vc, None]).any(axis=1)
             along[vc[on]] = e[on]
+        if not len(self.bnode):
+            return
+        # a node on a boundary edge with a corner of that edge or another node on it
+        N = len(self.node_edge)
+        ne_u = np.where(pu >= nbase_node, self.node_edge[np.clip(pu - nbase_node, 0, N - 1)], -1)
+        ne_w = np.where(pw >= nbase_node, self.node_edge[np.clip(pw - nbase_node, 0, N - 1)], -1)
+        for ne_x, vid, is_v in ((ne_u, pw, is_v_w), (ne_w, pu, is_v_u)):
+            nv = np.flatnonzero((ne_x >= 0) & is_v)
+            on = (E[ne_x[nv]] == vid[nv, None]).any(axis=1)
+            along[nv[on]] = ne_x[nv[on]]
+        nn = np.flatnonzero((ne_u >= 0) & (ne_u == ne_w))
+        along[nn] = ne_u[nn]
 
 
 # ---------------------------------------------------------------------------- assembly
@@ -440,10 +459,21 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
 
     # ---- target edges split at the crossings that stay crossings
     kc = P.kept_cross
-    ncross = np.bincount(P.edges[kc], minlength=ne)
+    # Edge split points: the kept crossings (flat ids 0..K-1) and the nodes on boundary edges
+    # (flat ids K + j for boundary node j), whose overlay vertex is the node itself.
+    nb = len(P.bnode)
+    split = np.concatenate([kc, P.K + np.arange(nb)]).astype(np.int64)
+    s_edges = np.concatenate([P.edges, P.bedge])
+    s_t = np.concatenate([P.t, P.bt])
+    s_vid = np.concatenate([P.cross_vid, P.nbase_node + P.bnode])
+    s_arc = np.concatenate([cross_arc, node_arc[P.bnode]])
+    node_seg = np.zeros(N, np.int64)
+    node_seg[P.segments[::-1].ravel()] = np.repeat(np.arange(len(P.segments))[::-1], 2)
+    s_seg = np.concatenate([P.kseg, node_seg[P.bnode]])
+    ncross = np.bincount(s_edges[split], minlength=ne)
     edge_ptr = np.zeros(ne + 1, np.int64)
     np.cumsum(ncross, out=edge_ptr[1:])
-    cross_sorted = kc[np.lexsort((P.t[kc], P.edges[kc]))].astype(np.int64)
+    cross_sorted = split[np.lexsort((s_t[split], s_edges[split]))].astype(np.int64)
     c_f = ncross[FE].sum(axis=1)
 
     # ---- pieces along target edges are target-edge pieces: the one between their two ends
@@ -452,13 +482,17 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
     alg = np.flatnonzero(P.along >= 0)
     if len(alg):
         e = P.along[alg]
-        rank = np.empty(P.K, np.int64)
-        rank[cross_sorted] = np.arange(K1) - edge_ptr[P.edges[cross_sorted]]
+        rank = np.empty(P.K + nb, np.int64)
+        rank[cross_sorted] = np.arange(len(split)) - edge_ptr[s_edges[cross_sorted]]
+        flat_of_node = -np.ones(N, np.int64)
+        flat_of_node[P.bnode] = P.K + np.arange(nb)
 
         def position(vid):
-            # 0 at E[e, 0], r + 1 at the edge's r-th crossing, ncross + 1 at E[e, 1]
+            # 0 at E[e, 0], r + 1 at the edge's r-th split point, ncross + 1 at E[e, 1]
             at_v = vid < n
-            k = P.kept_cross[np.where(at_v, 0, vid - n)] if K1 else np.zeros_like(vid)
+            at_node = vid >= P.nbase_node
+            k = P.kept_cross[np.where(at_v | at_node, 0, vid - n)] if K1 else np.zeros_like(vid)
+            k = np.where(at_node, flat_of_node[np.clip(vid - P.nbase_node, 0, N - 1)], k)
             return np.where(at_v, np.where(vid == E[e, 0], 0, ncross[e] + 1), rank[k] + 1)
 
         pu_pos, pw_pos = position(P.pu[alg]), position(P.pw[alg])
@@ -468,13 +502,14 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
             # another arc crosses the target edge between the piece's ends
             i = int(np.flatnonzero(gap)[0])
             other = cross_sorted[edge_ptr[e[i]] + lo[i]]
-            run_clash = (int(P.pseg[alg[i]]), int(P.kseg[other]), int(P.pface[alg[i]]))
+            run_clash = (int(P.pseg[alg[i]]), int(s_seg[other]), int(P.pface[alg[i]]))
         eid = edge_ptr[e] + e + lo
         piece_eid[alg[~gap]] = eid[~gap]
 
     # ---- faces split by inner pieces (or whose sides hold crossings)
     used = np.zeros(N, bool)
     used[P.segments.ravel()] = True
+    used[P.bnode] = False  # on a side of their face, counted in c_f
     k_f = np.bincount(nodes.face[used], minlength=m)
     inner = np.flatnonzero(P.along < 0)
     porder = inner[np.argsort(P.pface[inner], kind="stable")]
@@ -499,7 +534,7 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
     ninner = c_f[tfaces] + 3 * k_f[tfaces]
     int_ptr = np.zeros(len(tfaces) + 1, np.int64)
     np.cumsum(ninner, out=int_ptr[1:])
-    int_ptr += ne + K1
+    int_ptr += ne + len(split)  # after the target-edge pieces
     n_edges = int(int_ptr[-1])
     pptr = np.zeros(len(tfaces) + 1, np.int64)
     np.cumsum(pcount, out=pptr[1:])
@@ -510,8 +545,8 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
     fpair = -np.ones((len(tfaces), 2), np.int64)
     fside = np.zeros(len(tfaces), np.int64)
     kern.tessellate(
-        mesh.F, FE, E, mesh.V2, edge_ptr, cross_sorted, P.t, P.cross_vid, nodes.bary,
-        P.nbase_node, P.nbase_node + N, vertex_arc, cross_arc, node_arc, arc_ends,
+        mesh.F, FE, E, mesh.V2, edge_ptr, cross_sorted, s_t, s_vid, nodes.bary,
+        P.nbase_node, P.nbase_node + N, vertex_arc, s_arc, node_arc, arc_ends,
         tfaces.astype(np.int64), pptr, P.pu[porder], P.pw[porder], porder.astype(np.int64),
         tri_ptr[tfaces], ntri[tfaces], int_ptr, max_v, max_e, tri, teid, piece_eid, fstatus,
         fpair, fside,
@@ -577,6 +612,12 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
         ov.reason = _touch_reason(layout, v, s1, s2)
         ov.conflict_segments = np.array([s1, s2], np.int64)
         return ov
+    if _is_open(mesh, layout):
+        ov.reason, ov.conflict_segments = _boundary_reason(
+            mesh, layout, P, piece_eid, edge_ptr, ncross
+        )
+        if ov.reason:
+            return ov
     if len(bad):
         ov.reason = (
             f"tessellation failed in target face {tfaces[bad[0]]} (degenerate arrangement, "
@@ -684,6 +725,60 @@ def side_faces(ov: Overlay, layout) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- validity
+def _is_open(mesh: TriMesh, layout) -> bool:
+    """An open layout on a surface with boundary: its boundary arcs run along the boundary (a
+    closed layout drawn on an open surface keeps the closed rules)."""
+    return bool(mesh.boundary_loops and getattr(layout, "num_boundary_loops", 0))
+
+
+def _boundary_nodes(mesh: TriMesh, layout, nodes: SurfacePoints) -> tuple[np.ndarray, ...]:
+    """Nodes on boundary edges of the surface (boundary points, ``docs/contracts.md``) of an open
+    layout: ids, their edges and their parameters from ``E[e, 0]`` to ``E[e, 1]``."""
+    if not _is_open(mesh, layout):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    bd = boundary_of(mesh)
+    h, s = bd.locate(nodes)
+    ids = np.flatnonzero(h >= 0)
+    e = bd.edge[h[ids]]
+    t = np.where(mesh.E[e, 0] == bd.start[h[ids]], s[ids], 1.0 - s[ids])
+    if not ((t > 0) & (t < 1)).all():
+        i = int(ids[np.flatnonzero(~((t > 0) & (t < 1)))[0]])
+        raise _Malformed(f"node {i} sits on a target vertex at the end of its boundary edge")
+    return ids, e, t
+
+
+def _boundary_reason(mesh, layout, P, piece_eid, edge_ptr, ncross) -> tuple[str, np.ndarray]:
+    """Arcs along the surface boundary must cover each piece of it exactly once: a piece used
+    twice means two boundary arcs overlap (a boundary node overtook its neighbour) or an arc runs
+    along a boundary arc; a piece used by none, that the layout leaves part of the boundary
+    uncovered."""
+    along = np.flatnonzero((P.along >= 0) & (piece_eid >= 0))
+    order = along[np.argsort(piece_eid[along], kind="stable")]
+    dup = np.flatnonzero(piece_eid[order[1:]] == piece_eid[order[:-1]])
+    if len(dup):
+        i, j = order[dup[0]], order[dup[0] + 1]
+        s1, s2 = sorted((int(P.pseg[i]), int(P.pseg[j])))
+        a1, a2 = int(layout.segment_arc[s1]), int(layout.segment_arc[s2])
+        return (
+            f"arcs overlap: segments {s1} (arc {a1}) and {s2} (arc {a2}) both run along target "
+            f"edge {int(P.along[i])}",
+            np.array([s1, s2], np.int64),
+        )
+    be = np.flatnonzero(mesh.is_boundary_edge)
+    pieces = _ranges(edge_ptr[be] + be, ncross[be] + 1)
+    covered = np.zeros(int(edge_ptr[-1]) + len(edge_ptr), bool)
+    covered[piece_eid[along]] = True
+    bare = np.flatnonzero(~covered[pieces])
+    if len(bare):
+        e = int(np.repeat(be, ncross[be] + 1)[bare[0]])
+        return (
+            f"target boundary edge {e} lies on no boundary arc: the layout does not cover the "
+            "surface boundary",
+            np.zeros(0, np.int64),
+        )
+    return "", np.zeros(0, np.int64)
+
+
 def _crossing_reason(layout, s1: int, s2: int, where: str) -> str:
     a1, a2 = int(layout.segment_arc[s1]), int(layout.segment_arc[s2])
     if s1 == s2:
@@ -785,11 +880,17 @@ def _label_patches(ov: Overlay, layout, n_edges: int) -> str:
     eid = ov.arc_edge_id
     arc = np.asarray(layout.segment_arc, np.int64)[ov.arc_edge_segment]
     # The face holding the half-edge u -> w lies on its left; see extract_patches for the sides.
-    region = comp[
-        np.concatenate([EFo[eid, (u > w).astype(np.int64)], EFo[eid, (w > u).astype(np.int64)]])
-    ]
+    face = np.concatenate([EFo[eid, (u > w).astype(np.int64)], EFo[eid, (w > u).astype(np.int64)]])
+    region = comp[face]
     label = np.concatenate([sides[arc, 0], sides[arc, 1]])
     seg = np.concatenate([ov.arc_edge_segment, ov.arc_edge_segment])
+    outside = np.flatnonzero((face < 0) & (label >= 0))
+    if len(outside):
+        # only on a surface with boundary: an arc edge on it with a patch on its outer side
+        return (
+            f"segment {seg[outside[0]]} runs along the surface boundary with patch "
+            f"{label[outside[0]]} outside it"
+        )
     if ncomp != num_patches:
         return (
             f"the arcs cut the surface into {ncomp} regions, the layout has {num_patches} patches"

@@ -89,7 +89,9 @@ def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torc
     overlay : Overlay
         Its overlay (provenance ``vkind``/``vref`` of every vertex).
     d : (N, 2) float64 tensor
-        Displacement of each node in its face frame (zeros give the current positions).
+        Displacement of each node in its face frame (zeros give the current positions). A
+        boundary node moves by the component of its displacement along the boundary only, as in
+        :meth:`Embedding.moved_with_transport`, so its gradient is tangent to the boundary.
 
     Returns
     -------
@@ -97,6 +99,10 @@ def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torc
     """
     mesh, paths = emb.mesh, emb.paths
     nodes = emb.nodes
+    if len(emb.boundary_nodes):
+        T = torch.as_tensor(emb.boundary_tangents())
+        on = torch.as_tensor(emb.layout.is_boundary_node)[:, None]
+        d = torch.where(on, (d * T).sum(dim=1, keepdim=True) * T, d)
     V = torch.tensor(mesh.V)  # a copy: mesh arrays are read-only, torch wants writable memory
     M = torch.as_tensor(bary_jacobians(mesh, nodes.face))
     bary = torch.as_tensor(nodes.bary) + torch.einsum("nij,nj->ni", M, d)
