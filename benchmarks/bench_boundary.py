@@ -53,7 +53,7 @@ HAND = Path("/work/shared/data/meshes/hand_open_lowres.obj")
 
 #: Camera per case (position, focal point, view up) on the normalized surfaces.
 CAMERAS = {
-    "hemisphere": [(0.9, -1.2, 1.0), (0.0, 0.0, 0.15), (0, 0, 1)],
+    "hemisphere": [(1.1, -1.5, -0.35), (0.0, 0.0, 0.1), (0, 0, 1)],
     "tube": [(1.2, -1.4, 0.9), (0.0, 0.0, 0.0), (0, 0, 1)],
     "hand": [(0.5, -1.2, 0.6), (0.0, -0.3, 0.0), (0, 0, 1)],
 }
