@@ -453,3 +453,25 @@ def test_pictures_draw_the_surface_boundary(hemi_emb, tmp_path):
     rgb = np.asarray(Image.open(out).convert("RGB"), dtype=np.float64) / 255
     near = np.abs(rgb - np.array(BOUNDARY_COLOR)).max(axis=2) < 0.15
     assert near.sum() > 20  # the green rim is in the picture
+
+
+def test_patch_sides_along_the_boundary_are_the_boundary_arcs(hemi_emb):
+    import torch
+
+    from layoutopt.energy.patches import PatchSystem
+
+    emb, lay = hemi_emb, hemi_emb.layout
+    ov = build_overlay(emb)
+    system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices)
+    hm = system.harmonic_map(torch.as_tensor(ov.V))
+    arc_len = np.bincount(lay.segment_arc, emb.paths.lengths, lay.num_arcs)
+    bd = boundary_of(emb.mesh)
+    on_boundary = 0
+    for p, cyc in enumerate(lay.patches):
+        expected = sorted(arc_len[a] for a, _ in cyc)
+        np.testing.assert_allclose(sorted(hm.side_length[p].tolist()), expected, rtol=1e-7)
+        for chain in system.side_chains()[p]:
+            d = bd.distance(ov.V[chain.ravel()])
+            on_boundary += d.max() < 1e-15
+    # every boundary arc is one patch side, made of overlay vertices on the surface boundary
+    assert on_boundary == lay.is_boundary_arc.sum()
