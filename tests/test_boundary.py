@@ -475,3 +475,15 @@ def test_patch_sides_along_the_boundary_are_the_boundary_arcs(hemi_emb):
             on_boundary += d.max() < 1e-15
     # every boundary arc is one patch side, made of overlay vertices on the surface boundary
     assert on_boundary == lay.is_boundary_arc.sum()
+
+
+def test_quad_extraction_of_an_open_layout_stops_at_the_open_quad_mesh(hemi_emb):
+    # the grids are extracted (boundary arcs included); quad meshes with boundary are refused
+    from layoutopt.errors import MeshError
+    from layoutopt.quads.extract import extract_quads
+    from layoutopt.quads.sizes import embedded_arc_lengths, sizes_for_quad_count
+
+    sizes = sizes_for_quad_count(hemi_emb.layout, embedded_arc_lengths(hemi_emb), 200)
+    with pytest.raises(MeshError, match="has boundary: .* not supported yet") as info:
+        extract_quads(hemi_emb, sizes)
+    assert "\n" not in str(info.value)

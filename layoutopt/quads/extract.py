@@ -374,9 +374,11 @@ def _arc_points(
     sides = system.side_chains()
     for p, cyc in enumerate(layout.patches):
         for k, (a, s) in enumerate(cyc):
-            if s > 0:
+            # a boundary arc has one patch, on its right when the arc runs against its loop
+            if s > 0 or layout.is_boundary_arc[a]:
                 pairs = sides[p][(k - turn[p]) % 4]
-                chains[a] = np.concatenate([pairs[:1, 0], pairs[:, 1]])
+                chain = np.concatenate([pairs[:1, 0], pairs[:, 1]])
+                chains[a] = chain if s > 0 else chain[::-1]
     k = sizes.arc_size
     lens = np.array([len(c) for c in chains], dtype=np.int64)
     flat = np.concatenate(chains)

@@ -11,14 +11,17 @@ A vertex of valence 2 in the quad mesh would be an arc sample of the cage, not a
 patches next to it would have three corners; runs producing one are rejected and retried with
 another seed, like runs that fail or change the topology.
 
-QuadriFlow meshes closed surfaces only (its output of an open mesh closes the holes). For a
+QuadriFlow meshes closed surfaces only (its output of an open mesh closes the holes, with or
+without pyQuadriFlow's ``flag_preserve_boundary``: no boundary edge left on the open hand). For a
 surface with boundary each boundary loop is capped by a fan around its centroid, the capped surface
 is quad meshed, and the quads whose centres lie closest to a cap are dropped: the open cage left
 has the surface's boundary loops, its boundary vertices near the surface's, which
 :func:`~layoutopt.layout.cage.project_cage` snaps onto them (paper, Appendix B). Runs whose cage
 does not have the surface's boundary loops, or has a boundary vertex too far from the surface
-boundary to snap, are retried like the others. On the open hand (810 vertices) a request of 250
-gives about 100 patches.
+boundary to snap, are retried like the others. On the open hand (``hand_open_lowres``, 1602
+faces, normalized) the fingers get corners from about 400 patches (request 400, seed 0: 413
+patches, deviation 0.027); with 263 patches or fewer some fingers lie inside one patch (deviation
+0.14 to 0.33).
 
 Coarse QuadriFlow meshes bridge features thinner than a patch: on pymeshlab's bunny the ears get
 no corner below about 500 patches (they end up inside patches at their base). The topology stays
@@ -89,6 +92,7 @@ def quadriflow_cage(
     Examples
     --------
     >>> Vc, polys = quadriflow_cage(mesh.V, mesh.F, 150)
+    >>> Vc, polys = quadriflow_cage(hand.V, hand.F, 400, cap=True)  # open at the wrist
     >>> layout, emb = embed_cage(mesh, Vc, polys, transform=False)
     """
     from pyQuadriFlow import pyQuadriFlow
