@@ -65,3 +65,12 @@ def test_the_objective_reports_the_term(sphere_cube):
     assert ev.valid and set(ev.terms) == {"dist", "align", "corner"}
     assert ev.energy == pytest.approx(base.energy + ev.terms["corner"], rel=1e-12)
     assert 0 < ev.stats["min_corner_angle"] <= ev.stats["max_corner_angle"] < 360
+
+
+def test_a_boundary_corner_splits_a_half_turn():
+    # the lower half of the quadrant square: two patches meet at the boundary vertex 4 with
+    # 90 degrees each, an even split of the half turn around it
+    X, F, label, mask = quadrants()
+    lower = label < 2
+    energy, stats = corner_energy(X, F[lower], label[lower], mask, 2)
+    assert np.allclose(stats["corner_angles"], 90.0) and float(energy) == pytest.approx(0.0)

@@ -125,8 +125,9 @@ def test_the_cluster_executor_runs_the_same_workflow(local_run, tmp_path):
         (tmp_path / name).symlink_to(ROOT / name)
     # up to the optimization's summary: the executor, not the later stages, is under test here
     summary = str(tmp_path / "results" / "summary.json")
+    # the target goes first: --configfile takes every following word as a file name
     snakemake(
-        "--profile", "profiles/local-cluster", "--configfile", "tiny.yaml", summary, cwd=tmp_path
+        summary, "--profile", "profiles/local-cluster", "--configfile", "tiny.yaml", cwd=tmp_path
     )
     local = json.loads((local_run / "summary.json").read_text())["ball"]
     cluster = json.loads((tmp_path / "results" / "summary.json").read_text())["ball"]

@@ -9,12 +9,16 @@ bob: corners of 4-16 and 200-270 degrees next to patches that bridge a feature).
 that trade visible: per (corner, patch) pair the relative deviation of the patch's angle at the
 corner from an even split of the angle around it,
 
-    ``E_corner = sum_(c, p) a_p / k_p * ((theta_cp - theta*_c) / theta*_c)^2``,
+    ``E_corner = sum_(c, p) a_p / k_p * max(0, |theta_cp - theta*_c| / theta*_c - tol)^2``,
 
-with ``theta*_c = 2 pi / valence(c)`` (layout nodes lie strictly inside mesh faces, where the
-surface is flat), ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner
+with ``theta*_c = Theta_c / valence(c)``, where the angle ``Theta_c`` around the corner is
+``2 pi`` inside the surface and ``pi`` on its boundary (layout nodes lie inside mesh faces or on
+boundary edges, where the surface is flat), ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner
 stands for its share of the patch and the term integrates over the surface like the distortion
-energy (the areas are differentiated too, so the gradient is exact).
+energy (the areas are differentiated too, so the gradient is exact). Deviations up to the
+relative tolerance ``tol`` cost nothing: the term leaves well-shaped corners to the distortion
+energy and only pushes back where a corner degenerates (a pull towards the even split everywhere
+held a cube layout's corners 11 degrees from the cube's while they travelled).
 """
 
 from __future__ import annotations
@@ -98,7 +102,10 @@ def corner_energy(
     """
     theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask)
     valence = np.bincount(vertex)[vertex]
-    target = torch.as_tensor(2.0 * np.pi / valence)
+    # The angle around a corner is 2 pi inside the surface and pi on its boundary (nodes lie
+    # inside faces or on boundary edges, where the surface is flat): the measured sum, snapped.
+    around = np.bincount(vertex, weights=theta.detach().numpy())[vertex]
+    target = torch.as_tensor(np.pi * np.maximum(np.round(around / np.pi), 1.0) / valence)
     Fo = np.asarray(Fo, dtype=np.int64)
     P = X[torch.as_tensor(Fo)]
     area = 0.5 * torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]).norm(dim=1)
