@@ -49,7 +49,7 @@ def t_cage(rounded):
 # ---------------------------------------------------------------------------- the model
 def test_tjunction_layout_has_quad_patches_with_two_arc_sides(t_cage):
     Vc, polys, tj = t_cage
-    lay = Layout(len(Vc), polys, tj)
+    lay = Layout(len(Vc), polys, tjunctions=tj)
     assert lay.num_tjunctions == 2 and lay.is_quad.all() and lay.num_arcs == 15
     for node, p in tj.items():
         assert lay.tjunction_patch[node] == p and lay.valence[node] == 3
@@ -99,7 +99,7 @@ def test_procedural_general_layouts(rounded):
 def test_bad_tjunction_lists_are_named(t_cage, change, message):
     Vc, polys, tj = t_cage
     with pytest.raises(LayoutError, match=message):
-        Layout(len(Vc), polys, change(tj))
+        Layout(len(Vc), polys, tjunctions=change(tj))
 
 
 def test_tjunction_of_valence_other_than_three_is_refused(rounded):
@@ -107,11 +107,11 @@ def test_tjunction_of_valence_other_than_three_is_refused(rounded):
     lay = Layout(len(Vc), polys)
     sample = int(np.flatnonzero(lay.valence == 2)[0])
     with pytest.raises(LayoutError, match=f"T-junction node {sample} has valence 2; a T-junction"):
-        Layout(len(Vc), polys, {sample: 0})
+        Layout(len(Vc), polys, tjunctions={sample: 0})
     Vt, pt = split_into_triangles(*cube(rounded.V))
     four = int(np.flatnonzero(Layout(len(Vt), pt).valence == 4)[0])
     with pytest.raises(LayoutError, match=f"T-junction node {four} has valence 4"):
-        Layout(len(Vt), pt, {four: 1})
+        Layout(len(Vt), pt, tjunctions={four: 1})
     with pytest.raises(LayoutError, match="T-junction node 8 is listed twice"):
         Layout.from_dict({"num_nodes": len(Vc), "polygons": polys, "tjunctions": [[8, 0], [8, 1]]})
 

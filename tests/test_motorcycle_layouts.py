@@ -50,7 +50,7 @@ def test_motorcycle_layout_is_a_quad_layout_with_its_tjunctions(rounded_quads):
     V, Q = rounded_quads
     mg = motorcycle_graph(V, Q)
     ql = layout_from_motorcycle(V, Q)
-    lay = Layout(len(ql.Vc), ql.polygons, ql.tjunctions)
+    lay = Layout(len(ql.Vc), ql.polygons, tjunctions=ql.tjunctions)
     assert lay.is_quad.all() and lay.num_patches == len(mg.patch_size)
     assert lay.num_tjunctions == len(mg.tjunctions) > 0
     # Node ids are the graph's nodes in vertex order; every T-junction's patch is the graph's.
@@ -96,7 +96,7 @@ def test_extraction_reproduces_the_quad_mesh_through_tjunctions(rounded_quads, r
 def test_chord_integers_are_consistent_across_tjunctions(rounded_quads):
     V, Q = rounded_quads
     ql = layout_from_motorcycle(V, Q)
-    lay = Layout(len(ql.Vc), ql.polygons, ql.tjunctions)
+    lay = Layout(len(ql.Vc), ql.polygons, tjunctions=ql.tjunctions)
     chord, C = arc_chords(lay)
     A = chord_equations(lay, chord, C)
     assert len(A) > 0
@@ -135,7 +135,7 @@ def test_infeasible_integer_program_is_one_line():
 def test_inconsistent_explicit_integers_are_named(rounded_quads):
     V, Q = rounded_quads
     ql = layout_from_motorcycle(V, Q)
-    lay = Layout(len(ql.Vc), ql.polygons, ql.tjunctions)
+    lay = Layout(len(ql.Vc), ql.polygons, tjunctions=ql.tjunctions)
     chord, C = arc_chords(lay)
     with pytest.raises(
         LayoutError,
@@ -162,7 +162,7 @@ def test_cli_motorcycle_layout_to_quads(tmp_path, capsys, rounded_quads):
     out = capsys.readouterr().out
     assert "6 T-junctions (" in out and "wrote" in out
     Vc, polys, tj = read_cage_json(tmp_path / "mc.json")
-    assert len(tj) == 6 and Layout(len(Vc), polys, tj).is_quad.all()
+    assert len(tj) == 6 and Layout(len(Vc), polys, tjunctions=tj).is_quad.all()
     code = main([str(a) for a in [*args, "--out", tmp_path / "mc.obj"]])
     err = capsys.readouterr().err
     assert code == 2 and "only a cage JSON holds; give --out a .json name" in err

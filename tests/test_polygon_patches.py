@@ -203,8 +203,12 @@ def test_corner_regularizer_skips_the_bar_patch_of_a_tjunction():
     E, st = corner_energy(torch.tensor(V), F, label, corner, 3, tjunction_patch=tj)
     v, p, deg = st["corner_vertex"], st["corner_patch"], st["corner_angles"]
     np.testing.assert_allclose(deg[v == t], 90.0, rtol=1e-12)
+    # Every other corner lies on the square's boundary, where the patches split a half turn
+    # (its four corners too: the surface's own 90 degrees are no case of the rule).
     n = np.bincount(v)[v]
-    target = np.where(v == t, 90.0, 360.0 / n)
+    on_rim = np.isin(V[v, :2], [0.0, 1.0]).any(1)
+    assert on_rim.sum() == len(v) - 2
+    target = np.where(v == t, 90.0, np.where(on_rim, 180.0, 360.0) / n)
     a = np.array([area(V, F[label == q]) for q in range(3)])
     k = np.bincount(p, minlength=3)
     ref = (a[p] / k[p] * ((deg - target) / target) ** 2).sum()

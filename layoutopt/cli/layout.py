@@ -18,7 +18,9 @@ def _quadriflow(args: argparse.Namespace, mesh):
     from layoutopt.layout.init import quadriflow_cage
 
     patches = 150 if args.patches is None else args.patches
-    return quadriflow_cage(mesh.V, mesh.F, patches, seed=args.seed, name=args.mesh)
+    return quadriflow_cage(
+        mesh.V, mesh.F, patches, seed=args.seed, name=args.mesh, cap=mesh.boundary_loops > 0
+    )
 
 
 def _auto(args: argparse.Namespace, mesh):
@@ -77,7 +79,7 @@ def _from_quads(args: argparse.Namespace, mesh):
     spacing = None if args.spacing is None else args.spacing / mesh.normalized().transform.scale
     make = layout_from_motorcycle if args.motorcycle else layout_from_quad_mesh
     ql = make(V, polys, spacing=spacing, name=args.from_quads)
-    layout = Layout(len(ql.Vc), ql.polygons, ql.tjunctions)
+    layout = Layout(len(ql.Vc), ql.polygons, tjunctions=ql.tjunctions)
     chord, chords = arc_chords(layout)
     c = ql.counts
     valence = ", ".join(f"{k} of valence {v}" for v, k in ql.irregular_valence.items())
@@ -156,7 +158,7 @@ def register(sub) -> None:
 
 def make_cage(args: argparse.Namespace):
     """The cage of ``args.method`` for ``args.mesh``, perturbed by ``args.perturb``: ``(Vc,
-    polys, tjunctions)``."""
+    polys, tjunctions, boundary_loops)`` (``boundary_loops``: the mesh's boundary loop count)."""
     from layoutopt.layout.init import perturb_cage
     from layoutopt.surface.mesh import load_mesh
 
@@ -164,7 +166,7 @@ def make_cage(args: argparse.Namespace):
     Vc, polys, *rest = METHODS[args.method](args, mesh)
     if args.perturb > 0:
         Vc = perturb_cage(Vc, polys, args.perturb, args.seed)
-    return Vc, polys, rest[0] if rest else {}
+    return Vc, polys, rest[0] if rest else {}, mesh.boundary_loops
 
 
 def run(args: argparse.Namespace) -> int:
@@ -181,10 +183,11 @@ def run(args: argparse.Namespace) -> int:
             f"{args.out}: a motorcycle layout has T-junctions, which only a cage JSON holds; "
             "give --out a .json name"
         )
-    Vc, polys, tjunctions = make_cage(args)
-    counts = check_cage(Vc, polys, name=args.out)
+    Vc, polys, tjunctions, loops = make_cage(args)
+    counts = check_cage(Vc, polys, name=args.out, boundary_loops=loops or None)
     if as_json:
-        Layout(len(Vc), polys, tjunctions)  # the T-junction list is valid
+        # the T-junction list is valid
+        Layout(len(Vc), polys, allow_boundary=loops > 0, tjunctions=tjunctions)
         write_cage_json(args.out, Vc, polys, tjunctions)
     else:
         save_cage(args.out, Vc, polys)

@@ -215,7 +215,9 @@ class RoutedArcs:
             for arc, sign in cycle:
                 poly += (chains[arc] if sign > 0 else chains[arc][::-1])[:-1]
             polygons.append(poly)
-        layout = Layout(count, polygons, {new_id[v]: p for v, p in lay.tjunctions.items()})
+        layout = Layout(
+            count, polygons, tjunctions={new_id[v]: p for v, p in lay.tjunctions.items()}
+        )
         pieces = [piece_of[(int(a), int(b))] for a, b in layout.segments]
         emb = Embedding(self.mesh, layout, nodes, [sl for sl, _ in pieces])
         return emb, np.array([p for _, p in pieces], np.int64).reshape(-1, 3)

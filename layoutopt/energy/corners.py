@@ -9,17 +9,26 @@ bob: corners of 4-16 and 200-270 degrees next to patches that bridge a feature).
 that trade visible: per (corner, patch) pair the relative deviation of the patch's angle at the
 corner from an even split of the angle around it,
 
-    ``E_corner = sum_(c, p) a_p / k_p * ((theta_cp - theta*_c) / theta*_c)^2``,
+    ``E_corner = sum_(c, p) a_p / k_p * max(0, |theta_cp - theta*_c| / theta*_c - tol)^2``,
 
-with ``theta*_c = 2 pi / valence(c)`` (layout nodes lie strictly inside mesh faces, where the
-surface is flat), ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner
-stands for its share of the patch and the term integrates over the surface like the distortion
-energy (the areas are differentiated too, so the gradient is exact).
+with ``theta*_c = (Theta_c - pi t_c) / n_c`` over the ``n_c`` patches that have a corner at
+``c``, ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner stands for
+its share of the patch and the term integrates over the surface like the distortion energy (the
+areas are differentiated too, so the gradient is exact). Deviations up to the relative tolerance
+``tol`` cost nothing: the term leaves well-shaped corners to the distortion energy and only
+pushes back where a corner degenerates (a pull towards the even split everywhere held a cube
+layout's corners 11 degrees from the cube's while they travelled).
 
-A T-junction (paper, Appendix B) is no corner of the patch on whose side it lies: that patch
-gets a straight angle there and no pair, and the two patches at the T-base split the other half
-turn, ``theta*_c = pi / 2``. In general ``theta*_c = (2 pi - pi t_c) / n_c`` over the ``n_c``
-pairs of ``c``, ``t_c = 1`` at a T-junction and ``0`` elsewhere.
+The angle to split (paper, Appendix B) combines two cases. ``Theta_c``, the angle around the
+corner, is ``2 pi`` inside the surface and ``pi`` on its boundary (layout nodes lie inside mesh
+faces or on boundary edges, where the surface is flat; it is measured over every patch at ``c``
+and snapped to that multiple of ``pi``). ``t_c`` is 1 at a T-junction and 0 elsewhere: a
+T-junction is no corner of the patch on whose side it lies (its bar patch gets a straight angle
+there and no pair), so the two patches at the T-base split the other half turn, ``pi / 2`` each.
+A boundary corner of valence 3 splits ``pi`` between its two patches, ``pi / 2`` each too, and
+a valence-2 boundary corner keeps its whole half turn. The two never meet: a T-junction lies
+inside the layout (:class:`~layoutopt.layout.layout.Layout` refuses one on its boundary, whose
+valence-3 nodes are corners of both their patches).
 """
 
 from __future__ import annotations
@@ -121,9 +130,12 @@ def corner_energy(
     """
     theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask, tjunction_patch)
     pairs = np.bincount(vertex)[vertex]
-    turn = np.full(len(vertex), 2.0 * np.pi)
+    with torch.no_grad():  # Theta_c: every patch's angle, a T-junction's bar patch too, snapped
+        whole, whole_vertex, _ = corner_angles(X, Fo, patch_of_face, corner_mask)
+    around = np.bincount(whole_vertex, weights=whole.numpy(), minlength=len(corner_mask))
+    turn = np.pi * np.maximum(np.round(around[vertex] / np.pi), 1.0)
     if tjunction_patch is not None:
-        turn[np.asarray(tjunction_patch, dtype=np.int64)[vertex] >= 0] = np.pi
+        turn -= np.pi * (np.asarray(tjunction_patch, dtype=np.int64)[vertex] >= 0)
     target = torch.as_tensor(turn / pairs)
     Fo = np.asarray(Fo, dtype=np.int64)
     P = X[torch.as_tensor(Fo)]

@@ -88,7 +88,7 @@ def mark_tjunctions(
     Examples
     --------
     >>> tj = mark_tjunctions(Vc, polys, "auto")
-    >>> Layout(len(Vc), polys, tj).num_tjunctions
+    >>> Layout(len(Vc), polys, tjunctions=tj).num_tjunctions
     """
     Vc = np.asarray(Vc, dtype=np.float64)
     layout = Layout(len(Vc), polys)
@@ -142,19 +142,11 @@ def parse_tjunctions(text: str | None) -> list[int] | str | None:
     return nodes
 
 
-def compact_tjunctions(
-    Vc: np.ndarray, polys: list[list[int]], tjunctions: dict[int, int]
-) -> tuple[np.ndarray, list[list[int]], dict[int, int]]:
-    """:func:`~layoutopt.layout.cage.compact_cage` with the T-junction ids renumbered alike."""
-    used = sorted({v for p in polys for v in p})
-    if len(used) == len(Vc):
-        return np.asarray(Vc, dtype=np.float64), polys, dict(tjunctions)
-    remap = {v: i for i, v in enumerate(used)}
+def compact_tjunctions(polys: list[list[int]], tjunctions: dict[int, int]) -> dict[int, int]:
+    """The T-junctions with the node ids of the compacted cage
+    (:func:`~layoutopt.layout.cage.compact_cage`: used cage vertices in their order)."""
+    remap = {v: i for i, v in enumerate(sorted({v for p in polys for v in p}))}
     missing = [v for v in tjunctions if v not in remap]
     if missing:
         raise LayoutError(f"T-junction node {missing[0]} belongs to no patch")
-    return (
-        np.asarray(Vc, dtype=np.float64)[used],
-        [[remap[v] for v in p] for p in polys],
-        {remap[v]: p for v, p in tjunctions.items()},
-    )
+    return {remap[v]: p for v, p in tjunctions.items()}

@@ -383,27 +383,31 @@ def _arc_points(
 ) -> tuple[np.ndarray, list[np.ndarray]]:
     """The ``k - 1`` points inside every arc at arc lengths ``j L / k``, and each arc's vertex ids.
 
-    The arc's polyline is the overlay side of the patch on its left (where it runs forward), cut
-    at the nodes on that side (T-junctions) when the side has several arcs.
+    The arc's polyline is the overlay side of the patch on its left (where it runs forward; a
+    boundary arc's one patch otherwise), cut at the nodes on that side (T-junctions) when the
+    side has several arcs.
     """
     A = layout.num_arcs
     chains: list[np.ndarray] = [None] * A
     sides = system.side_chains()
     for p, patch_sides in enumerate(layout.patch_sides):
         for k, side in enumerate(patch_sides):
-            if all(s < 0 for _, s in side):
+            # an arc's polyline comes from the patch on its left, but a boundary arc has one
+            # patch, on its right when the arc runs against its loop
+            own = [(a, s) for a, s in side if s > 0 or layout.is_boundary_arc[a]]
+            if not own:
                 continue
             pairs = sides[p][(k - turn[p]) % 4]
             chain = np.concatenate([pairs[:1, 0], pairs[:, 1]])
             if len(side) == 1:
-                chains[side[0][0]] = chain
+                chains[side[0][0]] = chain if side[0][1] > 0 else chain[::-1]
                 continue
             # Overlay position of every node on the side: each lies on the chain once.
             where = {int(v): i for i, v in enumerate(chain) if ov.vkind[v] == NODE}
-            for a, s in side:
-                if s > 0:
-                    i, j = (where[int(node_vertex[layout.arcs[a][e]])] for e in (0, -1))
-                    chains[a] = chain[i : j + 1]
+            for a, s in own:
+                ends = (0, -1) if s > 0 else (-1, 0)  # the arc's ends in the side's direction
+                i, j = (where[int(node_vertex[layout.arcs[a][e]])] for e in ends)
+                chains[a] = chain[i : j + 1] if s > 0 else chain[i : j + 1][::-1]
     k = sizes.arc_size
     lens = np.array([len(c) for c in chains], dtype=np.int64)
     flat = np.concatenate(chains)

@@ -277,8 +277,8 @@ def patch_corner_angles(emb: Embedding, overlay=None) -> np.ndarray:
     """The angle (degrees) of every patch at each of its corners.
 
     The angle of patch ``p`` at a corner is the sum of the angles of the overlay triangles of
-    ``p`` meeting there. A corner lies inside a surface face, so the angles of all patches
-    around it sum to 360.
+    ``p`` meeting there. A corner lies inside a surface face or on a boundary edge, so the
+    angles of all patches around it sum to 360 or 180 (a T-junction's bar patch included).
 
     Parameters
     ----------

@@ -19,10 +19,12 @@ from layoutopt.layout.init.from_quads import (
 from layoutopt.layout.init.procedural import (
     cube_cage,
     cut_corner,
+    hemisphere_grid_cage,
     perturb_cage,
     split_into_triangles,
     split_with_tjunctions,
     torus_grid_cage,
+    tube_grid_cage,
 )
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 
@@ -33,6 +35,7 @@ __all__ = [
     "auto_layout",
     "cube_cage",
     "cut_corner",
+    "hemisphere_grid_cage",
     "layout_from_motorcycle",
     "layout_from_quad_mesh",
     "motorcycle_graph",
@@ -41,4 +44,5 @@ __all__ = [
     "split_into_triangles",
     "split_with_tjunctions",
     "torus_grid_cage",
+    "tube_grid_cage",
 ]

@@ -87,7 +87,7 @@ class QuadLayout:
         parts.
     tjunctions : dict of int to int
         ``{node: patch}``: the T-junctions and the patch on whose side each lies
-        (``Layout(len(Vc), polygons, tjunctions)``); empty for a base complex.
+        (``Layout(len(Vc), polygons, tjunctions=tjunctions)``); empty for a base complex.
     """
 
     Vc: np.ndarray
@@ -411,7 +411,7 @@ def layout_from_motorcycle(
     Returns
     -------
     QuadLayout
-        ``Layout(len(ql.Vc), ql.polygons, ql.tjunctions)`` is its layout.
+        ``Layout(len(ql.Vc), ql.polygons, tjunctions=ql.tjunctions)`` is its layout.
 
     Raises
     ------
@@ -421,7 +421,7 @@ def layout_from_motorcycle(
     Examples
     --------
     >>> ql = layout_from_motorcycle(Vq, Q)
-    >>> lay = Layout(len(ql.Vc), ql.polygons, ql.tjunctions)
+    >>> lay = Layout(len(ql.Vc), ql.polygons, tjunctions=ql.tjunctions)
     >>> lay.num_tjunctions == ql.counts["tjunctions"]
     True
     """

@@ -11,6 +11,18 @@ A vertex of valence 2 in the quad mesh would be an arc sample of the cage, not a
 patches next to it would have three corners; runs producing one are rejected and retried with
 another seed, like runs that fail or change the topology.
 
+QuadriFlow meshes closed surfaces only (its output of an open mesh closes the holes, with or
+without pyQuadriFlow's ``flag_preserve_boundary``: no boundary edge left on the open hand). For a
+surface with boundary each boundary loop is capped by a fan around its centroid, the capped surface
+is quad meshed, and the quads whose centres lie closest to a cap are dropped: the open cage left
+has the surface's boundary loops, its boundary vertices near the surface's, which
+:func:`~layoutopt.layout.cage.project_cage` snaps onto them (paper, Appendix B). Runs whose cage
+does not have the surface's boundary loops, or has a boundary vertex too far from the surface
+boundary to snap, are retried like the others. On the open hand (``hand_open_lowres``, 1602
+faces, normalized) the fingers get corners from about 400 patches (request 400, seed 0: 413
+patches, deviation 0.027); with 263 patches or fewer some fingers lie inside one patch (deviation
+0.14 to 0.33).
+
 Coarse QuadriFlow meshes bridge features thinner than a patch: on pymeshlab's bunny the ears get
 no corner below about 500 patches (they end up inside patches at their base). The topology stays
 right, but such a start is far from a good embedding; :func:`~layoutopt.layout.cage.cage_deviation`
@@ -23,7 +35,8 @@ from __future__ import annotations
 import numpy as np
 
 from layoutopt.errors import LayoutError
-from layoutopt.layout.cage import check_cage
+from layoutopt.layout.cage import BOUNDARY_SNAP_TOLERANCE, check_cage, open_layout
+from layoutopt.surface.boundary import boundary_of
 from layoutopt.surface.mesh import TriMesh
 
 #: Relative patch-count error at which :func:`quadriflow_cage` stops correcting the request.
@@ -37,8 +50,10 @@ def quadriflow_cage(
     seed: int = 0,
     max_runs: int = 8,
     name: str = "mesh",
+    cap: bool = False,
 ) -> tuple[np.ndarray, list[list[int]]]:
-    """Quad layout from a coarse QuadriFlow remesh of a closed surface.
+    """Quad layout from a coarse QuadriFlow remesh of a closed surface (or, with ``cap``, of an
+    open one with its holes capped; see the module docstring).
 
     Parameters
     ----------
@@ -56,6 +71,9 @@ def quadriflow_cage(
         early once within :data:`ACCEPT_TOLERANCE`.
     name : str
         Shown in error messages.
+    cap : bool
+        Accept a surface with boundary: cap its holes, drop the quads over the caps; the cage is
+        open, with the surface's boundary loops. Without it such a surface is rejected.
 
     Returns
     -------
@@ -67,24 +85,29 @@ def quadriflow_cage(
     Raises
     ------
     LayoutError
-        No run produced a closed, manifold, pure-quad cage with the surface's genus and no
-        valence-2 vertex; the message gives the last reason.
+        A surface with boundary without ``cap``, or no run produced a manifold pure-quad cage with
+        the surface's genus and boundary loops (closed for a closed surface) and no valence-2
+        vertex off the boundary; the message gives the last reason.
 
     Examples
     --------
     >>> Vc, polys = quadriflow_cage(mesh.V, mesh.F, 150)
+    >>> Vc, polys = quadriflow_cage(hand.V, hand.F, 400, cap=True)  # open at the wrist
     >>> layout, emb = embed_cage(mesh, Vc, polys, transform=False)
     """
     mesh = TriMesh(V, F, name=name)
-    if mesh.boundary_loops:
-        raise LayoutError(f"{name}: quadriflow_cage needs a closed surface, this one has boundary")
+    if mesh.boundary_loops and not cap:
+        raise LayoutError(
+            f"{name}: quadriflow_cage needs a closed surface, this one has boundary (cap=True "
+            "caps its holes)"
+        )
     if target_patches < 6:
         raise LayoutError(f"{name}: target_patches must be at least 6, got {target_patches}")
     request, best, reason, gains = int(target_patches), None, "no run", []
     for run in range(max_runs):
         try:
             Vc, polys = quadriflow_quads(mesh, request, int(seed) + run, name)
-            _refuse_samples(Vc, polys, name)
+            _refuse_samples(Vc, polys, name, mesh.boundary_loops)
         except LayoutError as exc:
             reason = str(exc)
             continue
@@ -105,12 +128,14 @@ def quadriflow_cage(
 def quadriflow_quads(
     mesh: TriMesh, quads: int, seed: int, name: str = "mesh"
 ) -> tuple[np.ndarray, list[list[int]]]:
-    """One QuadriFlow run: a closed pure-quad mesh of about ``quads`` quads, checked and oriented.
+    """One QuadriFlow run: a pure-quad mesh of about ``quads`` quads, checked and oriented.
+
+    A surface with boundary is capped first (:func:`capped`) and the quads over the caps are
+    dropped, so the result has the surface's boundary loops (see the module docstring).
 
     Parameters
     ----------
     mesh : TriMesh
-        Closed surface.
     quads : int
         Requested quad count (QuadriFlow lands within about 20%).
     seed : int
@@ -129,25 +154,27 @@ def quadriflow_quads(
     Raises
     ------
     LayoutError
-        QuadriFlow failed, or its mesh is not a closed, oriented, manifold cage with the
-        surface's genus.
+        QuadriFlow failed, or its mesh is not an oriented, manifold cage with the surface's genus
+        and boundary loops (a boundary loop too far from the surface's to snap onto it included).
     """
     import igl
     from pyQuadriFlow import pyQuadriFlow
 
+    Vq, Fq = capped(mesh) if mesh.boundary_loops else (mesh.V, mesh.F)
     try:
         # Flags off: preserve sharp, preserve boundary, adaptive scale, aggressive SAT,
         # minimum-cost flow.
         flags = (False,) * 5
-        out = pyQuadriFlow.pyquadriflow(
-            int(quads), int(seed), mesh.V.tolist(), mesh.F.tolist(), *flags
-        )
+        out = pyQuadriFlow.pyquadriflow(int(quads), int(seed), Vq.tolist(), Fq.tolist(), *flags)
     except Exception as exc:  # the binding raises a bare Exception on internal errors
         raise LayoutError(f"{name}: QuadriFlow failed ({exc})") from None
     Q = np.asarray(out["faces"], dtype=np.int64).reshape(-1, 4)
     P = np.asarray(out["vertices"], dtype=np.float64).reshape(-1, 3)
     if len(Q) == 0:
         raise LayoutError(f"{name}: QuadriFlow returned no faces")
+    if len(Fq) > mesh.num_faces:
+        _, face, _ = igl.point_mesh_squared_distance(P[Q].mean(axis=1), Vq, Fq)
+        Q = Q[face < mesh.num_faces]
     used = np.unique(Q)
     remap = -np.ones(len(P), np.int64)
     remap[used] = np.arange(len(used))
@@ -160,15 +187,58 @@ def quadriflow_quads(
     if np.einsum("ij,ij->", nq, mesh.face_normals[face]) < 0:
         Q = Q[:, ::-1]
     polys = Q.tolist()
-    check_cage(Vc, polys, genus=mesh.genus, name=f"{name}: QuadriFlow cage")
+    check_cage(
+        Vc,
+        polys,
+        genus=mesh.genus,
+        name=f"{name}: QuadriFlow cage",
+        boundary_loops=mesh.boundary_loops or None,
+    )
+    if mesh.boundary_loops:
+        _check_boundary_reach(mesh, Vc, polys, name)
     return Vc, polys
 
 
-def _refuse_samples(Vc: np.ndarray, polys: list[list[int]], name: str) -> None:
-    """A QuadriFlow cage is a layout only without valence-2 vertices (patches of 3 corners)."""
-    samples = check_cage(Vc, polys)["samples"]
+def _refuse_samples(Vc: np.ndarray, polys: list[list[int]], name: str, boundary_loops: int) -> None:
+    """A QuadriFlow cage is a layout only without valence-2 vertices off its boundary (they would
+    give patches of 3 corners; on the boundary they are corners)."""
+    samples = check_cage(Vc, polys, boundary_loops=boundary_loops or None)["samples"]
     if samples:
         raise LayoutError(
             f"{name}: QuadriFlow cage has {samples} vertices of valence 2 (patches with three "
             f"corners)"
         )
+
+
+def capped(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray]:
+    """The surface with every boundary loop closed by a fan of triangles around its centroid.
+
+    Returns
+    -------
+    V : (n + L, 3) float64
+        The mesh's vertices, then one centre per boundary loop.
+    F : (m + nb, 3) int64
+        The mesh's faces, then the caps' (oriented like the mesh), one per boundary edge.
+    """
+    bd = boundary_of(mesh)
+    centres, caps = [], []
+    for i in range(bd.num_loops):
+        a, b = bd.loop_ptr[i], bd.loop_ptr[i + 1]
+        centres.append(mesh.V[bd.start[a:b]].mean(axis=0))
+        # the surface lies left of its boundary half-edges: the cap runs them backwards
+        c = np.full(b - a, mesh.num_vertices + i)
+        caps.append(np.stack([bd.end[a:b], bd.start[a:b], c], axis=1))
+    return np.concatenate([mesh.V, centres]), np.concatenate([mesh.F, *caps])
+
+
+def _check_boundary_reach(mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], name: str) -> None:
+    """Every cage boundary vertex close enough to the surface boundary to snap onto it."""
+    bd = boundary_of(mesh)
+    for i, loop in enumerate(open_layout(len(Vc), polys).boundary_loops):
+        edge = float(np.linalg.norm(Vc[np.roll(loop, -1)] - Vc[loop], axis=1).mean())
+        far = float(bd.distance(Vc[loop]).max())
+        if far > BOUNDARY_SNAP_TOLERANCE * edge:
+            raise LayoutError(
+                f"{name}: QuadriFlow cage boundary loop {i} passes {far:.3g} from the surface "
+                f"boundary, more than {BOUNDARY_SNAP_TOLERANCE} times its mean edge {edge:.3g}"
+            )
