@@ -434,6 +434,24 @@ def test_write_errors_name_the_target(files, tmp_path, capsys):
 
 
 # ---- row: Ctrl-C
+def test_numba_wrapped_ctrl_c_counts_as_an_interrupt():
+    # numba's dispatcher turns a KeyboardInterrupt raised inside a kernel's call back into
+    # Python into SystemError("... returned a result with an exception set") from it
+    def wrapped(inner: BaseException) -> SystemError:
+        try:
+            try:
+                raise inner
+            except BaseException as exc:
+                raise SystemError("returned a result with an exception set") from exc
+        except SystemError as outer:
+            return outer
+
+    assert run_module._is_interrupt(KeyboardInterrupt())
+    assert run_module._is_interrupt(wrapped(KeyboardInterrupt()))
+    assert not run_module._is_interrupt(wrapped(ValueError("a kernel's own error")))
+    assert not run_module._is_interrupt(ValueError("x"))
+
+
 def test_ctrl_c_is_one_line_exit_130_and_keeps_the_checkpoint(files, tmp_path):
     out = tmp_path / "run"
     args = optimize(files, out, "--iterations", 200, "--no-pictures", "--w-align", 0)

@@ -250,20 +250,34 @@ def optimize_run(
         raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
     try:
         _write_folder(opt, out, mesh, progress, pictures, initial)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        if not _is_interrupt(exc):
+            if isinstance(exc, Exception):
+                if created is not None and {p.name for p in out.iterdir()} <= {STATUS}:
+                    _remove_created(out, created)
+                else:
+                    _write_status(out, opt, "failed", error=str(exc))
+            raise
         _write_status(out, opt, "interrupted")
         k, j = opt.schedule.iteration, opt.checkpointed
         since = "it starts over: no checkpoint yet" if j is None else f"from iteration {j}"
         raise RunInterrupted(
             f"interrupted at iteration {k}; resume with --resume ({since})"
         ) from None
-    except Exception as exc:
-        if created is not None and {p.name for p in out.iterdir()} <= {STATUS}:
-            _remove_created(out, created)
-        else:
-            _write_status(out, opt, "failed", error=str(exc))
-        raise
     return opt
+
+
+def _is_interrupt(exc: BaseException) -> bool:
+    """A Ctrl-C: a KeyboardInterrupt, or a SystemError caused by one (numba's dispatcher
+    reports a KeyboardInterrupt raised while a kernel calls back into Python, e.g. to unpickle
+    a constant, as "returned a result with an exception set")."""
+    while exc is not None:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        if not isinstance(exc, SystemError):
+            return False
+        exc = exc.__cause__
+    return False
 
 
 def _resumed(
