@@ -150,6 +150,7 @@ def test_cage_json_round_trip_and_errors(tmp_path, t_cage):
         (lambda d: {**d, "polygons": [[0, 1, 99]]}, "references a vertex outside 0..9"),
         (lambda d: {**d, "tjunctions": [[8, 3], [8, 4]]}, "a T-junction node is listed twice"),
         (lambda d: {**d, "vertices": "none"}, "malformed cage"),
+        (lambda d: {**d, "vertices": [[0.0, 0.0]] * 10}, "a cage needs finite \\(k, 3\\) vertices"),
     ):
         path.write_text(json.dumps(change(data)))
         with pytest.raises(LayoutError, match=message):
@@ -177,6 +178,22 @@ def test_embedding_keeps_tjunctions_through_files_and_resampling(tmp_path, round
     assert coarse.layout.tjunctions == {int(np.flatnonzero(keep == v)[0]): p for v, p in tj.items()}
     with pytest.raises(LayoutError, match="T-junctions are marked on OBJ cages"):
         load_layout(tmp_path / "t.json", rounded, tjunctions="auto")
+
+
+def test_more_bad_tjunction_inputs_are_named(tmp_path, rounded, t_cage):
+    Vc, polys, tj = t_cage
+    data = Layout(len(Vc), polys, tjunctions=tj).to_dict()
+    for bad in ([8, 3], [[8]], "8:3"):
+        with pytest.raises(
+            LayoutError, match=r"^layout tjunctions must be a list of \[node, patch\]"
+        ):
+            Layout.from_dict({**data, "tjunctions": bad})
+    with pytest.raises(LayoutError, match="^T-junctions: expected 'auto' or a list of node ids"):
+        mark_tjunctions(Vc, polys, "all")
+    # a T-junction on a cage vertex no polygon uses (the cage is compacted before the layout)
+    extra = np.vstack([Vc, Vc[:1] * 1.1])
+    with pytest.raises(LayoutError, match=f"^T-junction node {len(Vc)} belongs to no patch$"):
+        embed_cage(rounded, extra, polys, transform=False, tjunctions={**tj, len(Vc): 0})
 
 
 def test_cli_marks_tjunctions_and_reports_them(tmp_path, capsys, t_cage, rounded):
