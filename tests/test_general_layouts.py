@@ -278,3 +278,51 @@ def test_two_corner_patch_is_refused_in_one_line(rounded):
     )
     with pytest.raises(EmbeddingError, match="initial embedding is invalid: patch 6 has 2 corners"):
         Optimizer(emb)
+
+
+# ---------------------------------------------------------------------------- with a boundary
+def test_open_layout_with_tjunctions_splits_half_turns_and_optimizes():
+    """A 3 x 3 grid on the hemisphere with its middle patch split between two T-junctions:
+    boundary nodes and T-junctions in one layout. The corner regularizer's targets follow from
+    the layout alone (half a turn around a boundary node, a full one inside, less the bar
+    patch's half turn at a T-junction); a short run lowers the energy and keeps both kinds."""
+    import torch
+
+    from layoutopt.energy.corners import corner_energy
+    from layoutopt.layout.init.procedural import hemisphere_grid_cage
+    from layoutopt.surface.boundary import boundary_of
+    from layoutopt.surface.shapes import hemisphere
+
+    mesh = TriMesh(*hemisphere(8), name="hemisphere").normalized()
+    Vc, polys, tj = split_with_tjunctions(*hemisphere_grid_cage(3), face=4)
+    lay, emb = embed_cage(mesh, Vc, polys, tjunctions=tj)
+    assert (lay.num_boundary_loops, lay.num_tjunctions, lay.num_patches) == (1, 2, 10)
+    assert lay.is_quad.all() and not lay.is_boundary_node[list(tj)].any()
+    ov = build_overlay(emb)
+    E, st = corner_energy(
+        torch.as_tensor(ov.V), ov.F, ov.patch_of_face, ov.corner_mask, 10, 0.0, ov.tjunction_patch
+    )
+    v, p, deg = st["corner_vertex"], st["corner_patch"], st["corner_angles"]
+    node = ov.vref[v]
+    turn = np.where(lay.is_boundary_node[node], 180.0, 360.0) - 180.0 * (
+        lay.tjunction_patch[node] >= 0
+    )
+    target = turn / np.bincount(v)[v]
+    assert set(np.round(target[lay.tjunction_patch[node] >= 0], 12)) == {90.0}
+    assert {180.0, 90.0} <= set(np.round(target[lay.is_boundary_node[node]], 12))
+    area = 0.5 * np.linalg.norm(
+        np.cross(*(ov.V[ov.F[:, 1:]] - ov.V[ov.F[:, :1]]).transpose(1, 0, 2)), axis=1
+    )
+    a = np.bincount(ov.patch_of_face, area, 10)
+    k = np.bincount(p, minlength=10)
+    assert E.item() == pytest.approx(
+        (a[p] / k[p] * ((deg - target) / target) ** 2).sum(), rel=1e-10
+    )
+    opt = Optimizer(emb, OptimizerConfig(iterations=30, weights=ObjectiveWeights(w_align=0.0)))
+    e0 = opt.current.energy
+    opt.run()
+    assert opt.current.energy < e0 and opt.current.stats["flipped_faces"] == 0
+    out = opt.embedding
+    assert out.layout.tjunctions == lay.tjunctions
+    on = out.layout.is_boundary_node
+    assert boundary_of(mesh).distance(out.node_positions()[on]).max() < 1e-12
