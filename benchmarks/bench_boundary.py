@@ -93,7 +93,7 @@ def run(name: str, args, folder: Path) -> dict:
     t0 = time.perf_counter()
     opt.run(callback=record, until_converged=False)
     total = time.perf_counter() - t0
-    end = opt.embedding
+    end = opt.result
     render_embedding(
         end, folder / f"{name}_after.png", build_overlay(end), camera=CAMERAS[name],
         window_size=(900, 900), tube_radius=0.0015,

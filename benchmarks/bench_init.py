@@ -122,8 +122,8 @@ def optimize(name: str, mesh: TriMesh, lay, iterations: int, pictures: Path) -> 
     t0 = time.perf_counter()
     opt.run()
     seconds = time.perf_counter() - t0
-    after = opt.current
-    render(opt.embedding, pictures / f"{name}_after.png", after.overlay)
+    after = opt.best_evaluation
+    render(opt.result, pictures / f"{name}_after.png", after.overlay)
 
     def share(ev) -> tuple[float, float]:
         e = np.sort(np.asarray(ev.stats["energy_per_patch"]))

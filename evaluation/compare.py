@@ -4,9 +4,10 @@ For one model :func:`compare_model` runs the whole comparison:
 
 1. isotropic remesh of the source mesh to about ``faces`` faces (its genus checked), written to
    ``OUT/mesh.obj`` (the source is read in place, never copied);
-2. a coarse quad layout from a *layout source*: QuadriFlow with about ``patches`` patches
-   (``"quadriflow"``), a cage OBJ or embedding JSON file, or any callable ``mesh -> (Vc, polys)``
-   (an automatic layout method), written to ``OUT/layout.obj``;
+2. a coarse quad layout from a *layout source*: the automatic layout with about ``patches``
+   patches (``--layout auto``, the default: :func:`auto_layout_source`), QuadriFlow
+   (``"quadriflow"``), a cage OBJ or embedding JSON file, or any callable
+   ``mesh -> (Vc, polys)``, written to ``OUT/layout.obj``;
 3. the optimization (:func:`~layoutopt.optimize.run.optimize_run`, default
    :class:`~layoutopt.optimize.optimizer.OptimizerConfig`) into ``OUT/optimized/``;
 4. chord integers for about ``quads`` quads on the optimized embedding, and the same integers
@@ -26,7 +27,7 @@ For one model :func:`compare_model` runs the whole comparison:
 Usage::
 
     python -m evaluation.compare --out DIR [--models bunny,spot,bob,kitten] [--faces 6000]
-        [--patches 150] [--quads 3500] [--layout quadriflow|FILE] [--rounds 10]
+        [--patches 150] [--quads 3500] [--layout auto|quadriflow|FILE] [--rounds 10]
         [--iterations N] [--figures docs/figures] [--meshes ../shared/data/meshes]
 
 Several models also give ``DIR/tables.md`` and ``DIR/runtime.md/.json``. The shared meshes are
@@ -51,10 +52,12 @@ from layoutopt.embedding.embedding import Embedding, embed_cage
 from layoutopt.errors import EmbeddingError, LayoutoptError, MeshError
 from layoutopt.io import atomic_write_json, atomic_write_text, read_json, write_mesh, write_obj
 from layoutopt.layout.cage import save_cage
+from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import optimize_run
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.overlay.validate import cage_conflicts
 from layoutopt.quads.baselines import (
     LAPLACIAN_ROUNDS,
     laplacian_smoothed,
@@ -113,6 +116,24 @@ def remeshed(source: Path, faces: int, genus: int | None, out: Path) -> Path:
         raise MeshError(f"{source}: remeshed surface has genus {g}, expected {genus}")
     write_mesh(out, V, F)
     return out
+
+
+def auto_layout_source(patches: int, seed: int) -> Callable[[TriMesh], tuple[np.ndarray, list]]:
+    """The automatic layout method (:func:`~layoutopt.layout.init.auto.auto_layout`) as a layout
+    source: about ``patches`` patches, simplification rerun where the embedding would fail."""
+
+    def auto(mesh: TriMesh) -> tuple[np.ndarray, list[list[int]]]:
+        lay = auto_layout(
+            mesh.V,
+            mesh.F,
+            patches=patches,
+            seed=seed,
+            check=lambda Vc, polys: cage_conflicts(mesh, Vc, polys, transform=False),
+            name="layout",
+        )
+        return lay.Vc, lay.polys
+
+    return auto
 
 
 def make_layout(
@@ -310,7 +331,7 @@ def compare_model(
         mesh_path, layout_path, out / "optimized", cfg, progress=False, pictures=False
     )
     sec["optimize"] = time.perf_counter() - t
-    ours = opt.embedding
+    ours = opt.result
     initial = Embedding.load(out / "optimized" / "initial.json", mesh)
 
     t = time.perf_counter()
@@ -389,6 +410,9 @@ def compare_model(
             "iterations": runtime["iterations"],
             "energy_first": energy[0] if energy else None,
             "energy_last": energy[-1] if energy else None,
+            # the optimizer's result: its lowest-energy accepted iterate
+            "energy_result": history["header"]["result"]["energy"],
+            "result_iteration": history["header"]["result"]["iteration"],
             "converged": runtime["iterations"] < cfg.iterations,
         },
         "chords": {"num_chords": sizes.num_chords, "quads": sizes.num_quads},
@@ -418,7 +442,9 @@ def model_markdown(result: dict) -> str:
         + (f" (seed {result['layout']['seed']})" if "seed" in result["layout"] else "")
         + f" with {result['layout']['patches']} patches; "
         f"{result['optimizer']['iterations']} iterations, energy "
-        f"{result['optimizer']['energy_first']:.4g} -> {result['optimizer']['energy_last']:.4g}; "
+        f"{result['optimizer']['energy_first']:.4g} -> {result['optimizer']['energy_result']:.4g} "
+        f"(the result: iteration {result['optimizer']['result_iteration']}; last "
+        f"{result['optimizer']['energy_last']:.4g}); "
         f"{result['chords']['num_chords']} chords. QuadriFlow: {result['quadriflow']['quads']} "
         f"quads ({100 * result['quadriflow']['relative_error']:.1f}% off, "
         f"{len(result['quadriflow']['runs'])} runs).",
@@ -479,7 +505,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--faces", type=int, default=6000)
     ap.add_argument("--patches", type=int, default=150)
     ap.add_argument("--quads", type=int, default=3500)
-    ap.add_argument("--layout", default="quadriflow", help="'quadriflow' or a layout file")
+    ap.add_argument(
+        "--layout", default="auto", help="'auto' (default), 'quadriflow' or a layout file"
+    )
     ap.add_argument("--rounds", type=int, default=LAPLACIAN_ROUNDS)
     ap.add_argument("--iterations", type=int, help="optimizer iterations (default: the config's)")
     ap.add_argument("--figures", type=Path, help="figure folder (default: each model's folder)")
@@ -521,7 +549,11 @@ def main(argv: list[str] | None = None) -> int:
             faces=args.faces,
             patches=args.patches,
             quads=args.quads,
-            layout=args.layout,
+            layout=(
+                auto_layout_source(args.patches, args.seed)
+                if args.layout == "auto"
+                else args.layout
+            ),
             config=cfg,
             rounds=args.rounds,
             genus=spec["genus"],

@@ -64,13 +64,14 @@ def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None) -> d
     except Exception as exc:  # recorded, not hidden: the table shows it
         crash = f"{type(exc).__name__} at iteration {opt.schedule.iteration}: {exc}"
     if folder is not None:
-        render(opt.embedding, folder / "after.png", opt.current.overlay)
+        render(opt.result, folder / "after.png", opt.best_evaluation.overlay)
+    e1 = opt.best_evaluation.energy
     return {
         "crashed": crash,
         "energy_before": e0,
-        "energy_after": opt.current.energy,
-        "drop_pct": 100.0 * (e0 - opt.current.energy) / e0,
-        "valid_after": bool(build_overlay(opt.embedding).is_valid),
+        "energy_after": e1,
+        "drop_pct": 100.0 * (e0 - e1) / e0,
+        "valid_after": bool(build_overlay(opt.result).is_valid),
         "iterations": len(opt.history),
         "seconds": time.perf_counter() - t0,
         "nodes_before": emb.layout.num_nodes,

@@ -22,15 +22,15 @@ def summarize(shapes: list[str], checks: list[Path], histories: list[Path]) -> d
         records = history["records"]
         s = summarize_history(records)
         initial = check["embedding"]
+        result = history["header"]["result"]  # the optimizer's result: its best iterate
         rows[shape] = {
             "faces": check["surface"]["faces"],
             "patches": check["layout"]["patches"],
             "distortion_initial": initial["terms"]["dist"],
-            "distortion_final": records[-1]["terms"]["dist"]
-            if records
-            else initial["terms"]["dist"],
+            "distortion_final": result["terms"]["dist"],
             "energy_initial": initial["energy"],
-            "energy_final": records[-1]["energy"] if records else initial["energy"],
+            "energy_final": result["energy"],
+            "result_iteration": result["iteration"],
             "iterations": s["iterations"],
             "rejected_steps": s.get("rejected", 0),
             "seconds_per_iteration": s.get("wall_mean", 0.0),

@@ -1,6 +1,8 @@
 """Optimizer: descent, validity of every accepted iterate, backtracking, resampling, checkpoints,
 determinism."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -47,6 +49,46 @@ class RejectFirst(Objective):
             self.left -= 1
             return Evaluation(False, "forced")
         return super().evaluate(emb, grad)
+
+
+class Climbing(Objective):
+    """Adds a penalty that grows with every evaluation after the 6th: the steps descend, then
+    climb."""
+
+    calls = 0
+
+    def evaluate(self, emb, grad=True):
+        ev = super().evaluate(emb, grad)
+        self.calls += 1
+        return (
+            dataclasses.replace(ev, energy=ev.energy + 0.05 * max(0, self.calls - 6))
+            if ev.valid
+            else ev
+        )
+
+
+def test_the_result_is_the_lowest_energy_iterate(sphere_cube):
+    _, emb = sphere_cube
+    opt = Optimizer(emb, OptimizerConfig(iterations=12), objective=Climbing(emb.mesh))
+    e0 = opt.current.energy
+    opt.run(until_converged=False)
+    energies = [r["energy"] for r in opt.history]
+    k = int(np.argmin([e0, *energies])) - 1
+    assert 0 <= k < len(energies) - 1  # descended first, climbed at the end
+    assert opt.best_iteration == k and opt.best_evaluation.energy == min(e0, *energies)
+    assert opt.result is not opt.embedding
+    # the result is the iterate of that iteration, not a copy of the last one
+    assert not np.array_equal(opt.result.nodes.bary, opt.embedding.nodes.bary)
+
+
+def test_a_resumed_run_keeps_its_best_iterate(tmp_path, sphere_cube):
+    _, emb = sphere_cube
+    opt = Optimizer(emb, OptimizerConfig(iterations=8), objective=Climbing(emb.mesh))
+    opt.run(until_converged=False, checkpoint=tmp_path)
+    assert opt.result is not opt.embedding
+    back = Optimizer.resume(tmp_path, emb.mesh, OptimizerConfig(iterations=8))
+    assert back.best_iteration == opt.best_iteration
+    assert back.result.to_dict() == opt.result.to_dict()
 
 
 def test_invalid_step_is_rejected_and_retried_smaller(sphere_cube):

@@ -139,3 +139,17 @@ def test_the_cluster_executor_runs_the_same_workflow(local_run, tmp_path):
 def test_snakemake_lint_passes():
     proc = snakemake("--lint", check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_paper_config_runs_what_exists_and_names_what_it_skips(tmp_path):
+    cfg = yaml.safe_load((ROOT / "config" / "paper.yaml").read_text())
+    # one shape whose mesh is surely missing, beside the shared meshes of the paper's models
+    cfg["shapes"]["absent"] = {"source": str(tmp_path / "absent.obj")}
+    (tmp_path / "paper.yaml").write_text(yaml.safe_dump(cfg))
+    proc = snakemake("-n", "--quiet", "rules", "--configfile", str(tmp_path / "paper.yaml"))
+    present = [n for n, s in cfg["shapes"].items() if (ROOT / s["source"]).is_file()]
+    rows = [line.split() for line in proc.stdout.splitlines()]
+    counts = {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit()}
+    assert counts.get("optimize", "0") == str(len(present))
+    for name in set(cfg["shapes"]) - set(present):
+        assert f"skipping shape {name}: file not found" in proc.stderr

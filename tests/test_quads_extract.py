@@ -21,6 +21,7 @@ from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.io import read_obj_polygons, write_mesh
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.chords import arc_chords
+from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.from_quads import layout_from_quad_mesh
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.layout.init.quadriflow import quadriflow_cage
@@ -28,6 +29,7 @@ from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.overlay.validate import cage_conflicts
 from layoutopt.quads.extract import extract_quads, sidecar_path
 from layoutopt.quads.sizes import (
     chord_sizes,
@@ -482,13 +484,19 @@ def test_bunny_round_trip_through_an_extracted_quad_mesh():
 
 @pytest.fixture(scope="module")
 def optimized_bunny():
+    """The bundled bunny at 6k faces with the default (automatic) layout, optimized at the
+    default settings, extracted at about 3,700 quads."""
     mesh = bunny_mesh(6000)
-    _, emb = embed_cage(
-        mesh, *quadriflow_cage(mesh.V, mesh.F, 150, seed=0, name="bunny"), transform=False
+    lay = auto_layout(
+        mesh.V,
+        mesh.F,
+        patches=150,
+        check=lambda Vc, polys: cage_conflicts(mesh, Vc, polys, transform=False),
     )
-    opt = Optimizer(emb, OptimizerConfig(iterations=40))
+    _, emb = embed_cage(mesh, lay.Vc, lay.polys, transform=False)
+    opt = Optimizer(emb, OptimizerConfig())
     opt.run()
-    emb = opt.embedding
+    emb = opt.result
     sizes = sizes_for_quad_count(emb.layout, embedded_arc_lengths(emb), 3700)
     return emb, extract_quads(emb, sizes)
 
@@ -503,11 +511,6 @@ def test_optimized_bunny_extraction_succeeds(optimized_bunny):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="40 default iterations leave patches with reflex corners and thin arms on the 6k-face "
-    "bunny; their quads invert (benchmarks/bench_quads.py reports the figures)",
-)
 def test_optimized_bunny_has_no_inverted_quad(optimized_bunny):
     _, qe = optimized_bunny
     assert scaled_jacobian(qe.V, qe.Q).min() > 0

@@ -149,7 +149,7 @@ def coarse_to_fine(
         opt = Optimizer(transfer_valid(current, mesh), coarse, level=k)
         opt.history = history
         opt.run(callback=callback)
-        current = opt.embedding
+        current = opt.result
     out = Optimizer(transfer_valid(current, fine), fine_config(config), level=len(levels))
     out.history = history
     return out

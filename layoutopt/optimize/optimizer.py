@@ -9,7 +9,10 @@ each resampling, paper Section 7: iterations 5, 25, 60, 110, ...), which resets 
 state. Between resamplings, samples that come too close to a neighbour or double back are
 collapsed. An update that makes the embedding invalid, or raises the energy by more than
 ``max_energy_increase``, is undone and retried with half the step (backtracking, which the paper
-leaves to future work), so no accepted iterate is ever invalid.
+leaves to future work), so no accepted iterate is ever invalid. Momentum lets accepted steps
+climb (by up to that bound each), and near convergence they can drift upwards for dozens of
+iterations (measured: spot with an automatic layout, 1.373 -> 1.425 over its last 30), so the
+optimizer keeps the lowest-energy accepted iterate as its :attr:`~Optimizer.result`.
 
 Three choices of this implementation make the defaults converge on coarse and fine layouts alike
 (the paper's per-node steps with a fixed spacing of 0.03 stall on a cube layout, whose arcs get a
@@ -48,8 +51,8 @@ from layoutopt.optimize.arc_basis import ArcBasis
 #: The checkpoint file :meth:`Optimizer.save_checkpoint` writes in a run's folder.
 CHECKPOINT = "checkpoint.json"
 CHECKPOINT_FORMAT = "layoutopt-checkpoint"
-CHECKPOINT_VERSION = 1
-CHECKPOINT_KEYS = ("iteration", "run", "config", "embedding", "adam", "schedule", "history")
+CHECKPOINT_VERSION = 2
+CHECKPOINT_KEYS = ("iteration", "run", "config", "embedding", "adam", "schedule", "history", "best")
 #: Configuration fields a resumed run may change: they cap or pace the run, not its iterates
 #: (``refine_iterations`` is the cap of a coarse-to-fine run's last level).
 RESUMABLE = ("iterations", "checkpoint_every", "refine_iterations")
@@ -180,6 +183,8 @@ class Optimizer:
         self.current = self.objective.evaluate(embedding)
         if not self.current.valid:
             raise EmbeddingError(f"initial embedding is invalid: {self.current.reason}")
+        #: The lowest-energy accepted iterate, its evaluation and its iteration (-1: the start).
+        self.best, self.best_evaluation, self.best_iteration = embedding, self.current, -1
         self.adam = AdamState.zeros(embedding.layout.num_nodes)
         cfg = self.config
         self.schedule = Schedule(0, cfg.step_start, cfg.resample_first, cfg.resample_first)
@@ -287,6 +292,9 @@ class Optimizer:
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
         }
         self._update_convergence()
+        if self.current.energy < self.best_evaluation.energy:
+            self.best, self.best_evaluation = self.embedding, self.current
+            self.best_iteration = sch.iteration
         record["stall"] = sch.stall
         record["seconds"]["total"] = time.perf_counter() - t_start
         self.history.append(record)
@@ -331,6 +339,12 @@ class Optimizer:
     @property
     def converged(self) -> bool:
         return self.schedule.stall >= self.config.patience
+
+    @property
+    def result(self) -> Embedding:
+        """The run's result: the accepted iterate of lowest energy (:attr:`best`), which is the
+        last one unless the steps climbed at the end (see the module docstring)."""
+        return self.best
 
     def _collapse(self) -> None:
         """Drop samples that got too close to a neighbour or doubled back; keep their moments."""
@@ -393,7 +407,7 @@ class Optimizer:
         --------
         >>> opt = Optimizer(emb, OptimizerConfig(iterations=100))
         >>> history = opt.run(callback=lambda rec: rec["energy"] < 1.05)
-        >>> opt.embedding  # the last accepted iterate
+        >>> opt.result  # the accepted iterate of lowest energy (opt.embedding: the last)
         """
         total = self.config.iterations if iterations is None else iterations
         while self.schedule.iteration < total and not (until_converged and self.converged):
@@ -416,7 +430,8 @@ class Optimizer:
 
         One file holds everything a resumed run needs and everything :meth:`resume` checks: the
         configuration, :attr:`run_info` (what the caller records about the run: inputs, thread
-        count, ...), the embedding, the Adam moments, the schedule and the history so far, with
+        count, ...), the embedding, the Adam moments, the schedule, the history so far and the best
+        iterate (when it is not the last), with
         the SHA-256 of that state. Written through a temporary file and a rename, so a crash at
         any point leaves the previous checkpoint or this one, never a mix.
 
@@ -437,6 +452,10 @@ class Optimizer:
                 "adam": {"m": self.adam.m, "v": self.adam.v, "t": self.adam.t},
                 "schedule": asdict(self.schedule),
                 "history": self.history,
+                "best": {
+                    "iteration": self.best_iteration,
+                    "embedding": None if self.best is self.embedding else self.best.to_dict(),
+                },
             },
             allow_nan=True,  # the schedule's best energy is +inf before the first iteration
         )
@@ -496,6 +515,11 @@ class Optimizer:
             if opt.adam.m.shape != (n, 2) or opt.adam.v.shape != (n,) or type(a["t"]) is not int:
                 raise ValueError(f"optimizer moments do not fit the embedding's {n} nodes")
             opt.schedule = Schedule(**state["schedule"])
+            best = state["best"]
+            opt.best_iteration = int(best["iteration"])
+            if best["embedding"] is not None:
+                opt.best = Embedding.from_dict(best["embedding"], mesh, name)
+                opt.best_evaluation = opt.objective.evaluate(opt.best)
             opt.history = list(state["history"])
             # coarse-to-fine: the history starts with the coarse levels' records
             opt.level = int(opt.history[-1].get("level", 0)) if opt.history else 0
@@ -524,8 +548,8 @@ def read_checkpoint(folder: Path) -> dict:
     Returns
     -------
     dict
-        ``iteration``, ``run``, ``config``, ``embedding``, ``adam``, ``schedule``, ``history``
-        (see :meth:`Optimizer.save_checkpoint`).
+        ``iteration``, ``run``, ``config``, ``embedding``, ``adam``, ``schedule``, ``history``,
+        ``best`` (see :meth:`Optimizer.save_checkpoint`).
 
     Raises
     ------

@@ -162,9 +162,11 @@ def optimize_run(
 ) -> Optimizer:
     """Optimize an embedding and write everything into ``out``.
 
-    ``out`` receives ``initial.json/.obj``, ``optimized.json/.obj`` (embedding state and cage),
-    ``overlay.obj`` (overlay with patch labels), ``history.json`` (a header with the thread
-    count, the configuration and the version, then one record per iteration),
+    ``out`` receives ``initial.json/.obj``, ``optimized.json/.obj`` (embedding state and cage of
+    :attr:`Optimizer.result`, the accepted iterate of lowest energy), ``overlay.obj`` (its overlay
+    with patch labels), ``history.json`` (a header with the thread count, the configuration, the
+    version and the result's ``iteration``, ``energy`` and ``terms``, then one record per
+    iteration),
     ``direction_field.json`` (singularities of the alignment field, when ``w_align > 0``), with
     ``pictures`` ``before.png`` and ``after.png``, ``checkpoint.json`` (written every
     ``config.checkpoint_every`` iterations) and ``status.json`` (``running``, ``interrupted``,
@@ -328,17 +330,24 @@ def _write_folder(
             },
         )
         files.append("direction_field.json")
-    files += write_results(opt.embedding, out, "optimized")
-    opt.current.overlay.save_obj(out / "overlay.obj")
+    # the lowest-energy accepted iterate (Optimizer.result), usually the last one
+    result = opt.best_evaluation
+    files += write_results(opt.result, out, "optimized")
+    result.overlay.save_obj(out / "overlay.obj")
     header = {
         "layoutopt": __version__,
         "threads": opt.run_info.get("threads"),
         "config": asdict(cfg),
+        "result": {
+            "iteration": opt.best_iteration,
+            "energy": result.energy,
+            "terms": dict(result.terms),
+        },
     }
     atomic_write_json(out / "history.json", {"header": header, "records": opt.history})
     files += ["overlay.obj", "history.json"]
     if pictures:
-        render(opt.embedding, out / "after.png", opt.current.overlay)
+        render(opt.result, out / "after.png", result.overlay)
         files.append("after.png")
     # Files of an earlier stretch of this run that this one did not rewrite (after.png of a
     # resume with --no-pictures, say), and temporaries of writes a kill cut short.
