@@ -309,7 +309,11 @@ def test_sigkill_at_random_points_then_resume(inputs, tmp_path):
     rng = random.Random(10)
     killed_running = 0
     landed = set()  # the checkpoint each kill left: none yet, or the iteration of the last one
-    for i in range(12):
+    # At least 12 kills; on a busy machine a run can take longer or shorter than the measured
+    # span, so up to 30 are made until 8 of them have hit a running optimization at 3 stages.
+    for i in range(30):
+        if i >= 12 and killed_running >= 8 and len(landed) >= 3:
+            break
         out = tmp_path / f"k{i}"
         proc = subprocess.Popen(cli(inputs, out), env=cli_env())
         wait_for_folder(proc, out)
