@@ -207,9 +207,9 @@ def extract_quads(
     system = PatchSystem(
         ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
     )
-    turn = _turns(layout, system, ov)
+    turn = patch_turns(layout, system, ov)
     nm = sizes.patch_size
-    uv, flipped, fallback = _patch_maps(system, ov, nm, turn)
+    uv, flipped, fallback = patch_grid_maps(system, ov, nm, turn)
     t2 = time.perf_counter()
 
     node_vertex = np.full(layout.num_nodes, -1, dtype=np.int64)
@@ -271,11 +271,12 @@ def _check_sizes(layout, sizes: ChordSizes) -> None:
 
 
 # ---------------------------------------------------------------------- harmonic maps
-def _patch_maps(
+def patch_grid_maps(
     system: PatchSystem, ov: Overlay, nm: np.ndarray, turn: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """uv of every vertex copy on its patch's grid (:func:`_grid_uv`): the cotangent map, or the
-    uniform-weight one for the patches where the cotangent map flips triangles.
+    """uv of every vertex copy on its patch's grid (:func:`_grid_uv`; the unit square when ``nm``
+    is all ones): the cotangent map, or the uniform-weight one for the patches where the
+    cotangent map flips triangles.
 
     Returns
     -------
@@ -303,7 +304,7 @@ def _patch_maps(
     return uv, flipped, fallback
 
 
-def _patch_corner_nodes(layout) -> np.ndarray:
+def patch_corner_nodes(layout) -> np.ndarray:
     """(P, 4) corner node at the start of each side, in ``Layout.patches`` order."""
     return np.array(
         [[layout.arcs[a][0 if s > 0 else -1] for a, s in cyc] for cyc in layout.patches],
@@ -311,14 +312,14 @@ def _patch_corner_nodes(layout) -> np.ndarray:
     )
 
 
-def _turns(layout, system: PatchSystem, ov: Overlay) -> np.ndarray:
+def patch_turns(layout, system: PatchSystem, ov: Overlay) -> np.ndarray:
     """(P,) ``r`` such that the patch system's corner ``k`` is the layout's corner ``k + r``.
 
     The patch system starts each patch at its corner of smallest overlay index; both go
     counter-clockwise, so they differ by a rotation.
     """
     sys_nodes = ov.vref[system.copy_vertex[system.corners]]
-    lay_nodes = _patch_corner_nodes(layout)
+    lay_nodes = patch_corner_nodes(layout)
     turn = np.full(layout.num_patches, -1, dtype=np.int64)
     for r in range(3, -1, -1):
         turn[(sys_nodes == np.roll(lay_nodes, -r, axis=1)).all(axis=1)] = r

@@ -1,0 +1,179 @@
+"""One layout embedded on two surfaces (paper Section 7.6).
+
+The layout and its initial embedding come from surface A (any source: a cage, QuadriFlow, an
+automatic layout). Surface B gets its initial embedding from A's:
+
+1. B is brought into A's frame (:func:`~layoutopt.correspond.align.align_surfaces`: principal
+   axes and ICP, or landmarks);
+2. A's nodes, moved into B's frame, go to their closest points on B, and every segment's sleeve
+   follows A's path moved the same way (the construction of
+   :func:`~layoutopt.embedding.transfer.transfer`, for a surface that is near but not equal);
+3. where that projection is not a valid embedding (arcs that cross after shortening on B, a
+   broken cyclic order), the repair of :func:`~layoutopt.optimize.start.initial_embedding` routes
+   the arcs anew between the projected corners (Appendix C).
+
+Then both embeddings are optimized, each for its own distortion (Section 5) with its own
+alignment weight: the correspondence is fixed only at the level of the layout (the same patch
+on both surfaces), and each surface gets the patch shapes that suit it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from layoutopt.correspond.align import Alignment, align_surfaces
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.embedding.geodesic import sleeves_from_polylines
+from layoutopt.embedding.transfer import segment_polylines
+from layoutopt.errors import EmbeddingError, MeshError
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.start import initial_embedding
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import NODE_MARGIN, locate
+
+
+@dataclass
+class CommonLayout:
+    """Two embeddings of one layout, before and after optimization.
+
+    Attributes
+    ----------
+    initial_a, initial_b : Embedding
+        The valid starts on A and on B (B's: projected from A's, repaired where needed).
+    a, b : Embedding
+        The optimized embeddings (the starts when no iteration ran).
+    alignment : Alignment
+        B's frame to A's.
+    notes : list of str
+        One line per step worth telling the user (the projection's validity, the repair).
+    history_a, history_b : list of dict
+        The optimizers' histories.
+    """
+
+    initial_a: Embedding
+    initial_b: Embedding
+    a: Embedding
+    b: Embedding
+    alignment: Alignment
+    notes: list[str] = field(default_factory=list)
+    history_a: list[dict] = field(default_factory=list)
+    history_b: list[dict] = field(default_factory=list)
+
+
+def check_pair(mesh_a: TriMesh, mesh_b: TriMesh) -> None:
+    """Raise :class:`MeshError` unless the two surfaces can carry one layout: the same genus,
+    both closed."""
+    for m in (mesh_a, mesh_b):
+        if m.boundary_loops:
+            raise MeshError(
+                f"{m.name}: correspondence needs closed surfaces, this one has boundary"
+            )
+    if mesh_a.genus != mesh_b.genus:
+        raise MeshError(
+            f"{mesh_a.name} has genus {mesh_a.genus} and {mesh_b.name} genus {mesh_b.genus}: one "
+            "layout cannot be embedded on both"
+        )
+
+
+def project_embedding(emb_a: Embedding, mesh_b: TriMesh, alignment: Alignment) -> Embedding:
+    """A's embedding moved onto B: nodes at their closest points, sleeves along A's paths.
+
+    Parameters
+    ----------
+    emb_a : Embedding
+    mesh_b : TriMesh
+    alignment : Alignment
+        B's frame to A's (its inverse moves A's geometry into B's frame).
+
+    Returns
+    -------
+    Embedding
+        Not checked for validity (:func:`initial_embedding` does that).
+    """
+    nodes, _ = locate(mesh_b, alignment.invert(emb_a.node_positions()), eps=NODE_MARGIN)
+    seg = emb_a.layout.segments
+    lines = [alignment.invert(P) for P in segment_polylines(emb_a)]
+    sleeves = sleeves_from_polylines(
+        mesh_b,
+        lines,
+        first_faces=nodes.face[seg[:, 0]].tolist(),
+        last_faces=nodes.face[seg[:, 1]].tolist(),
+    )
+    return Embedding(mesh_b, emb_a.layout, nodes, sleeves)
+
+
+def common_layout(
+    emb_a: Embedding,
+    mesh_b: TriMesh,
+    landmarks: np.ndarray | None = None,
+    config_a: OptimizerConfig | None = None,
+    config_b: OptimizerConfig | None = None,
+    alignment: Alignment | None = None,
+) -> CommonLayout:
+    """Embed ``emb_a``'s layout on ``mesh_b`` too and optimize both (see the module docstring).
+
+    Parameters
+    ----------
+    emb_a : Embedding
+        A valid embedding on surface A (an invalid one is repaired like B's).
+    mesh_b : TriMesh
+        Surface B, normalized.
+    landmarks : (k, 2) int array, optional
+        Vertex pairs ``(A, B)`` for the alignment.
+    config_a, config_b : OptimizerConfig, optional
+        Each surface's optimization (iterations, ``weights.w_align``, ...); the defaults when
+        omitted. ``iterations=0`` keeps the starts.
+    alignment : Alignment, optional
+        B's frame to A's when the caller has it (``landmarks`` is then ignored).
+
+    Returns
+    -------
+    CommonLayout
+
+    Raises
+    ------
+    MeshError
+        The surfaces differ in genus or have boundary.
+    EmbeddingError
+        Neither the projection onto B nor its repair is valid (one line with both reasons).
+
+    Examples
+    --------
+    >>> _, emb_a = embed_cage(man, *quadriflow_cage(man.V, man.F, 150), transform=False)
+    >>> pair = common_layout(emb_a, woman, config_a=OptimizerConfig(iterations=100))
+    >>> pair.a, pair.b  # the optimized embeddings of one layout
+    """
+    mesh_a = emb_a.mesh
+    check_pair(mesh_a, mesh_b)
+    cfg_a, cfg_b = config_a or OptimizerConfig(), config_b or OptimizerConfig()
+    notes = []
+    start_a = initial_embedding(emb_a, cfg_a)
+    notes.append(f"{mesh_a.name}: {start_a.note()}")
+    emb_a = start_a.valid_embedding()
+    al = alignment if alignment is not None else align_surfaces(mesh_a, mesh_b, landmarks)
+    notes.append(
+        f"{mesh_b.name} aligned to {mesh_a.name} ({al.method}): scale {al.scale:.4g}, residual "
+        f"{al.error:.4g} of the surface size"
+    )
+    try:
+        projected = project_embedding(emb_a, mesh_b, al)
+        projected.paths  # noqa: B018  (shorten now: a failure here is the projection's)
+    except EmbeddingError as exc:
+        raise EmbeddingError(f"{mesh_b.name}: the projection of the layout fails: {exc}") from None
+    start_b = initial_embedding(projected, cfg_b)
+    notes.append(f"{mesh_b.name}: {start_b.note()}")
+    emb_b = start_b.valid_embedding()
+    out_a, hist_a = _optimized(emb_a, cfg_a)
+    out_b, hist_b = _optimized(emb_b, cfg_b)
+    return CommonLayout(emb_a, emb_b, out_a, out_b, al, notes, hist_a, hist_b)
+
+
+def _optimized(emb: Embedding, cfg: OptimizerConfig) -> tuple[Embedding, list[dict]]:
+    if cfg.iterations <= 0:
+        return emb, []
+    opt = Optimizer(emb, dataclasses.replace(cfg))
+    history = opt.run()
+    return opt.embedding, history
