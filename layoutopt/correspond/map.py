@@ -1,0 +1,386 @@
+"""The map between two surfaces that carry one layout (paper, Section 7.6).
+
+Each embedding's patches have a harmonic map onto their rectangles (Section 5.1); scaled to the
+unit square, with the layout's corner 0 of the patch at the origin and its side 0 along ``s``,
+they give every point of the surface *patch coordinates* ``(p, s, t)``. Both embeddings share
+the layout, so ``(p, s, t)`` names a point on each surface, and the map A -> B is
+
+    point of A  ->  (p, s, t) in A's maps  ->  the point of B at (p, s, t) in B's maps.
+
+Both halves are point locations, done for all points at once:
+
+* surface -> patch coordinates (:meth:`PatchCoordinates.to_patch`): the point lies in one of
+  the overlay faces cut from its target face; the one whose barycentric coordinates are all
+  non-negative (the largest smallest coordinate, for points on a cut) gives the uv by
+  interpolation;
+* patch coordinates -> surface (:meth:`PatchCoordinates.from_patch`): the overlay faces' uv
+  triangles are binned into a uniform grid over each patch's unit square; each query is tested
+  against the triangles of its cell only.
+
+The boundary of each rectangle is parametrized by arc length along each side (Section 5.1), the
+same from both patches of an arc, so the map is continuous across arcs; it is a bijection when
+neither harmonic map flips a triangle (the flipped patches fall back to uniform weights, which
+cannot flip: :func:`~layoutopt.quads.extract.patch_grid_maps`).
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from layoutopt.embedding.embedding import Embedding
+from layoutopt.energy.patches import PatchSystem
+from layoutopt.errors import EmbeddingError, LayoutoptError
+from layoutopt.io import atomic_write_bytes
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.quads.extract import patch_grid_maps, patch_turns
+from layoutopt.surface.mesh import TriMesh
+from layoutopt.surface.points import SurfacePoints
+
+#: Grid cells per uv triangle of a patch (on average) in :meth:`PatchCoordinates.from_patch`.
+CELLS_PER_TRIANGLE = 0.5
+
+
+@dataclass
+class SurfaceMap:
+    """Images of points of one surface on the other.
+
+    Attributes
+    ----------
+    points : SurfacePoints
+        Image of each point: a face of the destination mesh and barycentric coordinates.
+    X : (k, 3) float64
+        Their positions.
+    patch : (k,) int64
+        The layout patch each point went through.
+    st : (k, 2) float64
+        Its patch coordinates.
+    """
+
+    points: SurfacePoints
+    X: np.ndarray
+    patch: np.ndarray
+    st: np.ndarray
+
+
+class PatchCoordinates:
+    """Patch coordinates ``(p, s, t)`` of one embedding: its overlay and unit-square maps.
+
+    Parameters
+    ----------
+    emb : Embedding
+        A valid embedding.
+
+    Raises
+    ------
+    EmbeddingError
+        The embedding is invalid, or a patch's map flips triangles even with uniform weights.
+
+    Attributes
+    ----------
+    mesh : TriMesh
+    F : (nf, 3) int64
+        Overlay faces.
+    V : (nv, 3) float64
+        Overlay vertices.
+    uv : (nf, 3, 2) float64
+        Unit-square coordinates of each overlay face's corners, in its patch.
+    patch : (nf,) int64
+    face_of_target : (nf,) int64
+
+    Examples
+    --------
+    >>> ca, cb = PatchCoordinates(pair.a), PatchCoordinates(pair.b)
+    >>> image = map_points(ca, cb, vertex_points(pair.a.mesh))
+    """
+
+    def __init__(self, emb: Embedding):
+        ov = build_overlay(emb)
+        if not ov.is_valid:
+            raise EmbeddingError(f"{emb.mesh.name}: the embedding is invalid: {ov.reason}")
+        layout = emb.layout
+        system = PatchSystem(
+            ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
+        )
+        ones = np.ones((layout.num_patches, 2), dtype=np.int64)
+        uv_copy, _, fallback = patch_grid_maps(system, ov, ones, patch_turns(layout, system, ov))
+        self.mesh: TriMesh = emb.mesh
+        self.num_patches = layout.num_patches
+        self.F = ov.F
+        self.V = ov.V
+        self.uv = uv_copy[system.face_copies]
+        self.patch = np.asarray(ov.patch_of_face, dtype=np.int64)
+        self.face_of_target = np.asarray(ov.face_of_target, dtype=np.int64)
+        self.uniform_patches = fallback
+        order = np.argsort(self.face_of_target, kind="stable")
+        self._by_target = order
+        self._target_start = np.searchsorted(
+            self.face_of_target[order], np.arange(self.mesh.num_faces + 1)
+        )
+        self._grid = _UvGrid(self.uv, self.patch, self.num_patches)
+
+    def to_patch(self, points: SurfacePoints) -> tuple[np.ndarray, np.ndarray]:
+        """Patch coordinates of surface points.
+
+        Parameters
+        ----------
+        points : SurfacePoints
+            ``k`` points of :attr:`mesh`.
+
+        Returns
+        -------
+        patch : (k,) int64
+        st : (k, 2) float64
+            In ``[0, 1]^2``.
+        """
+        X = points.positions(self.mesh)
+        lo = self._target_start[points.face]
+        count = self._target_start[points.face + 1] - lo
+        q = np.repeat(np.arange(len(points)), count)
+        cand = self._by_target[lo[q] + _ranks(count)]
+        w = _barycentric_3d(X[q], self.V[self.F[cand]])
+        best = _best_per_query(q, w.min(axis=1), len(points))
+        f, w = cand[best], _clean(w[best])
+        return self.patch[f], np.einsum("ki,kij->kj", w, self.uv[f])
+
+    def from_patch(self, patch: np.ndarray, st: np.ndarray) -> tuple[SurfacePoints, np.ndarray]:
+        """Surface points at patch coordinates.
+
+        Parameters
+        ----------
+        patch : (k,) int
+        st : (k, 2) float
+            Clamped to ``[0, 1]^2``.
+
+        Returns
+        -------
+        points : SurfacePoints
+            Faces of :attr:`mesh` and barycentric coordinates.
+        X : (k, 3) float64
+            Positions.
+        """
+        patch = np.asarray(patch, dtype=np.int64)
+        st = np.clip(np.asarray(st, dtype=np.float64), 0.0, 1.0)
+        f, w = self._grid.locate(patch, st)
+        X = np.einsum("ki,kij->kj", w, self.V[self.F[f]])
+        face = self.face_of_target[f]
+        bary = _clean(_barycentric_3d(X, self.mesh.V[self.mesh.F[face]]))
+        return SurfacePoints(face, bary), X
+
+
+def vertex_points(mesh: TriMesh) -> SurfacePoints:
+    """Every vertex of ``mesh`` as a surface point (one incident face, a one-hot coordinate)."""
+    F = mesh.F
+    face = np.empty(mesh.num_vertices, dtype=np.int64)
+    corner = np.empty(mesh.num_vertices, dtype=np.int64)
+    face[F.ravel()] = np.repeat(np.arange(len(F)), 3)
+    corner[F.ravel()] = np.tile(np.arange(3), len(F))
+    bary = np.zeros((mesh.num_vertices, 3))
+    bary[np.arange(mesh.num_vertices), corner] = 1.0
+    return SurfacePoints(face, bary)
+
+
+def centroid_points(mesh: TriMesh) -> SurfacePoints:
+    """Every face's centroid as a surface point."""
+    return SurfacePoints(np.arange(mesh.num_faces), np.full((mesh.num_faces, 3), 1.0 / 3.0))
+
+
+def map_points(src: PatchCoordinates, dst: PatchCoordinates, points: SurfacePoints) -> SurfaceMap:
+    """Images on ``dst``'s surface of points of ``src``'s (see the module docstring).
+
+    Parameters
+    ----------
+    src, dst : PatchCoordinates
+        The two embeddings of one layout.
+    points : SurfacePoints
+        ``k`` points of ``src.mesh``.
+
+    Returns
+    -------
+    SurfaceMap
+
+    Examples
+    --------
+    >>> m = map_points(PatchCoordinates(pair.a), PatchCoordinates(pair.b), vertex_points(man))
+    >>> m.points.face, m.points.bary, m.X  # the image of every vertex of the man on the woman
+    """
+    if src.num_patches != dst.num_patches:
+        raise LayoutoptError(
+            f"the embeddings have {src.num_patches} and {dst.num_patches} patches: not one layout"
+        )
+    patch, st = src.to_patch(points)
+    image, X = dst.from_patch(patch, st)
+    return SurfaceMap(image, X, patch, st)
+
+
+@dataclass
+class MapPair:
+    """The maps A -> B and B -> A of every vertex and face centroid (what ``correspond`` saves).
+
+    Attributes
+    ----------
+    vertices_ab, centroids_ab : SurfaceMap
+        Images on B of A's vertices and face centroids.
+    vertices_ba, centroids_ba : SurfaceMap
+        Images on A of B's.
+    """
+
+    vertices_ab: SurfaceMap
+    centroids_ab: SurfaceMap
+    vertices_ba: SurfaceMap
+    centroids_ba: SurfaceMap
+
+
+def map_pair(emb_a: Embedding, emb_b: Embedding) -> MapPair:
+    """Both maps between two embeddings of one layout, for every vertex and face centroid.
+
+    Examples
+    --------
+    >>> maps = map_pair(pair.a, pair.b)
+    >>> save_map_pair("maps.npz", maps)
+    """
+    ca, cb = PatchCoordinates(emb_a), PatchCoordinates(emb_b)
+    return MapPair(
+        map_points(ca, cb, vertex_points(ca.mesh)),
+        map_points(ca, cb, centroid_points(ca.mesh)),
+        map_points(cb, ca, vertex_points(cb.mesh)),
+        map_points(cb, ca, centroid_points(cb.mesh)),
+    )
+
+
+#: Field names of a :class:`MapPair` in its NPZ file.
+_MAP_KEYS = ("vertices_ab", "centroids_ab", "vertices_ba", "centroids_ba")
+
+
+def save_map_pair(path: str | Path, maps: MapPair) -> None:
+    """Write a :class:`MapPair` as NPZ, atomically: ``<name>_face``, ``<name>_bary``,
+    ``<name>_X``, ``<name>_patch``, ``<name>_st`` for each of ``vertices_ab``, ``centroids_ab``,
+    ``vertices_ba``, ``centroids_ba``."""
+    arrays = {}
+    for key in _MAP_KEYS:
+        m: SurfaceMap = getattr(maps, key)
+        arrays.update(
+            {
+                f"{key}_face": m.points.face,
+                f"{key}_bary": m.points.bary,
+                f"{key}_X": m.X,
+                f"{key}_patch": m.patch,
+                f"{key}_st": m.st,
+            }
+        )
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_map_pair(path: str | Path) -> MapPair:
+    """Read what :func:`save_map_pair` wrote.
+
+    Raises
+    ------
+    LayoutoptError
+        Missing, unreadable or incomplete file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise LayoutoptError(f"{path}: map file not found")
+    try:
+        with np.load(path) as z:
+            parts = {
+                key: SurfaceMap(
+                    SurfacePoints(z[f"{key}_face"], z[f"{key}_bary"]),
+                    z[f"{key}_X"],
+                    z[f"{key}_patch"],
+                    z[f"{key}_st"],
+                )
+                for key in _MAP_KEYS
+            }
+    except KeyError as exc:
+        raise LayoutoptError(f"{path}: not a map file ({exc.args[0]} missing)") from None
+    except (OSError, ValueError) as exc:
+        raise LayoutoptError(f"{path}: cannot read the map file ({exc})") from None
+    return MapPair(**parts)
+
+
+# ---------------------------------------------------------------------- point location
+class _UvGrid:
+    """Uniform ``G x G`` grid over every patch's unit square, listing the uv triangles whose
+    bounding box meets each cell (one CSR over all patches: cell key ``(p G + j) G + i``)."""
+
+    def __init__(self, uv: np.ndarray, patch: np.ndarray, num_patches: int):
+        self.uv = uv
+        per_patch = len(uv) / max(num_patches, 1)
+        self.G = G = max(1, int(np.ceil(np.sqrt(CELLS_PER_TRIANGLE * per_patch))))
+        lo = np.clip(np.floor(uv.min(axis=1) * G).astype(np.int64), 0, G - 1)
+        hi = np.clip(np.floor(uv.max(axis=1) * G).astype(np.int64), 0, G - 1)
+        nx, ny = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+        tri = np.repeat(np.arange(len(uv)), nx * ny)
+        k = _ranks(nx * ny)
+        ci = lo[tri, 0] + k % nx[tri]
+        cj = lo[tri, 1] + k // nx[tri]
+        key = (patch[tri] * G + cj) * G + ci
+        order = np.argsort(key, kind="stable")
+        self.tri = tri[order]
+        self.start = np.searchsorted(key[order], np.arange(num_patches * G * G + 1))
+
+    def locate(self, patch: np.ndarray, st: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Containing triangle and its barycentric coordinates for each query."""
+        G = self.G
+        cell = np.clip(np.floor(st * G).astype(np.int64), 0, G - 1)
+        key = (patch * G + cell[:, 1]) * G + cell[:, 0]
+        lo = self.start[key]
+        count = self.start[key + 1] - lo
+        if (count == 0).any():
+            i = int(np.flatnonzero(count == 0)[0])
+            raise EmbeddingError(f"patch {int(patch[i])}: no uv triangle covers {st[i].tolist()}")
+        q = np.repeat(np.arange(len(patch)), count)
+        cand = self.tri[lo[q] + _ranks(count)]
+        w = _barycentric_2d(st[q], self.uv[cand])
+        best = _best_per_query(q, w.min(axis=1), len(patch))
+        return cand[best], _clean(w[best])
+
+
+def _ranks(count: np.ndarray) -> np.ndarray:
+    """``0, 1, ..., count[i] - 1`` for every ``i``, concatenated."""
+    total = int(count.sum())
+    return np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+
+
+def _best_per_query(q: np.ndarray, score: np.ndarray, k: int) -> np.ndarray:
+    """Index into the candidate arrays of the best-scoring candidate of each of ``k`` queries
+    (``q`` sorted, every query with at least one candidate)."""
+    order = np.lexsort((-score, q))
+    first = np.searchsorted(q[order], np.arange(k))
+    return order[first]
+
+
+def _barycentric_2d(P: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """(k, 3) barycentric coordinates of points ``(k, 2)`` in triangles ``(k, 3, 2)``."""
+    e1, e2, d = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0], P - T[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+    b1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
+    b2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
+    return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
+
+
+def _barycentric_3d(P: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """(k, 3) barycentric coordinates of the projections of points ``(k, 3)`` onto the planes of
+    triangles ``(k, 3, 3)``."""
+    e1, e2, d = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0], P - T[:, 0]
+    a, b, c = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    p, r = (d * e1).sum(1), (d * e2).sum(1)
+    det = a * c - b * b
+    det = np.where(det > 1e-300, det, 1e-300)
+    b1 = (c * p - b * r) / det
+    b2 = (a * r - b * p) / det
+    return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
+
+
+def _clean(w: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates clipped to ``[0, 1]`` and renormalized (round-off at edges)."""
+    w = np.clip(w, 0.0, None)
+    return w / w.sum(axis=1, keepdims=True)
