@@ -163,6 +163,41 @@ def write_mesh(path: str | Path, V: np.ndarray, F: np.ndarray) -> None:
     write_obj(path, V, F)
 
 
+def write_ply(
+    path: str | Path, V: np.ndarray, F: np.ndarray, face_colors: np.ndarray | None = None
+) -> None:
+    """Write a triangle mesh as binary PLY, atomically, optionally with an RGB colour per face.
+
+    Parameters
+    ----------
+    path : str or Path
+    V : (n, 3) float array
+    F : (m, 3) int array
+    face_colors : (m, 3) uint8 array, optional
+
+    Examples
+    --------
+    >>> write_ply("parts.ply", V, F, face_colors=rgb)
+    """
+    V = np.asarray(V, dtype="<f8")
+    F = np.asarray(F, dtype="<i4")
+    props = "property list uchar int vertex_indices\n"
+    fields = [("n", "u1"), ("f", "<i4", (3,))]
+    if face_colors is not None:
+        props += "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        fields += [("rgb", "u1", (3,))]
+    faces = np.empty(len(F), dtype=fields)
+    faces["n"], faces["f"] = 3, F
+    if face_colors is not None:
+        faces["rgb"] = np.asarray(face_colors, dtype=np.uint8)
+    head = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"element vertex {len(V)}\nproperty double x\nproperty double y\nproperty double z\n"
+        f"element face {len(F)}\n{props}end_header\n"
+    )
+    atomic_write_bytes(path, head.encode() + V.tobytes() + faces.tobytes())
+
+
 def read_obj_polygons(
     path: str | Path,
     error: type[LayoutoptError] = LayoutoptError,

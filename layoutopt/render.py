@@ -294,6 +294,42 @@ def render_mesh(
     return _save(plotter, camera, out)
 
 
+def render_side_by_side(
+    meshes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    out: str | Path,
+    window_size: tuple[int, int] = (1600, 800),
+    camera: str | Sequence | None = "xy",
+) -> Path:
+    """Render triangle meshes in a row, left to right, each with an RGB colour per face.
+
+    Parameters
+    ----------
+    meshes : sequence of (V (n, 3), F (m, 3), colors (m, 3) float in [0, 1])
+        Shown in one scene, each moved along x to sit right of the previous one.
+    out : str or Path
+        Picture to write (:func:`image_format`).
+    window_size : (int, int)
+    camera : str or sequence, optional
+        pyvista camera position; default the view along z.
+
+    Examples
+    --------
+    >>> render_side_by_side([(Va, Fa, rgb_a), (Vb, Fb, rgb_b)], "pair.png")
+    """
+    pv = _pyvista()
+    plotter = _plotter(pv, window_size)
+    x = 0.0
+    for V, F, rgb in meshes:
+        V = np.asarray(V, dtype=np.float64)
+        lo, hi = V.min(0), V.max(0)
+        gap = 0.15 * float(hi[0] - lo[0]) if x else 0.0
+        mesh = _polydata(pv, V + [x + gap - lo[0], 0.0, 0.0], np.asarray(F))
+        mesh.cell_data["rgb"] = np.round(255 * np.asarray(rgb)).astype(np.uint8)
+        plotter.add_mesh(mesh, scalars="rgb", rgb=True, smooth_shading=False)
+        x += gap + float(hi[0] - lo[0])
+    return _save(plotter, camera, out)
+
+
 # ---------------------------------------------------------------------- helpers
 def _pyvista():
     import pyvista as pv

@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from layoutopt.cli import baseline, check, evaluate, layout, optimize, quads, render
+from layoutopt.cli import baseline, check, correspond, evaluate, layout, optimize, quads, render
 from layoutopt.errors import LayoutoptError
 
 EXIT_BAD_INPUT = 2
@@ -33,7 +33,7 @@ class Parser(argparse.ArgumentParser):
 
 
 #: Command modules, in the order ``--help`` lists them.
-COMMANDS = (check, layout, render, optimize, quads, evaluate, baseline)
+COMMANDS = (check, layout, render, optimize, quads, correspond, evaluate, baseline)
 
 
 def build_parser() -> argparse.ArgumentParser:

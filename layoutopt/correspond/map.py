@@ -226,12 +226,16 @@ class MapPair:
         Images on B of A's vertices and face centroids.
     vertices_ba, centroids_ba : SurfaceMap
         Images on A of B's.
+    F_a, F_b : (m, 3) int64
+        The faces of A and B (what the barycentric coordinates refer to).
     """
 
     vertices_ab: SurfaceMap
     centroids_ab: SurfaceMap
     vertices_ba: SurfaceMap
     centroids_ba: SurfaceMap
+    F_a: np.ndarray
+    F_b: np.ndarray
 
 
 def map_pair(emb_a: Embedding, emb_b: Embedding) -> MapPair:
@@ -248,6 +252,8 @@ def map_pair(emb_a: Embedding, emb_b: Embedding) -> MapPair:
         map_points(ca, cb, centroid_points(ca.mesh)),
         map_points(cb, ca, vertex_points(cb.mesh)),
         map_points(cb, ca, centroid_points(cb.mesh)),
+        ca.mesh.F,
+        cb.mesh.F,
     )
 
 
@@ -258,8 +264,8 @@ _MAP_KEYS = ("vertices_ab", "centroids_ab", "vertices_ba", "centroids_ba")
 def save_map_pair(path: str | Path, maps: MapPair) -> None:
     """Write a :class:`MapPair` as NPZ, atomically: ``<name>_face``, ``<name>_bary``,
     ``<name>_X``, ``<name>_patch``, ``<name>_st`` for each of ``vertices_ab``, ``centroids_ab``,
-    ``vertices_ba``, ``centroids_ba``."""
-    arrays = {}
+    ``vertices_ba``, ``centroids_ba``; ``F_a`` and ``F_b``."""
+    arrays = {"F_a": maps.F_a, "F_b": maps.F_b}
     for key in _MAP_KEYS:
         m: SurfaceMap = getattr(maps, key)
         arrays.update(
@@ -298,11 +304,12 @@ def load_map_pair(path: str | Path) -> MapPair:
                 )
                 for key in _MAP_KEYS
             }
+            faces = (z["F_a"], z["F_b"])
     except KeyError as exc:
         raise LayoutoptError(f"{path}: not a map file ({exc.args[0]} missing)") from None
     except (OSError, ValueError) as exc:
         raise LayoutoptError(f"{path}: cannot read the map file ({exc})") from None
-    return MapPair(**parts)
+    return MapPair(**parts, F_a=faces[0], F_b=faces[1])
 
 
 # ---------------------------------------------------------------------- point location
