@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from layoutopt.correspond import _map_kernels as kern
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.energy.patches import PatchSystem
 from layoutopt.errors import EmbeddingError, LayoutoptError
@@ -41,7 +42,7 @@ from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints
 
 #: Grid cells per uv triangle of a patch (on average) in :meth:`PatchCoordinates.from_patch`.
-CELLS_PER_TRIANGLE = 0.5
+CELLS_PER_TRIANGLE = 1.0
 
 
 @dataclass
@@ -318,7 +319,7 @@ class _UvGrid:
     bounding box meets each cell (one CSR over all patches: cell key ``(p G + j) G + i``)."""
 
     def __init__(self, uv: np.ndarray, patch: np.ndarray, num_patches: int):
-        self.uv = uv
+        self.uv = np.ascontiguousarray(uv)
         per_patch = len(uv) / max(num_patches, 1)
         self.G = G = max(1, int(np.ceil(np.sqrt(CELLS_PER_TRIANGLE * per_patch))))
         lo = np.clip(np.floor(uv.min(axis=1) * G).astype(np.int64), 0, G - 1)
@@ -338,16 +339,11 @@ class _UvGrid:
         G = self.G
         cell = np.clip(np.floor(st * G).astype(np.int64), 0, G - 1)
         key = (patch * G + cell[:, 1]) * G + cell[:, 0]
-        lo = self.start[key]
-        count = self.start[key + 1] - lo
-        if (count == 0).any():
-            i = int(np.flatnonzero(count == 0)[0])
+        f, w = kern.locate_in_cells(np.ascontiguousarray(st), key, self.start, self.tri, self.uv)
+        if (f < 0).any():
+            i = int(np.flatnonzero(f < 0)[0])
             raise EmbeddingError(f"patch {int(patch[i])}: no uv triangle covers {st[i].tolist()}")
-        q = np.repeat(np.arange(len(patch)), count)
-        cand = self.tri[lo[q] + _ranks(count)]
-        w = _barycentric_2d(st[q], self.uv[cand])
-        best = _best_per_query(q, w.min(axis=1), len(patch))
-        return cand[best], _clean(w[best])
+        return f, w
 
 
 def _ranks(count: np.ndarray) -> np.ndarray:
@@ -362,16 +358,6 @@ def _best_per_query(q: np.ndarray, score: np.ndarray, k: int) -> np.ndarray:
     order = np.lexsort((-score, q))
     first = np.searchsorted(q[order], np.arange(k))
     return order[first]
-
-
-def _barycentric_2d(P: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """(k, 3) barycentric coordinates of points ``(k, 2)`` in triangles ``(k, 3, 2)``."""
-    e1, e2, d = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0], P - T[:, 0]
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
-    b1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
-    b2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
-    return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
 
 
 def _barycentric_3d(P: np.ndarray, T: np.ndarray) -> np.ndarray:
