@@ -18,7 +18,7 @@ human pair and of teddy/koala (``docs/figures/``).
 Usage::
 
     python -m evaluation.correspondence --out DIR [--patches 150] [--method auto|quadriflow]
-        [--iterations 150] [--segments 8] [--figures docs/figures] [--threads 1]
+        [--iterations 150] [--segments 8] [--figures docs/figures] [--independent] [--threads 1]
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from layoutopt.embedding.embedding import embed_cage
 from layoutopt.io import atomic_write_json
 from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.quadriflow import quadriflow_cage
-from layoutopt.optimize.optimizer import OptimizerConfig
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.render import render_side_by_side
 from layoutopt.surface.mesh import TriMesh, load_mesh
 from layoutopt.surface.points import SurfacePoints
@@ -147,8 +147,8 @@ def _fmap(target: TriMesh, source: TriMesh) -> np.ndarray:
     from pyFM.mesh import TriMesh as FMesh
 
     model = FunctionalMapping(FMesh(target.V, target.F), FMesh(source.V, source.F))
-    model.preprocess(n_ev=(35, 35), subsample_step=5, descr_type="WKS", verbose=False)
-    model.fit(w_descr=1e0, w_lap=1e-2, w_dcomm=1e-1, w_orient=0, verbose=False)
+    model.preprocess(n_descr=100, subsample_step=5, descr_type="WKS", verbose=False)
+    model.fit(K=(35, 35), w_descr=1e0, w_lap=1e-2, w_dcomm=1e-1, w_orient=0, verbose=False)
     model.zoomout_refine(nit=15, step=1, verbose=False)
     return np.asarray(model.get_p2p(n_jobs=1), dtype=np.int64)
 
@@ -216,10 +216,16 @@ def human_pair(args) -> dict:
     labels_man = normal_clusters(man, args.segments, args.seed)
     vlabels_man = vertex_labels(man, labels_man)
     truth = np.arange(man.num_vertices)
-    for name, (ea, eb) in {
-        "initial": (pair.initial_a, pair.initial_b),
-        "optimized": (pair.a, pair.b),
-    }.items():
+    runs = {"initial": (pair.initial_a, pair.initial_b), "optimized": (pair.a, pair.b)}
+    if args.independent:
+        # B optimized from the projection of A's *initial* embedding: each surface drifts to
+        # its own nearby minimum (what common_layout avoids by starting B from A's result)
+        t0 = time.perf_counter()
+        opt = Optimizer(pair.initial_b, cfg)
+        opt.run()
+        runs["optimized independently"] = (pair.a, opt.embedding)
+        print(f"independent B: {time.perf_counter() - t0:.1f} s")
+    for name, (ea, eb) in runs.items():
         t0 = time.perf_counter()
         maps = map_pair(ea, eb)
         t_map = time.perf_counter() - t0
@@ -281,6 +287,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--figures", default="docs/figures")
     p.add_argument("--skip-toys", action="store_true", help="only the human pair")
+    p.add_argument(
+        "--independent",
+        action="store_true",
+        help="also the map when B is optimized from the projection of A's initial embedding",
+    )
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args(argv)
     set_threads(args.threads)

@@ -1,7 +1,7 @@
 """One layout embedded on two surfaces (paper Section 7.6).
 
 The layout and its initial embedding come from surface A (any source: a cage, QuadriFlow, an
-automatic layout). Surface B gets its initial embedding from A's:
+automatic layout). Surface B gets its embeddings from A's:
 
 1. B is brought into A's frame (:func:`~layoutopt.correspond.align.align_surfaces`: principal
    axes and ICP, or landmarks);
@@ -12,14 +12,19 @@ automatic layout). Surface B gets its initial embedding from A's:
    broken cyclic order), the repair of :func:`~layoutopt.optimize.start.initial_embedding` routes
    the arcs anew between the projected corners (Appendix C).
 
-Then both embeddings are optimized, each for its own distortion (Section 5) with its own
-alignment weight: the correspondence is fixed only at the level of the layout (the same patch
-on both surfaces), and each surface gets the patch shapes that suit it.
+A is optimized first, for its own distortion (Section 5), and B starts from the projection of
+A's *optimized* embedding, then is optimized for its own: the correspondence is fixed only at the
+level of the layout (the same patch on both surfaces), and each surface gets the patch shapes that
+suit it. Optimizing both from the projection of A's initial embedding instead lets each run
+drift to its own nearby minimum: on the SMPL man/woman pair (160 patches, 150 iterations each)
+that doubled the mean distance of the map's images to the true ones (0.0136 -> 0.030 of the
+square root of the area), where this order lowered it to 0.0105 (``docs/evaluation.md``).
+The projection of A's initial embedding is kept too (:attr:`CommonLayout.initial_b`): the map
+between the two starts is the "initial" map.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,9 +47,10 @@ class CommonLayout:
     Attributes
     ----------
     initial_a, initial_b : Embedding
-        The valid starts on A and on B (B's: projected from A's, repaired where needed).
+        A's valid start and its projection onto B (repaired where needed).
     a, b : Embedding
-        The optimized embeddings (the starts when no iteration ran).
+        A optimized, and B optimized from the projection of ``a`` (the starts when no
+        iteration ran).
     alignment : Alignment
         B's frame to A's.
     notes : list of str
@@ -139,6 +145,8 @@ def common_layout(
         The surfaces differ in genus or have boundary.
     EmbeddingError
         Neither the projection onto B nor its repair is valid (one line with both reasons).
+        When B's optimization cannot start from a valid projection (energy not finite), B
+        keeps the projection and :attr:`CommonLayout.notes` says so.
 
     Examples
     --------
@@ -158,22 +166,37 @@ def common_layout(
         f"{mesh_b.name} aligned to {mesh_a.name} ({al.method}): scale {al.scale:.4g}, residual "
         f"{al.error:.4g} of the surface size"
     )
+    initial_b = _projected(emb_a, mesh_b, al, cfg_b, notes)
+    out_a, hist_a = _optimized(emb_a, cfg_a)
+    start_b = initial_b if out_a is emb_a else _projected(out_a, mesh_b, al, cfg_b, notes)
+    try:
+        out_b, hist_b = _optimized(start_b, cfg_b)
+    except EmbeddingError as exc:
+        # A repaired projection can be a valid overlay whose energy is not finite (a patch
+        # whose cotangent map collapses a triangle); its map (uniform weights where the
+        # cotangent one flips) is still the layout's correspondence.
+        notes.append(f"{mesh_b.name}: not optimized ({exc}); B is the projection of A's result")
+        out_b, hist_b = start_b, []
+    return CommonLayout(emb_a, initial_b, out_a, out_b, al, notes, hist_a, hist_b)
+
+
+def _projected(
+    emb_a: Embedding, mesh_b: TriMesh, al: Alignment, cfg: OptimizerConfig, notes: list[str]
+) -> Embedding:
+    """:func:`project_embedding`, repaired when invalid; one note on what happened."""
     try:
         projected = project_embedding(emb_a, mesh_b, al)
         projected.paths  # noqa: B018  (shorten now: a failure here is the projection's)
     except EmbeddingError as exc:
         raise EmbeddingError(f"{mesh_b.name}: the projection of the layout fails: {exc}") from None
-    start_b = initial_embedding(projected, cfg_b)
-    notes.append(f"{mesh_b.name}: {start_b.note()}")
-    emb_b = start_b.valid_embedding()
-    out_a, hist_a = _optimized(emb_a, cfg_a)
-    out_b, hist_b = _optimized(emb_b, cfg_b)
-    return CommonLayout(emb_a, emb_b, out_a, out_b, al, notes, hist_a, hist_b)
+    start = initial_embedding(projected, cfg)
+    notes.append(f"{mesh_b.name}: {start.note()}")
+    return start.valid_embedding()
 
 
 def _optimized(emb: Embedding, cfg: OptimizerConfig) -> tuple[Embedding, list[dict]]:
     if cfg.iterations <= 0:
         return emb, []
-    opt = Optimizer(emb, dataclasses.replace(cfg))
+    opt = Optimizer(emb, cfg)
     history = opt.run()
     return opt.embedding, history
