@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from layoutopt.correspond.align import align_surfaces
 from layoutopt.correspond.common import common_layout
 from layoutopt.correspond.map import map_pair
 from layoutopt.correspond.transfer import (
@@ -184,7 +185,7 @@ def make_layout(mesh: TriMesh, method: str, patches: int, seed: int = 0):
     return embed_cage(mesh, Vc, polys, transform=False)
 
 
-def pair_picture(pair, labels_a, labels_b, out: Path) -> None:
+def pair_picture(pair, labels_a, labels_b, out: Path, zoom: float = 1.0) -> None:
     a, b = pair.a.mesh, pair.b.mesh
     render_side_by_side(
         [
@@ -192,6 +193,7 @@ def pair_picture(pair, labels_a, labels_b, out: Path) -> None:
             (pair.alignment.apply(b.V), b.F, label_colors(labels_b)),
         ],
         out,
+        zoom=zoom,
     )
 
 
@@ -240,7 +242,7 @@ def human_pair(args) -> dict:
         }
         print(name, rows[name])
         if name == "optimized" and args.figures:
-            pair_picture(pair, labels_man, lab_b, Path(args.figures) / "correspond_human.png")
+            pair_picture(pair, labels_man, lab_b, Path(args.figures) / "correspond_human.png", 1.9)
     m2w, w2m, t_fm = fmap_peer(man, woman)
     err = geodesic_errors(woman, vertex_points_of(woman, m2w), truth)
     rows["functional maps + ZoomOut"] = {
@@ -265,14 +267,17 @@ def teddy_koala(args) -> dict:
     koala = load_mesh(MESHES / "koala.obj")
     layout, emb = make_layout(teddy, args.method, args.toy_patches, args.seed)
     cfg = OptimizerConfig(iterations=args.iterations)
-    pair = common_layout(emb, koala, config_a=cfg, config_b=cfg)
+    # Both files stand upright and face +z; the best-fitting principal-axes rotation turns the
+    # koala (on all fours) a quarter turn against the sitting teddy.
+    al = align_surfaces(teddy, koala, rotation=np.eye(3))
+    pair = common_layout(emb, koala, config_a=cfg, config_b=cfg, alignment=al)
     for line in pair.notes:
         print(line)
     maps = map_pair(pair.a, pair.b)
     labels = normal_clusters(teddy, args.segments, args.seed)
     lab_b = transfer_field(maps, labels, "ab", labels=True, on="faces")
     if args.figures:
-        pair_picture(pair, labels, lab_b, Path(args.figures) / "correspond_teddy_koala.png")
+        pair_picture(pair, labels, lab_b, Path(args.figures) / "correspond_teddy_koala.png", 1.5)
     return {"patches": layout.num_patches, "notes": pair.notes}
 
 
@@ -286,7 +291,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--segments", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--figures", default="docs/figures")
-    p.add_argument("--skip-toys", action="store_true", help="only the human pair")
+    p.add_argument(
+        "--pairs", default="human,toys", help="which pairs: human (man/woman), toys (teddy/koala)"
+    )
     p.add_argument(
         "--independent",
         action="store_true",
@@ -297,12 +304,15 @@ def main(argv: list[str] | None = None) -> int:
     set_threads(args.threads)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    result = {"threads": args.threads, "loadavg": os.getloadavg(), "human": human_pair(args)}
-    atomic_write_json(out / "correspondence.json", result)
-    if not args.skip_toys:
+    pairs = args.pairs.split(",")
+    result = {"threads": args.threads, "loadavg": os.getloadavg()}
+    if "human" in pairs:
+        result["human"] = human_pair(args)
+        atomic_write_json(out / "correspondence.json", result)
+        print(table(result["human"]))
+    if "toys" in pairs:
         result["teddy_koala"] = teddy_koala(args)
         atomic_write_json(out / "correspondence.json", result)
-    print(table(result["human"]))
     return 0
 
 

@@ -299,6 +299,7 @@ def render_side_by_side(
     out: str | Path,
     window_size: tuple[int, int] = (1600, 800),
     camera: str | Sequence | None = "xy",
+    zoom: float = 1.0,
 ) -> Path:
     """Render triangle meshes in a row, left to right, each with an RGB colour per face.
 
@@ -311,6 +312,9 @@ def render_side_by_side(
     window_size : (int, int)
     camera : str or sequence, optional
         pyvista camera position; default the view along z.
+    zoom : float
+        Camera zoom after fitting the scene (the fit is to its bounding sphere, loose for a wide
+        row).
 
     Examples
     --------
@@ -327,7 +331,10 @@ def render_side_by_side(
         mesh.cell_data["rgb"] = np.round(255 * np.asarray(rgb)).astype(np.uint8)
         plotter.add_mesh(mesh, scalars="rgb", rgb=True, smooth_shading=False)
         x += gap + float(hi[0] - lo[0])
-    return _save(plotter, camera, out)
+    plotter.camera_position = camera
+    plotter.reset_camera()
+    plotter.camera.zoom(zoom)
+    return _save(plotter, plotter.camera_position, out)
 
 
 # ---------------------------------------------------------------------- helpers

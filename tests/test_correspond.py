@@ -38,7 +38,7 @@ from layoutopt.surface.points import SurfacePoints
 
 STRETCH = np.array([1.6, 1.0, 0.7])
 #: Bounds on the map error (distance to the true image, unit area), measured 0.117 / 0.070 for
-#: the initial embeddings and 0.087 / 0.038 (max / mean) after 60 iterations on each surface:
+#: the initial embeddings and 0.084 / 0.042 (max / mean) after 60 iterations on each surface:
 #: the layout's patches on the ellipsoid are the ones of least distortion, not the stretched
 #: sphere's, so the harmonic maps do not reproduce the stretch exactly.
 INITIAL_MAX, INITIAL_MEAN = 0.14, 0.085
@@ -128,7 +128,7 @@ def test_co_segmentation_agrees_with_the_known_correspondence(pairs, surfaces):
     maps = map_pair(pairs[1].a, pairs[1].b)
     la, lb = co_segmentation(maps, sphere, k=6)
     assert set(np.unique(la)) == set(np.unique(lb)) == set(range(6))
-    # the face lists are one: face j of B should get face j's label
+    # the face lists are one: face j of B should get face j's label (measured: 0.93)
     assert (la == lb).mean() > 0.9
 
 

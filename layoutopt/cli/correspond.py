@@ -35,6 +35,12 @@ def register(sub) -> None:
         "alignment; default principal axes and ICP",
     )
     c.add_argument(
+        "--keep-orientation",
+        action="store_true",
+        help="the files share their up and forward directions: align by ICP from the identity "
+        "rather than by the best of the principal-axes rotations",
+    )
+    c.add_argument(
         "--iterations",
         type=number(int, 0),
         help="optimizer iterations on each surface (0: map the initial embeddings; default 200)",
@@ -86,7 +92,14 @@ def run_correspond(args: argparse.Namespace) -> int:
     landmarks = None if args.landmarks is None else read_landmarks(args.landmarks)
     _, emb_a = load_layout(args.layout, mesh_a)
     cfg = config_from(args)
-    pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg)
+    alignment = None
+    if args.keep_orientation and landmarks is None:
+        import numpy as np
+
+        from layoutopt.correspond.align import align_surfaces
+
+        alignment = align_surfaces(mesh_a, mesh_b, rotation=np.eye(3))
+    pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg, alignment)
     for line in pair.notes:
         print(line)
     out = Path(args.out)

@@ -10,6 +10,8 @@ is a similarity ``x -> s R x + t`` with ``s`` near 1. Two ways to find it:
   the smallest final error wins. Only rotations are tried, never reflections: a mirror of a
   bilateral shape (a human's left and right swapped) would fit as well as the right answer and
   turn every patch inside out.
+* **A given rotation** (the identity, for files that share their up and forward directions) is
+  refined by ICP alone.
 * **Landmarks.** Vertex-index pairs ``(i_A, i_B)`` (at least 3, not collinear) give the similarity
   directly (Umeyama); ICP then refines it, with the landmark pairs kept in every step so that the
   refinement cannot slide away from them.
@@ -73,6 +75,7 @@ def align_surfaces(
     mesh_b: TriMesh,
     landmarks: np.ndarray | None = None,
     seed: int = 0,
+    rotation: np.ndarray | None = None,
 ) -> Alignment:
     """The similarity that takes ``mesh_b`` into ``mesh_a``'s frame (see the module docstring).
 
@@ -84,6 +87,11 @@ def align_surfaces(
         Vertex pairs ``(vertex of A, vertex of B)`` that correspond; at least 3, not collinear.
     seed : int
         Seed of the ICP samples.
+    rotation : (3, 3) array, optional
+        Start ICP from this rotation instead of trying the principal-axes candidates: the
+        identity when both files share an up and a forward direction but the shapes differ
+        too much for the best-fitting candidate to be the right one (a sitting teddy and a
+        koala on all fours). Ignored with ``landmarks``.
 
     Returns
     -------
@@ -108,13 +116,15 @@ def align_surfaces(
         s, R, t, err = _icp(mesh_a, mesh_b, Pa, Pb, (s, R, t), REFINE_STEPS, (La, Lb))
         return Alignment(R, s, t, err / size, "landmarks + ICP")
     best = None
-    for R0 in _axis_candidates(mesh_a, mesh_b):
+    candidates = _axis_candidates(mesh_a, mesh_b) if rotation is None else [np.asarray(rotation)]
+    for R0 in candidates:
         start = (1.0, R0, np.zeros(3))
         found = _icp(mesh_a, mesh_b, Pa, Pb, start, ICP_STEPS)
         if best is None or found[3] < best[3]:
             best = found
     s, R, t, err = _icp(mesh_a, mesh_b, Pa, Pb, best[:3], REFINE_STEPS)
-    return Alignment(R, s, t, err / size, "principal axes + ICP")
+    method = "principal axes + ICP" if rotation is None else "given rotation + ICP"
+    return Alignment(R, s, t, err / size, method)
 
 
 def _samples(mesh: TriMesh, rng: np.random.Generator) -> np.ndarray:

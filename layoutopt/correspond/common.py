@@ -168,7 +168,12 @@ def common_layout(
     )
     initial_b = _projected(emb_a, mesh_b, al, cfg_b, notes)
     out_a, hist_a = _optimized(emb_a, cfg_a)
-    start_b = initial_b if out_a is emb_a else _projected(out_a, mesh_b, al, cfg_b, notes)
+    start_b = initial_b
+    if out_a is not emb_a:
+        try:
+            start_b = _projected(out_a, mesh_b, al, cfg_b, notes)
+        except EmbeddingError as exc:
+            notes.append(f"{exc}; B starts from the projection of A's initial embedding")
     try:
         out_b, hist_b = _optimized(start_b, cfg_b)
     except EmbeddingError as exc:
@@ -189,7 +194,13 @@ def _projected(
         projected.paths  # noqa: B018  (shorten now: a failure here is the projection's)
     except EmbeddingError as exc:
         raise EmbeddingError(f"{mesh_b.name}: the projection of the layout fails: {exc}") from None
-    start = initial_embedding(projected, cfg)
+    try:
+        start = initial_embedding(projected, cfg)
+    except ZeroDivisionError:
+        # the overlay's tessellation kernel on a degenerate arrangement inside one face
+        raise EmbeddingError(
+            f"{mesh_b.name}: the overlay of the projection fails (division by zero)"
+        ) from None
     notes.append(f"{mesh_b.name}: {start.note()}")
     return start.valid_embedding()
 

@@ -134,10 +134,17 @@ def write_labeled_ply(path: str | Path, mesh: TriMesh, labels: np.ndarray) -> No
 
 
 def label_colors(labels: np.ndarray) -> np.ndarray:
-    """(k, 3) float RGB of integer labels, fixed per label value (not per set of labels)."""
+    """(k, 3) float RGB of integer labels, fixed per label value (not per set of labels):
+    matplotlib's ``tab10`` for up to 10 labels (well separated), else
+    :func:`~layoutopt.render.patch_colors`."""
+    from matplotlib import colormaps
+
     labels = np.asarray(labels, dtype=np.int64)
     top = int(labels.max()) + 1 if len(labels) else 0
-    table = patch_colors(np.arange(max(top, 1)))
+    if top <= 10:
+        table = np.asarray(colormaps["tab10"].colors)[:, :3]
+    else:
+        table = patch_colors(np.arange(top))
     return table[labels]
 
 
