@@ -225,7 +225,7 @@ def human_pair(args) -> dict:
         t0 = time.perf_counter()
         opt = Optimizer(pair.initial_b, cfg)
         opt.run()
-        runs["optimized independently"] = (pair.a, opt.embedding)
+        runs["optimized independently"] = (pair.a, opt.result)
         print(f"independent B: {time.perf_counter() - t0:.1f} s")
     for name, (ea, eb) in runs.items():
         t0 = time.perf_counter()

@@ -210,4 +210,4 @@ def _optimized(emb: Embedding, cfg: OptimizerConfig) -> tuple[Embedding, list[di
         return emb, []
     opt = Optimizer(emb, cfg)
     history = opt.run()
-    return opt.embedding, history
+    return opt.result, history
