@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 
 from layoutopt.correspond.align import align_surfaces
 from layoutopt.correspond.common import common_layout
-from layoutopt.correspond.map import map_pair
+from layoutopt.correspond.map import map_pair, vertex_points
 from layoutopt.correspond.transfer import (
     label_colors,
     normal_clusters,
@@ -156,15 +156,7 @@ def _fmap(target: TriMesh, source: TriMesh) -> np.ndarray:
 
 def vertex_points_of(mesh: TriMesh, vertices: np.ndarray) -> SurfacePoints:
     """Vertices as surface points (one incident face each)."""
-    F = mesh.F
-    face = np.empty(mesh.num_vertices, dtype=np.int64)
-    corner = np.empty(mesh.num_vertices, dtype=np.int64)
-    face[F.ravel()] = np.repeat(np.arange(len(F)), 3)
-    corner[F.ravel()] = np.tile(np.arange(3), len(F))
-    v = np.asarray(vertices, dtype=np.int64)
-    bary = np.zeros((len(v), 3))
-    bary[np.arange(len(v)), corner[v]] = 1.0
-    return SurfacePoints(face[v], bary)
+    return vertex_points(mesh)[np.asarray(vertices, dtype=np.int64)]
 
 
 def vertex_labels(mesh: TriMesh, face_labels: np.ndarray) -> np.ndarray:

@@ -150,6 +150,20 @@ def test_alignment_recovers_a_rotation():
     assert al.error < 1e-3
 
 
+def test_alignment_from_a_given_rotation_refines_it():
+    """ICP from the identity undoes most of a 0.2 rad turn of an ellipsoid (closest points slide
+    slowly along a smooth surface: measured 0.183 rad after the fixed step count)."""
+    V, F = shapes.icosphere(3)
+    A = TriMesh(V * [1.5, 1.0, 0.6], F).normalized()
+    c, s = np.cos(0.2), np.sin(0.2)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    B = TriMesh(A.V @ R.T, F).normalized()
+    al = align_surfaces(A, B, rotation=np.eye(3))
+    assert al.method == "given rotation + ICP"
+    left = np.arccos(np.clip((np.trace(al.R @ R) - 1) / 2, -1, 1))  # angle of R_found R
+    assert left < 0.03
+
+
 def test_pair_of_different_genus_is_refused(surfaces):
     V, F = shapes.torus(20, 10)
     with pytest.raises(MeshError, match="genus 0 .* genus 1"):

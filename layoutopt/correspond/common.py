@@ -17,8 +17,9 @@ A's *optimized* embedding, then is optimized for its own: the correspondence is 
 level of the layout (the same patch on both surfaces), and each surface gets the patch shapes that
 suit it. Optimizing both from the projection of A's initial embedding instead lets each run
 drift to its own nearby minimum: on the SMPL man/woman pair (160 patches, 150 iterations each)
-that doubled the mean distance of the map's images to the true ones (0.0136 -> 0.030 of the
-square root of the area), where this order lowered it to 0.0105 (``docs/evaluation.md``).
+that doubled the mean geodesic distance of the map's images to the true ones (0.0156 for the
+initial map -> 0.030, relative to the square root of the area), where this order lowered it to
+0.011 (``docs/evaluation.md``).
 The projection of A's initial embedding is kept too (:attr:`CommonLayout.initial_b`): the map
 between the two starts is the "initial" map.
 """

@@ -91,6 +91,8 @@ class PatchCoordinates:
         Unit-square coordinates of each overlay face's corners, in its patch.
     patch : (nf,) int64
     face_of_target : (nf,) int64
+    uniform_patches : (f,) int64
+        Patches whose cotangent map flips triangles, mapped with uniform weights instead.
 
     Examples
     --------
