@@ -49,7 +49,6 @@ def register(sub) -> None:
     c.add_argument(
         "--segments",
         type=number(int, 1),
-        default=8,
         help="k of the co-segmentation (k-means of A's face normals; default 8)",
     )
     c.add_argument("--no-picture", action="store_true", help="skip segmentation.png")
@@ -78,7 +77,6 @@ def register(sub) -> None:
 
 
 def run_correspond(args: argparse.Namespace) -> int:
-
     from layoutopt.cli.options import config_from
     from layoutopt.correspond.common import check_pair, common_layout
     from layoutopt.correspond.map import map_pair, save_map_pair
@@ -109,7 +107,8 @@ def run_correspond(args: argparse.Namespace) -> int:
     pair.initial_b.save(out / "initial_b.json")
     maps = map_pair(pair.a, pair.b)
     save_map_pair(out / MAPS_FILE, maps)
-    labels_a, labels_b = co_segmentation(maps, mesh_a, args.segments)
+    k = {} if args.segments is None else {"k": args.segments}
+    labels_a, labels_b = co_segmentation(maps, mesh_a, **k)
     save_npy(out / "labels_a.npy", labels_a)
     save_npy(out / "labels_b.npy", labels_b)
     write_labeled_ply(out / "segmentation_a.ply", mesh_a, labels_a)
@@ -140,10 +139,10 @@ def run_correspond(args: argparse.Namespace) -> int:
                 "error": al.error,
             },
             "iterations": [len(pair.history_a), len(pair.history_b)],
-            "segments": int(args.segments),
+            "segments": int(labels_a.max()) + 1,
         },
     )
-    print(f"wrote {out}: embeddings, {MAPS_FILE}, co-segmentation of {args.segments} parts")
+    print(f"wrote {out}: embeddings, {MAPS_FILE}, co-segmentation of {labels_a.max() + 1} parts")
     return 0
 
 
