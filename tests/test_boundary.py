@@ -168,6 +168,11 @@ def test_open_layout_counts_rotation_and_round_trip():
             ),
             "node 8 is named a corner but has valence 2 away from the layout boundary",
         ),
+        (
+            # node 1 has valence 3 on the boundary: the boundary goes straight on, not a patch
+            lambda: Layout(*grid_disk(2)[:2], grid_disk(2)[2], True, tjunctions={1: 0}),
+            "T-junction node 1 lies on the layout boundary",
+        ),
     ],
 )
 def test_open_layout_bad_input_messages(make, match):
@@ -467,9 +472,10 @@ def test_patch_sides_along_the_boundary_are_the_boundary_arcs(hemi_emb):
     arc_len = np.bincount(lay.segment_arc, emb.paths.lengths, lay.num_arcs)
     bd = boundary_of(emb.mesh)
     on_boundary = 0
-    for p, cyc in enumerate(lay.patches):
-        expected = sorted(arc_len[a] for a, _ in cyc)
-        np.testing.assert_allclose(sorted(hm.side_length[p].tolist()), expected, rtol=1e-7)
+    for p, sides in enumerate(lay.patch_sides):
+        expected = sorted(sum(arc_len[a] for a, _ in side) for side in sides)
+        lengths = hm.side_length[system.side_ptr[p] : system.side_ptr[p + 1]]
+        np.testing.assert_allclose(sorted(lengths.tolist()), expected, rtol=1e-7)
         for chain in system.side_chains()[p]:
             d = bd.distance(ov.V[chain.ravel()])
             on_boundary += d.max() < 1e-15

@@ -94,6 +94,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from layoutopt.layout.tjunctions import parse_tjunctions
     from layoutopt.optimize.run import optimize_run
 
     given = {k: getattr(args, k) for k in ("levels", "refine_iterations") if getattr(args, k)}
@@ -109,5 +110,6 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         pictures=not args.no_pictures,
         threads=args.threads,
+        tjunctions=parse_tjunctions(args.tjunctions),
     )
     return 0

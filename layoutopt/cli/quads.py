@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import add_threads, number
+from layoutopt.cli.options import add_threads, add_tjunctions, number
 
 
 def register(sub) -> None:
@@ -34,8 +34,8 @@ def register(sub) -> None:
     size.add_argument("--quads", type=number(int, 1), help="target quad count")
     size.add_argument(
         "--sizes-from",
-        help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads): "
-        "reproduce its grid sizes",
+        help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads, "
+        "its motorcycle graph for a layout with T-junctions): reproduce its grid sizes",
     )
     size.add_argument(
         "--same-grids-as",
@@ -43,6 +43,7 @@ def register(sub) -> None:
         "the same chord integers (read from its .quads.json sidecar), for fair comparisons",
     )
     q.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_tjunctions(q)
     add_threads(q)
     q.set_defaults(func=run)
 
@@ -51,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from layoutopt.embedding.embedding import load_layout
+    from layoutopt.layout.tjunctions import parse_tjunctions
     from layoutopt.quads.extract import extract_quads
     from layoutopt.quads.sizes import embedded_arc_lengths
     from layoutopt.surface.mesh import load_mesh
@@ -59,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     with tqdm(total=4, delay=1.0, disable=args.quiet, leave=False, unit="step") as bar:
         bar.set_description("loading", refresh=False)
         mesh = load_mesh(args.mesh)
-        _, emb = load_layout(args.embedding, mesh)
+        _, emb = load_layout(args.embedding, mesh, parse_tjunctions(args.tjunctions))
         lengths = embedded_arc_lengths(emb)
         bar.update()
         bar.set_description("chord sizes", refresh=False)
@@ -113,10 +115,13 @@ def _sizes(args: argparse.Namespace, layout, lengths):
         return sizes_from_patch_grids(layout, grids, source=f"same grids as {args.same_grids_as}")
     from layoutopt.errors import MeshError
     from layoutopt.io import read_obj_polygons
-    from layoutopt.layout.init import layout_from_quad_mesh
+    from layoutopt.layout.init import layout_from_motorcycle, layout_from_quad_mesh
 
     V, polys = read_obj_polygons(args.sizes_from, MeshError, "quad mesh")
-    # The embedding's layout is given; its quad mesh's base complex is only read for its grid
-    # sizes, so a degenerate one (many patches per irregular vertex) is fine here.
-    ql = layout_from_quad_mesh(V, polys, max_patches_per_irregular=None, name=args.sizes_from)
+    if layout.tjunctions:  # a layout with T-junctions comes from the motorcycle graph
+        ql = layout_from_motorcycle(V, polys, name=args.sizes_from)
+    else:
+        # The embedding's layout is given; its quad mesh's base complex is only read for its
+        # grid sizes, so a degenerate one (many patches per irregular vertex) is fine here.
+        ql = layout_from_quad_mesh(V, polys, max_patches_per_irregular=None, name=args.sizes_from)
     return sizes_from_quad_layout(layout, ql, lengths)

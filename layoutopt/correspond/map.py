@@ -34,7 +34,7 @@ import numpy as np
 from layoutopt.correspond import _map_kernels as kern
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.energy.patches import PatchSystem
-from layoutopt.errors import EmbeddingError, LayoutoptError
+from layoutopt.errors import EmbeddingError, LayoutError, LayoutoptError
 from layoutopt.io import atomic_write_bytes
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.quads.extract import patch_grid_maps, patch_turns
@@ -77,6 +77,8 @@ class PatchCoordinates:
 
     Raises
     ------
+    LayoutError
+        A patch that is not a quad.
     EmbeddingError
         The embedding is invalid, or a patch's map flips triangles even with uniform weights.
 
@@ -105,8 +107,19 @@ class PatchCoordinates:
         if not ov.is_valid:
             raise EmbeddingError(f"{emb.mesh.name}: the embedding is invalid: {ov.reason}")
         layout = emb.layout
+        if not layout.is_quad.all():
+            p = int(np.flatnonzero(~layout.is_quad)[0])
+            raise LayoutError(
+                f"patch {p} has {int(layout.patch_corner_counts[p])} corners: the map between "
+                "surfaces needs a quad layout (unit squares)"
+            )
         system = PatchSystem(
-            ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
+            ov.F,
+            ov.patch_of_face,
+            ov.corner_mask,
+            ov.num_vertices,
+            layout.num_patches,
+            ov.tjunction_patch,
         )
         ones = np.ones((layout.num_patches, 2), dtype=np.int64)
         uv_copy, _, fallback = patch_grid_maps(system, ov, ones, patch_turns(layout, system, ov))

@@ -174,7 +174,7 @@ class RoutedArcs:
         Returns
         -------
         Embedding
-            Corners first (in the old order), then the samples arc by arc.
+            Corners first (in the old order), then the samples arc by arc; the T-junctions kept.
         """
         return self.embedding_with_pieces(keep)[0]
 
@@ -215,7 +215,9 @@ class RoutedArcs:
             for arc, sign in cycle:
                 poly += (chains[arc] if sign > 0 else chains[arc][::-1])[:-1]
             polygons.append(poly)
-        layout = Layout(count, polygons)
+        layout = Layout(
+            count, polygons, tjunctions={new_id[v]: p for v, p in lay.tjunctions.items()}
+        )
         pieces = [piece_of[(int(a), int(b))] for a, b in layout.segments]
         emb = Embedding(self.mesh, layout, nodes, [sl for sl, _ in pieces])
         return emb, np.array([p for _, p in pieces], np.int64).reshape(-1, 3)

@@ -2,8 +2,10 @@
 
 New samples are placed at uniform arc length along each arc's current piecewise-geodesic
 embedding; the sleeves of the new segments are cut from the arc's concatenated sleeve, so the
-homotopy class of every arc is kept exactly. Corners never move and never merge. The new samples
-of a boundary arc are boundary points (:func:`~layoutopt.embedding.boundary.place_on_boundary`).
+homotopy class of every arc is kept exactly. Corners never move and never merge; T-junctions
+(paper, Appendix B) are corners of the layout (arc ends of valence 3), so they are kept the same
+way, and keep their bar patch. The new samples of a boundary arc are boundary points
+(:func:`~layoutopt.embedding.boundary.place_on_boundary`).
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ def resample(
         np.concatenate([emb.nodes.face[corners], face]),
         np.concatenate([emb.nodes.bary[corners], bary]),
     )
-    return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves)
+    return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves, new_id)
 
 
 def _arc_geometries(emb: Embedding) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -210,7 +212,7 @@ def collapse_samples(
                 for j0, j1 in zip(kept[:-1], kept[1:])
             ]
         )
-    return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves), keep
+    return _rebuild(emb, emb.nodes[keep], len(keep), arc_chains, arc_sleeves, new_id), keep
 
 
 def _rebuild(
@@ -219,8 +221,10 @@ def _rebuild(
     n_nodes: int,
     arc_chains: list[list[int]],
     arc_sleeves: list[list[np.ndarray]],
+    new_id: dict[int, int],
 ) -> Embedding:
-    """New layout from the same patches with new arc chains, sleeves matched by node pair."""
+    """New layout from the same patches with new arc chains, sleeves matched by node pair;
+    ``new_id`` maps old node ids to new ones (at least for every corner)."""
     lay = emb.layout
     polygons = []
     for cycle in lay.patches:
@@ -234,11 +238,10 @@ def _rebuild(
         for (x, y), sl in zip(zip(chain[:-1], chain[1:]), sleeves):
             sleeve_of[(x, y)] = sl
             sleeve_of[(y, x)] = sl[::-1]
-    if lay.num_boundary_loops:
-        # valence-2 corners stay corners: they are the ends of the new arc chains
-        ends = {c for chain in arc_chains for c in (chain[0], chain[-1])}
-        layout = Layout(n_nodes, polygons, sorted(ends), allow_boundary=True)
-    else:
-        layout = Layout(n_nodes, polygons)
+    is_open = lay.num_boundary_loops > 0
+    # valence-2 boundary corners stay corners: they are the ends of the new arc chains
+    ends = sorted({c for chain in arc_chains for c in (chain[0], chain[-1])}) if is_open else ()
+    tjunctions = {new_id[v]: p for v, p in lay.tjunctions.items()}
+    layout = Layout(n_nodes, polygons, ends, is_open, tjunctions=tjunctions)
     sleeves = [sleeve_of[(int(a), int(b))] for a, b in layout.segments]
     return Embedding(emb.mesh, layout, nodes, sleeves, solver=emb.solver)

@@ -11,14 +11,24 @@ corner from an even split of the angle around it,
 
     ``E_corner = sum_(c, p) a_p / k_p * max(0, |theta_cp - theta*_c| / theta*_c - tol)^2``,
 
-with ``theta*_c = Theta_c / valence(c)``, where the angle ``Theta_c`` around the corner is
-``2 pi`` inside the surface and ``pi`` on its boundary (layout nodes lie inside mesh faces or on
-boundary edges, where the surface is flat), ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner
-stands for its share of the patch and the term integrates over the surface like the distortion
-energy (the areas are differentiated too, so the gradient is exact). Deviations up to the
-relative tolerance ``tol`` cost nothing: the term leaves well-shaped corners to the distortion
-energy and only pushes back where a corner degenerates (a pull towards the even split everywhere
-held a cube layout's corners 11 degrees from the cube's while they travelled).
+with ``theta*_c = (Theta_c - pi t_c) / n_c`` over the ``n_c`` patches that have a corner at
+``c``, ``a_p`` the 3D area of patch ``p`` and ``k_p`` its corner count, so each corner stands for
+its share of the patch and the term integrates over the surface like the distortion energy (the
+areas are differentiated too, so the gradient is exact). Deviations up to the relative tolerance
+``tol`` cost nothing: the term leaves well-shaped corners to the distortion energy and only
+pushes back where a corner degenerates (a pull towards the even split everywhere held a cube
+layout's corners 11 degrees from the cube's while they travelled).
+
+The angle to split (paper, Appendix B) combines two cases. ``Theta_c``, the angle around the
+corner, is ``2 pi`` inside the surface and ``pi`` on its boundary (layout nodes lie inside mesh
+faces or on boundary edges, where the surface is flat; it is measured over every patch at ``c``
+and snapped to that multiple of ``pi``). ``t_c`` is 1 at a T-junction and 0 elsewhere: a
+T-junction is no corner of the patch on whose side it lies (its bar patch gets a straight angle
+there and no pair), so the two patches at the T-base split the other half turn, ``pi / 2`` each.
+A boundary corner of valence 3 splits ``pi`` between its two patches, ``pi / 2`` each too, and
+a valence-2 boundary corner keeps its whole half turn. The two never meet: a T-junction lies
+inside the layout (:class:`~layoutopt.layout.layout.Layout` refuses one on its boundary, whose
+valence-3 nodes are corners of both their patches).
 """
 
 from __future__ import annotations
@@ -28,9 +38,14 @@ import torch
 
 
 def corner_angle_pairs(
-    Fo: np.ndarray, patch_of_face: np.ndarray, corner_mask: np.ndarray
+    Fo: np.ndarray,
+    patch_of_face: np.ndarray,
+    corner_mask: np.ndarray,
+    tjunction_patch: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The (corner, patch) pairs of an overlay and the face corners that make up their angles.
+
+    A T-junction vertex makes no pair with the patch of ``tjunction_patch`` (``-1``: none).
 
     Returns
     -------
@@ -44,6 +59,9 @@ def corner_angle_pairs(
     Fo = np.asarray(Fo, dtype=np.int64)
     label = np.asarray(patch_of_face, dtype=np.int64)
     face, local = np.nonzero(np.asarray(corner_mask, dtype=bool)[Fo])
+    if tjunction_patch is not None:
+        keep = np.asarray(tjunction_patch, dtype=np.int64)[Fo[face, local]] != label[face]
+        face, local = face[keep], local[keep]
     P = int(label.max()) + 1
     key = Fo[face, local] * P + label[face]
     ukey, pair = np.unique(key, return_inverse=True)
@@ -51,7 +69,11 @@ def corner_angle_pairs(
 
 
 def corner_angles(
-    X: torch.Tensor, Fo: np.ndarray, patch_of_face: np.ndarray, corner_mask: np.ndarray
+    X: torch.Tensor,
+    Fo: np.ndarray,
+    patch_of_face: np.ndarray,
+    corner_mask: np.ndarray,
+    tjunction_patch: np.ndarray | None = None,
 ) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
     """Angle of every patch at each of its corners, differentiable in ``X``.
 
@@ -63,6 +85,8 @@ def corner_angles(
     patch_of_face : (nf,) int array
     corner_mask : (nv,) bool array
         Layout corners.
+    tjunction_patch : (nv,) int array or None
+        The patch each T-junction vertex is a side sample of (no corner angle), ``-1`` elsewhere.
 
     Returns
     -------
@@ -70,7 +94,9 @@ def corner_angles(
         Sum of the angles of the patch's faces at the corner (radians).
     vertex, patch : (K,) int64 arrays
     """
-    face, local, pair, vertex, patch = corner_angle_pairs(Fo, patch_of_face, corner_mask)
+    face, local, pair, vertex, patch = corner_angle_pairs(
+        Fo, patch_of_face, corner_mask, tjunction_patch
+    )
     F = torch.as_tensor(np.asarray(Fo, dtype=np.int64)[face])
     k = torch.as_tensor(local)
     rows = torch.arange(len(face))
@@ -90,8 +116,10 @@ def corner_energy(
     corner_mask: np.ndarray,
     num_patches: int,
     tolerance: float = 0.0,
+    tjunction_patch: np.ndarray | None = None,
 ) -> tuple[torch.Tensor, dict]:
-    """The corner regularizer of the module docstring and a report.
+    """The corner regularizer of the module docstring and a report (arguments: those of
+    :func:`corner_angles`; only relative deviations beyond ``tolerance`` count).
 
     Returns
     -------
@@ -100,12 +128,15 @@ def corner_energy(
         ``corner_angles`` (K,) in degrees, ``corner_vertex``, ``corner_patch`` (K,),
         ``min_corner_angle`` and ``max_corner_angle`` (degrees).
     """
-    theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask)
-    valence = np.bincount(vertex)[vertex]
-    # The angle around a corner is 2 pi inside the surface and pi on its boundary (nodes lie
-    # inside faces or on boundary edges, where the surface is flat): the measured sum, snapped.
-    around = np.bincount(vertex, weights=theta.detach().numpy())[vertex]
-    target = torch.as_tensor(np.pi * np.maximum(np.round(around / np.pi), 1.0) / valence)
+    theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask, tjunction_patch)
+    pairs = np.bincount(vertex)[vertex]
+    with torch.no_grad():  # Theta_c: every patch's angle, a T-junction's bar patch too, snapped
+        whole, whole_vertex, _ = corner_angles(X, Fo, patch_of_face, corner_mask)
+    around = np.bincount(whole_vertex, weights=whole.numpy(), minlength=len(corner_mask))
+    turn = np.pi * np.maximum(np.round(around[vertex] / np.pi), 1.0)
+    if tjunction_patch is not None:
+        turn -= np.pi * (np.asarray(tjunction_patch, dtype=np.int64)[vertex] >= 0)
+    target = torch.as_tensor(turn / pairs)
     Fo = np.asarray(Fo, dtype=np.int64)
     P = X[torch.as_tensor(Fo)]
     area = 0.5 * torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]).norm(dim=1)

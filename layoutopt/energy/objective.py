@@ -122,7 +122,12 @@ class Objective:
             n_patches = emb.layout.num_patches
             if w.w_dist > 0:
                 system = self.systems.get(
-                    overlay.F, overlay.patch_of_face, overlay.corner_mask, len(X), n_patches
+                    overlay.F,
+                    overlay.patch_of_face,
+                    overlay.corner_mask,
+                    len(X),
+                    n_patches,
+                    overlay.tjunction_patch,
                 )
                 if w.kind == "hencky":
                     e_dist, stats = hencky(system, X)
@@ -148,6 +153,7 @@ class Objective:
                     overlay.corner_mask,
                     n_patches,
                     w.corner_tolerance,
+                    overlay.tjunction_patch,
                 )
                 stats = {**stats, **corner_stats}
                 terms["corner"] = e_corner.item()

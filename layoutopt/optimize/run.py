@@ -113,11 +113,17 @@ def file_digest(path: str | Path, what: str, error: type[LayoutoptError]) -> dic
 
 
 def run_description(
-    mesh_path: str | Path, layout_path: str | Path, threads: int, seed: int, perturb: float
+    mesh_path: str | Path,
+    layout_path: str | Path,
+    threads: int,
+    seed: int,
+    perturb: float,
+    tjunctions: list[int] | str | None = None,
 ) -> dict:
     """What a checkpoint records about a run besides its configuration: the inputs' content
-    hashes, the thread count (it changes round-off), the perturbation and the version."""
-    return {
+    hashes, the thread count (it changes round-off), the perturbation, the T-junctions marked on
+    an OBJ cage (only when some are) and the version."""
+    out = {
         "layoutopt": __version__,
         "mesh": file_digest(mesh_path, "mesh", LayoutoptError),
         "layout": file_digest(layout_path, "layout", LayoutError),
@@ -125,6 +131,9 @@ def run_description(
         "seed": seed,
         "perturb": perturb,
     }
+    if tjunctions is not None:
+        out["tjunctions"] = tjunctions
+    return out
 
 
 def check_same_run(stored: dict, current: dict, name: str) -> None:
@@ -159,6 +168,7 @@ def optimize_run(
     pictures: bool = True,
     threads: int = 1,
     restart_other: bool = False,
+    tjunctions: list[int] | str | None = None,
 ) -> Optimizer:
     """Optimize an embedding and write everything into ``out``.
 
@@ -198,6 +208,8 @@ def optimize_run(
         With ``resume``: a checkpoint of another run, or a damaged one, starts a new run (with a
         notice on stderr) instead of raising. What a pipeline wants, where a changed input or
         option reruns the job and an interrupted job should continue.
+    tjunctions : list of int or "auto", optional
+        T-junctions to mark on an OBJ cage (:func:`~layoutopt.embedding.embedding.load_layout`).
 
     Raises
     ------
@@ -217,11 +229,11 @@ def optimize_run(
         )
     mesh = load_mesh(mesh_path)
     check_levels(cfg.levels, mesh)
-    run_info = run_description(mesh_path, layout_path, threads, seed, perturb)
+    run_info = run_description(mesh_path, layout_path, threads, seed, perturb, tjunctions)
     opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
     initial = None
     if opt is None:
-        _, emb = load_layout(layout_path, mesh)
+        _, emb = load_layout(layout_path, mesh, tjunctions)
         start = initial_embedding(emb, cfg)
         if start.repaired:
             print(f"layoutopt: {start.note()}", file=sys.stderr)
@@ -240,20 +252,34 @@ def optimize_run(
         raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
     try:
         _write_folder(opt, out, mesh, progress, pictures, initial)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        if not _is_interrupt(exc):
+            if isinstance(exc, Exception):
+                if created is not None and {p.name for p in out.iterdir()} <= {STATUS}:
+                    _remove_created(out, created)
+                else:
+                    _write_status(out, opt, "failed", error=str(exc))
+            raise
         _write_status(out, opt, "interrupted")
         k, j = opt.schedule.iteration, opt.checkpointed
         since = "it starts over: no checkpoint yet" if j is None else f"from iteration {j}"
         raise RunInterrupted(
             f"interrupted at iteration {k}; resume with --resume ({since})"
         ) from None
-    except Exception as exc:
-        if created is not None and {p.name for p in out.iterdir()} <= {STATUS}:
-            _remove_created(out, created)
-        else:
-            _write_status(out, opt, "failed", error=str(exc))
-        raise
     return opt
+
+
+def _is_interrupt(exc: BaseException) -> bool:
+    """A Ctrl-C: a KeyboardInterrupt, or a SystemError caused by one (numba's dispatcher
+    reports a KeyboardInterrupt raised while a kernel calls back into Python, e.g. to unpickle
+    a constant, as "returned a result with an exception set")."""
+    while exc is not None:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        if not isinstance(exc, SystemError):
+            return False
+        exc = exc.__cause__
+    return False
 
 
 def _resumed(

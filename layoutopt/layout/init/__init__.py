@@ -1,6 +1,6 @@
 """Layout initialization: procedural cages, QuadriFlow coarse quad cages, automatic layouts that
 keep features (a fine QuadriFlow mesh simplified, :mod:`~layoutopt.layout.init.auto`), and layouts
-read from an existing quad mesh (its base complex; its motorcycle graph as data).
+read from an existing quad mesh (its base complex; its motorcycle graph, with T-junctions).
 
 Every initializer returns a polygon cage ``(Vc (k, 3) float64, polys: list[list[int]])`` in the
 coordinates of the mesh it was given (the format and the checks: :mod:`layoutopt.layout.cage`;
@@ -12,13 +12,17 @@ from layoutopt.layout.init.auto import AutoLayout, auto_layout
 from layoutopt.layout.init.from_quads import (
     MotorcycleGraph,
     QuadLayout,
+    layout_from_motorcycle,
     layout_from_quad_mesh,
     motorcycle_graph,
 )
 from layoutopt.layout.init.procedural import (
     cube_cage,
+    cut_corner,
     hemisphere_grid_cage,
     perturb_cage,
+    split_into_triangles,
+    split_with_tjunctions,
     torus_grid_cage,
     tube_grid_cage,
 )
@@ -30,11 +34,15 @@ __all__ = [
     "QuadLayout",
     "auto_layout",
     "cube_cage",
+    "cut_corner",
     "hemisphere_grid_cage",
+    "layout_from_motorcycle",
     "layout_from_quad_mesh",
     "motorcycle_graph",
     "perturb_cage",
     "quadriflow_cage",
+    "split_into_triangles",
+    "split_with_tjunctions",
     "torus_grid_cage",
     "tube_grid_cage",
 ]
