@@ -28,10 +28,10 @@ from layoutopt.correspond.map import (
 )
 from layoutopt.correspond.transfer import co_segmentation, transfer_field
 from layoutopt.embedding.embedding import embed_cage
-from layoutopt.errors import LayoutoptError, MeshError
+from layoutopt.errors import LayoutError, LayoutoptError, MeshError
 from layoutopt.io import write_mesh, write_ply
 from layoutopt.layout.cage import save_cage
-from layoutopt.layout.init.procedural import cube_cage
+from layoutopt.layout.init.procedural import cube_cage, split_into_triangles
 from layoutopt.optimize.optimizer import OptimizerConfig
 from layoutopt.surface import shapes
 from layoutopt.surface.points import SurfacePoints
@@ -162,6 +162,14 @@ def test_alignment_from_a_given_rotation_refines_it():
     assert al.method == "given rotation + ICP"
     left = np.arccos(np.clip((np.trace(al.R @ R) - 1) / 2, -1, 1))  # angle of R_found R
     assert left < 0.03
+
+
+def test_a_layout_with_triangle_patches_is_refused(surfaces):
+    sphere = surfaces[0]
+    Vc, polys = split_into_triangles(*cube_cage(fit_to=sphere.V))
+    _, emb = embed_cage(sphere, Vc, polys, False)
+    with pytest.raises(LayoutError, match="patch .* has 3 corners: .* needs a quad layout"):
+        PatchCoordinates(emb)
 
 
 def test_pair_of_different_genus_is_refused(surfaces):
