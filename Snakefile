@@ -1,6 +1,7 @@
 # layoutopt pipeline: isotropic remeshing -> layout initialization -> (multi-resolution) embedding
 # optimization -> integer-grid quad extraction, with the Laplacian-smoothed, unoptimized and
-# QuadriFlow baselines at the same resolution -> evaluation -> figures and report.
+# QuadriFlow baselines at the same resolution -> evaluation -> co-segmentation transfer between
+# the configured pairs of shapes -> figures and report.
 #
 # Every rule reads and writes only its declared files and declares its threads and resources, so
 # the same Snakefile scales out through Snakemake's executors (profiles/ has a cluster example).
@@ -54,11 +55,13 @@ report_category = {
     "optimize": "2. optimization",
     "quads": "3. quad meshes",
     "evaluate": "4. evaluation",
+    "correspond": "5. correspondence",
 }
 
 
 wildcard_constraints:
     shape="[A-Za-z0-9_-]+",
+    pair="[A-Za-z0-9_-]+",
     method="|".join(METHODS),
 
 
@@ -130,6 +133,7 @@ rule all:
         f"{OUT}/report.md",
         expand(f"{OUT}/{{shape}}/initial.png", shape=SHAPES),
         expand(f"{OUT}/{{shape}}/figures/quality.png", shape=SHAPES),
+        expand(f"{OUT}/pairs/{{pair}}/segmentation.png", pair=PAIRS),
 
 
 rule mesh:
@@ -412,6 +416,54 @@ rule figures:
         " --renders {output.renders} > {log} 2>&1"
 
 
+def pair_file(side, name):
+    """``name`` in the folder of the pair's shape ``side`` (a or b)."""
+    return lambda wildcards: f"{OUT}/{PAIRS[wildcards.pair][side]}/{name}"
+
+
+def correspond_args(wildcards):
+    p = PAIRS[wildcards.pair]
+    args = [f"--segments {p.get('k', 8)}"]
+    for key in ("iterations", "w_align"):
+        if key in p:
+            args.append(f"--{key.replace('_', '-')} {p[key]}")
+    return " ".join(args)
+
+
+rule correspond:
+    input:
+        mesh_a=pair_file("a", "mesh.obj"),
+        mesh_b=pair_file("b", "mesh.obj"),
+        # the layout of shape a as it starts; correspond optimizes it on both surfaces
+        layout=pair_file("a", "optimized/initial.json"),
+    output:
+        summary=f"{OUT}/pairs/{{pair}}/summary.json",
+        maps=f"{OUT}/pairs/{{pair}}/maps.npz",
+        picture=report(
+            f"{OUT}/pairs/{{pair}}/segmentation.png",
+            category=report_category["correspond"],
+            subcategory="{pair}",
+            caption="report/segmentation.rst",
+        ),
+    params:
+        args=correspond_args,
+        folder=lambda wildcards, output: str(Path(output.summary).parent),
+    log:
+        f"{OUT}/pairs/{{pair}}/correspond.log",
+    benchmark:
+        f"{OUT}/pairs/{{pair}}/benchmark.tsv"
+    threads: 1
+    conda:
+        "envs/layoutopt.yaml"
+    resources:
+        mem_mb=4000,
+        runtime=60,
+    shell:
+        "layoutopt correspond --mesh-a {input.mesh_a} --mesh-b {input.mesh_b}"
+        " --layout {input.layout} --out {params.folder} {params.args} --threads {threads}"
+        " > {log} 2>&1"
+
+
 rule summary:
     input:
         checks=expand(f"{OUT}/{{shape}}/check.json", shape=SHAPES),
@@ -438,6 +490,7 @@ rule report:
         summary=f"{OUT}/summary.json",
         evaluations=shape_outputs(f"{OUT}/{{shape}}/evaluate/{{method}}.json"),
         histories=expand(f"{OUT}/{{shape}}/optimized/history.json", shape=SHAPES),
+        pairs=expand(f"{OUT}/pairs/{{pair}}/summary.json", pair=PAIRS),
     output:
         report(
             f"{OUT}/report.md",
@@ -446,6 +499,7 @@ rule report:
         ),
     params:
         shapes=" ".join(SHAPES),
+        pairs=lambda wildcards, input: " ".join(f"--pairs {f}" for f in input.pairs),
     log:
         f"{OUT}/logs/report.log",
     threads: 1
@@ -456,5 +510,5 @@ rule report:
         runtime=5,
     shell:
         "python -m pipeline.report --shapes {params.shapes} --summary {input.summary}"
-        " --evaluations {input.evaluations} --histories {input.histories} --out {output}"
-        " > {log} 2>&1"
+        " --evaluations {input.evaluations} --histories {input.histories} {params.pairs}"
+        " --out {output} > {log} 2>&1"

@@ -25,8 +25,20 @@ shapes:
     # arbitrary, so the distortion alone decides (and puts the corners on an inscribed cube).
     optimize: {w_align: 0}
     quads: {quads: 600}
+  cube:
+    source: builtin:rounded_cube
+    faces: 3000
+    layout: {method: cube, k: 1, perturb: 0.25, seed: 2}
+    quads: {quads: 600}
   torus:
     source: builtin:torus
     faces: 3000
     layout: {method: torus_grid, k: 6, seed: 0}
     quads: {quads: 1200}
+
+# Co-segmentation (paper, Section 7.6): the sphere's cube layout embedded on the rounded cube too,
+# optimized on both, the map between them patch by patch; the sphere's face normals in k clusters
+# carried to the cube (results/pairs/<pair>/).
+pairs:
+  # no alignment term: the sphere's curvature directions are arbitrary (see its shape above)
+  sphere_cube: {a: sphere, b: cube, k: 6, w_align: 0}

@@ -83,6 +83,7 @@ properties:
         b: {type: string, description: a shape of `shapes`}
         k: {type: integer, minimum: 2, maximum: 64, description: number of normal clusters}
         iterations: {type: integer, minimum: 1}
+        w_align: {type: number, minimum: 0, description: alignment weight of both optimizations}
 $defs:
   optimize:
     type: object

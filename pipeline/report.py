@@ -1,6 +1,7 @@
 """Rule ``report``: ``results/report.md``, the tables of the run in plain markdown: per shape the
-quad quality of ours / Laplacian / unoptimized / QuadriFlow, and the runtime breakdown in the
-columns of the paper's Table 1. (``snakemake --report`` makes the HTML report with the figures.)"""
+quad quality of ours / Laplacian / unoptimized / QuadriFlow, the runtime breakdown in the
+columns of the paper's Table 1, and per co-segmentation pair its alignment and optimization.
+(``snakemake --report`` makes the HTML report with the figures.)"""
 
 from __future__ import annotations
 
@@ -13,8 +14,15 @@ from layoutopt.io import atomic_write_text, read_json
 from pipeline import run_script
 
 
-def report(shapes: list[str], summary: Path, evaluations: list[Path], histories: list[Path]) -> str:
-    """The markdown report; ``evaluations`` holds ``len(METHODS)`` files per shape, in order."""
+def report(
+    shapes: list[str],
+    summary: Path,
+    evaluations: list[Path],
+    histories: list[Path],
+    pairs: list[Path] = (),
+) -> str:
+    """The markdown report; ``evaluations`` holds ``len(METHODS)`` files per shape, in order;
+    ``pairs`` the ``summary.json`` of each pair's ``correspond`` folder."""
     rows = read_json(summary, "summary")
     per_shape = len(evaluations) // len(shapes)
     lines = ["# layoutopt pipeline report", ""]
@@ -35,7 +43,29 @@ def report(shapes: list[str], summary: Path, evaluations: list[Path], histories:
         ]
         runtime.append(runtime_row(shape, histories[i], r["faces"], r["patches"]))
     lines += ["## Runtime (the columns of the paper's Table 1)", "", runtime_markdown(runtime), ""]
+    if pairs:
+        lines += pairs_markdown(pairs)
     return "\n".join(lines)
+
+
+def pairs_markdown(pairs: list[Path]) -> list[str]:
+    """One row per co-segmentation pair (the folder's name is the pair's)."""
+    lines = [
+        "## Co-segmentation pairs",
+        "",
+        "| pair | a | b | alignment | alignment error | iterations (a, b) | parts | notes |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for f in pairs:
+        s = read_json(f, "correspondence summary")
+        al = s["alignment"]
+        lines.append(
+            f"| {Path(f).parent.name} | {Path(s['mesh_a']).parent.name} | "
+            f"{Path(s['mesh_b']).parent.name} | {al['method']} | {al['error']:.4g} | "
+            f"{s['iterations'][0]}, {s['iterations'][1]} | {s['segments']} | "
+            f"{'; '.join(s['notes']) or '-'} |"
+        )
+    return [*lines, ""]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,12 +74,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--summary", required=True, type=Path)
     p.add_argument("--evaluations", nargs="+", required=True, type=Path)
     p.add_argument("--histories", nargs="+", required=True, type=Path)
+    p.add_argument("--pairs", action="append", default=[], type=Path, help="a pair's summary.json")
     p.add_argument("--out", required=True, type=Path)
     a = p.parse_args(argv)
     return run_script(
         "report",
         lambda: atomic_write_text(
-            a.out, report(a.shapes, a.summary, a.evaluations, a.histories) + "\n"
+            a.out, report(a.shapes, a.summary, a.evaluations, a.histories, a.pairs) + "\n"
         ),
     )
 

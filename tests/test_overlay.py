@@ -436,6 +436,21 @@ def test_cube_layout_on_convex_mesh(which):
     assert abs(A.sum() - mesh.total_area) < 1e-12
 
 
+def test_a_division_by_zero_in_the_tessellation_is_an_invalid_overlay(monkeypatch):
+    """Numba raises ZeroDivisionError on a degenerate arrangement; the overlay reports it as
+    invalid, so backtracking and the repair treat it like any other failure."""
+    mesh = TriMesh(*shapes.icosphere(3))
+    layout, nodes, (offsets, edges, t), _, _ = cube_case(mesh, k=3, seed=3)
+
+    def divides_by_zero(*args):
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(overlay.kern, "tessellate", divides_by_zero)
+    ov = overlay.build(mesh, layout, nodes, offsets, edges, t)
+    assert not ov.is_valid
+    assert ov.reason == "tessellation failed: degenerate arrangement in a target face"
+
+
 def test_torus_grid_layout_is_valid():
     nu, nv = 24, 12
     mesh = TriMesh(*shapes.torus(nu, nv))

@@ -27,6 +27,7 @@ STAGES = {
     "quads_same_grids",
     "quadriflow",
     "evaluate",
+    "correspond",
     "figures",
     "summary",
     "report",
@@ -43,8 +44,15 @@ def tiny_config(results: Path) -> dict:
                 "source": "builtin:sphere",
                 "faces": 800,
                 "layout": {"method": "cube", "k": 1},
-            }
+            },
+            "box": {
+                "source": "builtin:rounded_cube",
+                "faces": 800,
+                "layout": {"method": "cube", "k": 1},
+                "quads": {"quadriflow": False},
+            },
         },
+        "pairs": {"ball_box": {"a": "ball", "b": "box", "k": 3, "iterations": 3}},
     }
 
 
@@ -114,6 +122,10 @@ def test_run_then_rerun_is_a_no_op(workdir, local_run):
         ev = json.loads((local_run / "ball" / "evaluate" / f"{method}.json").read_text())
         assert ev["quads"] > 0 and -1 <= ev["sj_min"] <= 1
     assert "Embed. (%)" in report  # the runtime table
+    assert "| ball_box | ball | box |" in report  # the co-segmentation pair
+    pair = local_run / "pairs" / "ball_box"
+    for name in ("maps.npz", "segmentation.png", "labels_a.npy", "labels_b.npy"):
+        assert (pair / name).is_file(), name
     again = snakemake("--cores", "2", "--configfile", "tiny.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr
 

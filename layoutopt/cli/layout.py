@@ -27,14 +27,16 @@ def _auto(args: argparse.Namespace, mesh):
     from layoutopt.layout.init.auto import auto_layout
     from layoutopt.overlay.validate import cage_conflicts
 
+    # On the unit-area, centred surface, as the library's callers run it: the layout of a mesh
+    # then does not depend on the units or the placement of its file.
     target = mesh.normalized()
     lay = auto_layout(
-        mesh.V,
-        mesh.F,
+        target.V,
+        target.F,
         patches=args.patches,
         max_deviation=args.max_deviation,
         seed=args.seed,
-        check=lambda Vc, polys: cage_conflicts(target, Vc, polys),
+        check=lambda Vc, polys: cage_conflicts(target, Vc, polys, transform=False),
         name=args.mesh,
     )
     valences = ", ".join(f"{c} of valence {v}" for v, c in lay.irregular_valence.items())
@@ -44,7 +46,7 @@ def _auto(args: argparse.Namespace, mesh):
         f"irregular corners: {valences or 'none'}"
         + ("" if lay.reached else "; the deviation bound stopped it above the patch target")
     )
-    return lay.Vc, lay.polys
+    return target.transform.invert(lay.Vc), lay.polys
 
 
 def _cube(args: argparse.Namespace, mesh):

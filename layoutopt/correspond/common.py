@@ -195,13 +195,7 @@ def _projected(
         projected.paths  # noqa: B018  (shorten now: a failure here is the projection's)
     except EmbeddingError as exc:
         raise EmbeddingError(f"{mesh_b.name}: the projection of the layout fails: {exc}") from None
-    try:
-        start = initial_embedding(projected, cfg)
-    except ZeroDivisionError:
-        # the overlay's tessellation kernel on a degenerate arrangement inside one face
-        raise EmbeddingError(
-            f"{mesh_b.name}: the overlay of the projection fails (division by zero)"
-        ) from None
+    start = initial_embedding(projected, cfg)
     notes.append(f"{mesh_b.name}: {start.note()}")
     return start.valid_embedding()
 

@@ -548,13 +548,21 @@ def _assemble(mesh: TriMesh, layout, nodes: SurfacePoints, P: _Pieces) -> Overla
     fstatus = np.zeros(len(tfaces), np.int64)
     fpair = -np.ones((len(tfaces), 2), np.int64)
     fside = np.zeros(len(tfaces), np.int64)
-    kern.tessellate(
-        mesh.F, FE, E, mesh.V2, edge_ptr, cross_sorted, s_t, s_vid, nodes.bary,
-        P.nbase_node, P.nbase_node + N, vertex_arc, s_arc, node_arc, arc_ends,
-        tfaces.astype(np.int64), pptr, P.pu[porder], P.pw[porder], porder.astype(np.int64),
-        tri_ptr[tfaces], ntri[tfaces], int_ptr, max_v, max_e, tri, teid, piece_eid, fstatus,
-        fpair, fside,
-    )  # fmt: skip
+    try:
+        kern.tessellate(
+            mesh.F, FE, E, mesh.V2, edge_ptr, cross_sorted, s_t, s_vid, nodes.bary,
+            P.nbase_node, P.nbase_node + N, vertex_arc, s_arc, node_arc, arc_ends,
+            tfaces.astype(np.int64), pptr, P.pu[porder], P.pw[porder], porder.astype(np.int64),
+            tri_ptr[tfaces], ntri[tfaces], int_ptr, max_v, max_e, tri, teid, piece_eid, fstatus,
+            fpair, fside,
+        )  # fmt: skip
+    except ZeroDivisionError:
+        # Points that coincide in floating point inside one target face (measured on a
+        # projection of a teddy layout onto a koala) leave the ear clipping a zero-length edge:
+        # a degenerate arrangement, invalid like the faces the kernel reports itself.
+        return _bare_overlay(
+            mesh, layout, "tessellation failed: degenerate arrangement in a target face"
+        )
     face_of_target = np.repeat(np.arange(m), ntri)
     written = tri[:, 0] >= 0
     if not written.all():
