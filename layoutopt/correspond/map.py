@@ -113,14 +113,7 @@ class PatchCoordinates:
                 f"patch {p} has {int(layout.patch_corner_counts[p])} corners: the map between "
                 "surfaces needs a quad layout (unit squares)"
             )
-        system = PatchSystem(
-            ov.F,
-            ov.patch_of_face,
-            ov.corner_mask,
-            ov.num_vertices,
-            layout.num_patches,
-            ov.tjunction_patch,
-        )
+        system = PatchSystem.of_overlay(ov, layout.num_patches)
         ones = np.ones((layout.num_patches, 2), dtype=np.int64)
         uv_copy, _, fallback = patch_grid_maps(system, ov, ones, patch_turns(layout, system, ov))
         self.mesh: TriMesh = emb.mesh

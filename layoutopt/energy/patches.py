@@ -280,6 +280,19 @@ class PatchSystem:
     >>> hm.uv.shape, hm.W, hm.H
     """
 
+    @classmethod
+    def of_overlay(cls, ov, num_patches: int) -> PatchSystem:
+        """The patch system of a valid overlay (:class:`~layoutopt.overlay.overlay.Overlay`:
+        faces, labels, corners and T-junctions) of a layout with ``num_patches`` patches."""
+        return cls(
+            ov.F,
+            ov.patch_of_face,
+            ov.corner_mask,
+            ov.num_vertices,
+            num_patches,
+            ov.tjunction_patch,
+        )
+
     def __init__(
         self,
         Fo: np.ndarray,

@@ -212,14 +212,7 @@ def extract_quads(
     if not ov.is_valid:
         raise EmbeddingError(f"invalid embedding: {ov.reason}")
     t1 = time.perf_counter()
-    system = PatchSystem(
-        ov.F,
-        ov.patch_of_face,
-        ov.corner_mask,
-        ov.num_vertices,
-        layout.num_patches,
-        ov.tjunction_patch,
-    )
+    system = PatchSystem.of_overlay(ov, layout.num_patches)
     turn = patch_turns(layout, system, ov)
     nm = sizes.patch_size
     uv, flipped, fallback = patch_grid_maps(system, ov, nm, turn)
