@@ -134,6 +134,8 @@ rule all:
         expand(f"{OUT}/{{shape}}/initial.png", shape=SHAPES),
         expand(f"{OUT}/{{shape}}/figures/quality.png", shape=SHAPES),
         expand(f"{OUT}/pairs/{{pair}}/segmentation.png", pair=PAIRS),
+        # the per-method metrics are targets too: deleting one reruns it and the report only
+        shape_outputs(f"{OUT}/{{shape}}/evaluate/{{method}}.json"),
 
 
 rule mesh:

@@ -130,6 +130,14 @@ def test_run_then_rerun_is_a_no_op(workdir, local_run):
     assert "Nothing to be done" in again.stdout + again.stderr
 
 
+def test_deleting_one_output_reruns_only_what_depends_on_it(workdir, local_run):
+    (local_run / "ball" / "evaluate" / "laplacian.json").unlink()
+    proc = snakemake("-n", "--quiet", "rules", "--configfile", "tiny.yaml", cwd=workdir)
+    rows = [line.split() for line in proc.stdout.splitlines()]
+    jobs = {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit() and r[0] != "total"}
+    assert jobs == {"evaluate": "1", "report": "1", "all": "1"}, proc.stdout
+
+
 def test_the_cluster_executor_runs_the_same_workflow(local_run, tmp_path):
     cfg = tiny_config(tmp_path / "results")
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(cfg))
