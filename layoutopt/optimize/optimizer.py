@@ -430,10 +430,10 @@ class Optimizer:
 
         One file holds everything a resumed run needs and everything :meth:`resume` checks: the
         configuration, :attr:`run_info` (what the caller records about the run: inputs, thread
-        count, ...), the embedding, the Adam moments, the schedule, the history so far and the best
-        iterate (when it is not the last), with
-        the SHA-256 of that state. Written through a temporary file and a rename, so a crash at
-        any point leaves the previous checkpoint or this one, never a mix.
+        count, ...), the embedding, the Adam moments, the schedule, the history so far and the
+        best iterate (when it is not the last), with the SHA-256 of that state. Written through a
+        temporary file and a rename, so a crash at any point leaves the previous checkpoint or
+        this one, never a mix.
 
         Returns
         -------
