@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import cli
 
 import layoutopt.optimize.run as run_module
 from layoutopt.cli import main
@@ -32,15 +33,6 @@ from layoutopt.surface import shapes
 
 REPO = Path(__file__).resolve().parents[1]
 HINT = "delete {} or run without --resume to start over"
-
-
-def cli(capsys, *args) -> tuple[int, str]:
-    """Exit status and stderr of ``layoutopt ARGS`` (argparse errors exit through SystemExit)."""
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exc:
-        code = exc.code
-    return code, capsys.readouterr().err
 
 
 def usage_error(command: str, message: str) -> str:

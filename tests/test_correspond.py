@@ -12,10 +12,10 @@ import re
 
 import numpy as np
 import pytest
+from cli_helpers import cli
 
 from evaluation.correspondence import geodesic_errors, vertex_points_of
 from layoutopt import TriMesh
-from layoutopt.cli import main
 from layoutopt.correspond.align import align_surfaces
 from layoutopt.correspond.common import check_pair, common_layout
 from layoutopt.correspond.map import (
@@ -221,14 +221,6 @@ def files(tmp_path_factory):
     (d / "poles.csv").write_text("# A, B\n" + "".join(f"{i}, {i}\n" for i in idx))
     (d / "bad.csv").write_text("0, 0\n1, 1\n2, 9999\n")
     return d
-
-
-def cli(capsys, *args) -> tuple[int, str]:
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exc:
-        code = exc.code
-    return code, capsys.readouterr().err
 
 
 def correspond(files, out, mesh_b="ellipsoid.obj", *extra):
