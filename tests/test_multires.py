@@ -66,18 +66,18 @@ def test_levels_must_increase_below_the_input_mesh(sphere_start, levels):
         coarse_to_fine(sphere_start, OptimizerConfig(levels=levels))
 
 
-def test_cli_coarse_faces_and_levels(tmp_path, capsys):
+def optimize_cube_on_sphere(folder):
+    """The start of an ``optimize`` command line: a perturbed cube cage on a sphere, written to
+    ``folder``."""
     V, F = shapes.icosphere(4, radius=2.0)
-    write_mesh(tmp_path / "sphere.obj", V, F)
+    write_mesh(folder / "sphere.obj", V, F)
     Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=V)
-    save_cage(tmp_path / "cube.obj", perturb_cage(Vc, polys, 0.3, seed=1), polys)
-    base = [
-        "optimize",
-        "--mesh",
-        str(tmp_path / "sphere.obj"),
-        "--layout",
-        str(tmp_path / "cube.obj"),
-    ]
+    save_cage(folder / "cube.obj", perturb_cage(Vc, polys, 0.3, seed=1), polys)
+    return ["optimize", "--mesh", str(folder / "sphere.obj"), "--layout", str(folder / "cube.obj")]
+
+
+def test_cli_coarse_faces_and_levels(tmp_path, capsys):
+    base = optimize_cube_on_sphere(tmp_path)
     base += ["--iterations", "8", "--refine-iterations", "3", "--no-pictures"]
     assert main([*base, "--out", str(tmp_path / "a"), "--coarse-faces", "600"]) == 0
     assert "level 0: " in capsys.readouterr().err
@@ -101,17 +101,7 @@ def test_cli_coarse_faces_and_levels(tmp_path, capsys):
 
 
 def test_cli_resumes_the_input_mesh_level(tmp_path, capsys):
-    V, F = shapes.icosphere(4, radius=2.0)
-    write_mesh(tmp_path / "sphere.obj", V, F)
-    Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=V)
-    save_cage(tmp_path / "cube.obj", perturb_cage(Vc, polys, 0.3, seed=1), polys)
-    base = [
-        "optimize",
-        "--mesh",
-        str(tmp_path / "sphere.obj"),
-        "--layout",
-        str(tmp_path / "cube.obj"),
-    ]
+    base = optimize_cube_on_sphere(tmp_path)
     base += ["--iterations", "6", "--coarse-faces", "600", "--quiet", "--no-pictures"]
     out = ["--out", str(tmp_path / "run")]
     assert main([*base, *out, "--refine-iterations", "5"]) == 0
