@@ -358,6 +358,21 @@ def test_resampled_boundary_arcs_keep_their_samples_on_the_boundary(hemi_emb):
 
 
 # ---------------------------------------------------------------------------- optimization
+def optimized_watching_the_boundary(emb, bd, iterations):
+    """``iterations`` optimizer steps; the optimizer, its start energy and, per iteration, the
+    largest distance of a boundary node from the boundary ``bd``."""
+    opt = Optimizer(emb, OptimizerConfig(iterations=iterations))
+    e0 = opt.current.energy
+    worst = []
+    opt.run(
+        callback=lambda rec: worst.append(
+            bd.distance(opt.embedding.node_positions()[opt.embedding.boundary_nodes]).max()
+        ),
+        until_converged=False,
+    )
+    return opt, e0, worst
+
+
 @pytest.mark.parametrize("shape", ["hemisphere", "tube"])
 def test_grid_layouts_optimize_with_their_boundary_nodes_on_the_boundary(shape):
     if shape == "hemisphere":
@@ -368,15 +383,7 @@ def test_grid_layouts_optimize_with_their_boundary_nodes_on_the_boundary(shape):
         Vc, polys = tube_grid_cage(4, 2)
     _, emb = embed_cage(mesh, perturb_cage(Vc, polys, 0.2, seed=1), polys)
     bd = boundary_of(mesh)
-    opt = Optimizer(emb, OptimizerConfig(iterations=40))
-    e0 = opt.current.energy
-    worst = []
-    opt.run(
-        callback=lambda rec: worst.append(
-            bd.distance(opt.embedding.node_positions()[opt.embedding.boundary_nodes]).max()
-        ),
-        until_converged=False,
-    )
+    opt, e0, worst = optimized_watching_the_boundary(emb, bd, 40)
     assert opt.current.energy < 0.95 * e0
     assert max(worst) < 1e-12
     corners = np.flatnonzero(emb.layout.is_boundary_node)  # initial ids: corners come first
@@ -413,15 +420,7 @@ def test_open_hand_quad_layout_optimizes_with_its_boundary_nodes_on_the_wrist():
     layout, emb = embed_cage(mesh, Vc, polys, transform=False)
     assert layout.num_boundary_loops == 1 and layout.is_quad.all()
     bd = boundary_of(mesh)
-    opt = Optimizer(emb, OptimizerConfig(iterations=60))
-    e0 = opt.current.energy
-    worst = []
-    opt.run(
-        callback=lambda rec: worst.append(
-            bd.distance(opt.embedding.node_positions()[opt.embedding.boundary_nodes]).max()
-        ),
-        until_converged=False,
-    )
+    opt, e0, worst = optimized_watching_the_boundary(emb, bd, 60)
     assert opt.current.energy < 0.95 * e0 and max(worst) < 1e-12
 
 
