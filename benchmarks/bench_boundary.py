@@ -71,29 +71,29 @@ def case(name: str, perturb: float, hand_patches: int):
     else:
         mesh = TriMesh(*shapes.builtin("tube"), name=name).normalized()
         Vc, polys = tube_grid_cage(6, 2)
-    return mesh, embed_cage(mesh, perturb_cage(Vc, polys, perturb, seed=1), polys)[1]
+    return mesh, embed_cage(mesh, perturb_cage(Vc, polys, perturb, seed=1), polys, True)[1]
 
 
 def run(name: str, args, folder: Path) -> dict:
     mesh, emb = case(name, args.perturb, args.hand_patches)
     bd = boundary_of(mesh)
     opt = Optimizer(emb, OptimizerConfig(iterations=args.iterations))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     render_embedding(
-        emb, folder / f"{name}_before.png", opt.current.overlay, camera=CAMERAS[name],
+        emb, folder / f"{name}_before.png", opt.last.evaluation.overlay, camera=CAMERAS[name],
         window_size=(900, 900), tube_radius=0.0015,
     )  # fmt: skip
     far, times = [], []
 
     def record(rec):
-        e = opt.embedding
+        e = opt.last.embedding
         far.append(float(bd.distance(e.node_positions()[e.boundary_nodes]).max()))
         times.append(rec["seconds"]["total"])
 
     t0 = time.perf_counter()
     opt.run(callback=record, until_converged=False)
     total = time.perf_counter() - t0
-    end = opt.result
+    end = opt.result.embedding
     render_embedding(
         end, folder / f"{name}_after.png", build_overlay(end), camera=CAMERAS[name],
         window_size=(900, 900), tube_radius=0.0015,
@@ -104,7 +104,7 @@ def run(name: str, args, folder: Path) -> dict:
         "patches": end.layout.num_patches,
         "boundary_nodes": int(len(end.boundary_nodes)),
         "energy_start": e0,
-        "energy_end": opt.current.energy,
+        "energy_end": opt.last.evaluation.energy,
         "max_boundary_distance": max(far),
         "accepted": int(sum(r["accepted"] for r in opt.history)),
         "iterations": len(opt.history),

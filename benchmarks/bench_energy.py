@@ -42,9 +42,9 @@ import torch
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.trace import trace_many
-from layoutopt.energy.distortion import distortion
+from layoutopt.energy.distortion import patch_distortion
 from layoutopt.energy.objective import Objective, ObjectiveWeights
-from layoutopt.energy.patches import PatchSystem
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.overlay import overlay as overlay_mod
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
@@ -79,7 +79,7 @@ def time_energy_and_gradient(emb: Embedding, ov, weights: ObjectiveWeights, repe
         t1 = time.perf_counter()
         system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, len(X), emb.layout.num_patches)
         t2 = time.perf_counter()
-        e, _ = distortion(system, X, w.w_iso, w.w_area, w.min_side)
+        e, _ = patch_distortion(system, X, w.w_iso, w.w_area, w.min_side)
         total = w.w_dist * e
         t3 = time.perf_counter()
         total.backward()

@@ -33,7 +33,7 @@ from common import RESULTS, machine, table, timed, write_json
 from evaluation.demos import bunny_mesh
 from layoutopt.errors import LayoutError
 from layoutopt.layout.init import layout_from_quad_mesh, motorcycle_graph, quadriflow_cage
-from layoutopt.layout.init.from_quads import MAX_PATCHES_PER_IRREGULAR
+from layoutopt.layout.init.base_complex import MAX_PATCHES_PER_IRREGULAR
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 

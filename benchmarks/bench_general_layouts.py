@@ -72,17 +72,17 @@ def procedural(iterations: int) -> list[dict]:
     for name, (lay, emb) in cases.items():
         cfg = OptimizerConfig(iterations=iterations, weights=ObjectiveWeights(w_align=0.0))
         opt = Optimizer(emb, cfg)
-        e0 = opt.current.energy
+        e0 = opt.last.evaluation.energy
         t0 = time.perf_counter()
         opt.run()
-        st = opt.current.stats
+        st = opt.last.evaluation.stats
         rows.append(
             {
                 "layout": name,
                 "corners_per_patch": sorted(lay.patch_corner_counts.tolist()),
                 "tjunctions": lay.num_tjunctions,
                 "energy_start": e0,
-                "energy_end": opt.current.energy,
+                "energy_end": opt.last.evaluation.energy,
                 "iterations": len(opt.history),
                 "flipped_faces": st["flipped_faces"],
                 "min_det": st["min_det"],
@@ -101,10 +101,10 @@ def bunny(faces: int, quads: list[int], iterations: int) -> list[dict]:
         lay, emb = embed_cage(mesh, ql.Vc, ql.polygons, transform=False, tjunctions=ql.tjunctions)
         chord, C = arc_chords(lay)
         opt = Optimizer(emb, OptimizerConfig(iterations=iterations))
-        e0 = opt.current.energy
+        e0 = opt.last.evaluation.energy
         opt.run(until_converged=False)
         per_iter = float(np.median([r["seconds"]["total"] for r in opt.history]))
-        emb = opt.embedding
+        emb = opt.last.embedding
         L = embedded_arc_lengths(emb)
         own = extract_quads(emb, sizes_from_quad_layout(emb.layout, ql, L))
         t0 = time.perf_counter()
@@ -122,7 +122,7 @@ def bunny(faces: int, quads: list[int], iterations: int) -> list[dict]:
                 "chords": C,
                 "side_equations": len(chord_equations(lay, chord, C)),
                 "energy_start": e0,
-                "energy_end": opt.current.energy,
+                "energy_end": opt.last.evaluation.energy,
                 "iterations": len(opt.history),
                 "s_per_iteration": per_iter,
                 "quads_own_sizes": own.stats["quads"],

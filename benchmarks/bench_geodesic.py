@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from layoutopt import SurfacePoints, TriMesh, load_mesh
-from layoutopt.embedding import _geodesic_kernels as K
 from layoutopt.embedding import geodesic as G
+from layoutopt.embedding._search_kernels import steiner_paths
 from layoutopt.embedding.trace import trace_many
 
 
@@ -92,7 +92,7 @@ def main() -> None:
     res = {}
     xa, xb = a.positions(mesh), b.positions(mesh)
     res["walks"], walks = timed(
-        lambda: K.steiner_paths(
+        lambda: steiner_paths(
             a.face, b.face, xa, xb, mesh.FE, mesh.EF, mesh.E, mesh.V, G.STEINER_POINTS
         ),
         args.repeats,

@@ -4,7 +4,7 @@ patch counts, deviations, validity and, optionally, what the optimizer makes of 
 Meshes: pymeshlab's bundled bunny remeshed to ``--bunny-faces`` (6,000) faces, and from
 ``../shared/data/meshes/`` (read in place; missing files are skipped) spot, kitten_lowres (genus
 1), bob (genus 1), bob_small (genus 1, 500 faces) and hand (fingers). Each layout runs with the
-embedding check of the command line (:func:`layoutopt.overlay.validate.cage_conflicts`), so its
+embedding check of the command line (:func:`layoutopt.start.validate.cage_conflicts`), so its
 time includes the repairs a failed check asks for; reported per mesh: the median wall and CPU
 seconds of ``--repeats`` runs and their split (QuadriFlow, simplification, checks), the patch
 count, the deviation (largest surface-to-cage distance over the bounding-box diagonal), the
@@ -37,7 +37,7 @@ from common import RESULTS, machine, summarize, table, write_json
 from layoutopt.layout.cage import cage_deviation
 from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.quadriflow import quadriflow_quads
-from layoutopt.overlay.validate import cage_conflicts
+from layoutopt.start.validate import cage_conflicts
 from layoutopt.surface.mesh import TriMesh, load_mesh
 from layoutopt.surface.shapes import builtin
 
@@ -74,7 +74,7 @@ def layout_runs(mesh: TriMesh, repeats: int, **kwargs) -> tuple[object, dict]:
         lay = auto_layout(
             mesh.V,
             mesh.F,
-            check=lambda Vc, polys: cage_conflicts(target, Vc, polys),
+            check=lambda Vc, polys: cage_conflicts(target, Vc, polys, transform=True),
             name=mesh.name,
             **kwargs,
         )
@@ -99,7 +99,7 @@ def exact_comparison(mesh: TriMesh, lay, **kwargs) -> dict:
         times.append(time.perf_counter() - t)
     return {
         "seconds": seconds,
-        "patches": exact.patches,
+        "patches": exact.num_patches,
         "deviation": exact.deviation,
         "irregular": sum(exact.irregular_valence.values()),
         "one_exact_evaluation_on_fine_mesh": float(np.median(times)),
@@ -114,16 +114,16 @@ def optimize(name: str, mesh: TriMesh, lay, iterations: int, pictures: Path) -> 
     from layoutopt.optimize.run import render
 
     target = mesh.normalized()
-    _, emb = embed_cage(target, lay.Vc, lay.polys)
+    _, emb = embed_cage(target, lay.Vc, lay.polygons, transform=True)
     opt = Optimizer(emb, OptimizerConfig(iterations=iterations))
-    before = opt.current
+    before = opt.last.evaluation
     pictures.mkdir(parents=True, exist_ok=True)
-    render(opt.embedding, pictures / f"{name}_before.png", before.overlay)
+    render(opt.last.embedding, pictures / f"{name}_before.png", before.overlay)
     t0 = time.perf_counter()
     opt.run()
     seconds = time.perf_counter() - t0
-    after = opt.best_evaluation
-    render(opt.result, pictures / f"{name}_after.png", after.overlay)
+    after = opt.result.evaluation
+    render(opt.result.embedding, pictures / f"{name}_after.png", after.overlay)
 
     def share(ev) -> tuple[float, float]:
         e = np.sort(np.asarray(ev.stats["energy_per_patch"]))
@@ -164,12 +164,12 @@ def main() -> None:
     cases, rows = {}, []
     for name, mesh in meshes.items():
         lay, timing = layout_runs(mesh, args.repeats, **kwargs)
-        valid = cage_conflicts(mesh.normalized(), lay.Vc, lay.polys) is None
+        valid = cage_conflicts(mesh.normalized(), lay.Vc, lay.polygons, True) is None
         c = lay.counts
         case = {
             "faces": mesh.num_faces,
             "genus": mesh.genus,
-            "patches": lay.patches,
+            "patches": lay.num_patches,
             "deviation": lay.deviation,
             "reached": lay.reached,
             "irregular_valence": lay.irregular_valence,
@@ -192,7 +192,7 @@ def main() -> None:
                 mesh.num_faces,
                 mesh.genus,
                 c["fine_quads"],
-                lay.patches,
+                lay.num_patches,
                 f"{lay.deviation:.4f}",
                 hist,
                 c["polychord_collapses"],
@@ -204,7 +204,7 @@ def main() -> None:
                 f"{s['quadriflow']:.2f}/{s['simplify']:.2f}/{s['check']:.2f}",
             )
         )
-        print(f"{name}: {lay.patches} patches, deviation {lay.deviation:.4f}", flush=True)
+        print(f"{name}: {lay.num_patches} patches, deviation {lay.deviation:.4f}", flush=True)
     print()
     print(
         table(

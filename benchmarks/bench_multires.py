@@ -59,7 +59,11 @@ def fine_only(emb, config: OptimizerConfig) -> dict:
     tick = Tracer()
     opt = Optimizer(emb, config)
     opt.run(callback=tick)
-    return {"trace": tick.trace, "final": opt.current.energy, "iterations": len(opt.history)}
+    return {
+        "trace": tick.trace,
+        "final": opt.last.evaluation.energy,
+        "iterations": len(opt.history),
+    }
 
 
 def coarse_then_fine(emb, config: OptimizerConfig) -> dict:
@@ -74,7 +78,7 @@ def coarse_then_fine(emb, config: OptimizerConfig) -> dict:
     trace, fine_level = tick.trace, len(config.levels)
     return {
         "trace": trace,
-        "final": opt.current.energy,
+        "final": opt.last.evaluation.energy,
         "iterations": {
             "coarse": sum(1 for x in trace if x[1] < fine_level),
             "fine": sum(1 for x in trace if x[1] == fine_level),

@@ -84,7 +84,7 @@ def measure(emb, iterations: int, warmup: int, config: OptimizerConfig) -> dict:
     t0 = time.perf_counter()
     opt = Optimizer(emb, dataclasses.replace(config, iterations=warmup + iterations))
     init_s = time.perf_counter() - t0
-    e_start = opt.current.energy
+    e_start = opt.last.evaluation.energy
     cpu = [time.process_time()]
     opt.run(until_converged=False, callback=lambda rec: cpu.append(time.process_time()))
     records = opt.history[warmup:]
@@ -95,10 +95,12 @@ def measure(emb, iterations: int, warmup: int, config: OptimizerConfig) -> dict:
         warmup=warmup,
         init_seconds=init_s,
         energy_start=e_start,
-        energy_end=opt.current.energy,
+        energy_end=opt.last.evaluation.energy,
         history=records,
     )
-    floor, system = common.time_factorization(opt.embedding, build_overlay(opt.embedding), 15)
+    floor, system = common.time_factorization(
+        opt.last.embedding, build_overlay(opt.last.embedding), 15
+    )
     r.update(
         factorization=floor,
         system=system,

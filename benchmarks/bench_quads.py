@@ -7,7 +7,7 @@ reports
 * **extraction**: median wall time of :func:`layoutopt.quads.extract.extract_quads` (overlay,
   patch maps, grid points, checks) at about ``--quads`` quads, and of the chord search;
 * **layout from quads**: median time of
-  :func:`~layoutopt.layout.init.from_quads.layout_from_quad_mesh` on an extracted mesh of about
+  :func:`~layoutopt.layout.init.base_complex.layout_from_quad_mesh` on an extracted mesh of about
   ``--layout-quads`` quads (all samples kept, and thinned to 0.03);
 * **round trip, QuadriFlow**: a QuadriFlow mesh of ~3,000 quads of the bunny remeshed to
   ``--rt-faces`` faces -> its base complex (degeneracy check lifted: nearly every quad is a patch)
@@ -250,7 +250,7 @@ def main() -> None:
     opt_seconds = time.perf_counter() - t0
     qual = {
         "initial": quality(case.initial, args.quality_quads),
-        f"optimized_{args.iterations}": quality(opt.embedding, args.quality_quads),
+        f"optimized_{args.iterations}": quality(opt.last.embedding, args.quality_quads),
     }
     print(f"\nquality at ~{args.quality_quads} quads (optimizer {opt_seconds:.0f} s):")
     rows = [

@@ -24,7 +24,7 @@ import numpy as np
 from evaluation.cases import bunny_mesh
 from layoutopt import TriMesh
 from layoutopt.embedding.embedding import Embedding, embed_cage
-from layoutopt.io import atomic_write_json
+from layoutopt.files import atomic_write_json
 
 #: Folder of the default JSON outputs (git-ignored).
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -139,7 +139,8 @@ def time_factorization(emb: Embedding, ov, repeats: int) -> tuple[dict, dict]:
     """
     import torch
 
-    from layoutopt.energy.patches import PatchSystem, face_geometry
+    from layoutopt.energy.geometry import face_geometry
+    from layoutopt.energy.patch_system import PatchSystem
     from layoutopt.overlay.positions import overlay_positions
 
     d = torch.zeros((emb.layout.num_nodes, 2), dtype=torch.float64)

@@ -5,11 +5,80 @@ description: >
   fails before any job runs, with one line naming the key.
 type: object
 additionalProperties: false
-required: [shapes]
+# Numeric bounds are those of the command line (layoutopt.cli.options.BOUNDS; a test checks
+# that the two agree).
+$defs:
+  # the keys a shape and a folder of shapes share (merged into both below)
+  shape_options: &shape_options
+    faces:
+      type: integer
+      minimum: 100
+      maximum: 10000000
+      description: isotropic remeshing target (face count); omitted keeps the source
+    noise:
+      type: number
+      minimum: 0
+      maximum: 1
+      description: vertex noise along normals, times the mean edge length (file sources)
+    seed:
+      type: integer
+      minimum: 0
+    layout:
+      type: object
+      additionalProperties: false
+      required: [method]
+      properties:
+        method:
+          enum: [auto, quadriflow, cube, torus_grid, file, from_quads]
+          description: >
+            auto: a feature-following quad layout; quadriflow: a coarse QuadriFlow mesh;
+            cube / torus_grid: procedural; file: your polygon cage (path); from_quads: the
+            base complex of your quad mesh (path)
+        patches: {type: integer, minimum: 1, maximum: 100000}
+        max_deviation: {type: number, exclusiveMinimum: 0, maximum: 1}
+        k: {type: integer, minimum: 1, maximum: 100}
+        perturb: {type: number, minimum: 0, maximum: 1}
+        seed: {type: integer, minimum: 0}
+        path:
+          type: string
+          description: "file: a polygon-cage OBJ in the mesh file's coordinates; from_quads: a closed quad mesh OBJ"
+    optimize:
+      $ref: "#/$defs/optimize"
+    quads:
+      $ref: "#/$defs/quads"
+  shape:
+    type: object
+    additionalProperties: false
+    required: [source]
+    properties:
+      <<: *shape_options
+      source:
+        type: string
+        description: "builtin:<name> (sphere, rounded_cube, torus, genus2, bunny, noisy_<name>) or a mesh file"
+  optimize:
+    type: object
+    additionalProperties: false
+    description: optimizer options; unset keys keep layoutopt's defaults
+    properties:
+      iterations: {type: integer, minimum: 1, maximum: 100000}
+      w_align: {type: number, minimum: 0, maximum: 1000}
+      w_corner: {type: number, minimum: 0, maximum: 1000}
+      sample_spacing: {type: number, minimum: 0.001, maximum: 1}
+      coarse_faces: {type: integer, minimum: 100, maximum: 10000000, description: optimize on a remesh this coarse first}
+      refine_iterations: {type: integer, minimum: 1, maximum: 100000}
+  quads:
+    type: object
+    additionalProperties: false
+    description: quad extraction; one of quads (a target count) or edge_length
+    properties:
+      quads: {type: integer, minimum: 6, default: 3000}
+      edge_length: {type: number, exclusiveMinimum: 0}
+      quadriflow: {type: boolean, default: true, description: extract the QuadriFlow peer at the same quad count}
 properties:
   results:
     type: string
-    description: output folder
+    minLength: 1
+    description: output folder (not the file-system root)
     default: results
   skip_missing:
     type: boolean
@@ -26,47 +95,18 @@ properties:
     propertyNames:
       pattern: "^[A-Za-z0-9_-]+$"
     additionalProperties:
-      type: object
-      additionalProperties: false
-      required: [source]
-      properties:
-        source:
-          type: string
-          description: "builtin:<name> (sphere, rounded_cube, torus, genus2, bunny, noisy_<name>) or a mesh file"
-        faces:
-          type: integer
-          minimum: 100
-          description: isotropic remeshing target (face count); omitted keeps the source
-        noise:
-          type: number
-          minimum: 0
-          description: vertex noise along normals, times the mean edge length (file sources)
-        seed:
-          type: integer
-          minimum: 0
-        layout:
-          type: object
-          additionalProperties: false
-          required: [method]
-          properties:
-            method:
-              enum: [auto, quadriflow, cube, torus_grid, file, from_quads]
-              description: >
-                auto: a feature-following quad layout; quadriflow: a coarse QuadriFlow mesh;
-                cube / torus_grid: procedural; file: your polygon cage (path); from_quads: the
-                base complex of your quad mesh (path)
-            patches: {type: integer, minimum: 3}
-            max_deviation: {type: number, exclusiveMinimum: 0, maximum: 1}
-            k: {type: integer, minimum: 1}
-            perturb: {type: number, minimum: 0, maximum: 1}
-            seed: {type: integer, minimum: 0}
-            path:
-              type: string
-              description: "file: a polygon-cage OBJ in the mesh file's coordinates; from_quads: a closed quad mesh OBJ"
-        optimize:
-          $ref: "#/$defs/optimize"
-        quads:
-          $ref: "#/$defs/quads"
+      $ref: "#/$defs/shape"
+  shapes_from:
+    description: >
+      a folder of meshes: every file the glob matches becomes a shape named after the file
+      (characters other than letters, digits, _ and - become _), with the other keys of this
+      entry; a file that is not a usable mesh is left out and listed in the report
+    type: object
+    additionalProperties: false
+    required: [glob]
+    properties:
+      <<: *shape_options
+      glob: {type: string, minLength: 1, description: "e.g. scans/*.obj (relative to the working folder)"}
   pairs:
     type: object
     description: >
@@ -81,26 +121,6 @@ properties:
       properties:
         a: {type: string, description: a shape of `shapes`}
         b: {type: string, description: a shape of `shapes`}
-        k: {type: integer, minimum: 2, maximum: 64, description: number of normal clusters}
-        iterations: {type: integer, minimum: 1}
-        w_align: {type: number, minimum: 0, description: alignment weight of both optimizations}
-$defs:
-  optimize:
-    type: object
-    additionalProperties: false
-    description: optimizer options; unset keys keep layoutopt's defaults
-    properties:
-      iterations: {type: integer, minimum: 1}
-      w_align: {type: number, minimum: 0}
-      w_corner: {type: number, minimum: 0}
-      sample_spacing: {type: number, exclusiveMinimum: 0}
-      coarse_faces: {type: integer, minimum: 100, description: optimize on a remesh this coarse first}
-      refine_iterations: {type: integer, minimum: 1}
-  quads:
-    type: object
-    additionalProperties: false
-    description: quad extraction; one of quads (a target count) or edge_length
-    properties:
-      quads: {type: integer, minimum: 6}
-      edge_length: {type: number, exclusiveMinimum: 0}
-      quadriflow: {type: boolean, description: extract the QuadriFlow peer at the same quad count}
+        k: {type: integer, minimum: 1, maximum: 64, default: 8, description: number of normal clusters}
+        iterations: {type: integer, minimum: 1, maximum: 100000}
+        w_align: {type: number, minimum: 0, maximum: 1000, description: alignment weight of both optimizations}

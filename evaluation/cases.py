@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from layoutopt.embedding.embedding import Embedding, embed_cage
+from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.layout.init import perturb_cage, quadriflow_cage
-from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.cage import Cage
+from layoutopt.start.initial import projected_start
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.shapes import builtin
 
@@ -33,12 +34,14 @@ def bunny_mesh(faces: int) -> TriMesh:
 def valid_start(
     mesh: TriMesh,
     Vc: np.ndarray,
-    polys: list[list[int]],
+    polygons: list[list[int]],
     perturb: float,
     seed: int,
     tries: int = 10,
 ) -> tuple[Embedding, int]:
-    """Embed a cage perturbed by :func:`~layoutopt.layout.init.perturb_cage`; the first valid seed wins.
+    """Embed a cage (in ``mesh``'s coordinates) perturbed by
+    :func:`~layoutopt.layout.init.perturb_cage` and check it
+    (:func:`~layoutopt.start.initial.projected_start`, no repair); the first valid seed wins.
 
     A strong perturbation can tangle the arcs; seeds ``seed, seed + 1, ...`` are tried in turn.
 
@@ -54,16 +57,15 @@ def valid_start(
     """
     reason = ""
     for s in range(seed, seed + tries):
-        X = perturb_cage(Vc, polys, perturb, seed=s) if perturb > 0 else Vc
+        X = perturb_cage(Vc, polygons, perturb, seed=s) if perturb > 0 else Vc
         try:
-            _, emb = embed_cage(mesh, X, polys, transform=False)
+            start = projected_start(mesh, Cage(X, polygons, mesh.transform))
         except (EmbeddingError, LayoutError) as exc:
             reason = str(exc)
             continue
-        overlay = build_overlay(emb)
-        if overlay.is_valid:
-            return emb, s
-        reason = overlay.reason
+        if start.projected_valid:
+            return start.embedding, s
+        reason = start.projected_reason
         if perturb <= 0:
             break
     raise EmbeddingError(f"no valid perturbed start in {tries} seeds from {seed}: {reason}")
@@ -80,8 +82,7 @@ def bunny_embedding(faces: int = 6000, patches: int = 150, seed: int = 0) -> Emb
     """
     mesh = bunny_mesh(faces)
     Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, seed=seed, name="bunny")
-    _, emb = embed_cage(mesh, Vc, polys, transform=False)
-    overlay = build_overlay(emb)
-    if not overlay.is_valid:
-        raise EmbeddingError(f"bunny: QuadriFlow start is invalid: {overlay.reason}")
-    return emb
+    start = projected_start(mesh, Cage(Vc, polys, mesh.transform))
+    if not start.projected_valid:
+        raise EmbeddingError(f"bunny: QuadriFlow start is invalid: {start.projected_reason}")
+    return start.embedding

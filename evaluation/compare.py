@@ -22,7 +22,7 @@ For one model :func:`compare_model` runs the whole comparison:
    comparison depends on the one fixed count, and the optimization retraced with the quality
    measured along the way (:func:`trajectory`);
 7. the runtime row (Table 1's columns) from ``history.json``, figures
-   (:mod:`evaluation.plots`), ``OUT/comparison.json`` and ``OUT/comparison.md``.
+   (:mod:`pipeline.plots`), ``OUT/comparison.json`` and ``OUT/comparison.md``.
 
 Usage::
 
@@ -46,18 +46,16 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.plots import quality_figure, render_side_by_side, view_camera
-from evaluation.tables import quality_markdown, runtime_markdown, runtime_row, write_runtime_table
 from layoutopt.embedding.embedding import Embedding, embed_cage
 from layoutopt.errors import EmbeddingError, LayoutoptError, MeshError
-from layoutopt.io import atomic_write_json, atomic_write_text, read_json, write_mesh, write_obj
+from layoutopt.files import atomic_write_json, atomic_write_text
+from layoutopt.io import read_json, write_mesh, write_obj
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import optimize_run
 from layoutopt.overlay.overlay import build_overlay
-from layoutopt.overlay.validate import cage_conflicts
 from layoutopt.quads.baselines import (
     LAPLACIAN_ROUNDS,
     laplacian_smoothed,
@@ -67,9 +65,12 @@ from layoutopt.quads.baselines import (
 from layoutopt.quads.extract import extract_quads
 from layoutopt.quads.quality import patch_corner_angles, quad_quality, quality_summary
 from layoutopt.quads.sizes import embedded_arc_lengths, sizes_for_quad_count
+from layoutopt.start.validate import cage_conflicts
 from layoutopt.surface.mesh import TriMesh, load_mesh
 from layoutopt.surface.remesh import isotropic_remesh, topology
 from layoutopt.surface.shapes import bundled_bunny_path
+from pipeline.plots import quad_panels, quality_figure, view_camera
+from pipeline.tables import quality_markdown, runtime_markdown, runtime_row, write_runtime_table
 
 #: The shared meshes, beside the repository (read in place).
 SHARED_MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
@@ -131,7 +132,7 @@ def auto_layout_source(patches: int, seed: int) -> Callable[[TriMesh], tuple[np.
             check=lambda Vc, polys: cage_conflicts(mesh, Vc, polys, transform=False),
             name="layout",
         )
-        return lay.Vc, lay.polys
+        return lay.Vc, lay.polygons
 
     return auto
 
@@ -230,8 +231,8 @@ def trajectory(
     rows: list[dict] = []
 
     def snapshot() -> None:
-        emb = opt.embedding
-        row = {"iteration": opt.schedule.iteration, "energy": float(opt.current.energy)}
+        emb = opt.last.embedding
+        row = {"iteration": opt.schedule.iteration, "energy": float(opt.last.evaluation.energy)}
         try:
             qe = extract_quads(emb, same_sizes(sizes, emb.layout))
         except LayoutoptError as exc:
@@ -331,7 +332,7 @@ def compare_model(
         mesh_path, layout_path, out / "optimized", cfg, progress=False, pictures=False
     )
     sec["optimize"] = time.perf_counter() - t
-    ours = opt.result
+    ours = opt.result.embedding
     initial = Embedding.load(out / "optimized" / "initial.json", mesh)
 
     t = time.perf_counter()
@@ -388,8 +389,8 @@ def compare_model(
         title=f"{name}: {mesh.num_faces} faces, {ours.layout.num_patches} patches, "
         f"{len(Q_['ours'])} quads",
     )
-    fig_r = render_side_by_side(
-        {m: (mesh.transform.invert(V_[m]), Q_[m], qual[m].scaled_jacobian) for m in METHODS},
+    fig_r = quad_panels(
+        {m: (mesh.transform.invert(V_[m]), Q_[m], qual[m]) for m in METHODS},
         figures / f"{name}_quads.png",
         camera=view_camera(mesh.transform.invert(mesh.V), view),
     )

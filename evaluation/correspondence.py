@@ -40,7 +40,7 @@ from layoutopt.correspond.transfer import (
     transfer_field,
 )
 from layoutopt.embedding.embedding import embed_cage
-from layoutopt.io import atomic_write_json
+from layoutopt.files import atomic_write_json
 from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
@@ -171,7 +171,7 @@ def make_layout(mesh: TriMesh, method: str, patches: int, seed: int = 0):
     """The layout on ``mesh`` and its initial embedding."""
     if method == "auto":
         auto = auto_layout(mesh.V, mesh.F, patches, seed=seed, name=mesh.name)
-        Vc, polys = auto.Vc, auto.polys
+        Vc, polys = auto.Vc, auto.polygons
     else:
         Vc, polys = quadriflow_cage(mesh.V, mesh.F, patches, seed=seed, name=mesh.name)
     return embed_cage(mesh, Vc, polys, transform=False)
@@ -217,7 +217,7 @@ def human_pair(args) -> dict:
         t0 = time.perf_counter()
         opt = Optimizer(pair.initial_b, cfg)
         opt.run()
-        runs["optimized independently"] = (pair.a, opt.result)
+        runs["optimized independently"] = (pair.a, opt.result.embedding)
         print(f"independent B: {time.perf_counter() - t0:.1f} s")
     for name, (ea, eb) in runs.items():
         t0 = time.perf_counter()

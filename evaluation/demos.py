@@ -51,7 +51,7 @@ from evaluation.cases import bunny_embedding, normalized_mesh, valid_start
 from evaluation.metrics import cube_deviation, patch_area_summary, top_patches
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.energy.objective import ObjectiveWeights
-from layoutopt.io import atomic_write_json
+from layoutopt.files import atomic_write_json
 from layoutopt.layout.init import cube_cage
 from layoutopt.optimize.history import summarize_history
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
@@ -104,12 +104,12 @@ def run_optimizer(
     t0 = time.perf_counter()
     opt = Optimizer(emb, config)
     init_s = time.perf_counter() - t0
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     watched: list[float] = []
 
     def each(rec: dict) -> None:
         if watch is not None:
-            watched.append(watch(opt.embedding))
+            watched.append(watch(opt.last.embedding))
         if progress and rec["iteration"] % 25 == 0:
             print(
                 f"  it {rec['iteration']:4d}  E {rec['energy']:.6g}  step {rec['step']:.2e}  "
@@ -125,18 +125,18 @@ def run_optimizer(
     summary = summarize_history(history)
     summary.update(
         energy_before=e0,
-        energy_after=opt.current.energy,
+        energy_after=opt.last.evaluation.energy,
         energy_min=float(min(e0, energies.min())),
-        terms_after=dict(opt.current.terms),
+        terms_after=dict(opt.last.evaluation.terms),
         converged=bool(opt.converged),
         convergence_test_fired_at=fired[0] if fired else None,
         energy_spikes=int(np.count_nonzero(energies > 2.0 * best_before)),
         max_flipped_faces=int(max((r["flipped_faces"] for r in history), default=0)),
-        flipped_faces_after=int(opt.current.stats.get("flipped_faces", 0)),
+        flipped_faces_after=int(opt.last.evaluation.stats.get("flipped_faces", 0)),
         tiny_steps=int(sum(r["step"] < 1e-6 for r in history)),
-        top_patches=top_patches(opt.current),
+        top_patches=top_patches(opt.last.evaluation),
         nodes_before=emb.layout.num_nodes,
-        nodes_after=opt.embedding.layout.num_nodes,
+        nodes_after=opt.last.embedding.layout.num_nodes,
         seconds_init=init_s,
         watch=watched,
         energies=energies.tolist(),
@@ -217,7 +217,7 @@ def sphere_cube_demo(
         watch=lambda e: cube_deviation(e, dirs)["max_deg"],
         progress=progress,
     )
-    after = cube_deviation(opt.embedding, dirs)
+    after = cube_deviation(opt.last.embedding, dirs)
     watched, energies = run["watch"], run["energies"]
     at_test = None
     if run["convergence_test_fired_at"] is not None:
@@ -245,7 +245,7 @@ def sphere_cube_demo(
     if pictures and out is not None:
         result["pictures"] = [
             _render(emb, Path(out) / f"{tag}_before.png"),
-            _render(opt.embedding, Path(out) / f"{tag}_after.png"),
+            _render(opt.last.embedding, Path(out) / f"{tag}_after.png"),
         ]
     return result
 
@@ -296,7 +296,7 @@ def rounded_cube_demo(
     areas_before = patch_area_summary(build_overlay(emb))
     cfg = OptimizerConfig(iterations=iterations, weights=ObjectiveWeights(w_align=0.0))
     opt, run = run_optimizer(emb, cfg, progress=progress)
-    areas_after = patch_area_summary(opt.current.overlay)
+    areas_after = patch_area_summary(opt.last.evaluation.overlay)
     result = {
         "setup": {
             "mesh_faces": mesh.num_faces,
@@ -316,7 +316,7 @@ def rounded_cube_demo(
     if pictures and out is not None:
         result["pictures"] = [
             _render(emb, Path(out) / "rounded_cube_before.png"),
-            _render(opt.embedding, Path(out) / "rounded_cube_after.png"),
+            _render(opt.last.embedding, Path(out) / "rounded_cube_after.png"),
         ]
     return result
 
@@ -377,7 +377,7 @@ def bunny_demo(
     if pictures and out is not None:
         result["pictures"] = [
             _render(emb, Path(out) / f"{tag}_before.png", camera=BUNNY_CAMERA),
-            _render(opt.embedding, Path(out) / f"{tag}_after.png", camera=BUNNY_CAMERA),
+            _render(opt.last.embedding, Path(out) / f"{tag}_after.png", camera=BUNNY_CAMERA),
         ]
     return result
 

@@ -9,7 +9,7 @@ the surface file's coordinates) is projected onto it. Per level:
 
 * **projection**: is the projected embedding valid? If so it is optimized (``--iterations``,
   default configuration otherwise): energy before and after, and whether the result is valid;
-* **repair**: the repaired embedding (:func:`layoutopt.optimize.start.initial_embedding`; when
+* **repair**: the repaired embedding (:func:`layoutopt.start.initial.initial_embedding`; when
   the projection is valid the repair is run anyway, marked "not needed", to show what it costs)
   is checked and optimized the same way.
 
@@ -30,14 +30,13 @@ import time
 from pathlib import Path
 
 from layoutopt.embedding.embedding import Embedding, embed_cage
-from layoutopt.embedding.repair import route_arcs
 from layoutopt.errors import LayoutoptError
-from layoutopt.io import atomic_write_json
+from layoutopt.files import atomic_write_json
 from layoutopt.layout.init import quadriflow_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import render
-from layoutopt.optimize.start import initial_embedding, thin_spacing, thinned
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.initial import initial_embedding, repaired, thin_spacing
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.shapes import builtin, noisy
 from layoutopt.threads import set_threads
@@ -54,24 +53,24 @@ def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None) -> d
         return {"refused": str(exc), "nodes_before": emb.layout.num_nodes}
     except ArithmeticError as exc:  # the energy kernels divide by zero on degenerate faces
         return {"refused": f"{type(exc).__name__}: {exc}", "nodes_before": emb.layout.num_nodes}
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
-        render(emb, folder / "before.png", opt.current.overlay)
+        render(emb, folder / "before.png", opt.last.evaluation.overlay)
     crash = ""
     try:
         opt.run()
     except Exception as exc:  # recorded, not hidden: the table shows it
         crash = f"{type(exc).__name__} at iteration {opt.schedule.iteration}: {exc}"
     if folder is not None:
-        render(opt.result, folder / "after.png", opt.best_evaluation.overlay)
-    e1 = opt.best_evaluation.energy
+        render(opt.result.embedding, folder / "after.png", opt.result.evaluation.overlay)
+    e1 = opt.result.evaluation.energy
     return {
         "crashed": crash,
         "energy_before": e0,
         "energy_after": e1,
         "drop_pct": 100.0 * (e0 - e1) / e0,
-        "valid_after": bool(build_overlay(opt.result).is_valid),
+        "valid_after": bool(build_overlay(opt.result.embedding).is_valid),
         "iterations": len(opt.history),
         "seconds": time.perf_counter() - t0,
         "nodes_before": emb.layout.num_nodes,
@@ -84,12 +83,12 @@ def level_row(
     """One noise level: the projection and the repair, each checked and optimized."""
     Vn, Fn = (V, F) if level == 0 else noisy(V, F, level, seed)
     mesh = TriMesh(Vn, Fn, name=f"bunny, noise {level}").normalized()
-    _, emb = embed_cage(mesh, *cage)  # the cage is in the file's coordinates
+    _, emb = embed_cage(mesh, *cage, transform=True)  # the cage is in the file's coordinates
 
     def folder(name: str) -> Path | None:
         return None if out is None else out / f"noise_{level:g}" / name
 
-    start = initial_embedding(emb, config)
+    start = initial_embedding(mesh, emb, config.sample_spacing, config.segments_per_arc)
     row = {"noise": level, "faces": mesh.num_faces, "projection_valid": start.projected_valid}
     row["projection_reason"] = start.projected_reason
     row["projection"] = (
@@ -101,7 +100,7 @@ def level_row(
         rep = (
             start.embedding
             if start.repaired
-            else thinned(route_arcs(emb), thin_spacing(emb, config))
+            else repaired(emb, thin_spacing(emb, config.sample_spacing, config.segments_per_arc))
         )
         error = ""
     except LayoutoptError as exc:

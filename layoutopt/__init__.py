@@ -1,15 +1,18 @@
 """layoutopt: embedding optimization of layouts on triangle meshes via distortion minimization.
 
 The package follows the method's data flow, one subpackage per stage (``docs/architecture.md``):
-``surface`` -> ``layout`` -> ``embedding`` -> ``overlay`` -> ``energy`` -> ``optimize``. The main
-verbs are exported here and imported on first use, so ``import layoutopt`` stays cheap.
+``surface`` -> ``layout`` -> ``embedding`` -> ``overlay`` -> ``start`` -> ``energy`` ->
+``optimize`` -> ``quads`` / ``correspond``. The main verbs are exported here and imported on
+first use, so ``import layoutopt`` stays cheap. They take and return the mesh's own coordinates
+(a :class:`~layoutopt.start.cage.Cage` says which frame it is in); only file reading and writing
+converts from and to the file's (``docs/architecture.md``, "Frames").
 
 Examples
 --------
 >>> import layoutopt
 >>> mesh = layoutopt.load_mesh("bunny.obj")
->>> layout, emb = layoutopt.load_layout("cage.obj", mesh)
->>> opt = layoutopt.Optimizer(emb, layoutopt.OptimizerConfig(iterations=100))
+>>> start = layoutopt.initial_embedding(mesh, layoutopt.make_layout(mesh, "auto"))
+>>> opt = layoutopt.Optimizer(start.valid_embedding(), layoutopt.OptimizerConfig(iterations=100))
 >>> history = opt.run()
 """
 
@@ -28,15 +31,28 @@ _EXPORTS = {
     "embed_cage": "layoutopt.embedding.embedding",
     "load_layout": "layoutopt.embedding.embedding",
     "build_overlay": "layoutopt.overlay.overlay",
+    "Cage": "layoutopt.start.cage",
+    "read_cage": "layoutopt.start.cage",
+    "make_layout": "layoutopt.start.methods",
+    "initial_embedding": "layoutopt.start.initial",
+    "transfer_valid": "layoutopt.start.transfer",
     "Objective": "layoutopt.energy.objective",
     "ObjectiveWeights": "layoutopt.energy.objective",
     "Optimizer": "layoutopt.optimize.optimizer",
     "OptimizerConfig": "layoutopt.optimize.optimizer",
     "optimize_run": "layoutopt.optimize.run",
+    "embedded_arc_lengths": "layoutopt.quads.sizes",
+    "sizes_for_quad_count": "layoutopt.quads.sizes",
+    "extract_quads": "layoutopt.quads.extract",
+    "evaluate_quads": "layoutopt.quads.quality",
+    "quality_summary": "layoutopt.quads.quality",
+    # not "correspond": a function of that name would shadow the subpackage layoutopt.correspond
+    "common_layout": "layoutopt.correspond.common",
     "set_threads": "layoutopt.threads",
 }
 
 __all__ = [
+    "Cage",
     "Embedding",
     "EmbeddingError",
     "Layout",
@@ -50,12 +66,22 @@ __all__ = [
     "SurfacePoints",
     "TriMesh",
     "build_overlay",
+    "common_layout",
     "embed_cage",
+    "embedded_arc_lengths",
+    "evaluate_quads",
+    "extract_quads",
+    "initial_embedding",
     "load_layout",
     "load_mesh",
     "locate",
+    "make_layout",
     "optimize_run",
+    "quality_summary",
+    "read_cage",
     "set_threads",
+    "sizes_for_quad_count",
+    "transfer_valid",
 ]
 
 

@@ -24,3 +24,7 @@ class SingularMatrixError(EmbeddingError):
 
 class CheckpointError(LayoutoptError):
     """A run's checkpoint is unreadable, or does not belong to the run asked to resume from it."""
+
+
+class ResourceError(LayoutoptError):
+    """A request whose estimated memory exceeds the limit (:mod:`layoutopt.limits`)."""

@@ -1,89 +1,50 @@
-"""Every file format of the package, and atomic writes.
+"""Every file format of the package.
 
 * Triangle meshes in (OBJ by :func:`read_obj_polygons`, OFF, PLY, ... through trimesh; a face
   with more than three vertices is refused, never split) and out (OBJ).
 * Polygon OBJ files: cages (faces = patches), quad meshes and overlays (``g`` groups for patch
   labels, ``l`` lines for arcs) are all written by :func:`write_obj` and read by
   :func:`read_obj_polygons`, which names the file and line of anything malformed.
+* PLY: every PLY file is written by :func:`write_ply_polygons` (binary, per-face properties).
 * JSON with full float precision (``repr`` round-trips exactly), numpy values converted; among
   them the cage JSON (:func:`write_cage_json`), a polygon cage with the T-junction list that an
   OBJ cannot hold.
 
-Writes go to a temporary file in the target's folder, are flushed to disk and renamed over the
-target, so a crash never leaves a half-written result or checkpoint; the file gets the permissions
-the user's umask gives (a cluster's collaborators can read results).
+Every write is atomic and every input path is checked first (:mod:`layoutopt.files`).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
-from collections.abc import Sequence
+import tokenize
+import zipfile
+import zlib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from layoutopt.errors import LayoutError, LayoutoptError, MeshError
+from layoutopt.files import (
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    check_input_file,
+)
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
-
-    Raises
-    ------
-    OSError
-        With the target's name (not the temporary file's) in the message.
-    """
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
-        raise
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically (see :func:`atomic_write_bytes`)."""
-    atomic_write_bytes(path, text.encode())
-
-
-def _numpy_to_python(x: Any) -> Any:
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serializable: {type(x).__name__}")
-
-
-def json_text(data: Any, allow_nan: bool = False) -> str:
-    """``data`` as indented JSON text; floats keep full precision, numpy values become numbers
-    and lists."""
-    return json.dumps(data, indent=1, allow_nan=allow_nan, default=_numpy_to_python) + "\n"
-
-
-def atomic_write_json(path: str | Path, data: Any, allow_nan: bool = False) -> None:
-    """Write ``data`` as JSON atomically (see :func:`json_text`)."""
-    atomic_write_text(path, json_text(data, allow_nan))
+#: What ``numpy.load`` raises on a damaged ``.npy`` or ``.npz`` file: a damaged member header
+#: fails numpy's header parser in any of these ways (the fuzz tests' corrupted files met each).
+NUMPY_READ_ERRORS = (
+    zipfile.BadZipFile,
+    zlib.error,
+    EOFError,
+    OSError,
+    ValueError,
+    SyntaxError,
+    tokenize.TokenError,
+    MemoryError,
+)
 
 
 def read_json(path: str | Path, what: str, error: type[LayoutoptError] = LayoutoptError) -> Any:
@@ -97,9 +58,7 @@ def read_json(path: str | Path, what: str, error: type[LayoutoptError] = Layouto
     error : type
         The :class:`~layoutopt.errors.LayoutoptError` subclass to raise.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise error(f"{path}: {what} file not found")
+    path = check_input_file(path, what, error)
     try:
         return json.loads(path.read_bytes().decode())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -118,7 +77,7 @@ CAGE_VERSION = 1
 def write_cage_json(
     path: str | Path,
     Vc: np.ndarray,
-    polys: Sequence[Sequence[int]],
+    polygons: Sequence[Sequence[int]],
     tjunctions: dict[int, int] | None = None,
 ) -> None:
     """Write a polygon cage and its T-junctions as JSON, atomically.
@@ -134,7 +93,7 @@ def write_cage_json(
             "format": CAGE_FORMAT,
             "version": CAGE_VERSION,
             "vertices": np.asarray(Vc, dtype=np.float64),
-            "polygons": [[int(v) for v in p] for p in polys],
+            "polygons": [[int(v) for v in p] for p in polygons],
             "tjunctions": [[int(v), int(p)] for v, p in sorted((tjunctions or {}).items())],
         },
     )
@@ -179,6 +138,18 @@ def read_cage_json(
 
 
 # ---------------------------------------------------------------------------- OBJ
+#: Largest vertex coordinate a file may have: squared distances of larger ones overflow
+#: float64 (angles over 20,000 degrees, infinite distances), so they are refused on reading.
+MAX_COORDINATE = 1e100
+
+
+def _too_large(xyz) -> str:
+    return (
+        f"a vertex coordinate of {max(map(abs, xyz)):.3g} (at most {MAX_COORDINATE:g}: "
+        "larger ones overflow when squared)"
+    )
+
+
 def write_obj(
     path: str | Path,
     V: np.ndarray,
@@ -236,7 +207,8 @@ def write_mesh(path: str | Path, V: np.ndarray, F: np.ndarray) -> None:
 def write_ply(
     path: str | Path, V: np.ndarray, F: np.ndarray, face_colors: np.ndarray | None = None
 ) -> None:
-    """Write a triangle mesh as binary PLY, atomically, optionally with an RGB colour per face.
+    """Write a triangle mesh as binary PLY, atomically, optionally with an RGB colour per face
+    (:func:`write_ply_polygons` with ``red``, ``green``, ``blue`` face properties).
 
     Parameters
     ----------
@@ -249,23 +221,72 @@ def write_ply(
     --------
     >>> write_ply("parts.ply", V, F, face_colors=rgb)
     """
+    F = np.asarray(F, dtype="<i4").reshape(-1, 3)
+    props = None
+    if face_colors is not None:
+        rgb = np.asarray(face_colors, dtype=np.uint8)
+        props = {"red": rgb[:, 0], "green": rgb[:, 1], "blue": rgb[:, 2]}
+    write_ply_polygons(path, V, F, props)
+
+
+def _ply_kind(dtype: np.dtype) -> tuple[str, str]:
+    """PLY property type and numpy dtype of a face property of ``dtype``."""
+    if dtype == np.uint8:
+        return "uchar", "u1"
+    return ("int", "<i4") if dtype.kind in "iub" else ("double", "<f8")
+
+
+def write_ply_polygons(
+    path: str | Path,
+    V: np.ndarray,
+    faces: Sequence[Sequence[int]] | np.ndarray,
+    face_properties: Mapping[str, np.ndarray] | None = None,
+    comment: str | None = None,
+) -> None:
+    """Write polygons as binary little-endian PLY with per-face properties, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    V : (n, 3) array of float
+        Written as doubles.
+    faces : (m, k) int array or list of int lists
+        Polygons of up to 255 vertices.
+    face_properties : {name: (m,) array}, optional
+        ``uint8`` arrays become ``uchar`` properties (colours), other integer arrays ``int``,
+        the rest ``double``.
+    comment : str, optional
+        A ``comment`` header line.
+    """
     V = np.asarray(V, dtype="<f8")
-    F = np.asarray(F, dtype="<i4")
-    props = "property list uchar int vertex_indices\n"
-    fields = [("n", "u1"), ("f", "<i4", (3,))]
-    if face_colors is not None:
-        props += "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-        fields += [("rgb", "u1", (3,))]
-    faces = np.empty(len(F), dtype=fields)
-    faces["n"], faces["f"] = 3, F
-    if face_colors is not None:
-        faces["rgb"] = np.asarray(face_colors, dtype=np.uint8)
-    head = (
-        "ply\nformat binary_little_endian 1.0\n"
-        f"element vertex {len(V)}\nproperty double x\nproperty double y\nproperty double z\n"
-        f"element face {len(F)}\n{props}end_header\n"
-    )
-    atomic_write_bytes(path, head.encode() + V.tobytes() + faces.tobytes())
+    polys = [np.asarray(f, dtype="<i4") for f in faces]
+    props = {k: np.asarray(v) for k, v in (face_properties or {}).items()}
+    kinds = {k: _ply_kind(v.dtype) for k, v in props.items()}
+    head = ["ply", "format binary_little_endian 1.0"]
+    head += [] if comment is None else [f"comment {comment}"]
+    head += [f"element vertex {len(V)}", *(f"property double {c}" for c in "xyz")]
+    head += [f"element face {len(polys)}", "property list uchar int vertex_indices"]
+    head += [f"property {kinds[k][0]} {k}" for k in props]
+    # faces of one size pack into one structured array; mixed sizes are written face by face
+    sizes = {len(p) for p in polys}
+    if len(sizes) <= 1:
+        k = sizes.pop() if sizes else 0
+        rec = np.empty(
+            len(polys), dtype=[("n", "u1"), ("f", "<i4", (k,))] + [(n, kinds[n][1]) for n in props]
+        )
+        rec["n"] = k
+        rec["f"] = np.asarray(polys, dtype="<i4").reshape(len(polys), k)
+        for n, v in props.items():
+            rec[n] = v
+        body = rec.tobytes()
+    else:
+        parts = []
+        for i, p in enumerate(polys):
+            parts += [np.uint8(len(p)).tobytes(), p.tobytes()]
+            parts += [np.asarray(v[i], dtype=kinds[n][1]).tobytes() for n, v in props.items()]
+        body = b"".join(parts)
+    text = "\n".join([*head, "end_header"]) + "\n"
+    atomic_write_bytes(path, text.encode() + V.tobytes() + body)
 
 
 def read_obj_polygons(
@@ -297,9 +318,7 @@ def read_obj_polygons(
     polygons : list of list of int
         0-based.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise error(f"{path}: {what} file not found")
+    path = check_input_file(path, what, error)
     try:
         text = path.read_bytes().decode()
     except UnicodeDecodeError:
@@ -320,6 +339,8 @@ def read_obj_polygons(
                 raise error(f"{path}:{ln}: vertex coordinates are not numbers") from None
             if len(xyz) != 3 or not np.isfinite(xyz).all():
                 raise error(f"{path}:{ln}: a vertex needs three finite coordinates")
+            if max(map(abs, xyz)) > MAX_COORDINATE:
+                raise error(f"{path}:{ln}: {_too_large(xyz)}")
             verts.append(xyz)
         elif parts[0] == "f":
             try:
@@ -370,8 +391,7 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         return V, np.asarray(polys, dtype=np.int64).reshape(-1, 3)
     import trimesh
 
-    if not path.is_file():
-        raise MeshError(f"{path}: mesh file not found")
+    check_input_file(path, "mesh", MeshError)
     try:
         tm = trimesh.load(path, force="mesh", process=False, maintain_order=True)
     except Exception as exc:  # trimesh raises many kinds; report one line
@@ -384,7 +404,12 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             f"{path}: faces with more than 3 vertices ({declared} faces make {len(tm.faces)} "
             "triangles); a triangle mesh is needed (triangulate it first)"
         )
-    return np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int64)
+    V = np.asarray(tm.vertices, dtype=np.float64)
+    if not np.isfinite(V).all():
+        raise MeshError(f"{path}: a vertex coordinate is not a finite number")
+    if len(V) and np.abs(V).max() > MAX_COORDINATE:
+        raise MeshError(f"{path}: {_too_large(np.abs(V).max(axis=0))}")
+    return V, np.asarray(tm.faces, dtype=np.int64)
 
 
 def _declared_face_count(path: Path) -> int | None:

@@ -3,7 +3,9 @@
 Arcs are drawn as tubes lifted slightly along the surface normal so the surface does not hide
 them; corners as large spheres and arc samples as small ones; patches optionally tinted per face.
 Sizes are relative to the surface's bounding-box diagonal, so pictures look alike at any scale.
-Images are written atomically (temporary file, then rename), as pipeline outputs should be, in
+Pictures show the shape's own views side by side (front and side, upright: :mod:`layoutopt.camera`)
+and draw a surface of more faces than the picture can show decimated (:func:`screen_surface`),
+with everything on it at its exact place, so a 300k-face scan renders in seconds. Images are written atomically (temporary file, then rename), as pipeline outputs should be, in
 the format the file name's suffix names (PNG, JPEG, TIFF, BMP or WebP; :func:`image_format`).
 """
 
@@ -13,12 +15,14 @@ import colorsys
 import io
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from layoutopt.camera import Camera, fan_triangles, shape_cameras
 from layoutopt.errors import LayoutoptError
-from layoutopt.io import atomic_write_bytes
+from layoutopt.files import atomic_write_bytes
 from layoutopt.layout.cage import cage_arcs
 
 # VTK picks its window class when the first render window is made; EGL renders without a display.
@@ -60,11 +64,14 @@ def render_layout(
     samples: np.ndarray | None = None,
     face_labels: np.ndarray | None = None,
     out: str | Path = "layout.png",
-    window_size: tuple[int, int] = (1024, 768),
-    camera: str | Sequence | None = None,
+    window_size: tuple[int, int] = (1600, 800),
+    camera: str | Sequence | Camera | None = None,
     tube_radius: float = 0.003,
     lift: float = 0.002,
     arc_color: Sequence[float] = ARC_COLOR,
+    views: Sequence[str] = ("front", "side"),
+    up: np.ndarray | None = None,
+    max_faces: int | None = None,
 ) -> Path:
     """Render a surface with arcs and nodes on it to a picture (PNG, JPEG, ...).
 
@@ -85,10 +92,10 @@ def render_layout(
     out : str or Path
         Picture to write; its suffix names the format (:func:`image_format`).
     window_size : (int, int)
-        Image width and height in pixels.
-    camera : str or sequence, optional
-        A pyvista camera position (``"xy"``, ``"iso"``, or ``[position, focal point, view up]``);
-        default an isometric view of the whole surface.
+        Image width and height in pixels; the views share the width.
+    camera : str, sequence or Camera, optional
+        One view from this camera (a :class:`~layoutopt.camera.Camera` or a pyvista camera
+        position: ``"xy"``, ``"iso"``, ``[position, focal point, view up]``) instead of ``views``.
     tube_radius : float
         Arc tube radius relative to the bounding-box diagonal (corner spheres are 3.5 times it,
         sample spheres 1.8 times).
@@ -96,6 +103,13 @@ def render_layout(
         Offset of arcs and nodes along the surface normal, relative to the diagonal.
     arc_color : (3,) floats
         RGB of the arcs.
+    views : sequence of {"front", "side"}
+        The shape's cameras (:func:`layoutopt.camera.shape_cameras`), left to right.
+    up : (3,) array of float, optional
+        The picture's up direction; default the detected one (:func:`layoutopt.camera.detect_up`).
+    max_faces : int, optional
+        Surfaces with more faces are drawn decimated to this count (:func:`screen_surface`);
+        default :func:`screen_face_count` of the picture.
 
     Returns
     -------
@@ -106,8 +120,11 @@ def render_layout(
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     diag = float(np.linalg.norm(V.max(0) - V.min(0)))
-    surf = _polydata(pv, V, F)
-    plotter = _plotter(pv, window_size)
+    cameras = _cameras(V, F, camera, views, up, window_size)
+    shown = screen_surface(V, F, face_labels, max_faces or screen_face_count(window_size))
+    surf = _polydata(pv, shown.V, shown.F)
+    face_labels = shown.labels
+    plotter = _plotter(pv, _panel_size(window_size, len(cameras)))
     # A surface with boundary: its inside, seen through the holes, is culled, and its boundary
     # drawn as a thicker tube beneath the arcs (boundary arcs run on it).
     rim = _boundary_polylines(F)
@@ -122,7 +139,11 @@ def render_layout(
             _lines(pv, [V[r] for r in rim]).tube(radius=1.6 * tube_radius * diag, n_sides=10),
             color=BOUNDARY_COLOR,
         )
-    lifted = [_lift(V, F, np.asarray(p, dtype=np.float64), lift * diag) for p in polylines]
+    # lifted off the exact surface, and past the drawn one where decimation moved it outwards;
+    # points closer than half a pixel along an arc are not drawn (a 300k-face arc has thousands)
+    lift_by = lift * diag + shown.deviation
+    step = diag / (2 * max(window_size))
+    lifted = [_lift(V, F, screen_polyline(p, step), lift_by) for p in polylines]
     lines = [p for p in lifted if len(p) >= 2]
     if lines:
         plotter.add_mesh(
@@ -130,14 +151,14 @@ def render_layout(
         )
     for pts, scale, color in ((samples, 1.8, SAMPLE_COLOR), (corners, 3.5, CORNER_COLOR)):
         if pts is not None and len(pts):
-            P = _lift(V, F, np.asarray(pts, dtype=np.float64).reshape(-1, 3), lift * diag)
+            P = _lift(V, F, np.asarray(pts, dtype=np.float64).reshape(-1, 3), lift_by)
             ball = pv.Sphere(
                 radius=scale * tube_radius * diag, theta_resolution=16, phi_resolution=12
             )
             plotter.add_mesh(
                 pv.PolyData(P).glyph(geom=ball, scale=False, orient=False), color=color
             )
-    return _save(plotter, camera, out)
+    return _save(plotter, cameras, out, window_size)
 
 
 def render_embedding(emb, out: str | Path, overlay=None, **kwargs) -> Path:
@@ -184,7 +205,7 @@ def render_cage(
     V: np.ndarray,
     F: np.ndarray,
     Vc: np.ndarray,
-    polys: list[list[int]],
+    polygons: list[list[int]],
     out: str | Path = "cage.png",
     **kwargs,
 ) -> Path:
@@ -199,7 +220,7 @@ def render_cage(
     F : (m, 3) array of int
     Vc : (c, 3) array of float
         Cage vertices (near the surface).
-    polys : list of list of int
+    polygons : list of list of int
         Cage patches.
     out : str or Path
         Picture to write; its suffix names the format (:func:`image_format`).
@@ -210,7 +231,7 @@ def render_cage(
         The written image.
     """
     Vc = np.asarray(Vc, dtype=np.float64)
-    arcs = cage_arcs(polys, len(Vc))
+    arcs = cage_arcs(polygons, len(Vc))
     is_corner = np.zeros(len(Vc), bool)
     for a in arcs:
         is_corner[[a[0], a[-1]]] = True
@@ -234,12 +255,16 @@ def render_mesh(
     face_values: np.ndarray | None = None,
     cmap: str = "viridis",
     clim: tuple[float, float] | None = None,
-    scalar_name: str = "value",
     window_size: tuple[int, int] = (1024, 768),
-    camera: str | Sequence | None = None,
+    camera: str | Sequence | Camera | None = None,
     line_width: float = 1.5,
+    views: Sequence[str] = ("front",),
+    up: np.ndarray | None = None,
 ) -> Path:
     """Render a triangle or polygon mesh to a picture, optionally with a polygon mesh's edges over it.
+
+    No colour bar is drawn over the model: a caller showing ``face_values`` puts its legend
+    beside the picture (:func:`pipeline.plots.quad_panels`).
 
     Parameters
     ----------
@@ -255,19 +280,21 @@ def render_mesh(
     show_edges : bool
         Draw the edges of ``F`` itself.
     face_values : (m,) array of float, optional
-        Per-face scalar (e.g. a quality measure) shown with ``cmap`` and a scalar bar.
+        Per-face scalar (e.g. a quality measure) shown with ``cmap``.
     cmap : str
         Matplotlib colormap name for ``face_values``.
     clim : (float, float), optional
         Colour range of ``face_values``; default their range.
-    scalar_name : str
-        Title of the scalar bar.
     window_size : (int, int)
-        Image width and height in pixels.
-    camera : str or sequence, optional
-        pyvista camera position; default isometric.
+        Image width and height in pixels; the views share the width.
+    camera : str, sequence or Camera, optional
+        One view from this camera instead of ``views`` (see :func:`render_layout`).
     line_width : float
         Width in pixels of drawn edges.
+    views : sequence of {"front", "side"}
+        The shape's cameras (:func:`layoutopt.camera.shape_cameras`), left to right.
+    up : (3,) array of float, optional
+        The picture's up direction; default the detected one.
 
     Returns
     -------
@@ -276,22 +303,25 @@ def render_mesh(
     """
     pv = _pyvista()
     V = np.asarray(V, dtype=np.float64)
+    tris = fan_triangles(F)
+    cameras = _cameras(V, tris, camera, views, up, window_size)
     mesh = _polydata(pv, V, F)
-    plotter = _plotter(pv, window_size)
+    plotter = _plotter(pv, _panel_size(window_size, len(cameras)))
     style = dict(show_edges=show_edges, edge_color=EDGE_COLOR, line_width=line_width)
     if face_values is not None:
-        mesh.cell_data[scalar_name] = np.asarray(face_values, dtype=np.float64)
-        plotter.add_mesh(mesh, scalars=scalar_name, cmap=cmap, clim=clim, **style)
+        mesh.cell_data["value"] = np.asarray(face_values, dtype=np.float64)
+        plotter.add_mesh(
+            mesh, scalars="value", cmap=cmap, clim=clim, show_scalar_bar=False, **style
+        )
     else:
         plotter.add_mesh(mesh, color=SURFACE_COLOR, **style)
     if quads is not None:
         Vq, polys = quads
         Vq = np.asarray(Vq, dtype=np.float64)
-        tris = _fan_triangles(F)
         diag = float(np.linalg.norm(V.max(0) - V.min(0)))
         wire = _polydata(pv, _lift(V, tris, Vq, 0.002 * diag), polys).extract_all_edges()
         plotter.add_mesh(wire, color=EDGE_COLOR, line_width=line_width)
-    return _save(plotter, camera, out)
+    return _save(plotter, cameras, out, window_size)
 
 
 def render_side_by_side(
@@ -334,7 +364,7 @@ def render_side_by_side(
     plotter.camera_position = camera
     plotter.reset_camera()
     plotter.camera.zoom(zoom)
-    return _save(plotter, plotter.camera_position, out)
+    return _save(plotter, [plotter.camera_position], out, window_size)
 
 
 # ---------------------------------------------------------------------- helpers
@@ -377,13 +407,6 @@ def _boundary_polylines(F: np.ndarray) -> list[np.ndarray]:
         seen.update(chain)
         loops.append(np.array([*chain, v0], np.int64))
     return loops
-
-
-def _fan_triangles(F) -> np.ndarray:
-    """Triangles of a face array or polygon list (fans from each polygon's first vertex)."""
-    if isinstance(F, np.ndarray) and F.ndim == 2 and F.shape[1] == 3:
-        return F.astype(np.int64)
-    return np.array([[p[0], p[i], p[i + 1]] for p in F for i in range(1, len(p) - 1)], np.int64)
 
 
 def _lines(pv, polylines: list[np.ndarray]) -> object:
@@ -433,23 +456,130 @@ def image_format(path: str | Path) -> str:
     return fmt
 
 
-def _save(plotter, camera, out: str | Path) -> Path:
-    """Render the plotter's scene and write it atomically in the format ``out``'s suffix names,
-    with the permissions the umask gives (:func:`layoutopt.io.atomic_write_bytes`)."""
+def screen_face_count(window_size: tuple[int, int]) -> int:
+    """The faces worth drawing in a picture of ``window_size`` pixels: one per 8 pixels (a
+    triangle smaller than that shades no differently from its neighbours)."""
+    return max(int(window_size[0]) * int(window_size[1]) // 8, 2000)
+
+
+@dataclass(frozen=True)
+class ScreenSurface:
+    """The surface a picture draws: ``V (n, 3)``, ``F (m, 3)``, per-face ``labels (m,)`` (or
+    None) and ``deviation``, the largest distance of its vertices from the exact surface."""
+
+    V: np.ndarray
+    F: np.ndarray
+    labels: np.ndarray | None
+    deviation: float
+
+
+def screen_surface(
+    V: np.ndarray, F: np.ndarray, labels: np.ndarray | None, max_faces: int
+) -> ScreenSurface:
+    """The surface as a picture needs it: itself up to ``max_faces`` faces, else a quadric
+    decimation (pymeshlab, topology kept) to that count, each decimated face labelled like the
+    exact face closest to its centroid.
+
+    A 300k-face scan renders in seconds this way while what lies on it (arcs, nodes, quad
+    edges) is still drawn at its exact positions, lifted past ``deviation``.
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+    F : (m, 3) array of int
+    labels : (m,) array of int, optional
+        Per-face labels (patches) to carry over.
+    max_faces : int
+
+    Returns
+    -------
+    ScreenSurface
+    """
+    if len(F) <= max_faces:
+        return ScreenSurface(V, F, labels, 0.0)
+    import igl
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F))
+    ms.meshing_decimation_quadric_edge_collapse(
+        targetfacenum=int(max_faces), preservetopology=True, preserveboundary=True, qualitythr=0.3
+    )
+    Vd = ms.current_mesh().vertex_matrix().astype(np.float64)
+    Fd = ms.current_mesh().face_matrix().astype(np.int64)
+    d2, _, _ = igl.point_mesh_squared_distance(Vd, V, F)
+    if labels is not None:
+        _, closest, _ = igl.point_mesh_squared_distance(Vd[Fd].mean(axis=1), V, F)
+        labels = np.asarray(labels)[closest]
+    return ScreenSurface(Vd, Fd, labels, float(np.sqrt(d2.max(initial=0.0))))
+
+
+def screen_polyline(P: np.ndarray, step: float) -> np.ndarray:
+    """The points of a polyline ``(k, 3)`` a picture needs: the ends and the first point past
+    each multiple of ``step`` of arc length (every point stays within ``step`` of the drawn
+    line, less than a pixel when ``step`` is half of one)."""
+    P = np.asarray(P, dtype=np.float64)
+    if len(P) <= 2:
+        return P
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+    keep = np.r_[True, np.floor(s[1:] / step) > np.floor(s[:-1] / step)]
+    keep[-1] = True
+    return P[keep]
+
+
+def _panel_size(window_size: tuple[int, int], panels: int) -> tuple[int, int]:
+    return max(int(window_size[0]) // max(panels, 1), 1), int(window_size[1])
+
+
+def _cameras(V, F, camera, views, up, window_size) -> list:
+    """The cameras of a picture: ``camera`` alone, or the shape's ``views`` (front, side)."""
+    if camera is not None:
+        return [camera]
+    if not views:
+        raise ValueError("a picture needs a camera or at least one view")
+    w, h = _panel_size(window_size, len(views))
+    cams = shape_cameras(V, F, up, aspect=w / h)
+    unknown = [v for v in views if v not in cams]
+    if unknown:
+        raise ValueError(f"unknown view {unknown[0]!r}; use {', '.join(cams)}")
+    return [cams[v] for v in views]
+
+
+def _set_camera(plotter, camera) -> None:
+    if isinstance(camera, Camera):
+        plotter.camera_position = camera.pyvista()
+        plotter.camera.view_angle = camera.view_angle
+        plotter.reset_camera_clipping_range()
+    elif isinstance(camera, str):  # "xy", "iso", ...: pyvista fits the scene
+        plotter.camera_position = camera
+        plotter.reset_camera()
+    else:
+        plotter.camera_position = camera
+
+
+def _save(plotter, cameras: list, out: str | Path, window_size: tuple[int, int]) -> Path:
+    """Render the plotter's scene from each camera, side by side, and write the picture
+    (``window_size``, white where the panels leave pixels over) atomically in the format
+    ``out``'s suffix names, with the permissions the umask gives
+    (:func:`layoutopt.files.atomic_write_bytes`)."""
     from PIL import Image
 
     out = Path(out)
     fmt = image_format(out)
-    if camera is None:
-        plotter.camera_position = "iso"
-        plotter.reset_camera()
-    else:
-        plotter.camera_position = camera
+    panels = []
     try:
-        rgb = plotter.screenshot(None, return_img=True)
+        for camera in cameras:
+            _set_camera(plotter, camera)
+            plotter.render()  # screenshot() alone returns the first view's image again
+            panels.append(np.ascontiguousarray(plotter.screenshot(None, return_img=True)[..., :3]))
     finally:
         plotter.close()
+    sheet = np.full((int(window_size[1]), int(window_size[0]), 3), 255, np.uint8)
+    x = 0
+    for p in panels:
+        sheet[: p.shape[0], x : x + p.shape[1]] = p
+        x += p.shape[1]
     buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(rgb[..., :3])).save(buf, format=fmt)
+    Image.fromarray(sheet).save(buf, format=fmt)
     atomic_write_bytes(out, buf.getvalue())
     return out

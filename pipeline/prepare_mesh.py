@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from layoutopt.cli.options import BOUNDS
 from layoutopt.io import write_mesh
 from layoutopt.surface import shapes
 from layoutopt.surface.mesh import TriMesh, load_mesh
@@ -32,7 +33,12 @@ def prepare(source: str, faces: int | None, noise: float, seed: int):
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--source", required=True, help="builtin:<name> or a mesh file")
-    p.add_argument("--faces", type=int, default=None, help="remesh to about this many faces")
+    p.add_argument(
+        "--faces",
+        type=BOUNDS["faces"].parser(),
+        default=None,
+        help=f"remesh to about this many faces, {BOUNDS['faces'].text()}",
+    )
     p.add_argument("--noise", type=float, default=0.0, help="normal noise (times mean edge length)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True)

@@ -1,58 +1,116 @@
-"""Rule ``report``: ``results/report.md``, the tables of the run in plain markdown: per shape the
-quad quality of ours / Laplacian / unoptimized / QuadriFlow, the runtime breakdown in the
-columns of the paper's Table 1, and per co-segmentation pair its alignment and optimization.
-(``snakemake --report`` makes the HTML report with the figures.)"""
+"""Rule ``report``: the tables of the run, per shape the quad quality of ours / Laplacian /
+unoptimized / QuadriFlow, the runtime breakdown in the columns of the paper's Table 1, and per
+co-segmentation pair its alignment and optimization; as ``report.md`` (for a terminal), as HTML
+pages Snakemake's report shows inline (``quality.html``, ``runtime.html``, ``pairs.html``) and
+as the landing page's fragment (``landing.html``: what ran, versions and the tables), which
+``report/workflow.rst`` includes. The runtime tables add the pipeline's time per rule (from the
+jobs' benchmark records), and the shapes of a ``shapes_from`` folder that were left out are
+listed with the reason."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import platform
 import sys
+from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 
-from evaluation.tables import quality_markdown, runtime_markdown, runtime_row
-from layoutopt.io import atomic_write_text, read_json
+from layoutopt.files import atomic_write_text
+from layoutopt.io import read_json
 from pipeline import run_script
+from pipeline.report_html import landing_html, page_html, table_html
+from pipeline.runtimes import rule_runtime_markdown, rule_runtimes
+from pipeline.tables import quality_markdown, runtime_markdown, runtime_row
+
+#: Packages whose versions the landing page lists.
+PACKAGES = ("layoutopt", "numpy", "scipy", "torch", "numba", "pymeshlab", "pyvista", "snakemake")
 
 
-def report(
+@dataclass
+class Tables:
+    """The report's tables: per shape ``(name, sentence, quality markdown)``, the runtime
+    markdown, the pairs markdown (None without pairs), the time per rule (None without
+    benchmark records) and the shapes left out (name -> why)."""
+
+    quality: list[tuple[str, str, str]]
+    runtime: str
+    pairs: str | None
+    rules: str | None = None
+    failed: dict[str, str] | None = None
+
+
+def tables(
     shapes: list[str],
     summary: Path,
     evaluations: list[Path],
     histories: list[Path],
     pairs: list[Path] = (),
-) -> str:
-    """The markdown report; ``evaluations`` holds ``len(METHODS)`` files per shape, in order;
-    ``pairs`` the ``summary.json`` of each pair's ``correspond`` folder."""
+    benchmarks: Path | None = None,
+    failed: dict[str, str] | None = None,
+) -> Tables:
+    """The tables; ``evaluations`` holds the same number of files per shape, in order;
+    ``pairs`` the ``summary.json`` of each pair's ``correspond`` folder; ``benchmarks`` the
+    folder of the jobs' benchmark records; ``failed`` shape -> why it was left out."""
     rows = read_json(summary, "summary")
     per_shape = len(evaluations) // len(shapes)
-    lines = ["# layoutopt pipeline report", ""]
-    runtime = []
+    quality, runtime = [], []
     for i, shape in enumerate(shapes):
         files = evaluations[i * per_shape : (i + 1) * per_shape]
         summaries = {Path(f).stem: read_json(f, "evaluation") for f in files}
         r = rows[shape]
-        lines += [
-            f"## {shape}",
-            "",
+        sentence = (
             f"{r['faces']:,} faces, {r['patches']} patches; distortion "
             f"{r['distortion_initial']:.5g} -> {r['distortion_final']:.5g} in "
-            f"{r['iterations']} iterations ({r['seconds_per_iteration']:.3f} s per iteration).",
-            "",
-            quality_markdown(summaries),
-            "",
-        ]
+            f"{r['iterations']} iterations ({r['seconds_per_iteration']:.3f} s per iteration)."
+        )
+        quality.append((shape, sentence, quality_markdown(summaries)))
         runtime.append(runtime_row(shape, histories[i], r["faces"], r["patches"]))
-    lines += ["## Runtime (the columns of the paper's Table 1)", "", runtime_markdown(runtime), ""]
-    if pairs:
-        lines += pairs_markdown(pairs)
+    rules = None
+    if benchmarks is not None:
+        jobs = {*shapes, *(Path(f).parent.name for f in pairs), "all"}
+        rules = rule_runtime_markdown(rule_runtimes(benchmarks, jobs, exclude={"report"}))
+    return Tables(
+        quality,
+        runtime_markdown(runtime),
+        pairs_markdown(pairs) if pairs else None,
+        rules,
+        failed or None,
+    )
+
+
+#: What the time-per-rule table adds up.
+RULES_NOTE = (
+    "Wall time of each rule's jobs, summed (jobs that ran side by side overlap, so the total "
+    "exceeds the run's wall time); the report's own job is not counted."
+)
+
+
+def failed_markdown(failed: dict[str, str]) -> str:
+    """The shapes left out, with the reason."""
+    rows = [f"| {name} | {why} |" for name, why in failed.items()]
+    return "\n".join(["| shape | reason |", "| --- | --- |", *rows])
+
+
+def report_markdown(t: Tables) -> str:
+    """``report.md``: every table in plain markdown."""
+    lines = ["# layoutopt pipeline report", ""]
+    for shape, sentence, md in t.quality:
+        lines += [f"## {shape}", "", sentence, "", md, ""]
+    lines += ["## Runtime (the columns of the paper's Table 1)", "", t.runtime, ""]
+    if t.rules:
+        lines += ["## Runtime per rule", "", RULES_NOTE, "", t.rules, ""]
+    if t.pairs:
+        lines += ["## Co-segmentation pairs", "", t.pairs, ""]
+    if t.failed:
+        lines += ["## Failed shapes", "", failed_markdown(t.failed), ""]
     return "\n".join(lines)
 
 
-def pairs_markdown(pairs: list[Path]) -> list[str]:
+def pairs_markdown(pairs: list[Path]) -> str:
     """One row per co-segmentation pair (the folder's name is the pair's)."""
     lines = [
-        "## Co-segmentation pairs",
-        "",
         "| pair | a | b | alignment | alignment error | iterations (a, b) | parts | notes |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -65,7 +123,45 @@ def pairs_markdown(pairs: list[Path]) -> list[str]:
             f"{s['iterations'][0]}, {s['iterations'][1]} | {s['segments']} | "
             f"{'; '.join(s['notes']) or '-'} |"
         )
-    return [*lines, ""]
+    return "\n".join(lines)
+
+
+def versions() -> dict[str, str]:
+    """Python's and :data:`PACKAGES`' installed versions."""
+    found = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            found[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            found[name] = "not installed"
+    return found
+
+
+def write_report(t: Tables, run: dict, summary: Path, out: Path, html_dir: Path) -> None:
+    """``out`` (markdown) and, in ``html_dir``, ``landing.html``, ``quality.html``,
+    ``runtime.html`` and ``pairs.html``."""
+    quality = "".join(
+        f"<h3>{shape}</h3><p>{sentence}</p>{table_html(md)}" for shape, sentence, md in t.quality
+    )
+    if t.failed:
+        quality += f"<h3>Failed shapes</h3>{table_html(failed_markdown(t.failed))}"
+    runtime = table_html(t.runtime)
+    if t.rules:
+        runtime += f"<h3>Runtime per rule</h3><p>{RULES_NOTE}</p>{table_html(t.rules)}"
+    pages = {
+        "quality.html": page_html("Quad quality per shape", quality),
+        "runtime.html": page_html("Runtime (the columns of the paper's Table 1)", runtime),
+        "pairs.html": page_html(
+            "Co-segmentation pairs",
+            table_html(t.pairs) if t.pairs else "<p>No pairs in this run.</p>",
+        ),
+        "landing.html": landing_html(
+            run, read_json(summary, "summary"), versions(), t.quality, t.runtime, t.pairs
+        ),
+    }
+    for name, text in pages.items():
+        atomic_write_text(html_dir / name, text)
+    atomic_write_text(out, report_markdown(t) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,14 +171,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--evaluations", nargs="+", required=True, type=Path)
     p.add_argument("--histories", nargs="+", required=True, type=Path)
     p.add_argument("--pairs", action="append", default=[], type=Path, help="a pair's summary.json")
-    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--benchmarks", type=Path, help="folder of the jobs' benchmark records")
+    p.add_argument("--failed", action="append", default=[], help="NAME=REASON of a shape left out")
+    p.add_argument("--run", default="{}", help="JSON: per shape its source, faces, layout, ...")
+    p.add_argument("--out", required=True, type=Path, help="report.md")
+    p.add_argument("--html-dir", required=True, type=Path, help="folder of the HTML pages")
     a = p.parse_args(argv)
-    return run_script(
-        "report",
-        lambda: atomic_write_text(
-            a.out, report(a.shapes, a.summary, a.evaluations, a.histories, a.pairs) + "\n"
-        ),
-    )
+    failed = dict(f.split("=", 1) for f in a.failed)
+
+    def body() -> None:
+        t = tables(a.shapes, a.summary, a.evaluations, a.histories, a.pairs, a.benchmarks, failed)
+        write_report(t, json.loads(a.run), a.summary, a.out, a.html_dir)
+
+    return run_script("report", body)
 
 
 if __name__ == "__main__":

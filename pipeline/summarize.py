@@ -8,13 +8,23 @@ import json
 import sys
 from pathlib import Path
 
-from layoutopt.io import atomic_write_json
+from layoutopt.errors import EmbeddingError
+from layoutopt.files import atomic_write_json
 from layoutopt.optimize.history import summarize_history
 from pipeline import run_script
 
 
 def summarize(shapes: list[str], checks: list[Path], histories: list[Path]) -> dict:
-    """One row per shape from its ``check.json`` and ``history.json`` (lists in shape order)."""
+    """One row per shape from its ``check.json`` and ``history.json`` (lists in shape order).
+
+    ``check.json`` is ``layoutopt check`` of the start the optimizer used (``initial.json``: the
+    projection, or its repair), so its energy and terms are those of the actual start.
+
+    Raises
+    ------
+    EmbeddingError
+        A check of an invalid start (which ``optimize`` would not have started from).
+    """
     rows = {}
     for shape, check_path, history_path in zip(shapes, checks, histories, strict=True):
         check = json.loads(Path(check_path).read_text())
@@ -22,6 +32,8 @@ def summarize(shapes: list[str], checks: list[Path], histories: list[Path]) -> d
         records = history["records"]
         s = summarize_history(records)
         initial = check["embedding"]
+        if not initial["valid"]:
+            raise EmbeddingError(f"{check_path}: the start is invalid: {initial['reason']}")
         result = history["header"]["result"]  # the optimizer's result: its best iterate
         rows[shape] = {
             "faces": check["surface"]["faces"],

@@ -12,22 +12,31 @@ PACKAGE = Path(__file__).resolve().parents[1] / "layoutopt"
 
 #: Stage of each top-level module or subpackage of ``layoutopt``, in data-flow order. ``render``
 #: draws surfaces, cages and (duck-typed) embeddings and overlays from their arrays, so it needs
-#: no more than the layout stage; ``cli`` is the top.
+#: no more than the layout stage (``camera`` chooses its views from arrays alone); ``formats``
+#: writes polygon meshes from arrays, beside ``io``; ``cli`` is the top.
 STAGES = {
     "__version__": 0,
     "errors": 0,
     "io": 0,
+    "files": 0,
+    "interrupt": 0,
+    "lock": 0,
     "threads": 0,
+    "_kernels": 0,
+    "formats": 0,
+    "camera": 0,
+    "limits": 0,
     "surface": 1,
     "layout": 2,
     "render": 2,
     "embedding": 3,
     "overlay": 4,
-    "energy": 5,
-    "optimize": 6,
-    "quads": 7,
-    "correspond": 8,
-    "cli": 9,
+    "start": 5,
+    "energy": 6,
+    "optimize": 7,
+    "quads": 8,
+    "correspond": 9,
+    "cli": 10,
 }
 
 
@@ -99,3 +108,24 @@ def test_the_checker_sees_late_imports_of_every_form():
         "layoutopt.quads",
     }
     assert all(stage_of(m) > STAGES["energy"] for _, m in found)
+
+
+PACKAGES = sorted(p.parent for p in PACKAGE.rglob("__init__.py"))
+
+
+@pytest.mark.parametrize("package", PACKAGES, ids=lambda p: str(p.relative_to(PACKAGE.parent)))
+def test_no_package_attribute_shadows_a_module(package):
+    """``layoutopt.energy.distortion`` must be the module, not a function the package exports
+    under the module's name (which hides the module from ``import ... as`` and from docs)."""
+    import importlib
+
+    name = ".".join(package.relative_to(PACKAGE.parent).parts)
+    pkg = importlib.import_module(name)
+    modules = {p.stem for p in package.glob("*.py") if p.stem != "__init__"}
+    modules |= {p.parent.name for p in package.glob("*/__init__.py")}
+    shadowed = sorted(
+        m
+        for m in modules
+        if m in vars(pkg) and getattr(vars(pkg)[m], "__name__", None) != f"{name}.{m}"
+    )
+    assert not shadowed, f"{name} exports {shadowed} under the name of its own module(s)"

@@ -17,7 +17,7 @@ from layoutopt.layout.init._auto_kernels import misshapen_quads, points_to_quads
 from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.quadops import EditableQuadMesh
 from layoutopt.layout.quadmesh import QuadMesh
-from layoutopt.overlay.validate import cage_conflicts
+from layoutopt.start.validate import cage_conflicts
 from layoutopt.surface import shapes
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
@@ -50,7 +50,7 @@ def finger_cube(faces: int = 3000) -> tuple[np.ndarray, np.ndarray]:
 
 def checker(V, F):
     mesh = TriMesh(V, F).normalized()
-    return lambda Vc, polys: cage_conflicts(mesh, Vc, polys)
+    return lambda Vc, polys: cage_conflicts(mesh, Vc, polys, transform=True)
 
 
 def deviation_by_vtk(V, F, Vc, polys) -> float:
@@ -226,19 +226,20 @@ def finger():
     return V, F, lay
 
 
+@pytest.mark.slow
 def test_finger_cube_layout(finger):
     V, F, lay = finger
-    assert all(len(p) == 4 for p in lay.polys)
-    assert lay.patches == len(lay.polys) <= 60 and lay.reached
+    assert all(len(p) == 4 for p in lay.polygons)
+    assert lay.num_patches == len(lay.polygons) <= 60 and lay.reached
     # The bound (default 0.05) holds, measured here independently, and the reported deviation
     # is libigl's measure of the same cage.
-    dev = deviation_by_vtk(V, F, lay.Vc, lay.polys)
+    dev = deviation_by_vtk(V, F, lay.Vc, lay.polygons)
     assert dev <= 0.05 + 1e-9
     assert lay.deviation == pytest.approx(dev, rel=1e-6)
-    stats = check_cage(lay.Vc, lay.polys, genus=0)
+    stats = check_cage(lay.Vc, lay.polygons, genus=0)
     assert stats["samples"] == 0 and stats["euler"] == 2
-    assert lay.irregular_valence == irregular_from_polys(lay.polys)
-    assert cage_conflicts(TriMesh(V, F).normalized(), lay.Vc, lay.polys) is None
+    assert lay.irregular_valence == irregular_from_polys(lay.polygons)
+    assert cage_conflicts(TriMesh(V, F).normalized(), lay.Vc, lay.polygons, True) is None
     # The finger (z from 1 to 2.35) carries corners along its length, up to its upper half ...
     tip = lay.Vc[lay.Vc[:, 2] > 1.3]
     assert len(tip) >= 6 and tip[:, 2].max() > 2.0
@@ -250,20 +251,21 @@ def test_finger_cube_layout(finger):
 def test_finger_cube_tighter_bound():
     V, F = finger_cube(2000)
     lay = auto_layout(V, F, patches=20, max_deviation=0.03)
-    assert deviation_by_vtk(V, F, lay.Vc, lay.polys) <= 0.03 + 1e-9
+    assert deviation_by_vtk(V, F, lay.Vc, lay.polygons) <= 0.03 + 1e-9
     # Twenty patches cannot follow the finger within 0.03: the bound stopped the collapses.
-    assert lay.patches > 20 and not lay.reached
+    assert lay.num_patches > 20 and not lay.reached
 
 
+@pytest.mark.slow
 def test_genus2_layout():
     V, F = shapes.genus2(target_faces=3000)
     lay = auto_layout(V, F, patches=80, max_deviation=0.04, check=checker(V, F))
-    assert deviation_by_vtk(V, F, lay.Vc, lay.polys) <= 0.04 + 1e-9
-    stats = check_cage(lay.Vc, lay.polys, genus=2)
+    assert deviation_by_vtk(V, F, lay.Vc, lay.polygons) <= 0.04 + 1e-9
+    stats = check_cage(lay.Vc, lay.polygons, genus=2)
     assert stats["euler"] == -2 and stats["samples"] == 0
-    assert QuadMesh(lay.Vc, np.array(lay.polys)).genus == 2
-    assert lay.patches <= 80
-    assert cage_conflicts(TriMesh(V, F).normalized(), lay.Vc, lay.polys) is None
+    assert QuadMesh(lay.Vc, np.array(lay.polygons)).genus == 2
+    assert lay.num_patches <= 80
+    assert cage_conflicts(TriMesh(V, F).normalized(), lay.Vc, lay.polygons, True) is None
 
 
 @pytest.mark.parametrize(
@@ -282,6 +284,7 @@ def test_bad_requests_are_one_line(kwargs, message):
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_unreachable_bound_and_open_surface():
     V, F = shapes.icosphere(3)
     with pytest.raises(LayoutError, match="already deviates .* more than max_deviation 0.0001"):
@@ -290,6 +293,7 @@ def test_unreachable_bound_and_open_surface():
         auto_layout(*shapes.plane(6, 6))
 
 
+@pytest.mark.slow
 def test_check_failures_cap_the_edges_there_and_rerun():
     V, F = shapes.icosphere(3)
     first = []
@@ -306,19 +310,20 @@ def test_check_failures_cap_the_edges_there_and_rerun():
     # rerun's edges are at most half as long as those were.
     Vc, polys = first[0]
     failed = [(p[i - 1], p[i]) for p in polys for i in range(4) if 0 in (p[i - 1], p[i])]
-    ends = np.array([(p[i - 1], p[i]) for p in lay.polys for i in range(4)])
+    ends = np.array([(p[i - 1], p[i]) for p in lay.polygons for i in range(4)])
     A, B = lay.Vc[ends[:, 0]], lay.Vc[ends[:, 1]]
     for a, b in failed:
         length = np.linalg.norm(Vc[a] - Vc[b])
         near = np.linalg.norm(0.5 * (A + B) - 0.5 * (Vc[a] + Vc[b]), axis=1) <= length
         assert near.any() and np.linalg.norm(A - B, axis=1)[near].max() <= 0.5 * length + 1e-12
-    assert len(lay.polys) >= len(polys)
+    assert len(lay.polygons) >= len(polys)
     with pytest.raises(LayoutError, match="refused after 0 repair.*: cyclic order differs"):
         auto_layout(
             V, F, patches=30, fine_quads=400, check=lambda *a: (np.zeros(0), "cyclic order differs")
         )
 
 
+@pytest.mark.slow
 def test_cli_auto(tmp_path, capsys):
     V, F = shapes.icosphere(3)
     mesh = tmp_path / "sphere.obj"

@@ -74,7 +74,9 @@ def test_a_regular_cube_is_a_fixed_point(sphere):
     assert np.abs(D).max() < 1e-12 * embedded_arc_lengths(emb).mean()
     sm = laplacian_smoothed(emb, rounds=3)
     moved = np.linalg.norm(sm.embedding.node_positions() - emb.node_positions(), axis=1)
-    assert sm.rounds == 3 and moved.max() < 1e-10
+    # a fixed point: smoothing sees it has converged after one round and stops
+    assert sm.rounds == 1 and sm.stopped == "converged (no corner moved more than 1e-12)"
+    assert moved.max() < 1e-10
 
 
 def test_smoothing_moves_corners_towards_their_neighbours(sphere_cube):

@@ -51,7 +51,7 @@ def tube() -> TriMesh:
 @pytest.fixture(scope="module")
 def hemi_emb(hemi):
     Vc, polys = hemisphere_grid_cage(3)
-    return embed_cage(hemi, perturb_cage(Vc, polys, 0.1, seed=3), polys)[1]
+    return embed_cage(hemi, perturb_cage(Vc, polys, 0.1, seed=3), polys, transform=True)[1]
 
 
 def arc_length_moved(bd, before, after):
@@ -191,7 +191,7 @@ def test_layout_file_with_a_wrong_boundary_count_is_rejected():
 # ---------------------------------------------------------------------------- cages
 def test_cage_snaps_its_boundary_onto_the_surface_boundary(hemi):
     Vc, polys = hemisphere_grid_cage(3)
-    cage = project_cage(hemi, Vc, polys)
+    cage = project_cage(hemi, Vc, polys, transform=True)
     lay, nodes = cage.layout, cage.nodes
     bd = boundary_of(hemi)
     b = np.flatnonzero(lay.is_boundary_node)
@@ -362,11 +362,13 @@ def optimized_watching_the_boundary(emb, bd, iterations):
     """``iterations`` optimizer steps; the optimizer, its start energy and, per iteration, the
     largest distance of a boundary node from the boundary ``bd``."""
     opt = Optimizer(emb, OptimizerConfig(iterations=iterations))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     worst = []
     opt.run(
         callback=lambda rec: worst.append(
-            bd.distance(opt.embedding.node_positions()[opt.embedding.boundary_nodes]).max()
+            bd.distance(
+                opt.last.embedding.node_positions()[opt.last.embedding.boundary_nodes]
+            ).max()
         ),
         until_converged=False,
     )
@@ -381,13 +383,15 @@ def test_grid_layouts_optimize_with_their_boundary_nodes_on_the_boundary(shape):
     else:
         mesh = TriMesh(*shapes.tube(20, 10)).normalized()
         Vc, polys = tube_grid_cage(4, 2)
-    _, emb = embed_cage(mesh, perturb_cage(Vc, polys, 0.2, seed=1), polys)
+    _, emb = embed_cage(mesh, perturb_cage(Vc, polys, 0.2, seed=1), polys, transform=True)
     bd = boundary_of(mesh)
     opt, e0, worst = optimized_watching_the_boundary(emb, bd, 40)
-    assert opt.current.energy < 0.95 * e0
+    assert opt.last.evaluation.energy < 0.95 * e0
     assert max(worst) < 1e-12
     corners = np.flatnonzero(emb.layout.is_boundary_node)  # initial ids: corners come first
-    moved = arc_length_moved(bd, emb.nodes[corners], opt.embedding.nodes[np.arange(len(corners))])
+    moved = arc_length_moved(
+        bd, emb.nodes[corners], opt.last.embedding.nodes[np.arange(len(corners))]
+    )
     assert np.abs(moved).max() > 1e-3  # the boundary corners slid along the boundary
 
 
@@ -421,7 +425,7 @@ def test_open_hand_quad_layout_optimizes_with_its_boundary_nodes_on_the_wrist():
     assert layout.num_boundary_loops == 1 and layout.is_quad.all()
     bd = boundary_of(mesh)
     opt, e0, worst = optimized_watching_the_boundary(emb, bd, 60)
-    assert opt.current.energy < 0.95 * e0 and max(worst) < 1e-12
+    assert opt.last.evaluation.energy < 0.95 * e0 and max(worst) < 1e-12
 
 
 def test_a_node_running_into_the_boundary_is_a_rejected_candidate(hemi_emb):
@@ -429,7 +433,7 @@ def test_a_node_running_into_the_boundary_is_a_rejected_candidate(hemi_emb):
     opt.schedule.step = 10.0  # every free node runs far: inner ones into the boundary
     rec = opt.step()
     assert any("ran into the surface boundary" in r for r in rec["rejections"])
-    e = opt.embedding
+    e = opt.last.embedding
     assert boundary_of(e.mesh).distance(e.node_positions()[e.boundary_nodes]).max() < 1e-12
 
 
@@ -441,8 +445,8 @@ def test_open_run_resumes_bit_for_bit(hemi_emb, tmp_path):
     opt.run(until_converged=False)
     again = Optimizer.resume(tmp_path, hemi_emb.mesh, cfg)
     again.run(until_converged=False)
-    assert again.embedding.layout.to_dict() == opt.embedding.layout.to_dict()
-    assert np.array_equal(again.embedding.nodes.bary, opt.embedding.nodes.bary)
+    assert again.last.embedding.layout.to_dict() == opt.last.embedding.layout.to_dict()
+    assert np.array_equal(again.last.embedding.nodes.bary, opt.last.embedding.nodes.bary)
     assert [r["energy"] for r in again.history] == [r["energy"] for r in opt.history]
 
 
@@ -452,7 +456,10 @@ def test_pictures_draw_the_surface_boundary(hemi_emb, tmp_path):
     from layoutopt.render import BOUNDARY_COLOR, render_embedding
 
     out = render_embedding(
-        hemi_emb, tmp_path / "h.png", build_overlay(hemi_emb), window_size=(200, 200)
+        hemi_emb,
+        tmp_path / "h.png",
+        build_overlay(hemi_emb),
+        window_size=(400, 200),  # two views, 200 x 200 each
     )
     rgb = np.asarray(Image.open(out).convert("RGB"), dtype=np.float64) / 255
     near = np.abs(rgb - np.array(BOUNDARY_COLOR)).max(axis=2) < 0.15
@@ -462,7 +469,7 @@ def test_pictures_draw_the_surface_boundary(hemi_emb, tmp_path):
 def test_patch_sides_along_the_boundary_are_the_boundary_arcs(hemi_emb):
     import torch
 
-    from layoutopt.energy.patches import PatchSystem
+    from layoutopt.energy.patch_system import PatchSystem
 
     emb, lay = hemi_emb, hemi_emb.layout
     ov = build_overlay(emb)

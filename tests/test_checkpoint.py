@@ -16,21 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import write_cube_on_sphere
 
-import layoutopt.io
+import layoutopt.files
 from layoutopt.errors import CheckpointError
-from layoutopt.io import write_mesh
-from layoutopt.layout.cage import save_cage
-from layoutopt.layout.init.procedural import cube_cage
-from layoutopt.optimize.optimizer import (
-    CHECKPOINT,
-    Optimizer,
-    OptimizerConfig,
-    first_difference,
-    read_checkpoint,
-)
+from layoutopt.optimize.checkpoint import CHECKPOINT, first_difference, read_checkpoint
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import optimize_run
-from layoutopt.surface import shapes
 
 REPO = Path(__file__).resolve().parents[1]
 #: A short run that resamples (iteration 5) and checkpoints three times (4, 8, 12).
@@ -44,9 +36,7 @@ class Killed(BaseException):
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("ckpt_inputs")
-    V, F = shapes.icosphere(2, radius=2.0)
-    write_mesh(d / "sphere.obj", V, F)
-    save_cage(d / "cube.obj", *cube_cage(k=1, samples_per_arc=1, fit_to=V))
+    write_cube_on_sphere(d)
     return d
 
 
@@ -91,19 +81,19 @@ def test_one_file_round_trips_the_whole_state(inputs, tmp_path):
     state = read_checkpoint(tmp_path / "run")
     assert state["iteration"] == 12 and len(state["history"]) == 12
     assert state["run"]["mesh"]["sha256"] and state["run"]["threads"] == 1
-    back = Optimizer.resume(tmp_path / "run", opt.embedding.mesh, CONFIG)
-    assert back.embedding.to_dict() == opt.embedding.to_dict()
+    back = Optimizer.resume(tmp_path / "run", opt.last.embedding.mesh, CONFIG)
+    assert back.last.embedding.to_dict() == opt.last.embedding.to_dict()
     assert np.array_equal(back.adam.m, opt.adam.m) and np.array_equal(back.adam.v, opt.adam.v)
     assert back.adam.t == opt.adam.t and back.schedule == opt.schedule
     assert back.history == json.loads(json.dumps(opt.history))
-    assert back.current.energy == opt.current.energy
+    assert back.last.evaluation.energy == opt.last.evaluation.energy
 
 
 @pytest.fixture
 def saved(inputs, tmp_path):
     """A folder holding the checkpoint of a 3-iteration run, and the run's mesh."""
     opt = run(inputs, tmp_path / "run", config=replace(CONFIG, iterations=3))
-    return tmp_path / "run", opt.embedding.mesh
+    return tmp_path / "run", opt.last.embedding.mesh
 
 
 def rewrite(path: Path, edit) -> None:
@@ -192,9 +182,9 @@ def test_first_difference():
 def test_checkpoint_at_iteration_zero_is_valid_json_for_python(inputs, tmp_path):
     """The schedule's best energy is +inf before the first iteration (the old writer crashed)."""
     opt = run(inputs, tmp_path / "run", config=replace(CONFIG, iterations=1))
-    opt2 = Optimizer(opt.embedding, CONFIG)
+    opt2 = Optimizer(opt.last.embedding, CONFIG)
     opt2.save_checkpoint(tmp_path)
-    back = Optimizer.resume(tmp_path, opt.embedding.mesh, CONFIG)
+    back = Optimizer.resume(tmp_path, opt.last.embedding.mesh, CONFIG)
     assert back.schedule.best_energy == float("inf") and back.history == []
 
 
@@ -215,7 +205,7 @@ def killing_writer(name: str, occurrence: int, cut: str):
     """``atomic_write_bytes`` that dies in its ``occurrence``-th write of ``name``, leaving on
     disk exactly what a SIGKILL there leaves: a temporary file that is empty, half or fully
     written, not yet renamed over the target; or the target replaced, the process dead."""
-    real = layoutopt.io.atomic_write_bytes
+    real = layoutopt.files.atomic_write_bytes
     seen = 0
 
     def write(path, data: bytes) -> None:
@@ -254,7 +244,7 @@ def test_kill_then_resume_gives_the_uninterrupted_run(
         if where == "step":
             m.setattr(Optimizer, "step", killing_step(when))
         else:
-            m.setattr(layoutopt.io, "atomic_write_bytes", killing_writer(where, when, cut))
+            m.setattr(layoutopt.files, "atomic_write_bytes", killing_writer(where, when, cut))
         with pytest.raises(Killed):
             run(inputs, out)
     if (out / "status.json").is_file():
@@ -337,7 +327,7 @@ def test_sigkill_inside_the_checkpoint_write(inputs, tmp_path):
     for when in ("before", "after"):
         out = tmp_path / when
         code = (
-            "import os, sys, layoutopt.io as io\n"
+            "import os, sys\n"
             "real, seen = os.replace, []\n"
             "def replace(src, dst):\n"
             f"    if str(dst).endswith('{CHECKPOINT}'):\n"

@@ -6,7 +6,7 @@ from quad_cases import QUADRIFLOW_CASES, cube_quads, quadriflow_quads, torus_qua
 
 from layoutopt.errors import LayoutError
 from layoutopt.layout.chords import arc_chords
-from layoutopt.layout.init.from_quads import layout_from_quad_mesh
+from layoutopt.layout.init.base_complex import layout_from_quad_mesh
 from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
 from layoutopt.layout.layout import Layout
 
@@ -75,6 +75,7 @@ def quad_edge_count(ql, lay, arc):
     "case",
     [("cube", 3, 0), ("torus_grid", (6, 4), 1)] + [("qf", q[:2], q[2]) for q in QUADRIFLOW_CASES],
 )
+@pytest.mark.slow
 def test_chords_of_layouts_from_quad_meshes(case):
     kind, arg, genus = case
     if kind == "cube":

@@ -107,6 +107,11 @@ def test_optimize_writes_results_and_resumes(files, tmp_path):
     assert main(args) == 0
     for name in ("initial.json", "optimized.json", "optimized.obj", "overlay.obj", "history.json"):
         assert (tmp_path / name).is_file(), name
+    # the overlay is in the source's coordinates, like the other OBJs (a sphere of radius 2)
+    from layoutopt.io import read_obj_polygons
+
+    Vo, _ = read_obj_polygons(tmp_path / "overlay.obj")
+    np.testing.assert_allclose(np.linalg.norm(Vo, axis=1), 2.0, atol=0.05)
     hist = json.loads((tmp_path / "history.json").read_text())
     assert len(hist["records"]) == 6
     assert hist["header"]["threads"] == 1 and hist["header"]["config"]["iterations"] == 6

@@ -88,3 +88,31 @@ def test_baseline_laplacian_options_are_checked(files, tmp_path, capsys, option)
         main(["baseline", "laplacian", *args, "--out", str(tmp_path / "x"), *option])
     assert exc.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_baseline_laplacian_smooths_a_repaired_start(tmp_path, capsys):
+    # The pipeline's rule: optimize repairs an invalid projection (two cage corners swapped,
+    # paper Appendix C) and baseline laplacian smooths the start it wrote. The repaired arcs go
+    # around each other; as single geodesics they cross, so their samples are kept.
+    from layoutopt import TriMesh
+    from layoutopt.overlay.overlay import build_overlay
+
+    V, F = shapes.icosphere(3)
+    surface = TriMesh(V, F).normalized()  # as the pipeline's mesh rule writes it
+    mesh_file = tmp_path / "mesh.obj"
+    write_mesh(mesh_file, surface.V, surface.F)
+    Vc, polys = cube_cage(k=1, fit_to=V)
+    Vc[[0, 1]] = Vc[[1, 0]]
+    save_cage(tmp_path / "swapped.obj", Vc, polys)
+    mesh = ["--mesh", str(mesh_file)]
+    run = [*mesh, "--layout", str(tmp_path / "swapped.obj"), "--out", str(tmp_path / "opt")]
+    assert main(["optimize", *run, "--iterations", "1", "--quiet", "--no-pictures"]) == 0
+    assert "repaired" in capsys.readouterr().err
+    out = tmp_path / "lap"
+    start = ["--layout", str(tmp_path / "opt" / "initial.json"), "--out", str(out)]
+    assert main(["baseline", "laplacian", *mesh, *start]) == 0
+    assert "arc samples kept" in capsys.readouterr().out
+    report = json.loads((out / "laplacian_report.json").read_text())
+    assert report["kept_samples"] and report["rounds"] >= 1
+    emb = Embedding.load(out / "laplacian.json", load_mesh(mesh_file))
+    assert emb.layout.num_samples > 0 and build_overlay(emb).is_valid

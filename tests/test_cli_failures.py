@@ -19,15 +19,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_helpers import cli
+from cli_helpers import cli, write_cube_on_sphere
 
 import layoutopt.optimize.run as run_module
 from layoutopt.cli import main
 from layoutopt.errors import EmbeddingError
-from layoutopt.io import atomic_write_bytes, write_mesh
+from layoutopt.files import atomic_write_bytes
+from layoutopt.interrupt import interruption
+from layoutopt.io import write_mesh
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage
-from layoutopt.optimize.optimizer import CHECKPOINT, read_checkpoint
+from layoutopt.optimize.checkpoint import CHECKPOINT, read_checkpoint
 from layoutopt.optimize.run import MAX_PERTURB, RESULT_FILES, STATUS, optimize_run
 from layoutopt.surface import shapes
 
@@ -42,9 +44,7 @@ def usage_error(command: str, message: str) -> str:
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("failures")
-    V, F = shapes.icosphere(2, radius=2.0)
-    write_mesh(d / "sphere.obj", V, F)
-    save_cage(d / "cube.obj", *cube_cage(k=1, samples_per_arc=1, fit_to=V))
+    V, _ = write_cube_on_sphere(d)
     save_cage(d / "cube2.obj", *cube_cage(k=2, samples_per_arc=1, fit_to=V))
     return d
 
@@ -438,12 +438,13 @@ def test_numba_wrapped_ctrl_c_counts_as_an_interrupt():
         except SystemError as outer:
             return outer
 
-    assert run_module._is_interrupt(KeyboardInterrupt())
-    assert run_module._is_interrupt(wrapped(KeyboardInterrupt()))
-    assert not run_module._is_interrupt(wrapped(ValueError("a kernel's own error")))
-    assert not run_module._is_interrupt(ValueError("x"))
+    stop = KeyboardInterrupt()
+    assert interruption(stop) is stop and interruption(wrapped(stop)) is stop
+    assert interruption(wrapped(ValueError("a kernel's own error"))) is None
+    assert interruption(ValueError("x")) is None
 
 
+@pytest.mark.slow
 def test_ctrl_c_is_one_line_exit_130_and_keeps_the_checkpoint(files, tmp_path):
     out = tmp_path / "run"
     args = optimize(files, out, "--iterations", 200, "--no-pictures", "--w-align", 0)
@@ -547,17 +548,17 @@ def test_a_quad_mesh_is_refused_not_triangulated(files, tmp_path, capsys, suffix
     assert code == 2 and err == f"layoutopt: error: {mesh}{message}\n"
 
 
-# ---- row: layoutopt.energy.distortion with a mesh (or layout) that is not the embedding's
+# ---- row: layoutopt.energy.embedding_distortion with a mesh (or layout) that is not the embedding's
 def test_distortion_refuses_arguments_that_do_not_belong_together(sphere_cube):
-    from layoutopt.energy import distortion
+    from layoutopt.energy import embedding_distortion
     from layoutopt.surface.mesh import TriMesh
 
     layout, emb = sphere_cube
     twin = TriMesh(emb.mesh.V, emb.mesh.F)  # equal arrays, another mesh object
     with pytest.raises(EmbeddingError, match=r"^the mesh is not the embedding's mesh$"):
-        distortion(twin, layout, emb)
+        embedding_distortion(twin, layout, emb)
     with pytest.raises(EmbeddingError, match=r"^the layout is not the embedding's layout$"):
-        distortion(emb.mesh, emb.layout.__class__.from_dict(layout.to_dict()), emb)
+        embedding_distortion(emb.mesh, emb.layout.__class__.from_dict(layout.to_dict()), emb)
 
 
 def test_every_result_file_name_is_known(done):

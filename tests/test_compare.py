@@ -24,9 +24,9 @@ def test_trajectory_retraces_the_optimization(sphere_cube):
     assert [r["iteration"] for r in rows] == [0, 3, 6]
     ref = Optimizer(emb, cfg)
     ref.run()
-    assert rows[-1]["energy"] == ref.current.energy  # deterministic: the same run
+    assert rows[-1]["energy"] == ref.last.evaluation.energy  # deterministic: the same run
     assert rows[-1]["energy"] < rows[0]["energy"]
-    q = quad_quality(*(lambda e: (e.V, e.Q))(extract_quads(ref.embedding, sizes)))
+    q = quad_quality(*(lambda e: (e.V, e.Q))(extract_quads(ref.last.embedding, sizes)))
     assert rows[-1]["sj_min"] == pytest.approx(q.scaled_jacobian.min())
 
 
@@ -46,6 +46,7 @@ def test_corner_report_locates_inverted_quads(sphere_cube):
     assert rep["reflex"] == int((A > 180).sum()) and rep["angle_max"] == pytest.approx(A.max())
 
 
+@pytest.mark.slow
 def test_compare_model_end_to_end(tmp_path):
     src = tmp_path / "rounded_cube.obj"
     write_mesh(src, *builtin("rounded_cube"))

@@ -2,6 +2,7 @@
 Figure 7): cube layouts on a rounded cube and on a sphere, from starts far from the optimum."""
 
 import numpy as np
+import pytest
 
 from evaluation.metrics import kabsch, patch_areas
 from layoutopt import TriMesh
@@ -49,6 +50,7 @@ def rotated_cube_start(k: int):
     return emb, targets
 
 
+@pytest.mark.slow
 def test_cube_layout_on_the_rounded_cube_goes_to_its_corners():
     """Every corner ends within 3 degrees of the rounded cube's own corner (the mesh is not
     rotation symmetric, so no rotation is fitted); they start 7 to 26 degrees away."""
@@ -56,9 +58,10 @@ def test_cube_layout_on_the_rounded_cube_goes_to_its_corners():
     assert angles(cube_corners(emb), targets).mean() > 15.0
     opt = Optimizer(emb, OptimizerConfig())
     opt.run()
-    assert angles(cube_corners(opt.embedding), targets).max() < 3.0
+    assert angles(cube_corners(opt.last.embedding), targets).max() < 3.0
 
 
+@pytest.mark.slow
 def test_perturbed_cube_on_the_sphere_goes_to_an_inscribed_cube():
     """Within 1 degree of the best-fitting rotation of the cube (Kabsch on corner directions).
 
@@ -79,9 +82,10 @@ def test_perturbed_cube_on_the_sphere_goes_to_an_inscribed_cube():
     assert deviation(emb) > 5.0
     opt = Optimizer(emb, OptimizerConfig(weights=ObjectiveWeights(w_align=0.0)))
     opt.run()
-    assert deviation(opt.embedding) < 1.0
+    assert deviation(opt.last.embedding) < 1.0
 
 
+@pytest.mark.slow
 def test_three_by_three_cube_layout_converges_without_collapsing_a_patch():
     """54 patches from the rotated start: no patch shrinks towards nothing on the way, the energy
     drops, and the 8 valence-3 corners still find the cube's corners.
@@ -95,19 +99,19 @@ def test_three_by_three_cube_layout_converges_without_collapsing_a_patch():
     ratios = []
 
     def watch(record):
-        a = patch_areas(opt.current.overlay)
+        a = patch_areas(opt.last.evaluation.overlay)
         ratios.append(a.min() / a.mean())
 
     # The default settings but for the cap: the corner regularizer keeps the 46 valence-4 corners
     # near 90 degrees while the 8 cube corners travel, which takes them about 400 iterations to
     # within a degree (200 at w_corner = 0, ending at a higher distortion: 1.049 against 1.034).
     opt = Optimizer(emb, OptimizerConfig(iterations=400))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     opt.run(callback=watch)
     assert min(ratios) > 0.25
-    assert opt.current.energy < 0.8 * e0
-    assert angles(cube_corners(opt.embedding), targets).max() < 2.0
-    assert opt.embedding.layout.num_patches == 54
+    assert opt.last.evaluation.energy < 0.8 * e0
+    assert angles(cube_corners(opt.last.embedding), targets).max() < 2.0
+    assert opt.last.embedding.layout.num_patches == 54
 
 
 def test_default_spacing_scales_with_the_layout():
@@ -117,7 +121,7 @@ def test_default_spacing_scales_with_the_layout():
     opt.run(until_converged=False)
     rec = opt.history[OptimizerConfig().resample_first]
     assert rec["resampled"]
-    lay = opt.embedding.layout
+    lay = opt.last.embedding.layout
     segments = np.array([len(s) for s in lay.arc_segments])
     assert np.median(segments) == 3
     assert 0.1 < rec["spacing"] < 0.15  # a third of the arc length, about 0.36 here

@@ -70,6 +70,7 @@ def errors(pair, ellipsoid) -> np.ndarray:
     return np.linalg.norm(maps.vertices_ab.X - ellipsoid.V, axis=1)
 
 
+@pytest.mark.slow
 def test_map_error_against_the_known_stretch(pairs, surfaces):
     start, optimized = pairs
     e0, e1 = errors(start, surfaces[1]), errors(optimized, surfaces[1])
@@ -138,6 +139,7 @@ def test_transfer_refuses_a_field_of_the_wrong_length(pairs):
         transfer_field(maps, np.ones(5))
 
 
+@pytest.mark.slow
 def test_alignment_recovers_a_rotation():
     V, F = shapes.icosphere(3)
     A = TriMesh(V * [1.5, 1.0, 0.6], F).normalized()

@@ -92,6 +92,7 @@ def test_rounded_cube_demo_tiny():
     assert r["no_collapse"] == (r["patch_area_after"]["min_over_mean"] > 0.1)
 
 
+@pytest.mark.slow
 def test_main_quick_writes_json(tmp_path, capsys):
     demos.main(["--out", str(tmp_path), "--quick", "--only", "bunny", "--no-pictures"])
     data = json.loads((tmp_path / "demos.json").read_text())

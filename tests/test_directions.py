@@ -170,6 +170,7 @@ def test_bad_parameters_raise():
         rosy4_field(mesh, w_curvature=-1.0)
 
 
+@pytest.mark.slow
 def test_bundled_bunny_satisfies_poincare_hopf():
     mesh = load_mesh(shapes.bundled_bunny_path())
     _, idx = rosy4_field(mesh).singularities()

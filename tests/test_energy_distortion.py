@@ -7,8 +7,9 @@ import pytest
 import torch
 import trimesh
 
-from layoutopt.energy.distortion import distortion, distortion_energy
-from layoutopt.energy.patches import DEGENERATE_TOL, PatchSystem
+from layoutopt.energy.distortion import distortion_energy, patch_distortion
+from layoutopt.energy.geometry import DEGENERATE_TOL
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import EmbeddingError
 from layoutopt.surface.shapes import plane, torus
 
@@ -75,7 +76,7 @@ def reference_energy(V, F, uv_corner, w_iso, w_area):
 
 
 def energy_fn(system, **kw):
-    return lambda X: distortion(system, X, **kw)[0]
+    return lambda X: patch_distortion(system, X, **kw)[0]
 
 
 # ---------------------------------------------------------------------------- flat analytic cases
@@ -103,7 +104,7 @@ def test_flat_2x2_grid_each_patch_is_a_translated_square():
     V[inside, :2] += rng.uniform(-0.3 / 8, 0.3 / 8, (inside.sum(), 2))
     system = PatchSystem(F, label, corner)
     assert system.num_patches == 4
-    E, st = distortion(system, torch.tensor(V))
+    E, st = patch_distortion(system, torch.tensor(V))
     assert E.item() == pytest.approx(0.5 * 2 * total_area(V, F), abs=1e-12)
     assert np.allclose(st["W"], 0.5, atol=1e-14) and np.allclose(st["H"], 0.5, atol=1e-14)
     for p in range(4):
@@ -157,7 +158,7 @@ def test_cube_sphere_six_quad_disks():
     system = PatchSystem(F, label, corner)
     assert system.num_patches == 6 and corner.sum() == 8
     assert (np.bincount(system.copy_patch[system.corners.ravel()]) == 4).all()
-    E, st = distortion(system, torch.tensor(V))
+    E, st = patch_distortion(system, torch.tensor(V))
     # Each side is a chord polygon of the arc between two cube corners, angle arccos(1/3).
     arc = np.arccos(1.0 / 3.0)
     assert np.allclose(st["W"], st["W"][0], rtol=1e-12) and np.allclose(st["H"], st["W"][0])
@@ -180,7 +181,7 @@ def test_harmonic_map_and_energy_match_independent_references(case):
     V, F, label, corner = CASES[case]()
     V = V + np.random.default_rng(7).normal(0, 0.003, V.shape)
     system = PatchSystem(F, label, corner)
-    E, st = distortion(system, torch.tensor(V), w_iso=0.4, w_area=0.7)
+    E, st = patch_distortion(system, torch.tensor(V), w_iso=0.4, w_area=0.7)
     uv, cv = st["uv"], system.copy_vertex
     for p in range(system.num_patches):
         c = np.flatnonzero(system.copy_patch == p)
@@ -236,7 +237,7 @@ def test_gradient_matches_finite_differences(case, min_side):
     rng = np.random.default_rng(11)
     V = V + rng.normal(0, 0.01, V.shape)  # off symmetric (conformal) configurations
     system = PatchSystem(F, label, corner)
-    _, st = distortion(system, torch.tensor(V), min_side=min_side)
+    _, st = patch_distortion(system, torch.tensor(V), min_side=min_side)
     if min_side > 1:
         assert len(st["clamped_patches"]) == system.num_patches  # the clamp is exercised
     finite_difference_check(energy_fn(system, min_side=min_side), V, rng)
@@ -274,7 +275,7 @@ def test_flipped_faces_are_counted():
     corner = np.zeros(9, bool)
     corner[[0, 2, 6, 8]] = True
     system = PatchSystem(F, np.zeros(len(F), np.int64), corner)
-    E, st = distortion(system, torch.tensor(V))
+    E, st = patch_distortion(system, torch.tensor(V))
     q = st["uv"][system.face_copies]
     e1, e2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
     signed = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
@@ -312,7 +313,7 @@ def test_system_reuse_matches_fresh_evaluation():
     rng = np.random.default_rng(3)
     for _ in range(2):
         X = V + rng.normal(0, 0.01, V.shape)
-        E1, _ = distortion(system, torch.tensor(X))
+        E1, _ = patch_distortion(system, torch.tensor(X))
         E2, _ = distortion_energy(torch.tensor(X), F, label, corner)
         assert E1.item() == E2.item()
 
@@ -377,9 +378,9 @@ def test_bad_positions_are_rejected():
     V, F, label, corner = flat_grid(4, 2)
     system = PatchSystem(F, label, corner)
     with pytest.raises(EmbeddingError, match="float64"):
-        distortion(system, torch.tensor(V, dtype=torch.float32))
+        patch_distortion(system, torch.tensor(V, dtype=torch.float32))
     with pytest.raises(EmbeddingError, match="expected"):
-        distortion(system, torch.tensor(V[:-1]))
+        patch_distortion(system, torch.tensor(V[:-1]))
 
 
 def test_a_collapsed_uv_triangle_gives_an_infinite_energy_not_an_exception():

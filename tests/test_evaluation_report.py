@@ -5,16 +5,17 @@ import pytest
 from PIL import Image
 from quad_cases import cube_quads
 
-from evaluation.plots import quality_figure, render_side_by_side, view_camera
-from evaluation.tables import (
+from layoutopt.files import atomic_write_json
+from layoutopt.io import read_json
+from layoutopt.quads.quality import quad_quality, quality_summary
+from pipeline.plots import FIGURE_WIDTH, quad_panels, quality_figure, view_camera
+from pipeline.tables import (
     RUNTIME_COLUMNS,
     quality_markdown,
     runtime_markdown,
     runtime_row,
     write_runtime_table,
 )
-from layoutopt.io import atomic_write_json, read_json
-from layoutopt.quads.quality import quad_quality, quality_summary
 
 
 def record(i: int, embed: float, ev: float, bp: float, total: float) -> dict:
@@ -64,12 +65,9 @@ def test_figures_are_written(tmp_path):
     q = {"ours": quad_quality(V, Q), "laplacian": quad_quality(W, Q)}
     angles = {"ours": np.full((6, 4), 90.0), "laplacian": np.full((6, 4), 120.0)}
     out = quality_figure(q, tmp_path / "q.png", angles, energy=[3.0, 2.0, 1.5], title="cube")
-    assert Image.open(out).size[0] > 400
-    cam = view_camera(V, (1, 1, 1))
-    sheet = render_side_by_side(
-        {k: (X, Q, qq.scaled_jacobian) for (k, qq), X in zip(q.items(), (V, W))},
-        tmp_path / "r.png",
-        cam,
-        panel=160,
-    )
-    assert Image.open(sheet).size == (320, 160)
+    assert Image.open(out).size[0] == FIGURE_WIDTH  # drawn at the width a report shows it
+    meshes = {k: (X, Q, qq) for (k, qq), X in zip(q.items(), (V, W))}
+    for view, cam in (("front", None), ("worst", None), ("front", view_camera(V, (1, 1, 1)))):
+        sheet = quad_panels(meshes, tmp_path / f"r_{view}.png", view=view, camera=cam)
+        w, h = Image.open(sheet).size
+        assert w == FIGURE_WIDTH and 400 < h < 700  # one row of two panels and the colour bar

@@ -12,14 +12,9 @@ from quad_cases import (
 )
 
 from layoutopt.errors import LayoutError, MeshError
-from layoutopt.layout.init.from_quads import (
-    _CellError,
-    _cells,
-    _straight_loop,
-    _trace,
-    layout_from_quad_mesh,
-    motorcycle_graph,
-)
+from layoutopt.layout.init.base_complex import layout_from_quad_mesh
+from layoutopt.layout.init.motorcycle import motorcycle_graph
+from layoutopt.layout.init.separatrices import CellError, cut_cells, straight_loop, trace
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 
@@ -129,15 +124,15 @@ def test_one_loop_per_direction_would_leave_a_pinched_patch():
     # passes vertex 0 four times.
     qm = QuadMesh(*torus_quads(5, 4))
     h1, h2 = one_loop_per_direction(qm)
-    sep, _ = _trace(qm, np.array([h1, h2]), stop_on_trail=False)
-    with pytest.raises(_CellError, match="cell 0 touches itself at vertex 0"):
-        _cells(qm, sep)
-    cells = _cells(qm, sep, simple=False)
+    sep, _ = trace(qm, np.array([h1, h2]), stop_on_trail=False)
+    with pytest.raises(CellError, match="cell 0 touches itself at vertex 0"):
+        cut_cells(qm, sep)
+    cells = cut_cells(qm, sep, simple=False)
     assert cells.pinched.tolist() == [True] and cells.size.tolist() == [[5, 4]]
-    sep, _ = _trace(qm, np.array([h1]), stop_on_trail=False)
-    with pytest.raises(_CellError, match=r"has 2 boundary loops \(not a disk\)"):
-        _cells(qm, sep)
-    assert len(_straight_loop(qm, h1)) in (4, 5)
+    sep, _ = trace(qm, np.array([h1]), stop_on_trail=False)
+    with pytest.raises(CellError, match=r"has 2 boundary loops \(not a disk\)"):
+        cut_cells(qm, sep)
+    assert len(straight_loop(qm, h1)) in (4, 5)
 
 
 @pytest.mark.parametrize("shape,quads,genus", QUADRIFLOW_CASES)
@@ -307,9 +302,9 @@ def test_error_degenerate_base_complex_gives_counts():
 
 
 def test_error_cell_not_a_rectangle_gives_counts(monkeypatch):
-    from layoutopt.layout.init import from_quads
+    from layoutopt.layout.init import base_complex
 
-    monkeypatch.setattr(from_quads, "_torus_seeds", one_loop_per_direction)
+    monkeypatch.setattr(base_complex, "torus_seeds", one_loop_per_direction)
     with pytest.raises(LayoutError) as e:
         layout_from_quad_mesh(*torus_quads(5, 4), name="t")
     assert one_line(e) == (
@@ -320,13 +315,13 @@ def test_error_cell_not_a_rectangle_gives_counts(monkeypatch):
 
 def test_error_motorcycle_cell_not_a_rectangle(monkeypatch):
     # Replace the trails by one straight belt around a cube: two cells without corners.
-    from layoutopt.layout.init import from_quads
+    from layoutopt.layout.init import motorcycle
 
     V, Q = cube_quads(2)
     qm = QuadMesh(V, Q)
     on_belt = (qm.V[qm.he_vertex][:, 2] == 1) & (qm.V[qm.he_tip][:, 2] == 1)  # the z = 1 loop
     assert on_belt.sum() == 2 * 8
-    monkeypatch.setattr(from_quads, "_trace", lambda qm, starts, stop_on_trail: (on_belt, 8))
+    monkeypatch.setattr(motorcycle, "trace", lambda qm, starts, stop_on_trail: (on_belt, 8))
     with pytest.raises(LayoutError) as e:
         motorcycle_graph(V, Q)
     assert one_line(e) == (

@@ -14,16 +14,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import write_cube_on_sphere
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from layoutopt.embedding.embedding import Embedding, embed_cage
 from layoutopt.errors import LayoutoptError
-from layoutopt.io import write_mesh
-from layoutopt.layout.cage import check_cage, load_cage, save_cage
-from layoutopt.layout.init.procedural import cube_cage
-from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig, read_checkpoint
-from layoutopt.surface import shapes
+from layoutopt.layout.cage import check_cage, load_cage
+from layoutopt.optimize.checkpoint import read_checkpoint
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.surface.mesh import TriMesh, load_mesh
 
 FUZZ = settings(
@@ -57,11 +56,9 @@ def mutants(draw, data: bytes) -> bytes:
 def valid(tmp_path_factory):
     """A small mesh, cage, embedding and checkpoint, written by the package's own writers."""
     d = tmp_path_factory.mktemp("fuzz")
-    V, F = shapes.icosphere(2, radius=2.0)
-    write_mesh(d / "sphere.obj", V, F)
-    save_cage(d / "cube.obj", *cube_cage(k=1, samples_per_arc=1, fit_to=V))
+    write_cube_on_sphere(d)
     mesh = load_mesh(d / "sphere.obj")
-    _, emb = embed_cage(mesh, *load_cage(d / "cube.obj"))
+    _, emb = embed_cage(mesh, *load_cage(d / "cube.obj"), transform=True)
     emb.save(d / "emb.json")
     opt = Optimizer(emb, OptimizerConfig(iterations=2, checkpoint_every=100))
     opt.run(checkpoint=d)
@@ -137,3 +134,55 @@ def test_checkpoint_reader(valid, tmp_path, data):
         state, mesh, OptimizerConfig(iterations=2, checkpoint_every=100)
     )
     assert opt.schedule.iteration == 2
+
+
+@pytest.fixture(scope="module")
+def maps_file(valid):
+    """The map of the embedding onto itself (:func:`~layoutopt.correspond.map.map_pair`)."""
+    from layoutopt.correspond.map import map_pair, save_map_pair
+
+    d, mesh = valid
+    emb = Embedding.load(d / "emb.json", mesh)
+    save_map_pair(d / "maps.npz", map_pair(emb, emb))
+    return d / "maps.npz"
+
+
+@FUZZ
+@given(st.data())
+def test_map_file_reader(maps_file, tmp_path, data):
+    from layoutopt.correspond.map import load_map_pair
+
+    path = mutate_into(tmp_path, "maps.npz", data.draw(mutants(maps_file.read_bytes())))
+    try:
+        maps = load_map_pair(path)
+    except LayoutoptError as exc:
+        assert "\n" not in str(exc)
+        return
+    nf = len(maps.F_b)
+    assert (0 <= maps.vertices_ab.points.face).all() and (maps.vertices_ab.points.face < nf).all()
+
+
+@FUZZ
+@given(st.data())
+def test_map_arrays_out_of_range_are_refused(maps_file, tmp_path, data):
+    """One array of a valid map file replaced by random values of its shape and dtype: it
+    loads only when every value is in its range."""
+    from layoutopt.correspond.map import load_map_pair
+
+    with np.load(maps_file) as z:
+        arrays = {k: z[k] for k in z.files}
+    key = data.draw(st.sampled_from([k for k in arrays if not k.startswith("fingerprint")]))
+    a = arrays[key]
+    if a.dtype.kind == "f":
+        values = st.floats(allow_nan=True, allow_infinity=True, width=64)
+    else:
+        values = st.integers(-3, 2 * int(a.max()) + 3)
+    flat = a.ravel().copy()
+    i = data.draw(st.integers(0, len(flat) - 1))
+    flat[i] = data.draw(values)
+    arrays[key] = flat.reshape(a.shape)
+    np.savez(tmp_path / "m.npz", **arrays)
+    try:
+        load_map_pair(tmp_path / "m.npz")
+    except LayoutoptError as exc:
+        assert "\n" not in str(exc) and key in str(exc)

@@ -253,12 +253,12 @@ def test_general_layouts_optimize(kind, rounded, sphere):
     mesh = sphere if kind == "pentagons" else rounded
     lay, emb = start(mesh, kind)
     opt = Optimizer(emb, OptimizerConfig(iterations=120, weights=ObjectiveWeights(w_align=0.0)))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     opt.run()
     accepted = [r["energy"] for r in opt.history if r["accepted"] and not r["resampled"]]
-    assert opt.current.energy < 0.9 * e0
-    assert opt.current.stats["flipped_faces"] == 0
-    final = opt.embedding.layout
+    assert opt.last.evaluation.energy < 0.9 * e0
+    assert opt.last.evaluation.stats["flipped_faces"] == 0
+    final = opt.last.embedding.layout
     assert np.array_equal(np.sort(final.patch_corner_counts), np.sort(lay.patch_corner_counts))
     assert final.num_tjunctions == lay.num_tjunctions
     assert len(accepted) > 50
@@ -295,7 +295,7 @@ def test_open_layout_with_tjunctions_splits_half_turns_and_optimizes():
 
     mesh = TriMesh(*hemisphere(8), name="hemisphere").normalized()
     Vc, polys, tj = split_with_tjunctions(*hemisphere_grid_cage(3), face=4)
-    lay, emb = embed_cage(mesh, Vc, polys, tjunctions=tj)
+    lay, emb = embed_cage(mesh, Vc, polys, transform=True, tjunctions=tj)
     assert (lay.num_boundary_loops, lay.num_tjunctions, lay.num_patches) == (1, 2, 10)
     assert lay.is_quad.all() and not lay.is_boundary_node[list(tj)].any()
     ov = build_overlay(emb)
@@ -319,10 +319,10 @@ def test_open_layout_with_tjunctions_splits_half_turns_and_optimizes():
         (a[p] / k[p] * ((deg - target) / target) ** 2).sum(), rel=1e-10
     )
     opt = Optimizer(emb, OptimizerConfig(iterations=30, weights=ObjectiveWeights(w_align=0.0)))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     opt.run()
-    assert opt.current.energy < e0 and opt.current.stats["flipped_faces"] == 0
-    out = opt.embedding
+    assert opt.last.evaluation.energy < e0 and opt.last.evaluation.stats["flipped_faces"] == 0
+    out = opt.last.embedding
     assert out.layout.tjunctions == lay.tjunctions
     on = out.layout.is_boundary_node
     assert boundary_of(mesh).distance(out.node_positions()[on]).max() < 1e-12

@@ -282,6 +282,7 @@ def test_sphere_matches_exact_geodesics(sphere):
     _exact_check(sphere, a, b, 50)
 
 
+@pytest.mark.slow
 def test_bunny_matches_exact_geodesics(bunny):
     a, b = short_pairs(bunny, 100, np.random.default_rng(12))
     _exact_check(bunny, a, b, 50)

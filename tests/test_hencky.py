@@ -5,8 +5,8 @@ import pytest
 import torch
 from scipy.integrate import quad
 
-from layoutopt.energy.hencky import hencky, hencky_energy
-from layoutopt.energy.patches import PatchSystem
+from layoutopt.energy.hencky import hencky_energy, patch_hencky
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import EmbeddingError
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.shapes import plane, torus
@@ -90,7 +90,7 @@ def test_curved_patch_is_positive_and_independent_of_corners():
 
 def finite_difference_check(system, X0, rng, h=1e-6):
     X = torch.tensor(X0, requires_grad=True)
-    hencky(system, X)[0].backward()
+    patch_hencky(system, X)[0].backward()
     g = X.grad.numpy()
     dirs = [rng.normal(size=X0.shape) for _ in range(3)]
     for flat in rng.choice(X0.size, 12, replace=False):
@@ -98,8 +98,8 @@ def finite_difference_check(system, X0, rng, h=1e-6):
         d[flat] = 1.0
         dirs.append(d.reshape(X0.shape))
     for d in dirs:
-        ep = hencky(system, torch.tensor(X0 + h * d))[0].item()
-        em = hencky(system, torch.tensor(X0 - h * d))[0].item()
+        ep = patch_hencky(system, torch.tensor(X0 + h * d))[0].item()
+        em = patch_hencky(system, torch.tensor(X0 - h * d))[0].item()
         fd, an = (ep - em) / (2 * h), float((g * d).sum())
         assert abs(fd - an) <= 1e-5 * max(abs(fd), abs(an)) + 1e-8, (fd, an)
 
@@ -119,4 +119,4 @@ def test_gradcheck_small():
     V, F, label = hemispheres(6)
     X = torch.tensor(V + np.random.default_rng(1).normal(0, 0.02, V.shape), requires_grad=True)
     system = PatchSystem(F, label)
-    assert torch.autograd.gradcheck(lambda X: hencky(system, X)[0], (X,))
+    assert torch.autograd.gradcheck(lambda X: patch_hencky(system, X)[0], (X,))

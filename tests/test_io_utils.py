@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from layoutopt.io import atomic_write_json
+from layoutopt.files import atomic_write_json
 
 
 def test_failed_write_keeps_the_old_file(tmp_path):

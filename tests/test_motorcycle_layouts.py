@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from quad_cases import quadriflow_quads
 
 from evaluation.cases import bunny_mesh
@@ -15,7 +16,7 @@ from layoutopt.embedding.embedding import embed_cage
 from layoutopt.errors import LayoutError
 from layoutopt.io import read_cage_json, write_mesh, write_obj
 from layoutopt.layout.chords import arc_chords, chord_equations
-from layoutopt.layout.init.from_quads import layout_from_motorcycle, motorcycle_graph
+from layoutopt.layout.init.motorcycle import layout_from_motorcycle, motorcycle_graph
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
@@ -75,7 +76,9 @@ def test_extraction_reproduces_the_quad_mesh_through_tjunctions(rounded_quads, r
     vertices and a valence-4 vertex at every T-junction; closed, manifold, pure quads."""
     V, Q = rounded_quads
     ql = layout_from_motorcycle(V, Q)
-    lay, emb = embed_cage(rounded_mesh, ql.Vc, ql.polygons, tjunctions=ql.tjunctions)
+    lay, emb = embed_cage(
+        rounded_mesh, ql.Vc, ql.polygons, transform=True, tjunctions=ql.tjunctions
+    )
     sizes = sizes_from_quad_layout(lay, ql)
     assert sizes.num_quads == len(Q)
     qe = extract_quads(emb, sizes)
@@ -111,16 +114,21 @@ def test_chord_integers_are_consistent_across_tjunctions(rounded_quads):
     assert abs(target.num_quads - 600) < 0.15 * 600 and (A @ target.sizes == 0).all()
 
 
+def eye(n: int) -> sp.csr_matrix:
+    """The program's fitted quantities are the chord integers themselves."""
+    return sp.identity(n, format="csr")
+
+
 def test_integer_program_against_known_optima():
     # No equations: the rounding. One equation k0 + k1 = k2: (2, 3, 5) costs 0.6, the best.
     x = np.array([2.2, 2.9, 5.3, 0.4])
-    np.testing.assert_array_equal(_solve(np.zeros((0, 4)), x, np.ones(4)), [2, 3, 5, 1])
+    np.testing.assert_array_equal(_solve(np.zeros((0, 4)), eye(4), x, np.ones(4)), [2, 3, 5, 1])
     A = np.array([[1, 1, -1, 0]])
-    np.testing.assert_array_equal(_solve(A, x, np.ones(4)), [2, 3, 5, 1])
+    np.testing.assert_array_equal(_solve(A, eye(4), x, np.ones(4)), [2, 3, 5, 1])
     # Weights shift the repair: (2.2, 2.2, 5.0) rounds to (2, 2, 5), off by one; a heavy third
     # chord keeps its 5 and the first two share the change.
     x = np.array([2.2, 2.2, 5.0])
-    k = _solve(A[:, :3], x, np.array([1.0, 1.0, 100.0]))
+    k = _solve(A[:, :3], eye(3), x, np.array([1.0, 1.0, 100.0]))
     assert k[2] == 5 and sorted(k[:2]) == [2, 3]
 
 
@@ -129,7 +137,7 @@ def test_infeasible_integer_program_is_one_line():
     with pytest.raises(
         LayoutError, match=r"^no chord integers >= 1 give opposite sides .* infeasible$"
     ):
-        _solve(np.array([[0, 1, 0]]), np.array([2.0, 2.0, 3.0]), np.ones(3))
+        _solve(np.array([[0, 1, 0]]), eye(3), np.array([2.0, 2.0, 3.0]), np.ones(3))
 
 
 def test_inconsistent_explicit_integers_are_named(rounded_quads):
@@ -188,10 +196,10 @@ def test_bunny_motorcycle_layout_optimizes_and_extracts():
     assert len(ql.tjunctions) > 40
     lay, emb = embed_cage(mesh, ql.Vc, ql.polygons, transform=False, tjunctions=ql.tjunctions)
     opt = Optimizer(emb, OptimizerConfig(iterations=40))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     opt.run(until_converged=False)
-    assert opt.current.energy < 0.95 * e0
-    emb = opt.embedding
+    assert opt.last.evaluation.energy < 0.95 * e0
+    emb = opt.last.embedding
     assert emb.layout.tjunctions == lay.tjunctions
     L = embedded_arc_lengths(emb)
     for sizes in (

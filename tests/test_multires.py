@@ -40,17 +40,17 @@ def test_coarse_to_fine_records_levels_and_ends_on_the_input_mesh(sphere_start):
     opt = coarse_to_fine(emb, cfg, on_level=lambda k, mesh: seen.append((k, mesh.num_faces)))
     assert [k for k, _ in seen] == [0, 1]
     assert seen[0][1] < seen[1][1] < emb.mesh.num_faces
-    assert opt.embedding.mesh is emb.mesh and opt.level == 2
+    assert opt.last.embedding.mesh is emb.mesh and opt.level == 2
     assert opt.config.iterations == 10 == fine_config(cfg).iterations
     opt.run()
     levels = [r["level"] for r in opt.history]
     assert levels == sorted(levels) and set(levels) == {0, 1, 2}
     assert levels.count(0) <= 30 and levels.count(1) <= 30 and levels.count(2) == 10
     # the refinement starts from the coarse result: what the coarse levels gained survives
-    e0 = Optimizer(emb, cfg).current.energy
+    e0 = Optimizer(emb, cfg).last.evaluation.energy
     fine_records = [r for r in opt.history if r["level"] == 2]
     assert fine_records[0]["energy"] < e0
-    assert opt.current.energy < e0 and build_overlay(opt.embedding).is_valid
+    assert opt.last.evaluation.energy < e0 and build_overlay(opt.last.embedding).is_valid
 
 
 def test_single_resolution_records_level_zero(sphere_start):

@@ -96,14 +96,14 @@ def test_hencky_gradient(sphere_cube):
 
 
 def test_public_distortion_api(sphere_cube):
-    from layoutopt.energy import distortion
+    from layoutopt.energy import embedding_distortion
 
     layout, emb = sphere_cube
-    value, grad = distortion(emb.mesh, layout, emb)
+    value, grad = embedding_distortion(emb.mesh, layout, emb)
     ev = Objective(emb.mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(emb)
     assert value == ev.energy == ev.terms["dist"] and grad.shape == (layout.num_nodes, 2)
     assert np.array_equal(grad, ev.grad)
     # the arguments must belong together
     other = TriMesh(emb.mesh.V, emb.mesh.F)
     with pytest.raises(EmbeddingError, match="not the embedding's mesh"):
-        distortion(other, layout, emb)
+        embedding_distortion(other, layout, emb)

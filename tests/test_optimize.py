@@ -22,13 +22,13 @@ def run(emb, iterations, **kw):
 def test_energy_decreases_and_every_accepted_iterate_is_valid(sphere_cube):
     _, emb = sphere_cube
     opt = Optimizer(emb, OptimizerConfig(iterations=30))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     seen = []
     while opt.schedule.iteration < 30:
         rec = opt.step()
         if rec["accepted"]:
-            seen.append(opt.embedding)
-    assert opt.current.energy < e0 - 0.02 * e0
+            seen.append(opt.last.embedding)
+    assert opt.last.evaluation.energy < e0 - 0.02 * e0
     for e in seen[::5]:
         assert build_overlay(e).is_valid
     h = opt.history
@@ -70,48 +70,48 @@ class Climbing(Objective):
 def test_the_result_is_the_lowest_energy_iterate(sphere_cube):
     _, emb = sphere_cube
     opt = Optimizer(emb, OptimizerConfig(iterations=12), objective=Climbing(emb.mesh))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     opt.run(until_converged=False)
     energies = [r["energy"] for r in opt.history]
     k = int(np.argmin([e0, *energies])) - 1
     assert 0 <= k < len(energies) - 1  # descended first, climbed at the end
-    assert opt.best_iteration == k and opt.best_evaluation.energy == min(e0, *energies)
-    assert opt.result is not opt.embedding
+    assert opt.result.iteration == k and opt.result.evaluation.energy == min(e0, *energies)
+    assert opt.result.embedding is not opt.last.embedding
     # the result is the iterate of that iteration, not a copy of the last one
-    assert not np.array_equal(opt.result.nodes.bary, opt.embedding.nodes.bary)
+    assert not np.array_equal(opt.result.embedding.nodes.bary, opt.last.embedding.nodes.bary)
 
 
 def test_a_resumed_run_keeps_its_best_iterate(tmp_path, sphere_cube):
     _, emb = sphere_cube
     opt = Optimizer(emb, OptimizerConfig(iterations=8), objective=Climbing(emb.mesh))
     opt.run(until_converged=False, checkpoint=tmp_path)
-    assert opt.result is not opt.embedding
+    assert opt.result.embedding is not opt.last.embedding
     back = Optimizer.resume(tmp_path, emb.mesh, OptimizerConfig(iterations=8))
-    assert back.best_iteration == opt.best_iteration
-    assert back.result.to_dict() == opt.result.to_dict()
+    assert back.result.iteration == opt.result.iteration
+    assert back.result.embedding.to_dict() == opt.result.embedding.to_dict()
 
 
 def test_invalid_step_is_rejected_and_retried_smaller(sphere_cube):
     _, emb = sphere_cube
     obj = RejectFirst(emb.mesh, 2)
     opt = Optimizer(emb, OptimizerConfig(iterations=3), objective=obj)
-    before = opt.embedding
+    before = opt.last.embedding
     obj.armed = True
     rec = opt.step()
     assert rec["accepted"] and rec["retries"] == 2
     assert rec["step"] == pytest.approx(OptimizerConfig().step_start / 4)
-    assert opt.embedding is not before and build_overlay(opt.embedding).is_valid
+    assert opt.last.embedding is not before and build_overlay(opt.last.embedding).is_valid
 
 
 def test_step_rejected_when_every_retry_fails(sphere_cube):
     _, emb = sphere_cube
     obj = RejectFirst(emb.mesh, 100)
     opt = Optimizer(emb, OptimizerConfig(iterations=3, max_backtracks=3), objective=obj)
-    before, e_before = opt.embedding, opt.current.energy
+    before, e_before = opt.last.embedding, opt.last.evaluation.energy
     obj.armed = True
     rec = opt.step()
     assert not rec["accepted"]
-    assert opt.embedding is before and opt.current.energy == e_before
+    assert opt.last.embedding is before and opt.last.evaluation.energy == e_before
 
 
 def test_invalid_initial_embedding_is_refused(sphere_cube):
@@ -158,7 +158,7 @@ def test_checkpoint_resume_matches_uninterrupted_run(tmp_path, sphere_cube):
     resumed = Optimizer.resume(tmp_path, emb.mesh, OptimizerConfig(iterations=12))
     resumed.run()
     assert [r["energy"] for r in resumed.history] == [r["energy"] for r in full.history]
-    assert np.array_equal(resumed.embedding.nodes.bary, full.embedding.nodes.bary)
+    assert np.array_equal(resumed.last.embedding.nodes.bary, full.last.embedding.nodes.bary)
 
 
 def test_same_inputs_give_identical_histories(sphere_cube):

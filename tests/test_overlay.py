@@ -26,6 +26,7 @@ from layoutopt.errors import MeshError
 from layoutopt.layout.layout import Layout
 from layoutopt.overlay import overlay
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.overlay.record import side_faces
 from layoutopt.surface import shapes
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints, barycentric
@@ -397,7 +398,7 @@ def test_plane_tessellation_and_patches(nx, k, jitter):
     assert ov.corner_mask.sum() == 8
     assert ov.stats["flipped_faces"] == 0
     # straight arcs through their samples: no ear of three samples / crossings of one arc
-    assert ov.stats["side_faces"] == 0 == len(overlay.side_faces(ov, layout))
+    assert ov.stats["side_faces"] == 0 == len(side_faces(ov, layout))
 
 
 def test_plane_case_exercises_shared_faces_and_edges():
@@ -422,7 +423,7 @@ def test_cube_layout_on_convex_mesh(which):
     np.testing.assert_array_equal(ov.patch_euler, np.ones(6))
     np.testing.assert_array_equal(ov.patch_loops, np.ones(6))
     assert_left_labels(ov, layout)
-    assert ov.stats["side_faces"] == 0 == len(overlay.side_faces(ov, layout))
+    assert ov.stats["side_faces"] == 0 == len(side_faces(ov, layout))
     # Independent labels: the arcs are central projections of the rotated cube's edges, so a
     # face belongs to the cube face whose axis dominates its centroid in the cube's frame.
     C = ov.V[ov.F].mean(axis=1) @ rot.as_matrix()
@@ -990,13 +991,13 @@ def distortion_at(emb, ov, system, d):
     ``d``, on the overlay's combinatorics."""
     import torch
 
-    from layoutopt.energy.distortion import distortion
+    from layoutopt.energy.distortion import patch_distortion
     from layoutopt.energy.objective import ObjectiveWeights
     from layoutopt.overlay.positions import overlay_positions
 
     w = ObjectiveWeights()
     X = overlay_positions(emb, ov, torch.as_tensor(d, dtype=torch.float64))
-    return float(distortion(system, X, w.w_iso, w.w_area, w.min_side)[0])
+    return float(patch_distortion(system, X, w.w_iso, w.w_area, w.min_side)[0])
 
 
 @pytest.mark.parametrize("name,chi", [("sphere", 2), ("torus", 0)])
@@ -1057,7 +1058,7 @@ def test_real_embedding_area_ratios(real_embeddings, name):
 @pytest.mark.parametrize("name", ["sphere", "torus"])
 def test_real_embedding_side_faces(real_embeddings, name):
     """Side faces are only left where a polygon of the arrangement is the triangle itself."""
-    from layoutopt.energy.patches import PatchSystem
+    from layoutopt.energy.patch_system import PatchSystem
 
     mesh, layout, emb = real_embeddings[name]
     ov = build_overlay(emb)
@@ -1065,7 +1066,7 @@ def test_real_embedding_side_faces(real_embeddings, name):
         ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices, layout.num_patches
     )
     side = np.sort(system.side_faces)
-    np.testing.assert_array_equal(side, overlay.side_faces(ov, layout))
+    np.testing.assert_array_equal(side, side_faces(ov, layout))
     assert len(side) == ov.stats["side_faces"]
     if name == "sphere":
         assert len(side) == 0
@@ -1081,7 +1082,7 @@ def test_real_embedding_energy(real_embeddings):
     """(c) O(1) distortion with passages snapped (about 0.6 per patch on the sphere, 1.6 on the
     torus with its nodes off the mesh edges); unsnapped, the torus's is about 4e9."""
     from layoutopt.energy.objective import Objective, ObjectiveWeights
-    from layoutopt.energy.patches import PatchSystem
+    from layoutopt.energy.patch_system import PatchSystem
 
     mesh, layout, emb = real_embeddings["sphere"]
     ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(emb, grad=False)
@@ -1128,7 +1129,7 @@ def check_fd(emb, ov, grad, picks, h=1e-6, resolvable_only=False):
     agree to 1e-6 (the energy is smooth at that scale): 1e-9-scale geometry around nodes on target
     vertices makes the evaluation noisy (about 1e-11 relative) for some nodes.
     """
-    from layoutopt.energy.patches import PatchSystem
+    from layoutopt.energy.patch_system import PatchSystem
 
     system = PatchSystem(ov.F, ov.patch_of_face, ov.corner_mask, ov.num_vertices)
     d0 = np.zeros((emb.layout.num_nodes, 2))

@@ -7,9 +7,11 @@ import torch
 
 from layoutopt.embedding.resample import resample
 from layoutopt.energy.distortion import face_distortion
+from layoutopt.energy.geometry import DEGENERATE_TOL, face_geometry
 from layoutopt.energy.objective import Objective
-from layoutopt.energy.patches import DEGENERATE_TOL, PatchSystem, PatchSystemCache, face_geometry
-from layoutopt.energy.sparse_solve import SparsePattern
+from layoutopt.energy.patch_cache import PatchSystemCache
+from layoutopt.energy.patch_system import PatchSystem
+from layoutopt.energy.sparse_solver import SparsePattern
 from layoutopt.errors import EmbeddingError
 from layoutopt.surface.shapes import plane
 

@@ -9,14 +9,10 @@ import torch
 from scipy.spatial import Delaunay
 
 from layoutopt.energy.corners import corner_angle_pairs, corner_energy
-from layoutopt.energy.distortion import distortion, distortion_energy
-from layoutopt.energy.patches import (
-    TRIANGLE_MARGIN,
-    PatchSystem,
-    PatchSystemCache,
-    polygon_domains,
-    regular_polygon_corners,
-)
+from layoutopt.energy.distortion import distortion_energy, patch_distortion
+from layoutopt.energy.domains import TRIANGLE_MARGIN, polygon_domains, regular_polygon_corners
+from layoutopt.energy.patch_cache import PatchSystemCache
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.surface.shapes import plane
 
 
@@ -184,13 +180,13 @@ def test_tjunction_is_a_sample_of_its_bar_patch_only():
     top = as_t.side_chains()[2]
     assert any(t in chain[1:, 0] for chain in top)  # inside a side of the top patch
     # Every patch maps by a translation onto its rectangle (1/2 x 1/2, 1/2 x 1/2, 1 x 1/2).
-    E, st = distortion(as_t, torch.tensor(V))
+    E, st = patch_distortion(as_t, torch.tensor(V))
     assert E.item() == pytest.approx(0.5 * 2 * area(V, F), rel=1e-12)
     np.testing.assert_allclose(st["W"], [0.5, 0.5, 1.0], rtol=1e-13)
     # Without the T-junction the top patch is a pentagon (a regular one, not its shape).
     plain = PatchSystem(F, label, corner)
     assert plain.num_corners.tolist() == [4, 4, 5]
-    assert distortion(plain, torch.tensor(V))[0].item() > 1.05 * E.item()
+    assert patch_distortion(plain, torch.tensor(V))[0].item() > 1.05 * E.item()
 
 
 def test_corner_regularizer_skips_the_bar_patch_of_a_tjunction():
@@ -255,7 +251,7 @@ def test_mixed_overlay_gradients_match_gradcheck():
     hm = system.harmonic_map(torch.tensor(V))
     assert not hm.equilateral.any()
     X = torch.tensor(V, requires_grad=True)
-    assert torch.autograd.gradcheck(lambda X: distortion(system, X)[0], (X,))
+    assert torch.autograd.gradcheck(lambda X: patch_distortion(system, X)[0], (X,))
     assert torch.autograd.gradcheck(lambda X: system.harmonic_map(X).uv, (X,))
 
 
@@ -266,4 +262,4 @@ def test_equilateral_fallback_gradient_matches_gradcheck():
     system = PatchSystem(F, np.zeros(len(F), np.int64), corner)
     assert system.harmonic_map(torch.tensor(V)).equilateral.tolist() == [True]
     X = torch.tensor(V, requires_grad=True)
-    assert torch.autograd.gradcheck(lambda X: distortion(system, X)[0], (X,))
+    assert torch.autograd.gradcheck(lambda X: patch_distortion(system, X)[0], (X,))

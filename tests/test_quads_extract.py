@@ -16,20 +16,19 @@ from scipy.spatial import cKDTree
 from evaluation.cases import bunny_mesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage, mesh_fingerprint
-from layoutopt.energy.patches import PatchSystem
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.io import read_obj_polygons, write_mesh
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.chords import arc_chords
 from layoutopt.layout.init.auto import auto_layout
-from layoutopt.layout.init.from_quads import layout_from_quad_mesh
+from layoutopt.layout.init.base_complex import layout_from_quad_mesh
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
-from layoutopt.overlay.validate import cage_conflicts
 from layoutopt.quads.extract import extract_quads, sidecar_path
 from layoutopt.quads.sizes import (
     chord_sizes,
@@ -37,6 +36,7 @@ from layoutopt.quads.sizes import (
     sizes_for_quad_count,
     sizes_from_quad_layout,
 )
+from layoutopt.start.validate import cage_conflicts
 from layoutopt.surface.mesh import TriMesh, load_mesh
 from layoutopt.surface.shapes import builtin, rounded_cube
 
@@ -166,7 +166,7 @@ def test_save_writes_the_file_coordinates_and_the_sidecar(tmp_path):
     V0, F0 = rounded_cube(10)
     V0 = 3.0 * V0 + [1.0, -2.0, 0.5]
     mesh = TriMesh(V0, F0).normalized()
-    _, emb = embed_cage(mesh, *cube_cage(1, fit_to=V0))
+    _, emb = embed_cage(mesh, *cube_cage(1, fit_to=V0), transform=True)
     qe = extract_quads(emb, chord_sizes(emb.layout, [3, 3, 3]))
     side = qe.save(tmp_path / "q.obj")
     assert side == sidecar_path(tmp_path / "q.obj") == tmp_path / "q.quads.json"
@@ -260,7 +260,7 @@ def cli_files(tmp_path_factory):
     V = 2.0 * V + 1.0
     write_mesh(d / "m.obj", V, F)
     mesh = load_mesh(d / "m.obj")
-    _, emb = embed_cage(mesh, *cube_cage(1, fit_to=V))
+    _, emb = embed_cage(mesh, *cube_cage(1, fit_to=V), transform=True)
     emb.save(d / "e.json")
     Vq, Q = cube_quads(3)
     lo, hi = V.min(axis=0), V.max(axis=0)
@@ -312,7 +312,7 @@ def test_cli_same_grids_carry_integers_to_another_embedding_of_the_layout(
     capsys.readouterr()
     sidecar_path(ours).write_text("{}")
     assert main([*args, "--same-grids-as", str(ours)]) == 2
-    assert "no patch grids" in capsys.readouterr().err
+    assert "ours.quads.json: not a sidecar written by layoutopt quads" in capsys.readouterr().err
 
 
 def test_cli_layout_from_quads_then_sizes_from_reproduce_the_quad_mesh(cli_files, tmp_path, capsys):
@@ -388,6 +388,16 @@ def test_cli_quads_bad_input_gives_one_line_and_exit_2(cli_files, tmp_path, caps
     assert err.startswith("layoutopt: error: ") and err.count("\n") == 1
     assert message in err
     assert not (tmp_path / "q.obj").exists()
+
+
+def test_cli_quad_count_out_of_reach_is_one_line_and_the_nearer_count(cli_files, tmp_path, capsys):
+    # the cube layout's counts 2 (ab + bc + ca): 6, then 10; on the tie the larger
+    args = ["quads", "--mesh", str(cli_files / "m.obj"), "--embedding", str(cli_files / "e.json")]
+    assert main([*args, "--out", str(tmp_path / "q.obj"), "--quads", "8", "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and "give 8 quads within 2%" in err
+    assert err.rstrip().endswith("nearest counts 6 and 10; using 10")
+    assert "10 quads" in out
 
 
 def test_cli_size_options_are_exclusive_and_required(cli_files, capsys):
@@ -493,10 +503,10 @@ def optimized_bunny():
         patches=150,
         check=lambda Vc, polys: cage_conflicts(mesh, Vc, polys, transform=False),
     )
-    _, emb = embed_cage(mesh, lay.Vc, lay.polys, transform=False)
+    _, emb = embed_cage(mesh, lay.Vc, lay.polygons, transform=False)
     opt = Optimizer(emb, OptimizerConfig())
     opt.run()
-    emb = opt.result
+    emb = opt.result.embedding
     sizes = sizes_for_quad_count(emb.layout, embedded_arc_lengths(emb), 3700)
     return emb, extract_quads(emb, sizes)
 

@@ -8,12 +8,15 @@ from quad_cases import cube_quads, torus_quads
 
 from layoutopt.errors import LayoutError
 from layoutopt.layout.chords import arc_chords
-from layoutopt.layout.init.from_quads import layout_from_quad_mesh
+from layoutopt.layout.init.base_complex import layout_from_quad_mesh
 from layoutopt.layout.init.procedural import cube_cage, torus_grid_cage
 from layoutopt.layout.layout import Layout
+from layoutopt.quads.extract import extract_quads
 from layoutopt.quads.sizes import (
+    QuadCountError,
     chord_sizes,
     embedded_arc_lengths,
+    sizes_fitted_to_quad_count,
     sizes_for_quad_count,
     sizes_from_edge_length,
     sizes_from_quad_layout,
@@ -188,3 +191,82 @@ def test_sizes_from_another_quad_mesh_are_refused():
     shuffled = Layout(len(ql3.Vc), ql3.polygons[1:] + ql3.polygons[:1])
     with pytest.raises(LayoutError, match="is no side of the quad mesh's patch 0"):
         sizes_from_quad_layout(shuffled, ql3)
+
+
+# ---------------------------------------------------------------------- fitted to a quad count
+def box_lengths(layout: Layout, edges) -> np.ndarray:
+    """Arc lengths of the cube layout embedded as a box: every arc of chord ``c`` has length
+    ``edges[c]``."""
+    chord, _ = arc_chords(layout)
+    return np.asarray(edges, dtype=np.float64)[chord]
+
+
+@pytest.mark.parametrize(
+    "edges, quads, expected",
+    [
+        # The unit cube at 96 quads: squares of side 1/4, 4 per edge, exactly 96.
+        ((1.0, 1.0, 1.0), 96, (4, 4, 4)),
+        # A 1 x 1 x 2 box (in chord order) at 160 quads: squares of side 1/4 again.
+        ((1.0, 1.0, 2.0), 160, (4, 4, 8)),
+        ((2.0, 1.0, 1.0), 160, (8, 4, 4)),
+        # A 1 x 2 x 3 box at 2 (1 * 2 + 2 * 3 + 1 * 3) 25 = 550 quads: side 1/5.
+        ((1.0, 2.0, 3.0), 550, (5, 10, 15)),
+    ],
+)
+def test_fit_gives_square_quads_of_the_target_size_on_a_box(cube_layout, edges, quads, expected):
+    cs = sizes_fitted_to_quad_count(cube_layout, box_lengths(cube_layout, edges), quads)
+    assert tuple(cs.sizes.tolist()) == expected
+    assert cs.num_quads == quads
+    a, b, c = edges
+    assert cs.edge_length == pytest.approx(np.sqrt(2 * (a * b + b * c + c * a) / quads))
+
+
+def test_fit_moves_to_the_band_and_keeps_the_cells_square(cube_layout):
+    # The unit cube at 100 quads: (4, 4, 4) fits best but gives 96, outside 98 .. 102; no count
+    # 2 (ab + bc + ca) is in the band within two steps of two chords (the even counts 98, 100 and
+    # 102 need a chord of 1 or 2 beside one of 7 to 9), so the search stops at the nearest.
+    with pytest.raises(QuadCountError, match=r"nearest counts 96 and 108$") as err:
+        sizes_fitted_to_quad_count(cube_layout, box_lengths(cube_layout, (1, 1, 1)), 100)
+    assert (err.value.below, err.value.above) == (96, 108)
+    assert err.value.nearest.num_quads == 96
+    # At 5 % the band 95 .. 105 holds 96: the best fit, unchanged.
+    cs = sizes_fitted_to_quad_count(cube_layout, box_lengths(cube_layout, (1, 1, 1)), 100, 0.05)
+    assert cs.sizes.tolist() == [4, 4, 4]
+    # At 110 quads the fit (4, 4, 5)-like cells would give 112: inside 107.8 .. 112.2.
+    cs = sizes_fitted_to_quad_count(cube_layout, box_lengths(cube_layout, (1, 1, 1)), 110)
+    assert abs(cs.num_quads - 110) <= 2.2 and sorted(cs.sizes.tolist()) in ([3, 5, 5], [4, 4, 5])
+
+
+def test_fit_below_every_reachable_count_names_only_the_count_above(cube_layout):
+    # 8 quads: the cube has 6 at the least (one per patch), then 10.
+    with pytest.raises(QuadCountError, match=r"nearest counts 6 and 10$"):
+        sizes_fitted_to_quad_count(cube_layout, box_lengths(cube_layout, (1, 1, 1)), 8)
+
+
+@pytest.mark.parametrize("quads", [1500, 3000, 6000])
+@pytest.mark.parametrize("case", ["sphere_cube", "torus_grid"])
+def test_fit_lands_within_two_percent_on_generated_shapes(case, quads, request):
+    emb = request.getfixturevalue(case)[1]
+    cs = sizes_fitted_to_quad_count(emb.layout, embedded_arc_lengths(emb), quads)
+    assert abs(cs.num_quads - quads) <= 0.02 * quads
+    if quads == 1500:  # the extracted mesh has the count the integers promise
+        assert extract_quads(emb, cs).num_quads == cs.num_quads
+
+
+def test_fit_beats_the_rounded_chord_means_on_patch_aspect(torus_layout):
+    # Arc lengths that differ along each chord: the fit of the patches' sides gives cells at
+    # least as square (quad-weighted mean of max(a, 1/a), a the cell aspect) as the rounding of
+    # each chord's mean length at the same count.
+    lay, L = torus_layout
+
+    def aspect(cs):
+        sides = np.array([[sum(L[a] for a, _ in sd) for sd in sides] for sides in lay.patch_sides])
+        W, H = sides[:, [0, 2]].mean(1), sides[:, [1, 3]].mean(1)
+        n, m = cs.patch_size.T
+        a = (W / n) / (H / m)
+        return float(np.average(np.maximum(a, 1 / a), weights=n * m))
+
+    fit = sizes_fitted_to_quad_count(lay, L, 400, tolerance=0.05)
+    old = sizes_for_quad_count(lay, L, fit.num_quads)
+    assert abs(fit.num_quads - 400) <= 20
+    assert aspect(fit) <= aspect(old) + 1e-12

@@ -37,6 +37,7 @@ def test_remesh_to_edge_length():
     assert 0.8 * 0.1 < mesh.mean_edge_length < 1.2 * 0.1
 
 
+@pytest.mark.slow
 def test_remesh_bunny():
     V, F = shapes.builtin("bunny")
     V2, F2 = remesh.isotropic_remesh(V, F, target_faces=4000)
@@ -74,11 +75,3 @@ def test_topology_counts_components():
     assert topo["components"] == 2
     assert topo["genus"] == 1
     assert topo["boundary_loops"] == 0
-
-
-def test_decimate():
-    V, F = shapes.torus(64, 32)
-    V2, F2 = remesh.decimate(V, F, 1000)
-    mesh = TriMesh(V2, F2)
-    assert abs(mesh.num_faces - 1000) <= 0.05 * 1000
-    assert mesh.genus == 1

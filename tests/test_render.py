@@ -139,11 +139,11 @@ def test_render_embedding_uses_embedding_interface(sphere, tmp_path):
         layout=SimpleNamespace(is_corner=np.arange(len(nodes)) < 3),
         arc_polylines=lambda: arcs,
     )
-    img = load(render.render_embedding(emb, tmp_path / "e.png", window_size=(240, 180)))
+    # the arcs lie in the first octant, which the isometric camera faces
+    iso = {"window_size": (240, 180), "camera": "iso"}
+    img = load(render.render_embedding(emb, tmp_path / "e.png", **iso))
     assert img.shape == (180, 240, 3)
     assert reddish(img).sum() > 100
     overlay = SimpleNamespace(V=V, F=F, patch_of_face=(V[F].mean(axis=1)[:, 2] > 0).astype(int))
-    img2 = load(
-        render.render_embedding(emb, tmp_path / "o.png", overlay=overlay, window_size=(240, 180))
-    )
+    img2 = load(render.render_embedding(emb, tmp_path / "o.png", overlay=overlay, **iso))
     assert not np.array_equal(img, img2)

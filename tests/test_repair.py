@@ -10,14 +10,14 @@ import pytest
 from layoutopt import TriMesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import Embedding, embed_cage
-from layoutopt.embedding.repair import arc_order, repair_embedding, route_arcs
 from layoutopt.errors import LayoutError
 from layoutopt.io import write_mesh
 from layoutopt.layout.cage import cage_arcs, save_cage
 from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
-from layoutopt.optimize.start import initial_embedding, thinned
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.initial import initial_embedding, thinned
+from layoutopt.start.repair import arc_order, repair_embedding, route_arcs
 from layoutopt.surface import shapes
 
 #: A node spacing for the thinning tests (the optimizer's own default depends on the layout).
@@ -77,13 +77,13 @@ def test_noisy_sphere_projection_is_repaired_and_optimizes(noisy_sphere_cube):
     assert broken_corners(rep) == []
     # the optimizer takes over from the thinned repair: every accepted iterate is valid and the
     # energy comes down
-    start = initial_embedding(emb)
+    start = initial_embedding(emb.mesh, emb)
     assert start.repaired and not start.projected_valid and "arcs cross" in start.projected_reason
     opt = Optimizer(start.valid_embedding(), OptimizerConfig(iterations=40))
-    e0 = opt.current.energy
+    e0 = opt.last.evaluation.energy
     opt.run()
-    assert opt.current.energy < 0.8 * e0
-    assert build_overlay(opt.embedding).is_valid
+    assert opt.last.evaluation.energy < 0.8 * e0
+    assert build_overlay(opt.last.embedding).is_valid
 
 
 def test_dense_repair_reproduces_the_routed_paths(noisy_sphere_cube):
@@ -172,7 +172,7 @@ def test_genus_mismatch_is_still_a_one_line_error(tmp_path, capsys):
     save_cage(tmp_path / "torus.obj", *torus_grid_cage(4, 3))
     mesh = TriMesh(V, F)
     with pytest.raises(LayoutError, match="layout genus 1 differs from the surface's genus 0"):
-        embed_cage(mesh, *torus_grid_cage(4, 3))
+        embed_cage(mesh, *torus_grid_cage(4, 3), transform=True)
     args = ["--mesh", str(tmp_path / "sphere.obj"), "--layout", str(tmp_path / "torus.obj")]
     assert main(["optimize", *args, "--out", str(tmp_path / "run"), "--quiet"]) == 2
     err = capsys.readouterr().err

@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 import torch
 
-from layoutopt.energy.sparse_solve import SparsePattern, sparse_solve
+from layoutopt.energy.sparse_solver import SparsePattern, sparse_solve
 from layoutopt.errors import SingularMatrixError
 
 

@@ -49,3 +49,18 @@ def test_barycentric_inverts_evaluation_and_local2d_matches_frames():
     local = p.local2d(m)
     X = p.positions(m) - m.V[m.F[p.face, 0]]
     assert np.allclose(np.einsum("kij,kj->ki", m.face_frames[p.face, :2], X), local, atol=1e-12)
+
+
+def test_triangle_barycentric_recovers_the_projection_onto_the_plane():
+    from layoutopt.surface.points import triangle_barycentric
+
+    rng = np.random.default_rng(4)
+    T = rng.normal(size=(50, 3, 3))
+    w = rng.dirichlet(np.ones(3), size=50)
+    normal = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    X = np.einsum("ki,kij->kj", w, T) + rng.normal(size=(50, 1)) * normal  # off the plane
+    np.testing.assert_allclose(triangle_barycentric(T, X), w, atol=1e-10)
+    # a triangle without area: finite coordinates, not a division by zero
+    flat = np.zeros((1, 3, 3))
+    assert np.isfinite(triangle_barycentric(flat, np.ones((1, 3)))).all()

@@ -18,9 +18,10 @@ from layoutopt.energy.objective import Objective, ObjectiveWeights
 from layoutopt.errors import EmbeddingError, MeshError
 from layoutopt.layout.init import quadriflow_cage
 from layoutopt.layout.init.procedural import cube_cage, perturb_cage, torus_grid_cage
-from layoutopt.optimize.multires import remesh_level, transfer_valid
+from layoutopt.optimize.multires import remesh_level
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.transfer import transfer_valid
 from layoutopt.surface import shapes
 
 NO_ALIGN = ObjectiveWeights(w_align=0.0)
@@ -45,6 +46,7 @@ def sphere_levels():
     return remesh_level(src, 3000), remesh_level(src, 12000)
 
 
+@pytest.mark.slow
 def test_sphere_3k_to_12k(sphere_levels):
     coarse, fine = sphere_levels
     assert abs(coarse.num_faces - 3000) < 300 and abs(fine.num_faces - 12000) < 1200
@@ -52,7 +54,7 @@ def test_sphere_3k_to_12k(sphere_levels):
     _, emb = embed_cage(coarse, perturb_cage(Vc, polys, 0.3, seed=1), polys, transform=False)
     opt = Optimizer(emb, OptimizerConfig(iterations=40, weights=NO_ALIGN))
     opt.run()
-    emb = opt.embedding
+    emb = opt.last.embedding
     moved = transfer_valid(emb, fine)
     assert moved.mesh is fine and build_overlay(moved).is_valid
     # nodes move by the gap between the two polyhedra (about 0.03 of a coarse edge here)
@@ -116,6 +118,7 @@ def test_torus_arcs_keep_winding_once_around_the_tube():
     assert distortion(moved_s) == pytest.approx(distortion(sampled), rel=0.02)
 
 
+@pytest.mark.slow
 def test_genus2_quadriflow_layout_3k_to_12k():
     fine = TriMesh(*shapes.genus2(target_faces=12000), name="genus2").normalized()
     coarse = remesh_level(fine, 3000)

@@ -3,7 +3,8 @@
 Bad input (missing file, unreadable or non-manifold mesh, a layout that is not a valid cell
 complex or whose genus differs from the surface's, an invalid embedding, an out-of-range option,
 a checkpoint of another run) prints one line on stderr naming the problem and exits with status
-2; no traceback. Ctrl-C prints one line and exits with status 130.
+2; no traceback. Ctrl-C and SIGTERM print one line and exit with status 130 and 143
+(:mod:`layoutopt.interrupt`, installed before anything else is imported).
 
 Options that tune the method default to ``None`` and are passed on only when given, so the
 defaults live in one place (:class:`~layoutopt.optimize.optimizer.OptimizerConfig`).
@@ -15,14 +16,27 @@ second or two to load, which ``--help`` and argument errors should not pay.
 
 from __future__ import annotations
 
-import argparse
-import sys
+from layoutopt import interrupt
 
-from layoutopt.cli import baseline, check, correspond, evaluate, layout, optimize, quads, render
-from layoutopt.errors import LayoutoptError
+interrupt.install()  # first: a Ctrl-C during the imports below is one line, not a traceback
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import warnings  # noqa: E402
+
+from layoutopt.cli import (  # noqa: E402
+    baseline,
+    check,
+    correspond,
+    evaluate,
+    layout,
+    optimize,
+    quads,
+    render,
+)
+from layoutopt.errors import LayoutoptError  # noqa: E402
 
 EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
 
 
 class Parser(argparse.ArgumentParser):
@@ -45,20 +59,56 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run one command; its exit status: 0 done, 2 bad input, 128 + signal interrupted.
+
+    SIGINT and SIGTERM raise :class:`~layoutopt.interrupt.Interrupted` wherever the command is
+    (its ``finally`` blocks run), and once the command has returned both are ignored. Library
+    warnings (numpy's overflow, ...) are held back: printed one line each after a success,
+    dropped before an error, whose one line says what matters.
+    """
+    interrupt.install()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = _run(argv)
+    if code == 0:
+        for text in dict.fromkeys(one_line(str(w.message)) for w in caught):
+            print(f"layoutopt: warning: {text}", file=sys.stderr)
+    return code
+
+
+def one_line(text: str) -> str:
+    """``text`` with its line breaks and runs of spaces collapsed: an error is one line."""
+    return " ".join(text.split())
+
+
+def _run(argv: list[str] | None) -> int:
     try:
+        args = build_parser().parse_args(argv)
         from layoutopt.threads import set_threads
 
         set_threads(args.threads)
         return args.func(args)
     except (LayoutoptError, OSError) as exc:
         # OSError: an unwritable output folder, a full disk, a file that is a folder...
-        print(f"layoutopt: error: {exc}", file=sys.stderr)
+        print(f"layoutopt: error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt as exc:
+    except MemoryError:
+        # What the size-estimate guard (layoutopt.limits) did not foresee.
+        print(
+            "layoutopt: error: out of memory; try a smaller request (--max-memory bounds the "
+            "estimated ones)",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    except (KeyboardInterrupt, SystemError) as exc:
+        stop = interrupt.interruption(exc)
+        if stop is None:
+            raise
         # A run's interruption says where it stopped and how to resume; anything else just stops.
-        print(f"layoutopt: {str(exc) or 'interrupted'}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        print(f"layoutopt: {str(stop) or 'interrupted'}", file=sys.stderr)
+        return interrupt.exit_status(stop)
+    finally:
+        interrupt.quiet_exit()
 
 
 if __name__ == "__main__":

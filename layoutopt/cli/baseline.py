@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import add_mesh_layout, add_threads, number
+from layoutopt.cli.options import BOUNDS, add_max_memory, add_mesh_layout, add_threads, number
 
 
 def register(sub) -> None:
@@ -27,7 +27,10 @@ def register(sub) -> None:
     add_mesh_layout(lap)
     lap.add_argument("--out", required=True, help="output folder")
     lap.add_argument(
-        "--rounds", type=number(int, 0, high=100000), help="smoothing rounds (default 10)"
+        "--rounds",
+        type=BOUNDS["rounds"].parser(),
+        help=f"smoothing rounds, {BOUNDS['rounds'].text()} (default 10; it stops earlier once "
+        "converged or when no step keeps the arcs apart)",
     )
     lap.add_argument(
         "--step",
@@ -42,28 +45,33 @@ def register(sub) -> None:
     count.add_argument("--like", help="a quad mesh OBJ whose quad count to match")
     qf.add_argument("--out", required=True, help="output quad mesh OBJ")
     qf.add_argument("--seed", type=number(int, 0), default=0)
+    add_max_memory(qf)
     add_threads(qf)
     qf.set_defaults(func=run_quadriflow)
 
 
-def run_laplacian(args: argparse.Namespace) -> int:
-    from pathlib import Path
+#: The files of a ``baseline laplacian`` folder; the report, written last, is its manifest.
+LAPLACIAN_REPORT = "laplacian_report.json"
+LAPLACIAN_FILES = ("laplacian.json", "laplacian.obj")
 
+
+def run_laplacian(args: argparse.Namespace) -> int:
     from layoutopt.cli.options import load_inputs
-    from layoutopt.io import atomic_write_json
+    from layoutopt.files import StagedResult, check_output_folder
     from layoutopt.optimize.run import write_results
     from layoutopt.quads.baselines import laplacian_smoothed
 
+    out = check_output_folder(args.out)
     _, _, emb = load_inputs(args)
     given = {k: getattr(args, k) for k in ("rounds", "step") if getattr(args, k) is not None}
     sm = laplacian_smoothed(emb, **given)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = write_results(sm.embedding, out, "laplacian")
-    atomic_write_json(out / "laplacian_report.json", sm.report())
+    with StagedResult(out, LAPLACIAN_REPORT, owned=LAPLACIAN_FILES) as result:
+        files = write_results(sm.embedding, result.staging, "laplacian")
+        result.commit(sm.report())
     stop = f"; stopped early: {sm.stopped}" if sm.stopped else ""
-    print(f"{sm.rounds} smoothing rounds{stop}")
-    print(f"wrote {', '.join(str(out / f) for f in [*files, 'laplacian_report.json'])}")
+    kept = "; arc samples kept (as single geodesics the arcs cross)" if sm.kept_samples else ""
+    print(f"{sm.rounds} smoothing rounds{kept}{stop}")
+    print(f"wrote {', '.join(str(out / f) for f in [*files, LAPLACIAN_REPORT])}")
     return 0
 
 
@@ -71,17 +79,27 @@ def run_quadriflow(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from layoutopt.errors import MeshError
-    from layoutopt.io import atomic_write_json, read_obj_polygons, write_mesh
+    from layoutopt.files import StagedResult, check_output_file
+    from layoutopt.io import read_obj_polygons, write_mesh
+    from layoutopt.limits import QUADRIFLOW_QUAD_BYTES, check_memory
+
+    out = check_output_file(args.out)
+    report = check_output_file(Path(args.out).with_suffix(".quadriflow.json"))
+    quads = args.quads
+    if quads is None:
+        quads = len(read_obj_polygons(args.like, MeshError, "quad mesh")[1])
+    # Before the imports below (torch among them: seconds), so a request that cannot fit is
+    # refused at once.
+    check_memory(f"QuadriFlow at {quads} quads", quads * QUADRIFLOW_QUAD_BYTES, args.max_memory)
+    from layoutopt.embedding.embedding import mesh_fingerprint
     from layoutopt.quads.baselines import quadriflow_at_count
     from layoutopt.surface.mesh import load_mesh
 
     mesh = load_mesh(args.mesh)
-    quads = args.quads
-    if quads is None:
-        quads = len(read_obj_polygons(args.like, MeshError, "quad mesh")[1])
     Vq, Q, info = quadriflow_at_count(mesh, quads, seed=args.seed)
-    out = Path(args.out)
-    write_mesh(out, mesh.transform.invert(Vq), Q)
-    atomic_write_json(out.with_suffix(".quadriflow.json"), {"target": quads, **info})
+    # The report, written last, is the manifest: evaluate checks the mesh fingerprint with it.
+    with StagedResult(out.parent, report.name, owned=(out.name,)) as result:
+        write_mesh(result.path(out.name), mesh.transform.invert(Vq), Q)
+        result.commit({"target": quads, "mesh_fingerprint": mesh_fingerprint(mesh), **info})
     print(f"wrote {out}: {len(Q)} quads for a target of {quads}")
     return 0

@@ -21,7 +21,7 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from layoutopt.energy.objective import Objective
-    from layoutopt.optimize.start import initial_embedding
+    from layoutopt.start.initial import initial_embedding
 
     mesh, layout, emb = load_inputs(args)
     config = config_from(args)
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         "flipped_faces": int(ev.stats.get("flipped_faces", 0)),
     }
     # Section 7.1 / Appendix C: what optimize would start from when the projection is invalid
-    start = initial_embedding(emb, config)
+    start = initial_embedding(mesh, emb, config.sample_spacing, config.segments_per_arc)
     repair = {"needed": not start.projected_valid, "succeeded": None, "error": None}
     if start.repaired:
         rep = objective.evaluate(start.embedding, grad=False)

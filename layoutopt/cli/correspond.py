@@ -13,10 +13,24 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from layoutopt.cli.options import add_threads, add_w_align, number
+from layoutopt.cli.options import BOUNDS, add_max_memory, add_threads, add_w_align, number
 
-#: File names in a ``correspond`` folder.
+#: File names in a ``correspond`` folder; the summary, written last, is its manifest
+#: (:class:`~layoutopt.files.StagedResult`).
 MAPS_FILE = "maps.npz"
+SUMMARY_FILE = "summary.json"
+PICTURE_FILE = "segmentation.png"
+RESULT_FILES = (
+    "embedding_a.json",
+    "embedding_b.json",
+    "initial_b.json",
+    MAPS_FILE,
+    "labels_a.npy",
+    "labels_b.npy",
+    "segmentation_a.ply",
+    "segmentation_b.ply",
+    PICTURE_FILE,
+)
 
 
 def register(sub) -> None:
@@ -48,10 +62,12 @@ def register(sub) -> None:
     add_w_align(c)
     c.add_argument(
         "--segments",
-        type=number(int, 1),
-        help="k of the co-segmentation (k-means of A's face normals; default 8)",
+        type=BOUNDS["segments"].parser(),
+        help=f"k of the co-segmentation (k-means of A's face normals), {BOUNDS['segments'].text()}"
+        " (default 8)",
     )
     c.add_argument("--no-picture", action="store_true", help="skip segmentation.png")
+    add_max_memory(c)
     add_threads(c)
     c.set_defaults(func=run_correspond)
 
@@ -82,68 +98,96 @@ def run_correspond(args: argparse.Namespace) -> int:
     from layoutopt.correspond.map import map_pair, save_map_pair
     from layoutopt.correspond.transfer import co_segmentation, label_colors, write_labeled_ply
     from layoutopt.embedding.embedding import load_layout
-    from layoutopt.io import atomic_write_json
+    from layoutopt.files import StagedResult, check_output_folder
+    from layoutopt.lock import FolderLock
     from layoutopt.surface.mesh import load_mesh
 
+    out = check_output_folder(args.out)
     mesh_a, mesh_b = load_mesh(args.mesh_a), load_mesh(args.mesh_b)
     check_pair(mesh_a, mesh_b)
+    k = _check_segments(args.segments, len(mesh_a.F), args.max_memory)
     landmarks = None if args.landmarks is None else read_landmarks(args.landmarks)
     _, emb_a = load_layout(args.layout, mesh_a)
     cfg = config_from(args)
-    alignment = None
-    if args.keep_orientation and landmarks is None:
-        import numpy as np
+    # One writer per folder (layoutopt.lock): a second correspond into it refuses in one line.
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
+    with FolderLock(out, "correspond"):
+        alignment = None
+        if args.keep_orientation and landmarks is None:
+            import numpy as np
 
-        from layoutopt.correspond.align import align_surfaces
+            from layoutopt.correspond.align import align_surfaces
 
-        alignment = align_surfaces(mesh_a, mesh_b, rotation=np.eye(3))
-    pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg, alignment)
-    for line in pair.notes:
-        print(line)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    pair.a.save(out / "embedding_a.json")
-    pair.b.save(out / "embedding_b.json")
-    pair.initial_b.save(out / "initial_b.json")
-    maps = map_pair(pair.a, pair.b)
-    save_map_pair(out / MAPS_FILE, maps)
-    k = {} if args.segments is None else {"k": args.segments}
-    labels_a, labels_b = co_segmentation(maps, mesh_a, **k)
-    save_npy(out / "labels_a.npy", labels_a)
-    save_npy(out / "labels_b.npy", labels_b)
-    write_labeled_ply(out / "segmentation_a.ply", mesh_a, labels_a)
-    write_labeled_ply(out / "segmentation_b.ply", mesh_b, labels_b)
-    if not args.no_picture:
-        from layoutopt.render import render_side_by_side
+            alignment = align_surfaces(mesh_a, mesh_b, rotation=np.eye(3))
+        pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg, alignment)
+        for line in pair.notes:
+            print(line)
+        maps = map_pair(pair.a, pair.b)
+        labels_a, labels_b = co_segmentation(maps, mesh_a, **k)
+        # Every file into a staging folder, moved into place together, the summary last: an
+        # interruption leaves the previous complete folder (a --no-picture rerun drops its picture).
+        with StagedResult(out, SUMMARY_FILE, owned=RESULT_FILES) as result:
+            pair.a.save(result.path("embedding_a.json"))
+            pair.b.save(result.path("embedding_b.json"))
+            pair.initial_b.save(result.path("initial_b.json"))
+            save_map_pair(result.path(MAPS_FILE), maps)
+            save_npy(result.path("labels_a.npy"), labels_a)
+            save_npy(result.path("labels_b.npy"), labels_b)
+            write_labeled_ply(result.path("segmentation_a.ply"), mesh_a, labels_a)
+            write_labeled_ply(result.path("segmentation_b.ply"), mesh_b, labels_b)
+            if not args.no_picture:
+                from layoutopt.render import render_side_by_side
 
-        Vb = pair.alignment.apply(mesh_b.V)  # B in A's frame, so both face the camera alike
-        render_side_by_side(
-            [
-                (mesh_a.V, mesh_a.F, label_colors(labels_a)),
-                (Vb, mesh_b.F, label_colors(labels_b)),
-            ],
-            out / "segmentation.png",
-        )
-    al = pair.alignment
-    atomic_write_json(
-        out / "summary.json",
-        {
-            "mesh_a": str(args.mesh_a),
-            "mesh_b": str(args.mesh_b),
-            "notes": pair.notes,
-            "alignment": {
-                "method": al.method,
-                "R": al.R,
-                "scale": al.scale,
-                "shift": al.shift,
-                "error": al.error,
-            },
-            "iterations": [len(pair.history_a), len(pair.history_b)],
-            "segments": int(labels_a.max()) + 1,
-        },
-    )
+                Vb = pair.alignment.apply(mesh_b.V)  # B in A's frame, so both face the camera alike
+                render_side_by_side(
+                    [
+                        (mesh_a.V, mesh_a.F, label_colors(labels_a)),
+                        (Vb, mesh_b.F, label_colors(labels_b)),
+                    ],
+                    result.path(PICTURE_FILE),
+                )
+            al = pair.alignment
+            result.commit(
+                {
+                    "mesh_a": str(args.mesh_a),
+                    "mesh_b": str(args.mesh_b),
+                    "notes": pair.notes,
+                    "alignment": {
+                        "method": al.method,
+                        "R": al.R,
+                        "scale": al.scale,
+                        "shift": al.shift,
+                        "error": al.error,
+                    },
+                    "iterations": [len(pair.history_a), len(pair.history_b)],
+                    "segments": int(labels_a.max()) + 1,
+                }
+            )
     print(f"wrote {out}: embeddings, {MAPS_FILE}, co-segmentation of {labels_a.max() + 1} parts")
     return 0
+
+
+def _check_segments(segments: int | None, faces: int, max_memory: int | None) -> dict:
+    """``co_segmentation``'s keyword for ``--segments``, refused before the work when A has
+    fewer faces than clusters or the k-means cannot fit in memory."""
+    from layoutopt.errors import LayoutoptError
+    from layoutopt.limits import KMEANS_BYTES_PER_PAIR, check_memory
+
+    if segments is None:
+        return {}
+    if segments > faces:
+        raise LayoutoptError(
+            f"--segments {segments}: more clusters than surface A has faces ({faces})"
+        )
+    check_memory(
+        f"--segments {segments} over {faces} faces",
+        segments * faces * KMEANS_BYTES_PER_PAIR,
+        max_memory,
+    )
+    return {"k": segments}
 
 
 def read_landmarks(path: str):
@@ -151,10 +195,9 @@ def read_landmarks(path: str):
     import numpy as np
 
     from layoutopt.errors import LayoutoptError
+    from layoutopt.files import check_input_file
 
-    p = Path(path)
-    if not p.is_file():
-        raise LayoutoptError(f"{p}: landmark file not found")
+    p = check_input_file(path, "landmark", LayoutoptError)
     try:
         L = np.loadtxt(p, delimiter=",", comments="#", ndmin=2)
     except ValueError as exc:
@@ -170,7 +213,7 @@ def save_npy(path, array) -> None:
 
     import numpy as np
 
-    from layoutopt.io import atomic_write_bytes
+    from layoutopt.files import atomic_write_bytes
 
     buf = io.BytesIO()
     np.save(buf, array)
@@ -178,23 +221,69 @@ def save_npy(path, array) -> None:
 
 
 def run_transfer(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from layoutopt.correspond.map import load_map_pair
     from layoutopt.correspond.transfer import transfer_field
-    from layoutopt.errors import LayoutoptError
+    from layoutopt.files import check_output_file
 
-    path = Path(args.map)
-    maps = load_map_pair(path / MAPS_FILE if path.is_dir() else path)
-    fp = Path(args.field)
-    if not fp.is_file():
-        raise LayoutoptError(f"{fp}: field file not found")
-    try:
-        field = np.load(fp, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise LayoutoptError(f"{fp}: not a .npy array ({exc})") from None
+    check_output_file(args.out)
+    maps = load_map_pair(_checked_maps_file(Path(args.map)))
+    field = read_field(args.field)
     labels = True if args.labels else False if args.scalars else None
     out = transfer_field(maps, field, "ba" if args.reverse else "ab", labels, args.on)
     save_npy(args.out, out)
     print(f"wrote {args.out}: {out.shape} {out.dtype}")
     return 0
+
+
+def _checked_maps_file(path: Path) -> Path:
+    """The ``maps.npz`` of ``--map`` (a ``correspond`` folder or the file), checked against its
+    folder's summary (the manifest of :class:`~layoutopt.files.StagedResult`) when it has one."""
+    from layoutopt.errors import LayoutoptError
+    from layoutopt.files import verify_result
+    from layoutopt.io import read_json
+
+    maps = path / MAPS_FILE if path.is_dir() else path
+    summary = maps.parent / SUMMARY_FILE
+    if path.is_dir() and not summary.exists():
+        raise LayoutoptError(
+            f"{path}: no {SUMMARY_FILE} (not a complete correspond folder: rerun correspond)"
+        )
+    if summary.exists():
+        verify_result(summary, read_json(summary, "summary"), [maps.name], LayoutoptError)
+    return maps
+
+
+#: First bytes of a ``.npy`` file and of a ``.npz`` (zip) archive.
+_NPY_MAGIC, _ZIP_MAGIC = b"\x93NUMPY", b"PK\x03\x04"
+
+
+def read_field(path: str):
+    """The array of a ``.npy`` field file; anything else (a ``.npz`` archive, a text file, a
+    pickled object array) is refused in one line that says what the file is."""
+    import numpy as np
+
+    from layoutopt.errors import LayoutoptError
+    from layoutopt.files import check_input_file
+    from layoutopt.io import NUMPY_READ_ERRORS
+
+    p = check_input_file(path, "field", LayoutoptError)
+    with open(p, "rb") as fh:
+        head = fh.read(1024)
+    if head.startswith(_ZIP_MAGIC):
+        raise LayoutoptError(
+            f"{p}: a .npz archive, not a .npy array (save one field with numpy.save)"
+        )
+    if not head.startswith(_NPY_MAGIC):
+        try:
+            head.decode()
+            kind = "a text file"
+        except UnicodeDecodeError:
+            kind = "not a .npy file"
+        raise LayoutoptError(f"{p}: {kind}, not a .npy array (save the field with numpy.save)")
+    try:
+        return np.load(p, allow_pickle=False)
+    except ValueError as exc:
+        reason = "Python objects" if "pickle" in str(exc) else "a damaged array"
+        raise LayoutoptError(f"{p}: the .npy file holds {reason}, not numbers") from None
+    except NUMPY_READ_ERRORS as exc:
+        raise LayoutoptError(f"{p}: cannot read the .npy array ({type(exc).__name__})") from None

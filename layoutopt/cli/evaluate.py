@@ -2,7 +2,10 @@
 
 Verdict's per-quad measures (scaled Jacobian, angles, aspect ratio) summarized, irregular
 vertices by valence, and the Hausdorff and RMS distances between the quads and the triangle
-surface relative to its bounding-box diagonal (:func:`layoutopt.quads.quality.quality_summary`).
+surface relative to its bounding-box diagonal (:func:`layoutopt.quads.quality.quality_summary`);
+for a surface with feature curves (creases, :mod:`layoutopt.surface.features`, or the user's edge
+list) the share of their length the quads' edges follow and the quads folded across a diagonal
+(:func:`layoutopt.quads.features.feature_summary`).
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from layoutopt.cli.options import add_threads
+from layoutopt.cli.options import add_threads, number
 
 
 def register(sub) -> None:
@@ -20,15 +23,38 @@ def register(sub) -> None:
         "--quads", required=True, help="closed quad mesh OBJ in the same coordinates as --mesh"
     )
     e.add_argument("--json", action="store_true", help="print the summary as JSON")
+    f = e.add_mutually_exclusive_group()
+    f.add_argument(
+        "--feature-angle",
+        type=number(float, 0, high=180),
+        metavar="DEG",
+        help="dihedral angle in degrees above which a mesh edge is a crease (default: "
+        "layoutopt.surface.features.FEATURE_ANGLE, 35)",
+    )
+    f.add_argument(
+        "--features",
+        metavar="EDGES",
+        help="the feature edges instead of detected creases: vertex index pairs of --mesh, one "
+        "per line, or a (k, 2) .npy array",
+    )
+    f.add_argument("--no-features", action="store_true", help="no feature curves, no coverage")
     add_threads(e)
     e.set_defaults(func=run)
 
 
+#: A quad mesh whose Hausdorff distance to the surface exceeds this fraction of the bounding-box
+#: diagonal is likely of another surface (or in other coordinates): ``evaluate`` warns.
+FAR_FROM_SURFACE = 0.05
+
+
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     import numpy as np
 
     from layoutopt.errors import MeshError
     from layoutopt.io import read_obj_polygons
+    from layoutopt.quads.features import feature_summary
     from layoutopt.quads.quality import quality_summary
     from layoutopt.surface.mesh import load_mesh
 
@@ -38,7 +64,18 @@ def run(args: argparse.Namespace) -> int:
     sides = {len(p) for p in polys}
     if sides != {4}:
         raise MeshError(f"{args.quads}: not a pure quad mesh (faces with {sorted(sides)} sides)")
-    s = quality_summary(V, np.array(polys, dtype=np.int64), surface=(mesh.V, mesh.F))
+    _check_same_mesh(args.quads, mesh)
+    curves = _feature_curves(args, mesh)
+    Q = np.array(polys, dtype=np.int64)
+    s = quality_summary(V, Q, surface=(mesh.V, mesh.F))
+    s |= feature_summary(V, Q, mesh.V, curves)
+    if s["hausdorff"] > FAR_FROM_SURFACE:
+        print(
+            f"layoutopt: warning: {args.quads} is up to {s['hausdorff']:.3f} of the bounding-box "
+            f"diagonal from {args.mesh} (over {FAR_FROM_SURFACE:g}): a quad mesh of another "
+            "surface or in other coordinates?",
+            file=sys.stderr,
+        )
     if args.json:
         print(json.dumps(s, indent=1))
         return 0
@@ -46,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"quads: {s['quads']}, vertices: {s['vertices']}, irregular: {s['irregular']} ({valence})"
     )
+    if s["degenerate"]:
+        print(f"degenerate (zero-area) quads: {s['degenerate']}, left out of the measures below")
     print(
         f"scaled Jacobian: min {s['sj_min']:.4f}, 1% {s['sj_p1']:.4f}, mean {s['sj_mean']:.4f}; "
         f"inverted (SJ <= 0): {s['inverted']}"
@@ -61,4 +100,55 @@ def run(args: argparse.Namespace) -> int:
         f"{s['hausdorff_q2s']:.5f}, surface->quads {s['hausdorff_s2q']:.5f}), RMS {s['rms']:.6f} "
         f"(quads->surface {s['rms_q2s']:.6f}, surface->quads {s['rms_s2q']:.6f})"
     )
+    _print_features(s)
     return 0
+
+
+def _feature_curves(args: argparse.Namespace, mesh):
+    """The feature curves ``evaluate`` measures against: None with ``--no-features``."""
+    from layoutopt.surface.features import FEATURE_ANGLE, detect_features, read_feature_edges
+
+    if args.no_features:
+        return None
+    if args.features is not None:
+        return read_feature_edges(args.features, mesh)
+    angle = FEATURE_ANGLE if args.feature_angle is None else args.feature_angle
+    return detect_features(mesh, angle)
+
+
+def _print_features(s: dict) -> None:
+    """The feature lines of the text report: coverage only for a surface with features."""
+    if s["feature_coverage"] is None:
+        print("features: none")
+    else:
+        print(
+            f"features: {s['feature_edges']} edges in {s['feature_chains']} curves "
+            f"({s['feature_loops']} closed), {s['feature_corners']} corners, length "
+            f"{s['feature_length']:.6g}; covered by quad edges: {s['feature_coverage']:.2%}; "
+            f"distance to quad edges / mean quad edge: max {s['feature_distance_max']:.4f}, "
+            f"median {s['feature_distance_median']:.4f}"
+        )
+    print(f"folded quads: > 30 deg {s['folded_30']}, > 60 deg {s['folded_60']}")
+
+
+def _check_same_mesh(quads: str, mesh) -> None:
+    """Refuse a quad mesh whose sidecar (``layoutopt quads``) or report (``baseline
+    quadriflow``) names another mesh than ``--mesh`` by its fingerprint."""
+    from pathlib import Path
+
+    from layoutopt.embedding.embedding import mesh_fingerprint
+    from layoutopt.errors import LayoutError
+    from layoutopt.files import verify_result
+    from layoutopt.io import read_json
+    from layoutopt.quads.extract import sidecar_path
+    from layoutopt.quads.sidecar import check_fingerprint, read_sidecar
+
+    fingerprint = mesh_fingerprint(mesh)
+    if sidecar_path(quads).exists():
+        read_sidecar(quads, fingerprint)
+        return
+    report = Path(quads).with_suffix(".quadriflow.json")
+    if report.exists():
+        data = read_json(report, "QuadriFlow report", LayoutError)
+        verify_result(report, data, [Path(quads).name], LayoutError)
+        check_fingerprint(report, data, fingerprint)

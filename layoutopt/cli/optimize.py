@@ -6,11 +6,15 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from layoutopt.cli.options import add_mesh_layout, add_w_align, config_from, number
+from layoutopt.cli.options import (
+    BOUNDS,
+    add_mesh_layout,
+    add_w_align,
+    config_from,
+    number,
+    optimizer_default,
+)
 
-#: Range of ``--sample-spacing`` (unit-area units): a finer spacing than the collapse length
-#: (0.01 by default) makes no more samples, and at 1 every arc keeps its minimum of samples.
-SAMPLE_SPACING_RANGE = (0.001, 1.0)
 #: Bound of ``--perturb``; the same as :data:`layoutopt.optimize.run.MAX_PERTURB` (not imported
 #: here: building the parser must not load the library).
 MAX_PERTURB = 1.0
@@ -39,15 +43,17 @@ def register(sub) -> None:
     add_mesh_layout(o)
     o.add_argument("--out", required=True, help="output folder")
     o.add_argument(
-        "--iterations", type=number(int, 1), help="iteration cap, at least 1 (default 200)"
+        "--iterations",
+        type=BOUNDS["iterations"].parser(),
+        help=optimizer_default(f"iteration cap, {BOUNDS['iterations'].text()}", "iterations"),
     )
     add_w_align(o)
-    lo, hi = SAMPLE_SPACING_RANGE
     o.add_argument(
         "--sample-spacing",
-        type=number(float, lo, high=hi),
-        help=f"arc resampling spacing on the unit-area surface, {lo:g} to {hi:g} (default: from "
-        "the layout, three segments on the median arc)",
+        type=BOUNDS["sample_spacing"].parser(),
+        help=f"arc resampling spacing on the unit-area surface, "
+        f"{BOUNDS['sample_spacing'].text()} (default: from the layout, three segments on the "
+        "median arc)",
     )
     o.add_argument("--seed", type=number(int, 0), default=0, help="seed of --perturb")
     o.add_argument(
@@ -73,8 +79,8 @@ def register(sub) -> None:
     )
     o.add_argument(
         "--refine-iterations",
-        type=number(int, 1),
-        help="iterations on the mesh after coarser levels (default 60)",
+        type=BOUNDS["refine_iterations"].parser(),
+        help=optimizer_default("iterations on the mesh after coarser levels", "refine_iterations"),
     )
     o.add_argument(
         "--resume",
@@ -88,7 +94,7 @@ def register(sub) -> None:
         help="with --resume: start over, with a notice, when the checkpoint is of another run or "
         "damaged (for pipelines) instead of refusing",
     )
-    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    o.add_argument("--quiet", action="store_true", help="no progress (bars, stage lines)")
     o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")
     o.set_defaults(func=run)
 

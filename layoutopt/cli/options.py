@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import math
+from dataclasses import dataclass
 
 #: What the message calls each option type.
 _KIND_NAMES = {int: "an integer", float: "a number"}
@@ -35,20 +37,87 @@ def number(kind: type, low: float | None = None, strict: bool = False, high: flo
     return parse
 
 
-#: Most threads ``--threads`` accepts: more only oversubscribe (torch starts them all).
-MAX_THREADS = 1024
-#: Range of ``--w-align``: beyond a thousand the distortion term no longer counts.
-W_ALIGN_RANGE = (0.0, 1000.0)
+@dataclass(frozen=True)
+class Bound:
+    """The range of one numeric option: ``kind``, ``>= low`` (``> low`` if ``strict``),
+    ``<= high``."""
+
+    kind: type
+    low: float | None = None
+    high: float | None = None
+    strict: bool = False
+
+    def parser(self):
+        """The argparse type that enforces the range (:func:`number`)."""
+        return number(self.kind, self.low, self.strict, self.high)
+
+    def text(self) -> str:
+        """The range for a help string, e.g. ``1 to 1024``."""
+        return f"{self.low:g} to {self.high:g}"
+
+
+#: The ranges of the numeric options that both the command line and the pipeline's
+#: configuration (``config/schema.yaml``, whose ``minimum``/``maximum`` a test checks against
+#: this table) accept. ``threads``: more only oversubscribe (torch starts them all); ``w_align``,
+#: ``w_corner``: beyond a thousand the distortion term no longer counts; ``sample_spacing``
+#: (unit-area units): finer than the collapse length makes no more samples, and at 1 every arc
+#: keeps its minimum of samples; ``faces``: the remeshing target of a shape; ``patches``, ``k``: beyond them a layout has more patches than a mesh
+#: this tool handles has room for (each patch needs a few dozen triangles); ``segments``: the co-segmentation's clusters;
+#: ``rounds``: Laplacian smoothing rounds (``baseline laplacian``), a time bound: a round costs an
+#: overlay build (about 10 ms at 5k faces, growing with the mesh), the comparisons use 10, and
+#: smoothing a closed layout contracts it until its arcs cross within tens of rounds (25 on the
+#: perturbed test cube), or converges; a smoothing that does neither stops within 1000 rounds.
+BOUNDS = {
+    "threads": Bound(int, 1, 1024),
+    "iterations": Bound(int, 1, 100_000),
+    "refine_iterations": Bound(int, 1, 100_000),
+    "w_align": Bound(float, 0.0, 1000.0),
+    "w_corner": Bound(float, 0.0, 1000.0),
+    "sample_spacing": Bound(float, 0.001, 1.0),
+    "faces": Bound(int, 100, 10_000_000),
+    "patches": Bound(int, 1, 100_000),
+    "k": Bound(int, 1, 100),
+    "perturb": Bound(float, 0.0, 1.0),
+    "segments": Bound(int, 1, 64),
+    "rounds": Bound(int, 0, 1000),
+}
+
+
+class ConfigDefault(str):
+    """A help string that ends in the default of a configuration dataclass field, looked up only
+    when the help is printed: building the parser must not load the library (torch).
+
+    ``ConfigDefault("iteration cap, at least 1", "optimize.optimizer.OptimizerConfig",
+    "iterations")`` prints ``iteration cap, at least 1 (default 200)``.
+    """
+
+    def __new__(cls, text: str, dataclass_path: str, name: str):
+        obj = super().__new__(cls, text)
+        obj.dataclass_path, obj.name = dataclass_path, name
+        return obj
+
+    def __mod__(self, params):
+        # argparse expands a help string with ``help % params`` when it prints it
+        module, _, cls = self.dataclass_path.rpartition(".")
+        value = getattr(importlib.import_module(f"layoutopt.{module}"), cls)()
+        for part in self.name.split("."):
+            value = getattr(value, part)
+        return f"{self} (default {value:g})" % params
+
+
+def optimizer_default(text: str, name: str) -> ConfigDefault:
+    """``text`` and the default of :class:`OptimizerConfig`'s field ``name``."""
+    return ConfigDefault(text, "optimize.optimizer.OptimizerConfig", name)
 
 
 def add_threads(p: argparse.ArgumentParser) -> None:
     """``--threads``, which every command has (:func:`layoutopt.threads.set_threads`)."""
     p.add_argument(
         "--threads",
-        type=number(int, 1, high=MAX_THREADS),
+        type=BOUNDS["threads"].parser(),
         default=1,
-        help=f"threads for torch, numba and BLAS, 1 to {MAX_THREADS} (default 1; results depend "
-        "on it)",
+        help=f"threads for torch, numba and BLAS, {BOUNDS['threads'].text()} (default 1; "
+        "results depend on it)",
     )
 
 
@@ -72,17 +141,22 @@ def add_tjunctions(p: argparse.ArgumentParser) -> None:
 def add_w_align(p: argparse.ArgumentParser) -> None:
     """``--w-align``, the weight of the alignment term (Section 5.2), and ``--w-corner``, the
     weight of the corner regularizer (:mod:`layoutopt.energy.corners`)."""
-    lo, hi = W_ALIGN_RANGE
+    align, corner = BOUNDS["w_align"], BOUNDS["w_corner"]
     p.add_argument(
         "--w-align",
-        type=number(float, lo, high=hi),
-        help=f"alignment weight, {lo:g} (off) to {hi:g} (default 0.1)",
+        type=align.parser(),
+        help=optimizer_default(
+            f"alignment weight, {align.low:g} (off) to {align.high:g}", "weights.w_align"
+        ),
     )
     p.add_argument(
         "--w-corner",
-        type=number(float, lo, high=hi),
-        help=f"corner-angle regularizer weight, {lo:g} (off: the paper's energy) to {hi:g} "
-        "(default 30)",
+        type=corner.parser(),
+        help=optimizer_default(
+            f"corner-angle regularizer weight, {corner.low:g} (off: the paper's energy) to "
+            f"{corner.high:g}",
+            "weights.w_corner",
+        ),
     )
 
 
@@ -112,3 +186,23 @@ def load_inputs(args: argparse.Namespace):
     mesh = load_mesh(args.mesh)
     layout, emb = load_layout(args.layout, mesh, parse_tjunctions(args.tjunctions))
     return mesh, layout, emb
+
+
+def memory_size(text: str) -> int:
+    """An argparse type: a size in bytes such as ``4G`` (:func:`layoutopt.limits.parse_size`)."""
+    from layoutopt.limits import parse_size
+
+    try:
+        return parse_size(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_max_memory(p: argparse.ArgumentParser) -> None:
+    """``--max-memory``: the limit of the size-estimate guard (:mod:`layoutopt.limits`)."""
+    p.add_argument(
+        "--max-memory",
+        type=memory_size,
+        help="refuse a request whose memory estimate exceeds this, e.g. 4G or 512M (default: the "
+        "memory the machine has available)",
+    )

@@ -9,8 +9,9 @@ written in the mesh file's coordinates, the chord integers and each quad's patch
 from __future__ import annotations
 
 import argparse
+import sys
 
-from layoutopt.cli.options import add_threads, add_tjunctions, number
+from layoutopt.cli.options import add_max_memory, add_threads, add_tjunctions, number
 
 
 def register(sub) -> None:
@@ -22,8 +23,9 @@ def register(sub) -> None:
     q.add_argument(
         "--out",
         required=True,
-        help="output quad mesh OBJ (the mesh file's coordinates); chord integers and patch ids "
-        "go to the sidecar <out stem>.quads.json",
+        help="output quad mesh (the mesh file's coordinates), its suffix the format: .obj "
+        "(g patch_<id> groups), .ply (patch id face property), .vtk or .vtu (patch id and quad "
+        "quality as cell data); chord integers and patch ids go to <out stem>.quads.json",
     )
     size = q.add_mutually_exclusive_group(required=True)
     size.add_argument(
@@ -31,7 +33,13 @@ def register(sub) -> None:
         type=number(float, 0, strict=True),
         help="target quad edge length on the unit-area surface",
     )
-    size.add_argument("--quads", type=number(int, 1), help="target quad count")
+    size.add_argument(
+        "--quads",
+        type=number(int, 1),
+        help="target quad count: the chord integers that best fit the patches' sides with a "
+        "count within 2%% of it (where the chords cannot, one line names the nearest counts and "
+        "the nearer is used)",
+    )
     size.add_argument(
         "--sizes-from",
         help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads, "
@@ -42,21 +50,59 @@ def register(sub) -> None:
         help="a quad mesh this command extracted from another embedding of the same layout: "
         "the same chord integers (read from its .quads.json sidecar), for fair comparisons",
     )
+    q.add_argument(
+        "--quantize",
+        action="store_true",
+        help="after the chord integers are fixed, optimize the embedding again with each patch's "
+        "domain fixed to its grid of square cells, and extract from that; the re-optimized "
+        "embedding goes to <out stem>.quantized.json, the stage's energies to the sidecar",
+    )
+    q.add_argument(
+        "--quantize-iterations",
+        type=number(int, 1),
+        help="iterations of the quantized stage (default: layoutopt.quads.quantize.ITERATIONS)",
+    )
+    q.add_argument(
+        "--quantize-cell",
+        choices=("patch", "common"),
+        default="patch",
+        help="square cells that keep each patch's area (patch, the default) or one size for "
+        "all (common)",
+    )
+    q.add_argument(
+        "--quantize-blend",
+        type=number(float, 0, high=1),
+        help="weight of the grid domains against the free rectangles, 0 to 1 (default: "
+        "layoutopt.quads.quantize.BLEND)",
+    )
     q.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_max_memory(q)
     add_tjunctions(q)
     add_threads(q)
     q.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    # Before the imports below (torch among them: seconds), so a request that cannot fit is
+    # refused at once.
+    _check_requested_quads(args)
     from tqdm import tqdm
 
     from layoutopt.embedding.embedding import load_layout
+    from layoutopt.files import check_output_file
+    from layoutopt.formats import polygon_mesh_format
     from layoutopt.layout.tjunctions import parse_tjunctions
-    from layoutopt.quads.extract import extract_quads
+    from layoutopt.limits import QUAD_BYTES, check_memory
+    from layoutopt.quads.extract import extract_quads, sidecar_path
+    from layoutopt.quads.quantize import BLEND, ITERATIONS, quantized_path, quantized_stage
     from layoutopt.quads.sizes import embedded_arc_lengths
     from layoutopt.surface.mesh import load_mesh
 
+    polygon_mesh_format(args.out, "quad mesh")  # an unknown suffix is refused before any work
+    check_output_file(args.out)
+    check_output_file(sidecar_path(args.out))
+    if args.quantize:
+        check_output_file(quantized_path(args.out))
     # The bar shows up only when the run takes more than a second (large meshes).
     with tqdm(total=4, delay=1.0, disable=args.quiet, leave=False, unit="step") as bar:
         bar.set_description("loading", refresh=False)
@@ -65,13 +111,31 @@ def run(args: argparse.Namespace) -> int:
         lengths = embedded_arc_lengths(emb)
         bar.update()
         bar.set_description("chord sizes", refresh=False)
-        sizes = _sizes(args, emb.layout, lengths)
+        sizes = _sizes(args, emb, lengths)
+        # The exact count of any size source (--sizes-from, --same-grids-as too), in Python
+        # integers: a sidecar's grids may be absurd, and int64 products would wrap.
+        count = sum(int(n) * int(m) for n, m in sizes.patch_size.tolist())
+        check_memory(f"{count} quads", count * QUAD_BYTES, args.max_memory)
         bar.update()
+        stage = None
+        if args.quantize:
+            bar.set_description("quantized stage", refresh=False)
+            iterations = args.quantize_iterations or ITERATIONS
+            blend = BLEND if args.quantize_blend is None else args.quantize_blend
+            stage = quantized_stage(emb, sizes, iterations, args.quantize_cell, blend)
+            emb, sizes = stage.embedding, stage.sizes
         bar.set_description("extracting", refresh=False)
         quads = extract_quads(emb, sizes)
         bar.update()
         bar.set_description("writing", refresh=False)
-        sidecar = quads.save(args.out)
+        # The re-optimized embedding is part of the result: one commit with the quads and the
+        # sidecar, and a rerun without --quantize removes an earlier one.
+        quantized = quantized_path(args.out).name
+        extra = {}
+        if stage is not None:
+            quads.stats["quantized_stage"] = stage.report()
+            extra[quantized] = emb.save
+        sidecar = quads.save(args.out, extra=extra, owned=(quantized,))
         bar.update()
     s = quads.stats
     valence = ", ".join(f"{k} of valence {v}" for v, k in s["irregular_valence"].items())
@@ -82,36 +146,59 @@ def run(args: argparse.Namespace) -> int:
         f"{s['euler']}, irregular vertices: {valence or 'none'}; patches mapped with uniform "
         f"weights (cotangent map flipped): {fallback or 'none'}"
     )
+    if stage is not None:
+        r = stage.report()
+        print(
+            f"quantized stage: {r['iterations']} iterations, energy {r['energy_before']:.6g} -> "
+            f"{r['energy_after']:.6g} (free rectangles {r['free_energy_before']:.6g} -> "
+            f"{r['free_energy_after']:.6g}), {r['seconds']:.1f} s; wrote {quantized_path(args.out)}"
+        )
     print(f"wrote {sidecar}")
     return 0
 
 
-def _sizes(args: argparse.Namespace, layout, lengths):
+def _check_requested_quads(args: argparse.Namespace) -> None:
+    """Refuse a ``--quads`` or ``--edge-length`` whose quads cannot fit in memory, before any
+    work: on the unit-area surface an edge length ``h`` makes about ``1 / h^2`` quads."""
+    from layoutopt.limits import QUAD_BYTES, check_memory
+
+    if args.quads is not None:
+        check_memory(f"--quads {args.quads}", args.quads * QUAD_BYTES, args.max_memory)
+    if args.edge_length is not None:
+        quads = 1.0 / args.edge_length**2
+        check_memory(
+            f"--edge-length {args.edge_length:g} (about {quads:.3g} quads)",
+            quads * QUAD_BYTES,
+            args.max_memory,
+        )
+
+
+def _sizes(args: argparse.Namespace, emb, lengths):
     """The chord integers of whichever of ``--edge-length``, ``--quads``, ``--sizes-from`` or
     ``--same-grids-as`` was given."""
     from layoutopt.quads.sizes import (
-        sizes_for_quad_count,
+        QuadCountError,
+        sizes_fitted_to_quad_count,
         sizes_from_edge_length,
         sizes_from_patch_grids,
         sizes_from_quad_layout,
     )
 
+    layout = emb.layout
     if args.edge_length is not None:
         return sizes_from_edge_length(layout, lengths, args.edge_length)
     if args.quads is not None:
-        return sizes_for_quad_count(layout, lengths, args.quads)
-    if args.same_grids_as is not None:
-        from layoutopt.errors import LayoutError
-        from layoutopt.io import read_json
-        from layoutopt.quads.extract import sidecar_path
-
-        side = read_json(sidecar_path(args.same_grids_as), "quad sidecar", LayoutError)
         try:
-            grids = side["chords"]["patch_size"]
-        except (KeyError, TypeError):
-            raise LayoutError(
-                f"{sidecar_path(args.same_grids_as)}: no patch grids (not written by layoutopt quads)"
-            ) from None
+            return sizes_fitted_to_quad_count(layout, lengths, args.quads)
+        except QuadCountError as exc:
+            # Say so in one line and go on with the nearer count: a pipeline keeps running.
+            print(f"layoutopt quads: {exc}; using {exc.nearest.num_quads}", file=sys.stderr)
+            return exc.nearest
+    if args.same_grids_as is not None:
+        from layoutopt.embedding.embedding import mesh_fingerprint
+        from layoutopt.quads.sidecar import sidecar_grids
+
+        grids = sidecar_grids(args.same_grids_as, mesh_fingerprint(emb.mesh), layout)
         return sizes_from_patch_grids(layout, grids, source=f"same grids as {args.same_grids_as}")
     from layoutopt.errors import MeshError
     from layoutopt.io import read_obj_polygons

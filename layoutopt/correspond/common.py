@@ -9,7 +9,7 @@ automatic layout). Surface B gets its embeddings from A's:
    follows A's path moved the same way (the construction of
    :func:`~layoutopt.embedding.transfer.transfer`, for a surface that is near but not equal);
 3. where that projection is not a valid embedding (arcs that cross after shortening on B, a
-   broken cyclic order), the repair of :func:`~layoutopt.optimize.start.initial_embedding` routes
+   broken cyclic order), the repair of :func:`~layoutopt.start.initial.initial_embedding` routes
    the arcs anew between the projected corners (Appendix C).
 
 A is optimized first, for its own distortion (Section 5), and B starts from the projection of
@@ -36,7 +36,7 @@ from layoutopt.embedding.geodesic import sleeves_from_polylines
 from layoutopt.embedding.transfer import segment_polylines
 from layoutopt.errors import EmbeddingError, MeshError
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
-from layoutopt.optimize.start import initial_embedding
+from layoutopt.start.initial import initial_embedding
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import NODE_MARGIN, locate
 
@@ -159,7 +159,7 @@ def common_layout(
     check_pair(mesh_a, mesh_b)
     cfg_a, cfg_b = config_a or OptimizerConfig(), config_b or OptimizerConfig()
     notes = []
-    start_a = initial_embedding(emb_a, cfg_a)
+    start_a = initial_embedding(mesh_a, emb_a, cfg_a.sample_spacing, cfg_a.segments_per_arc)
     notes.append(f"{mesh_a.name}: {start_a.note()}")
     emb_a = start_a.valid_embedding()
     al = alignment if alignment is not None else align_surfaces(mesh_a, mesh_b, landmarks)
@@ -195,7 +195,7 @@ def _projected(
         projected.paths  # noqa: B018  (shorten now: a failure here is the projection's)
     except EmbeddingError as exc:
         raise EmbeddingError(f"{mesh_b.name}: the projection of the layout fails: {exc}") from None
-    start = initial_embedding(projected, cfg)
+    start = initial_embedding(mesh_b, projected, cfg.sample_spacing, cfg.segments_per_arc)
     notes.append(f"{mesh_b.name}: {start.note()}")
     return start.valid_embedding()
 
@@ -205,4 +205,4 @@ def _optimized(emb: Embedding, cfg: OptimizerConfig) -> tuple[Embedding, list[di
         return emb, []
     opt = Optimizer(emb, cfg)
     history = opt.run()
-    return opt.result, history
+    return opt.result.embedding, history

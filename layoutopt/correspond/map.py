@@ -20,7 +20,7 @@ Both halves are point locations, done for all points at once:
 The boundary of each rectangle is parametrized by arc length along each side (Section 5.1), the
 same from both patches of an arc, so the map is continuous across arcs; it is a bijection when
 neither harmonic map flips a triangle (the flipped patches fall back to uniform weights, which
-cannot flip: :func:`~layoutopt.quads.extract.patch_grid_maps`).
+cannot flip: :func:`~layoutopt.energy.grid_maps.patch_grid_maps`).
 """
 
 from __future__ import annotations
@@ -32,14 +32,15 @@ from pathlib import Path
 import numpy as np
 
 from layoutopt.correspond import _map_kernels as kern
-from layoutopt.embedding.embedding import Embedding
-from layoutopt.energy.patches import PatchSystem
+from layoutopt.embedding.embedding import Embedding, face_fingerprint
+from layoutopt.energy.grid_maps import patch_grid_maps, patch_turns
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import EmbeddingError, LayoutError, LayoutoptError
-from layoutopt.io import atomic_write_bytes
+from layoutopt.files import atomic_write_bytes, check_input_file
+from layoutopt.io import NUMPY_READ_ERRORS
 from layoutopt.overlay.overlay import build_overlay
-from layoutopt.quads.extract import patch_grid_maps, patch_turns
 from layoutopt.surface.mesh import TriMesh
-from layoutopt.surface.points import SurfacePoints
+from layoutopt.surface.points import SurfacePoints, triangle_barycentric
 
 #: Grid cells per uv triangle of a patch (on average) in :meth:`PatchCoordinates.from_patch`.
 CELLS_PER_TRIANGLE = 1.0
@@ -150,7 +151,7 @@ class PatchCoordinates:
         count = self._target_start[points.face + 1] - lo
         q = np.repeat(np.arange(len(points)), count)
         cand = self._by_target[lo[q] + _ranks(count)]
-        w = _barycentric_3d(X[q], self.V[self.F[cand]])
+        w = triangle_barycentric(self.V[self.F[cand]], X[q])
         best = _best_per_query(q, w.min(axis=1), len(points))
         f, w = cand[best], _clean(w[best])
         return self.patch[f], np.einsum("ki,kij->kj", w, self.uv[f])
@@ -176,7 +177,7 @@ class PatchCoordinates:
         f, w = self._grid.locate(patch, st)
         X = np.einsum("ki,kij->kj", w, self.V[self.F[f]])
         face = self.face_of_target[f]
-        bary = _clean(_barycentric_3d(X, self.mesh.V[self.mesh.F[face]]))
+        bary = _clean(triangle_barycentric(self.mesh.V[self.mesh.F[face]], X))
         return SurfacePoints(face, bary), X
 
 
@@ -236,7 +237,8 @@ class MapPair:
     vertices_ba, centroids_ba : SurfaceMap
         Images on A of B's.
     F_a, F_b : (m, 3) int64
-        The faces of A and B (what the barycentric coordinates refer to).
+        The faces of A and B (what the barycentric coordinates refer to): the user's meshes'
+        (``mesh.user``), also where loading split an open mesh.
     """
 
     vertices_ab: SurfaceMap
@@ -256,25 +258,55 @@ def map_pair(emb_a: Embedding, emb_b: Embedding) -> MapPair:
     >>> save_map_pair("maps.npz", maps)
     """
     ca, cb = PatchCoordinates(emb_a), PatchCoordinates(emb_b)
+    va, fa = user_points(ca.mesh)
+    vb, fb = user_points(cb.mesh)
     return MapPair(
-        map_points(ca, cb, vertex_points(ca.mesh)),
-        map_points(ca, cb, centroid_points(ca.mesh)),
-        map_points(cb, ca, vertex_points(cb.mesh)),
-        map_points(cb, ca, centroid_points(cb.mesh)),
-        ca.mesh.F,
-        cb.mesh.F,
+        on_user_mesh(map_points(ca, cb, va), cb.mesh),
+        on_user_mesh(map_points(ca, cb, fa), cb.mesh),
+        on_user_mesh(map_points(cb, ca, vb), ca.mesh),
+        on_user_mesh(map_points(cb, ca, fb), ca.mesh),
+        ca.mesh.user.F,
+        cb.mesh.user.F,
     )
+
+
+def user_points(mesh: TriMesh) -> tuple[SurfacePoints, SurfacePoints]:
+    """The vertices and face centroids of the mesh the user gave (``mesh.user``: before the
+    split of an open mesh's ears and pinched vertices, :mod:`layoutopt.surface.split`), as
+    points of ``mesh``: a map's file is indexed like the user's mesh."""
+    if mesh.split is None:
+        return vertex_points(mesh), centroid_points(mesh)
+    vertices = vertex_points(mesh)[np.arange(mesh.split.num_vertices)]  # the user's come first
+    return vertices, mesh.split.from_user(centroid_points(mesh.user))
+
+
+def on_user_mesh(image: SurfaceMap, mesh: TriMesh) -> SurfaceMap:
+    """``image``, points of ``mesh``, as points of the mesh the user gave (``mesh.user``)."""
+    if mesh.split is None:
+        return image
+    return SurfaceMap(mesh.split.to_user(image.points), image.X, image.patch, image.st)
 
 
 #: Field names of a :class:`MapPair` in its NPZ file.
 _MAP_KEYS = ("vertices_ab", "centroids_ab", "vertices_ba", "centroids_ba")
 
 
+#: Tolerance of the barycentric and patch coordinates read back from a map file.
+_COORD_TOL = 1e-6
+
+
 def save_map_pair(path: str | Path, maps: MapPair) -> None:
     """Write a :class:`MapPair` as NPZ, atomically: ``<name>_face``, ``<name>_bary``,
     ``<name>_X``, ``<name>_patch``, ``<name>_st`` for each of ``vertices_ab``, ``centroids_ab``,
-    ``vertices_ba``, ``centroids_ba``; ``F_a`` and ``F_b``."""
-    arrays = {"F_a": maps.F_a, "F_b": maps.F_b}
+    ``vertices_ba``, ``centroids_ba``; ``F_a`` and ``F_b`` and their fingerprints
+    ``fingerprint_a``, ``fingerprint_b``
+    (:func:`~layoutopt.embedding.embedding.face_fingerprint`)."""
+    arrays = {
+        "F_a": maps.F_a,
+        "F_b": maps.F_b,
+        "fingerprint_a": np.array(face_fingerprint(maps.F_a)),
+        "fingerprint_b": np.array(face_fingerprint(maps.F_b)),
+    }
     for key in _MAP_KEYS:
         m: SurfaceMap = getattr(maps, key)
         arrays.update(
@@ -292,33 +324,91 @@ def save_map_pair(path: str | Path, maps: MapPair) -> None:
 
 
 def load_map_pair(path: str | Path) -> MapPair:
-    """Read what :func:`save_map_pair` wrote.
+    """Read what :func:`save_map_pair` wrote, validated.
+
+    Every array is checked: the face arrays (integers ``>= 0``, ``(m, 3)``, matching their
+    fingerprints), and per map its length (the source's vertex or face count), face indices in
+    the destination's range, finite barycentric coordinates in ``[0, 1]`` summing to 1, finite
+    positions, patch ids ``>= 0`` and patch coordinates in the unit square.
 
     Raises
     ------
     LayoutoptError
-        Missing, unreadable or incomplete file.
+        A missing, unreadable, truncated or incomplete file, or an array that fails a check; one
+        line naming the file and the array.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise LayoutoptError(f"{path}: map file not found")
+    path = check_input_file(path, "map", LayoutoptError)
     try:
-        with np.load(path) as z:
-            parts = {
-                key: SurfaceMap(
-                    SurfacePoints(z[f"{key}_face"], z[f"{key}_bary"]),
-                    z[f"{key}_X"],
-                    z[f"{key}_patch"],
-                    z[f"{key}_st"],
-                )
-                for key in _MAP_KEYS
-            }
-            faces = (z["F_a"], z["F_b"])
-    except KeyError as exc:
-        raise LayoutoptError(f"{path}: not a map file ({exc.args[0]} missing)") from None
-    except (OSError, ValueError) as exc:
-        raise LayoutoptError(f"{path}: cannot read the map file ({exc})") from None
-    return MapPair(**parts, F_a=faces[0], F_b=faces[1])
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {name: z[name] for name in z.files}
+    except NUMPY_READ_ERRORS as exc:
+        raise LayoutoptError(
+            f"{path}: not a readable map file (truncated or damaged: {type(exc).__name__})"
+        ) from None
+    missing = [
+        name
+        for name in ("F_a", "F_b", *(f"{k}_{f}" for k in _MAP_KEYS for f in _MAP_FIELDS))
+        if name not in arrays
+    ]
+    if missing:
+        raise LayoutoptError(f"{path}: not a map file ({missing[0]} missing)")
+    F_a = _checked_faces(path, "F_a", arrays)
+    F_b = _checked_faces(path, "F_b", arrays)
+    counts = {"a": (int(F_a.max()) + 1, len(F_a)), "b": (int(F_b.max()) + 1, len(F_b))}
+    parts = {}
+    for key in _MAP_KEYS:
+        src, dst = key[-2], key[-1]
+        n = counts[src][0 if key.startswith("vertices") else 1]
+        parts[key] = _checked_map(path, key, arrays, n, counts[dst][1])
+    return MapPair(**parts, F_a=F_a, F_b=F_b)
+
+
+#: Per-map arrays of a map file.
+_MAP_FIELDS = ("face", "bary", "X", "patch", "st")
+
+
+def _checked_faces(path: Path, name: str, arrays: dict) -> np.ndarray:
+    F = arrays[name]
+    if F.dtype.kind not in "iu" or F.ndim != 2 or F.shape[1] != 3 or len(F) == 0:
+        raise LayoutoptError(f"{path}: {name} is not an (m, 3) integer face array")
+    if F.min() < 0:
+        raise LayoutoptError(f"{path}: {name} has a negative vertex index")
+    stored = arrays.get(f"fingerprint_{name[-1]}")
+    if stored is not None and str(stored) != face_fingerprint(F):
+        raise LayoutoptError(f"{path}: {name} does not match its fingerprint (a damaged file)")
+    return F.astype(np.int64)
+
+
+def _checked_map(path: Path, key: str, arrays: dict, n: int, faces: int) -> SurfaceMap:
+    """One map's arrays, checked: ``n`` points into a destination of ``faces`` faces."""
+    a = {f: arrays[f"{key}_{f}"] for f in _MAP_FIELDS}
+    shapes = {"face": (n,), "bary": (n, 3), "X": (n, 3), "patch": (n,), "st": (n, 2)}
+    for f, shape in shapes.items():
+        if a[f].shape != shape:
+            raise LayoutoptError(
+                f"{path}: {key}_{f} has shape {a[f].shape}, expected {shape} (one entry per "
+                "source vertex or face)"
+            )
+    for f in ("face", "patch"):
+        if a[f].dtype.kind not in "iu":
+            raise LayoutoptError(f"{path}: {key}_{f} holds {a[f].dtype} values, not integers")
+    for f in ("bary", "X", "st"):
+        if a[f].dtype.kind != "f" or not np.isfinite(a[f]).all():
+            raise LayoutoptError(f"{path}: {key}_{f} holds values that are not finite numbers")
+    face, bary, st = a["face"], a["bary"], a["st"]
+    if n and (face.min() < 0 or face.max() >= faces):
+        raise LayoutoptError(
+            f"{path}: {key}_face has face indices outside 0..{faces - 1} (the destination's)"
+        )
+    if n and a["patch"].min() < 0:
+        raise LayoutoptError(f"{path}: {key}_patch has a negative patch id")
+    if (bary < -_COORD_TOL).any() or (np.abs(bary.sum(axis=1) - 1) > _COORD_TOL).any():
+        raise LayoutoptError(
+            f"{path}: {key}_bary has coordinates outside [0, 1] or not summing to 1"
+        )
+    if ((st < -_COORD_TOL) | (st > 1 + _COORD_TOL)).any():
+        raise LayoutoptError(f"{path}: {key}_st has patch coordinates outside the unit square")
+    return SurfaceMap(SurfacePoints(face, bary), a["X"], a["patch"], st)
 
 
 # ---------------------------------------------------------------------- point location
@@ -366,19 +456,6 @@ def _best_per_query(q: np.ndarray, score: np.ndarray, k: int) -> np.ndarray:
     order = np.lexsort((-score, q))
     first = np.searchsorted(q[order], np.arange(k))
     return order[first]
-
-
-def _barycentric_3d(P: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """(k, 3) barycentric coordinates of the projections of points ``(k, 3)`` onto the planes of
-    triangles ``(k, 3, 3)``."""
-    e1, e2, d = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0], P - T[:, 0]
-    a, b, c = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
-    p, r = (d * e1).sum(1), (d * e2).sum(1)
-    det = a * c - b * b
-    det = np.where(det > 1e-300, det, 1e-300)
-    b1 = (c * p - b * r) / det
-    b2 = (a * r - b * p) / det
-    return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
 
 
 def _clean(w: np.ndarray) -> np.ndarray:

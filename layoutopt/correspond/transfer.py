@@ -55,12 +55,14 @@ def transfer_field(
     -------
     (m,) or (m, d) array
         On the destination's vertices (for a per-vertex field) or faces (per-face), the
-        field's dtype for labels, float64 for scalars.
+        field's dtype for labels, float64 for scalars (complex128 for complex ones: both parts
+        are interpolated).
 
     Raises
     ------
     LayoutoptError
-        Unknown direction, or a field whose length is neither the source's vertex nor face count.
+        Unknown direction, a field that is not numbers (strings, objects) or has no first axis
+        (0-d), or whose length is neither the source's vertex nor face count.
 
     Examples
     --------
@@ -70,7 +72,7 @@ def transfer_field(
     """
     if direction not in DIRECTIONS:
         raise LayoutoptError(f"direction must be one of {DIRECTIONS}, got {direction!r}")
-    field = np.asarray(field)
+    field = _checked_field(field)
     F_src = maps.F_a if direction == "ab" else maps.F_b
     nv, nf = int(F_src.max()) + 1, len(F_src)
     on = on or _where(len(field), nv, nf)
@@ -90,8 +92,24 @@ def transfer_field(
         return field[face]
     if labels:
         return field[F_src[face, np.argmax(bary, axis=1)]]
-    values = field[F_src[face]].astype(np.float64)
+    # Complex fields keep both parts (complex128); real ones become float64.
+    values = field[F_src[face]].astype(np.result_type(field.dtype, np.float64))
     return np.einsum("ki,ki...->k...", bary, values)
+
+
+def _checked_field(field) -> np.ndarray:
+    """``field`` as an array of numbers with a first axis, or one line saying why not."""
+    field = np.asarray(field)
+    if field.dtype.kind not in "biufc":
+        raise LayoutoptError(
+            f"the field holds {field.dtype} values; a field holds numbers (integers, floats, "
+            "complex) or booleans"
+        )
+    if field.ndim == 0:
+        raise LayoutoptError(
+            "the field is a single value (a 0-d array), not one value per vertex or face"
+        )
+    return field
 
 
 def normal_clusters(mesh: TriMesh, k: int = 8, seed: int = 0) -> np.ndarray:
@@ -122,15 +140,18 @@ def co_segmentation(
     --------
     >>> la, lb = co_segmentation(map_pair(pair.a, pair.b), man, k=8)
     """
-    labels_a = normal_clusters(mesh_a, k, seed)
+    labels_a = normal_clusters(mesh_a.user, k, seed)  # the map is indexed like the user's mesh
     return labels_a, transfer_field(maps, labels_a, "ab", labels=True, on="faces")
 
 
 def write_labeled_ply(path: str | Path, mesh: TriMesh, labels: np.ndarray) -> None:
     """``mesh`` as PLY with a colour per face (:func:`~layoutopt.render.patch_colors` of the
-    labels, so one label has one colour on both surfaces when both use the same label set)."""
+    labels, so one label has one colour on both surfaces when both use the same label set): the
+    mesh the user gave (``mesh.user``), whose faces the labels of a map follow, in the mesh
+    file's coordinates like every mesh file the tool writes."""
     rgb = np.round(255 * label_colors(labels)).astype(np.uint8)
-    write_ply(path, mesh.V, mesh.F, face_colors=rgb)
+    user = mesh.user
+    write_ply(path, user.transform.invert(user.V), user.F, face_colors=rgb)
 
 
 def label_colors(labels: np.ndarray) -> np.ndarray:

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from layoutopt.embedding import _geodesic_kernels as K
+from layoutopt.embedding._geodesic_common import WF_LX, WF_LY, WF_RX, WF_RY, WI_RV
+from layoutopt.embedding._shorten_kernels import new_ws, portals, unfold
 from layoutopt.embedding.geodesic import T_EPS, GeodesicSolver, PathSet, _as_csr, _ranges
 from layoutopt.embedding.trace import TraceSet
 from layoutopt.errors import EmbeddingError
@@ -92,7 +93,7 @@ def boundary_paths(
         edges_l.append(e)
         verts_l.append(v)
     cap = max([len(f) for f in faces_l] + [1])
-    WF, WI, _ = K.new_ws(cap)
+    WF, WI, _ = new_ws(cap)
     k_all = sum(len(e) for e in edges_l)
     E2 = np.empty((k_all, 2, 2))
     A2 = np.empty((S, 3, 2))
@@ -101,13 +102,13 @@ def boundary_paths(
     for i in range(S):
         f, e, v = faces_l[i], edges_l[i], verts_l[i]
         k = len(e)
-        K.unfold(f, k + 1, MI, MF, WF, WI)
-        K.portals(f, k, MI, WF, WI)
+        unfold(f, k + 1, MI, MF, WF, WI)
+        portals(f, k, MI, WF, WI)
         A2[i] = WF[0, :6].reshape(3, 2)
         B2[i] = WF[k, :6].reshape(3, 2)
-        right = WF[:k, K.WF_RX : K.WF_RY + 1]
-        left = WF[:k, K.WF_LX : K.WF_LY + 1]
-        first_is_right = (E[e, 0] == WI[:k, K.WI_RV])[:, None]
+        right = WF[:k, WF_RX : WF_RY + 1]
+        left = WF[:k, WF_LX : WF_LY + 1]
+        first_is_right = (E[e, 0] == WI[:k, WI_RV])[:, None]
         E2[r : r + k, 0] = np.where(first_is_right, right, left)
         E2[r : r + k, 1] = np.where(first_is_right, left, right)
         r += k

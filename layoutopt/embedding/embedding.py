@@ -24,7 +24,8 @@ from layoutopt.embedding.boundary import (
 from layoutopt.embedding.geodesic import GeodesicSolver, PathSet, sleeves_from_polylines
 from layoutopt.embedding.trace import trace_many
 from layoutopt.errors import EmbeddingError, LayoutError
-from layoutopt.io import CAGE_FORMAT, atomic_write_json, read_cage_json, read_json
+from layoutopt.files import atomic_write_json
+from layoutopt.io import CAGE_FORMAT, read_cage_json, read_json
 from layoutopt.layout.cage import load_cage, project_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.tjunctions import compact_tjunctions, mark_tjunctions
@@ -37,7 +38,12 @@ VERSION = 1
 
 def mesh_fingerprint(mesh: TriMesh) -> str:
     """Hash of the face array: an embedding is tied to one mesh's combinatorics."""
-    return hashlib.sha256(np.ascontiguousarray(mesh.F, dtype=np.int64).tobytes()).hexdigest()[:16]
+    return face_fingerprint(mesh.F)
+
+
+def face_fingerprint(F: np.ndarray) -> str:
+    """Hash of an ``(m, 3)`` face array (what :func:`mesh_fingerprint` gives its mesh)."""
+    return hashlib.sha256(np.ascontiguousarray(F, dtype=np.int64).tobytes()).hexdigest()[:16]
 
 
 class Embedding:
@@ -60,7 +66,7 @@ class Embedding:
 
     Examples
     --------
-    >>> layout, emb = embed_cage(mesh, Vc, polys)
+    >>> layout, emb = embed_cage(mesh, Vc, polys, transform=True)
     >>> moved = emb.moved(0.01 * np.ones((layout.num_nodes, 2)))
     >>> moved.paths.lengths.sum()
     """
@@ -312,8 +318,8 @@ class Embedding:
 def embed_cage(
     mesh: TriMesh,
     Vc: np.ndarray,
-    polys: list[list[int]],
-    transform: bool = True,
+    polygons: list[list[int]],
+    transform: bool,
     corners: list[int] | None = None,
     tjunctions: dict[int, int] | None = None,
 ) -> tuple[Layout, Embedding]:
@@ -323,8 +329,11 @@ def embed_cage(
     surface points, orientation fixed); each segment's sleeve follows the projection of the
     cage's straight edge (:func:`~layoutopt.embedding.geodesic.sleeves_from_polylines`).
 
-    Parameters are those of :func:`~layoutopt.layout.cage.project_cage`: a published cage comes in
-    the mesh file's coordinates (``transform=True`` applies the mesh's normalization to it); on a
+    Parameters are those of :func:`~layoutopt.layout.cage.project_cage`: ``transform`` (no
+    default: a cage's frame is not guessed) says whether ``Vc`` is in the mesh file's
+    coordinates, as published cages come (``True``: the mesh's normalization is applied to it),
+    or already in the mesh's (``False``: e.g. a layout made on this mesh; a
+    :class:`~layoutopt.start.cage.Cage` knows its frame and needs no flag); on a
     surface with boundary the cage's boundary loops snap to the surface's. ``tjunctions``
     (``{cage vertex: bar patch}``, :mod:`layoutopt.layout.tjunctions`) makes the layout's
     T-junctions.
@@ -334,11 +343,11 @@ def embed_cage(
     >>> from layoutopt.layout.init import cube_cage
     >>> layout, emb = embed_cage(mesh, *cube_cage(k=1, fit_to=mesh.V), transform=False)
     """
-    cage = project_cage(mesh, Vc, polys, transform, corners)
+    cage = project_cage(mesh, Vc, polygons, transform, corners)
     # Projection keeps the compacted node ids and the patch order (it may reverse every polygon).
     layout = cage.layout
     if tjunctions:
-        layout = layout.with_tjunctions(compact_tjunctions(polys, tjunctions))
+        layout = layout.with_tjunctions(compact_tjunctions(polygons, tjunctions))
     nodes = cage.nodes
     seg = layout.segments
     # Pin the ends to the nodes' faces: a point pushed inside by a hair may locate across an edge.
@@ -382,11 +391,11 @@ def load_layout(
         if isinstance(data, dict) and data.get("format") == CAGE_FORMAT:
             Vc, polys, tj = read_cage_json(path, data)
             try:
-                return embed_cage(mesh, Vc, polys, tjunctions=tj)
+                return embed_cage(mesh, Vc, polys, transform=True, tjunctions=tj)
             except LayoutError as exc:
                 raise LayoutError(f"{path}: {exc}") from None
         emb = Embedding.from_dict(data, mesh, str(path))
         return emb.layout, emb
     Vc, polys = load_cage(path)
     tj = None if tjunctions is None else mark_tjunctions(Vc, polys, tjunctions)
-    return embed_cage(mesh, Vc, polys, tjunctions=tj)
+    return embed_cage(mesh, Vc, polys, transform=True, tjunctions=tj)

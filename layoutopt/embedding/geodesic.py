@@ -19,7 +19,8 @@ inside it.
   barycentrics follow ``docs/contracts.md`` ("Paths"): a line-line intersection in the unfolded
   plane whose endpoints are affine in the barycentrics (paper Appendix A).
 
-The combinatorial loops run in numba kernels (:mod:`layoutopt.embedding._geodesic_kernels`) over flat
+The combinatorial loops run in numba kernels (:mod:`layoutopt.embedding._shorten_kernels`,
+:mod:`layoutopt.embedding._search_kernels`) over flat
 arrays; :class:`PathSet` keeps the results of many segments in CSR form.
 """
 
@@ -32,7 +33,21 @@ from functools import cached_property
 
 import numpy as np
 
-from layoutopt.embedding import _geodesic_kernels as K
+from layoutopt.embedding._geodesic_common import (
+    OF_E2,
+    OF_P,
+    OF_Q,
+    OF_T,
+    OI_EDGE,
+    OI_FROM_A,
+    OI_TO_B,
+    OI_VERTEX,
+    STATUS_MAX_ROUNDS,
+    STATUS_NOT_ADJACENT,
+    pack_mesh,
+)
+from layoutopt.embedding._search_kernels import dual_paths, join_walks, reduce_walk, steiner_paths
+from layoutopt.embedding._shorten_kernels import improve_batch, shorten_batch
 from layoutopt.errors import EmbeddingError
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints, locate
@@ -154,20 +169,20 @@ class PathSet:
 
     @classmethod
     def _from_kernel(cls, mesh, a, b, out) -> PathSet:
-        """Unpack the kernel's packed outputs (``_geodesic_kernels`` docstring) into fields."""
+        """Unpack the kernel's packed outputs (``_geodesic_common`` docstring) into fields."""
         faces, offsets, OF, OI, SF, status = out
         k = len(OF)
         arrays = (
             faces,
             offsets,
-            np.ascontiguousarray(OI[:, K.OI_EDGE]),
-            np.ascontiguousarray(OF[:, K.OF_T]),
-            np.ascontiguousarray(OI[:, K.OI_VERTEX]),
-            np.ascontiguousarray(OF[:, K.OF_E2 : K.OF_E2 + 4]).reshape(k, 2, 2),
-            np.ascontiguousarray(OF[:, K.OF_P : K.OF_P + 2]),
-            np.ascontiguousarray(OF[:, K.OF_Q : K.OF_Q + 2]),
-            OI[:, K.OI_FROM_A] != 0,
-            OI[:, K.OI_TO_B] != 0,
+            np.ascontiguousarray(OI[:, OI_EDGE]),
+            np.ascontiguousarray(OF[:, OF_T]),
+            np.ascontiguousarray(OI[:, OI_VERTEX]),
+            np.ascontiguousarray(OF[:, OF_E2 : OF_E2 + 4]).reshape(k, 2, 2),
+            np.ascontiguousarray(OF[:, OF_P : OF_P + 2]),
+            np.ascontiguousarray(OF[:, OF_Q : OF_Q + 2]),
+            OI[:, OI_FROM_A] != 0,
+            OI[:, OI_TO_B] != 0,
             np.ascontiguousarray(SF[:, :6]).reshape(-1, 3, 2),
             np.ascontiguousarray(SF[:, 6:12]).reshape(-1, 3, 2),
             np.ascontiguousarray(SF[:, 12]),
@@ -339,16 +354,14 @@ def _check_walks(mesh: TriMesh, faces: np.ndarray, off: np.ndarray, what: str) -
 def _run(solver: GeodesicSolver, a: SurfacePoints, b: SurfacePoints, faces, off) -> PathSet:
     mesh = solver.mesh
     MI, MF, VD = solver.packed
-    out = K.shorten_batch(
-        faces, off, a.bary, b.bary, MI, MF, VD, mesh.E, T_EPS, FLIP_TOL, MAX_ROUNDS
-    )
+    out = shorten_batch(faces, off, a.bary, b.bary, MI, MF, VD, mesh.E, T_EPS, FLIP_TOL, MAX_ROUNDS)
     status = out[-1]
-    if (status >= K.STATUS_NOT_ADJACENT).any():
-        s = int(np.flatnonzero(status >= K.STATUS_NOT_ADJACENT)[0])
+    if (status >= STATUS_NOT_ADJACENT).any():
+        s = int(np.flatnonzero(status >= STATUS_NOT_ADJACENT)[0])
         raise EmbeddingError(f"segment {s}: its sleeve could not be unfolded or re-routed")
-    if (status == K.STATUS_MAX_ROUNDS).any():
+    if (status == STATUS_MAX_ROUNDS).any():
         warnings.warn(
-            f"{int((status == K.STATUS_MAX_ROUNDS).sum())} segments hit the flip-out round limit",
+            f"{int((status == STATUS_MAX_ROUNDS).sum())} segments hit the flip-out round limit",
             RuntimeWarning,
             stacklevel=3,
         )
@@ -378,7 +391,7 @@ class GeodesicSolver:
     def __init__(self, mesh: TriMesh):
         self.mesh = mesh
         #: ``(MI, MF, VD)``: the mesh's integer, float and per-vertex arrays for the kernels.
-        self.packed = K.pack_mesh(mesh)
+        self.packed = pack_mesh(mesh)
 
     def shortest_paths(
         self,
@@ -429,8 +442,8 @@ class GeodesicSolver:
         first sleeve; its path is shortened (flip-out) and then moved over single vertices while
         that makes it shorter (at most :data:`MAX_HOPS` times). The hops matter: a walk that passes
         a cone vertex on the wrong side leads to a slightly longer geodesic on that side, which no
-        local shortening leaves (3-5% of random short pairs on a 5k-face bunny or sphere with any
-        initial graph; 0 of 4000 after the hops). Plain dual-graph (face centroid) walks, the
+        local shortening leaves (a few percent of random short pairs before the hops, none after:
+        ``docs/measurements.md``). Plain dual-graph (face centroid) walks, the
         textbook start, zigzag and still miss after the hops now and then, which the finer
         Steiner graph does not. Only for initialization: the optimizer keeps sleeves with
         :func:`update_paths`.
@@ -448,12 +461,12 @@ class GeodesicSolver:
         mesh = self.mesh
         a = _as_points(a, "a", mesh)
         b = _as_points(b, "b", mesh)
-        faces, off = K.steiner_paths(
+        faces, off = steiner_paths(
             a.face, b.face, a.positions(mesh), b.positions(mesh), mesh.FE, mesh.EF, mesh.E, mesh.V,
             STEINER_POINTS,
         )  # fmt: skip
         MI, MF, VD = self.packed
-        faces, off, _ = K.improve_batch(
+        faces, off, _ = improve_batch(
             faces, off, a.bary, b.bary, MI, MF, VD, FLIP_TOL, MAX_ROUNDS, MAX_HOPS
         )
         return faces, off
@@ -502,7 +515,7 @@ class GeodesicSolver:
         if not ((-1 <= wa) & (wa < len(wo) - 1) & (-1 <= wb) & (wb < len(wo) - 1)).all():
             raise EmbeddingError("a walk index is outside the given walks")
         off = np.empty(S + 1, np.int64)
-        faces = K.join_walks(paths.faces, paths.face_offsets, wf, wo, wa, wb, off)
+        faces = join_walks(paths.faces, paths.face_offsets, wf, wo, wa, wb, off)
         if off[0] < 0:
             raise EmbeddingError(
                 f"segment {-1 - int(off[0])}: a walk does not start at its old face"
@@ -651,7 +664,7 @@ def _walk_through(
     if len(f) > 1:
         adjacent = (mesh.FF[f[:-1]] == f[1:, None]).any(axis=1)
         gap = np.flatnonzero(~adjacent)
-        wf, wo = K.dual_paths(f[gap], f[gap + 1], P[gap], P[gap + 1], mesh.FF, C)
+        wf, wo = dual_paths(f[gap], f[gap + 1], P[gap], P[gap + 1], mesh.FF, C)
         pieces = [f[:1]]
         g = 0
         for i in range(len(f) - 1):
@@ -662,7 +675,7 @@ def _walk_through(
                 g += 1
         f = np.concatenate(pieces)
     out = np.empty(len(f), np.int64)
-    n = K.reduce_walk(f, 0, len(f), out)
+    n = reduce_walk(f, 0, len(f), out)
     return out[:n]
 
 
@@ -708,5 +721,5 @@ def update_sleeve(
     f = np.concatenate(parts)
     _check_walks(mesh, f, np.array([0, len(f)]), "sleeve")
     out = np.empty(len(f), np.int64)
-    n = K.reduce_walk(f, 0, len(f), out)
+    n = reduce_walk(f, 0, len(f), out)
     return out[:n]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from layoutopt.embedding import _geodesic_kernels as K
+from layoutopt.embedding._trace_kernels import trace_batch
 from layoutopt.errors import EmbeddingError
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import INSIDE_EPS, SurfacePoints, push_inside
@@ -116,7 +116,7 @@ def trace_many(mesh: TriMesh, points: SurfacePoints, vectors: np.ndarray) -> Tra
     if len(points) and (points.face.min() < 0 or points.face.max() >= mesh.num_faces):
         raise EmbeddingError("trace got a face index outside the mesh")
     bary = np.ascontiguousarray(points.bary)
-    face, end_bary, end_vec, walk, off, stop = K.trace_batch(
+    face, end_bary, end_vec, walk, off, stop = trace_batch(
         points.face, bary, vec, mesh.F, mesh.FF, mesh.FFi, mesh.V2, VERTEX_EPS, MAX_STEPS
     )
     end = SurfacePoints(face, push_inside(np.clip(end_bary, 0.0, None)))

@@ -12,7 +12,7 @@ takes two steps:
   a handle the other way (another homotopy class), which the polyline never does.
 
 Whether the result is a valid embedding is the overlay's verdict, one stage up
-(:func:`layoutopt.optimize.multires.transfer_valid` checks it and names the conflicting arcs):
+(:func:`layoutopt.start.transfer.transfer_valid` checks it and names the conflicting arcs):
 two arcs closer than the other mesh resolves may cross after shortening there.
 """
 

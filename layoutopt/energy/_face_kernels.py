@@ -1,11 +1,11 @@
-"""Numba kernels of :mod:`layoutopt.energy.patches`: per-face geometry and distortion, with their
+"""Numba kernels of :mod:`layoutopt.energy.geometry`: per-face geometry and distortion, with their
 exact derivatives.
 
 The per-face parts of the distortion energy (paper, Section 5.1) are a few dozen scalar operations
 per face; as torch graphs they are hundreds of small tensor operations and twice as many in the
 backward pass. These kernels compute each face's values and, in a second pass, the vector-Jacobian
 products by the chain rule written out, one face at a time. The formulas are those of
-:func:`layoutopt.energy.patches.face_geometry` and :func:`layoutopt.energy.distortion.face_distortion`
+:func:`layoutopt.energy.geometry.face_geometry` and :func:`layoutopt.energy.distortion.face_distortion`
 (see there), whose ``torch.autograd.Function`` s wrap these kernels.
 
 Faces are read from ``X (nv, 3)`` through ``F (m, 3)`` (and uv from ``uv (nc, 2)`` through the copies

@@ -1,7 +1,7 @@
-"""Numba kernels of :class:`layoutopt.energy.patches.PatchSystem`: vertex copies, patch topology,
+"""Numba kernels of :class:`layoutopt.energy.patch_system.PatchSystem`: vertex copies, patch topology,
 sides and the Laplacian's sparsity, in linear time.
 
-Every kernel reproduces an ordering that :mod:`layoutopt.energy.patches` documents (copies patch
+Every kernel reproduces an ordering that :mod:`layoutopt.energy.patch_system` documents (copies patch
 by patch and by vertex inside a patch, half-edges by index, entries of the pattern by row and
 column), using counting sorts and short per-vertex lists instead of global sorts. Invalid input is
 reported by a status code and the ids the caller's error message names; the caller raises.
@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from layoutopt._kernels.union_find import find, union
 
 #: Status codes of :func:`topology`.
 TOPOLOGY_OK = 0
@@ -81,16 +83,6 @@ def copies(Fo, label, nv, P):
 
 
 @njit(cache=True)
-def _find(parent, x):
-    root = x
-    while parent[root] != root:
-        root = parent[root]
-    while parent[x] != root:
-        parent[x], x = root, parent[x]
-    return root
-
-
-@njit(cache=True)
 def topology(face_copies, label, copy_patch, P):
     """Twins, connectivity and disk test of every patch; the boundary half-edges in index order.
 
@@ -143,12 +135,10 @@ def topology(face_copies, label, copy_patch, P):
     parent = np.arange(nf)
     for h in range(nh):
         if twin[h] >= 0:
-            ra, rb = _find(parent, h // 3), _find(parent, twin[h] // 3)
-            if ra != rb:
-                parent[max(ra, rb)] = min(ra, rb)
+            union(parent, h // 3, twin[h] // 3)
     pieces = np.zeros(P, np.int64)
     for f in range(nf):
-        if _find(parent, f) == f:
+        if find(parent, f) == f:
             pieces[label[f]] += 1
     nbad = 0
     for p in range(P):

@@ -4,8 +4,8 @@ A quad mesh extracted from a layout (paper Section 7.5) maps every patch corner 
 its integer grid, so a patch whose corner angle on the surface is 180 degrees or more cannot
 hold a convex corner quad, and one near 0 degrees holds a sliver. The distortion energy sees a
 bad corner only through the few overlay faces around it, whose area is small, so it can trade a
-degenerate corner for a little energy elsewhere (measured on QuadriFlow layouts of the bunny and
-bob: corners of 4-16 and 200-270 degrees next to patches that bridge a feature). This term makes
+degenerate corner for a little energy elsewhere (it does, next to patches that bridge a feature:
+``docs/measurements.md``). This term makes
 that trade visible: per (corner, patch) pair the relative deviation of the patch's angle at the
 corner from an even split of the angle around it,
 
@@ -16,8 +16,8 @@ with ``theta*_c = (Theta_c - pi t_c) / n_c`` over the ``n_c`` patches that have 
 its share of the patch and the term integrates over the surface like the distortion energy (the
 areas are differentiated too, so the gradient is exact). Deviations up to the relative tolerance
 ``tol`` cost nothing: the term leaves well-shaped corners to the distortion energy and only
-pushes back where a corner degenerates (a pull towards the even split everywhere held a cube
-layout's corners 11 degrees from the cube's while they travelled).
+pushes back where a corner degenerates (a pull towards the even split everywhere holds corners
+away from where the surface wants them while they travel).
 
 The angle to split (paper, Appendix B) combines two cases. ``Theta_c``, the angle around the
 corner, is ``2 pi`` inside the surface and ``pi`` on its boundary (layout nodes lie inside mesh

@@ -1,7 +1,7 @@
 """Per-patch parametrization distortion of an overlay with an exact gradient (paper, Section 5.1).
 
 For each patch, the harmonic map onto its rectangle, or the convex polygon of a patch with 3 or
-more than 4 corners (:meth:`PatchSystem.harmonic_map`, see :mod:`layoutopt.energy.patches` for
+more than 4 corners (:meth:`PatchSystem.harmonic_map`, see :mod:`layoutopt.energy.patch_system` for
 the input contract, the side split, the domains and the treatment of side and degenerate faces) gives per-face Jacobians ``J`` from the 3D triangle (in an orthonormal frame
 of its plane) to its uv triangle. Their signed singular values ``s_max = |z| + |w|`` and
 ``s_min = |z| - |w|`` come from the conformal / anticonformal split ``J = z + w conj`` (closed form,
@@ -23,16 +23,18 @@ import numpy as np
 import torch
 from torch.autograd.function import once_differentiable
 
-from layoutopt.energy import _face_kernels as K
-from layoutopt.energy.patches import PatchSystem, face_geometry
+from layoutopt.energy._face_kernels import distortion_backward, distortion_forward
+from layoutopt.energy.geometry import face_geometry
+from layoutopt.energy.patch_system import PatchSystem
 
 
-def distortion(
+def patch_distortion(
     system: PatchSystem,
     X: torch.Tensor,
     w_iso: float = 0.5,
     w_area: float = 0.5,
     min_side: float = 0.02,
+    fixed: tuple[torch.Tensor, float] | None = None,
 ) -> tuple[torch.Tensor, dict]:
     """Distortion energy of Section 5.1 (Eq. 2, summed over patches) of the overlay positions ``X``
     on ``system``'s connectivity, and a report.
@@ -47,6 +49,9 @@ def distortion(
         Weights of ``1 / s_min^2 + s_max^2`` and ``(1 - s_min s_max)^2``.
     min_side : float
         Lower clamp of the rectangle dimensions (unit-area surface units).
+    fixed : ((P, 2) tensor, float), optional
+        Given rectangles and the blend towards them
+        (:meth:`~layoutopt.energy.patch_system.PatchSystem.harmonic_map`).
 
     Returns
     -------
@@ -65,7 +70,7 @@ def distortion(
     """
     X = system.check_positions(X)
     geo = face_geometry(X, system.Fo)
-    hm = system.harmonic_map(X, min_side, geo)
+    hm = system.harmonic_map(X, min_side, geo, fixed=fixed)
     face_energy, s_max, s_min = face_distortion(
         X, system.Fo, hm.uv, system.face_copies, geo.double_area, system.energy_faces, w_iso, w_area
     )
@@ -122,7 +127,7 @@ def face_distortion(
     face_uv : (nf, 3) int array
         Row of ``uv`` of each face corner.
     double_area : (nf,) float64 tensor
-        Twice the face areas as :func:`~layoutopt.energy.patches.face_geometry` computes them
+        Twice the face areas as :func:`~layoutopt.energy.geometry.face_geometry` computes them
         (floored for degenerate faces); the Jacobian uses it, so that a degenerate face stays
         finite.
     faces : (m,) int array
@@ -148,7 +153,7 @@ def face_distortion(
         np.ascontiguousarray(double_area.detach().numpy()),
         np.ascontiguousarray(faces, dtype=np.int64),
     )
-    energy, s_max, s_min = K.distortion_forward(*arrays, w_iso, w_area)
+    energy, s_max, s_min = distortion_forward(*arrays, w_iso, w_area)
     e = _FaceDistortion.apply(X, uv, double_area, arrays, energy, (w_iso, w_area))
     return e, s_max, s_min
 
@@ -164,7 +169,7 @@ class _FaceDistortion(torch.autograd.Function):
     @staticmethod
     @once_differentiable
     def backward(ctx, g):
-        gX, guv, gA = K.distortion_backward(
+        gX, guv, gA = distortion_backward(
             *ctx.arrays, *ctx.weights, np.ascontiguousarray(g.numpy())
         )
         return torch.from_numpy(gX), torch.from_numpy(guv), torch.from_numpy(gA), None, None, None
@@ -184,7 +189,7 @@ def distortion_energy(
     """Distortion energy of an overlay (builds a :class:`PatchSystem`; see the module docstring).
 
     For repeated evaluation on the same connectivity build the :class:`PatchSystem` once and call
-    :func:`distortion`.
+    :func:`patch_distortion`.
 
     Parameters
     ----------
@@ -210,8 +215,8 @@ def distortion_energy(
     -------
     energy : float64 scalar tensor
     stats : dict
-        See :func:`distortion`.
+        See :func:`patch_distortion`.
     """
     X = torch.as_tensor(X)
     system = PatchSystem(Fo, patch_of_face, corner_mask, len(X), num_patches, tjunction_patch)
-    return distortion(system, X, w_iso, w_area, min_side)
+    return patch_distortion(system, X, w_iso, w_area, min_side)

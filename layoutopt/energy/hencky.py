@@ -12,10 +12,10 @@ boundary. Discretely, with the positive semidefinite cotangent Laplacian ``L`` a
 
 where ``A_i`` is the barycentric vertex area (a third of the incident patch faces' areas); boundary
 copies have ``u = 0`` and contribute nothing. The patches' systems form one block-diagonal sparse
-system solved with :func:`~layoutopt.energy.sparse_solve.sparse_solve`, so the energy is
+system solved with :func:`~layoutopt.energy.sparse_solver.sparse_solve`, so the energy is
 differentiable in the overlay positions.
 
-The input contract is that of :mod:`layoutopt.energy.patches`, without the corners: patches
+The input contract is that of :mod:`layoutopt.energy.patch_system`, without the corners: patches
 must be disks, of any number of corners.
 """
 
@@ -24,10 +24,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from layoutopt.energy.patches import PatchSystem, face_geometry
+from layoutopt.energy.geometry import face_geometry
+from layoutopt.energy.patch_system import PatchSystem
 
 
-def hencky(system: PatchSystem, X: torch.Tensor) -> tuple[torch.Tensor, dict]:
+def patch_hencky(system: PatchSystem, X: torch.Tensor) -> tuple[torch.Tensor, dict]:
     """Hencky energy ``E_H`` of all patches of ``system`` at positions ``X``.
 
     Parameters
@@ -100,7 +101,7 @@ def hencky_energy(
     Returns
     -------
     energy, stats
-        See :func:`hencky`.
+        See :func:`patch_hencky`.
     """
     X = torch.as_tensor(X)
-    return hencky(PatchSystem(Fo, patch_of_face, corner_mask, len(X), num_patches), X)
+    return patch_hencky(PatchSystem(Fo, patch_of_face, corner_mask, len(X), num_patches), X)

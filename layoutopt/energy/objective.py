@@ -18,9 +18,10 @@ import torch
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.energy.alignment import alignment_energy
 from layoutopt.energy.corners import corner_energy
-from layoutopt.energy.distortion import distortion
-from layoutopt.energy.hencky import hencky
-from layoutopt.energy.patches import PatchSystemCache
+from layoutopt.energy.distortion import patch_distortion
+from layoutopt.energy.grid_maps import GridDomains
+from layoutopt.energy.hencky import patch_hencky
+from layoutopt.energy.patch_cache import PatchSystemCache
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
@@ -37,13 +38,10 @@ class ObjectiveWeights:
     (:mod:`layoutopt.energy.corners`): patch corner angles deviating from an even split by more
     than the tolerance (relative) are penalized, which keeps corners away from 0 and 180
     degrees, where quad extraction cannot place a convex corner quad, and leaves corners inside
-    the band alone. Measured with ``evaluation/compare.py`` (QuadriFlow layouts of about 150
-    patches, ~3,600 quads; ``docs/evaluation.md``), min scaled Jacobian / max angle of the quads
-    without the term -> with (30, 0.1): bob 0.14 / 168 -> 0.65 / 139 degrees, kitten 0.17 / 161
-    -> 0.63 / 136, spot 0.22 / 165 -> 0.32 / 160, with final distortions within 1%. A tolerance
-    of 0 (a pull towards the even split everywhere) trapped a cube layout 11 degrees from the
-    cube's corners; 0.25 left bob's corners at 160 degrees. ``w_corner = 0`` is the paper's
-    energy.
+    the band alone. A tolerance of 0 (a pull towards the even split everywhere) holds
+    corners away from where the surface wants them, a large one leaves obtuse corners; the
+    measurements behind the defaults are in ``docs/measurements.md``. ``w_corner = 0`` is the
+    paper's energy.
     """
 
     w_dist: float = 1.0
@@ -79,12 +77,15 @@ class Objective:
     weights : ObjectiveWeights
     field : Rosy4Field, optional
         Direction field for the alignment term; computed from curvature when ``w_align > 0``.
+    domains : GridDomains, optional
+        Fixed rectangles for the distortion term (the quantized stage of quad extraction); the
+        free rectangles of Section 5.1 when omitted.
 
     Attributes
     ----------
     systems : PatchSystemCache
         The patch combinatorics of the last overlay evaluated, reused when the next overlay has
-        the same (:class:`~layoutopt.energy.patches.PatchSystemCache`).
+        the same (:class:`~layoutopt.energy.patch_cache.PatchSystemCache`).
 
     Examples
     --------
@@ -92,10 +93,17 @@ class Objective:
     >>> ev.valid, ev.energy, ev.terms, ev.grad.shape  # grad: (num_nodes, 2) in face frames
     """
 
-    def __init__(self, mesh: TriMesh, weights: ObjectiveWeights | None = None, field=None):
+    def __init__(
+        self,
+        mesh: TriMesh,
+        weights: ObjectiveWeights | None = None,
+        field=None,
+        domains: GridDomains | None = None,
+    ):
         self.mesh = mesh
         self.weights = weights or ObjectiveWeights()
         self._field = field
+        self.domains = domains
         self.systems = PatchSystemCache()
 
     @property
@@ -130,9 +138,14 @@ class Objective:
                     overlay.tjunction_patch,
                 )
                 if w.kind == "hencky":
-                    e_dist, stats = hencky(system, X)
+                    e_dist, stats = patch_hencky(system, X)
                 else:
-                    e_dist, stats = distortion(system, X, w.w_iso, w.w_area, w.min_side)
+                    fixed = None
+                    if self.domains is not None:
+                        fixed = self.domains.dims(emb.layout, system, overlay)
+                    e_dist, stats = patch_distortion(
+                        system, X, w.w_iso, w.w_area, w.min_side, fixed
+                    )
                 terms["dist"] = e_dist.item()
                 total = total + w.w_dist * e_dist
             if w.w_align > 0:
@@ -171,3 +184,44 @@ class Objective:
         if not np.isfinite(energy):
             return Evaluation(False, "energy is not finite", seconds=seconds, overlay=overlay)
         return Evaluation(True, "", energy, terms, g, stats, seconds, overlay)
+
+
+def embedding_distortion(
+    mesh: TriMesh, layout, embedding: Embedding, grad: bool = True
+) -> tuple[float, np.ndarray | None]:
+    """Distortion energy of an embedding and its gradient w.r.t. the nodes' tangent displacements.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+        Must be ``embedding.mesh``.
+    layout : Layout
+        Must be ``embedding.layout``.
+    embedding : Embedding
+    grad : bool
+        Also return the gradient.
+
+    Returns
+    -------
+    value : float
+    grad : (num_nodes, 2) array or None
+        In each node's face frame (``mesh.face_frames[face, :2]``).
+
+    Raises
+    ------
+    EmbeddingError
+        The embedding is invalid (the reason is in the message), or the arguments do not belong
+        together.
+
+    Examples
+    --------
+    >>> value, grad = embedding_distortion(emb.mesh, emb.layout, emb)
+    """
+    if mesh is not embedding.mesh:
+        raise EmbeddingError("the mesh is not the embedding's mesh")
+    if layout is not embedding.layout:
+        raise EmbeddingError("the layout is not the embedding's layout")
+    ev = Objective(mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0)).evaluate(embedding, grad=grad)
+    if not ev.valid:
+        raise EmbeddingError(f"invalid embedding: {ev.reason}")
+    return ev.energy, ev.grad

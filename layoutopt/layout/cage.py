@@ -1,10 +1,10 @@
 """Polygon cages: the file-level form of a layout, and everything done to one before embedding.
 
-A cage is ``(Vc, polys)``: ``Vc (k, 3)`` float64 positions and ``polys`` a list of polygons (lists
-of vertex indices), each polygon one layout patch, counter-clockwise seen from outside (oriented
-like the target surface). Vertices of valence >= 3 are corners; valence-2 vertices are samples on
-the arc between two corners. Published layouts come this way, near (not on) their surface and in
-the surface file's coordinates.
+A cage is ``(Vc, polygons)``: ``Vc (k, 3)`` float64 positions and ``polygons`` a list of
+polygons (lists of vertex indices), each polygon one layout patch, counter-clockwise seen from
+outside (oriented like the target surface). Vertices of valence >= 3 are corners; valence-2
+vertices are samples on the arc between two corners. Published layouts come this way, near (not
+on) their surface and in the surface file's coordinates.
 
 This module checks and counts cages (:func:`check_cage`), reads them (:func:`load_cage`), measures
 how well they follow a surface (:func:`cage_deviation`) and projects them onto one
@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.io import read_obj_polygons, write_obj
@@ -41,26 +40,26 @@ def load_cage(path: str | Path) -> tuple[np.ndarray, list[list[int]]]:
     LayoutError
         Missing or malformed file (``file:line: reason``).
     """
-    Vc, polys = read_obj_polygons(path, LayoutError, "layout")
-    return compact_cage(Vc, polys)
+    Vc, polygons = read_obj_polygons(path, LayoutError, "layout")
+    return compact_cage(Vc, polygons)
 
 
-def save_cage(path: str | Path, Vc: np.ndarray, polys: list[list[int]]) -> None:
+def save_cage(path: str | Path, Vc: np.ndarray, polygons: list[list[int]]) -> None:
     """Write a polygon cage as OBJ, atomically."""
-    write_obj(path, Vc, polys)
+    write_obj(path, Vc, polygons)
 
 
-def compact_cage(Vc: np.ndarray, polys: list[list[int]]) -> tuple[np.ndarray, list[list[int]]]:
+def compact_cage(Vc: np.ndarray, polygons: list[list[int]]) -> tuple[np.ndarray, list[list[int]]]:
     """Drop cage vertices used by no face (OBJ files often carry extra points); the others keep
     their order."""
-    used = sorted({v for p in polys for v in p})
+    used = sorted({v for p in polygons for v in p})
     if len(used) == len(Vc):
-        return np.asarray(Vc, dtype=np.float64), polys
+        return np.asarray(Vc, dtype=np.float64), polygons
     remap = {v: i for i, v in enumerate(used)}
-    return np.asarray(Vc, dtype=np.float64)[used], [[remap[v] for v in p] for p in polys]
+    return np.asarray(Vc, dtype=np.float64)[used], [[remap[v] for v in p] for p in polygons]
 
 
-def cage_arcs(polys: list[list[int]], num_vertices: int) -> list[np.ndarray]:
+def cage_arcs(polygons: list[list[int]], num_vertices: int) -> list[np.ndarray]:
     """A cage's arcs: chains from corner to corner through valence-2 vertices (:class:`Layout`).
 
     Returns
@@ -73,12 +72,12 @@ def cage_arcs(polys: list[list[int]], num_vertices: int) -> list[np.ndarray]:
     LayoutError
         The cage is not a valid layout, closed or open (:func:`open_layout`).
     """
-    return open_layout(num_vertices, polys).arcs
+    return open_layout(num_vertices, polygons).arcs
 
 
 def check_cage(
     Vc: np.ndarray,
-    polys: list[list[int]],
+    polygons: list[list[int]],
     genus: int | None = None,
     name: str = "cage",
     boundary_loops: int | None = None,
@@ -93,7 +92,7 @@ def check_cage(
     ----------
     Vc : (c, 3) array of float
         Cage vertices.
-    polys : list of list of int
+    polygons : list of list of int
         Cage patches.
     genus : int, optional
         Required genus (the surface's).
@@ -119,7 +118,7 @@ def check_cage(
     if Vc.ndim != 2 or Vc.shape[1] != 3:
         raise LayoutError(f"{name}: vertex array has shape {Vc.shape}, expected (k, 3)")
     try:
-        layout = open_layout(len(Vc), polys) if boundary_loops else Layout(len(Vc), polys)
+        layout = open_layout(len(Vc), polygons) if boundary_loops else Layout(len(Vc), polygons)
     except LayoutError as exc:
         raise LayoutError(f"{name}: {exc}") from None
     chi = layout.euler_characteristic
@@ -146,7 +145,7 @@ def check_cage(
     }
 
 
-def open_layout(num_vertices: int, polys: list[list[int]], corners=None) -> Layout:
+def open_layout(num_vertices: int, polygons: list[list[int]], corners=None) -> Layout:
     """The layout of a cage that may be open (for a surface with boundary).
 
     A cage polygon is a patch with its corners among its vertices; on the cage's boundary a
@@ -156,17 +155,19 @@ def open_layout(num_vertices: int, polys: list[list[int]], corners=None) -> Layo
     keeps them so).
     """
     if corners is None:
-        directed = {(a, b) for p in polys for a, b in zip(p, [*p[1:], *p[:1]])}
+        directed = {(a, b) for p in polygons for a, b in zip(p, [*p[1:], *p[:1]])}
         valence: dict[int, int] = {}
         for a, b in {(min(e), max(e)) for e in directed}:
             valence[a] = valence.get(a, 0) + 1
             valence[b] = valence.get(b, 0) + 1
         rim = {a for a, b in directed if (b, a) not in directed}
         corners = sorted(v for v in rim if valence[v] == 2)
-    return Layout(num_vertices, polys, corners, allow_boundary=True)
+    return Layout(num_vertices, polygons, corners, allow_boundary=True)
 
 
-def cage_deviation(V: np.ndarray, F: np.ndarray, Vc: np.ndarray, polys: list[list[int]]) -> float:
+def cage_deviation(
+    V: np.ndarray, F: np.ndarray, Vc: np.ndarray, polygons: list[list[int]]
+) -> float:
     """Largest distance from a surface vertex to the cage, relative to the surface's diagonal.
 
     A large value means a surface feature that no patch corner reaches, e.g. an ear that a
@@ -180,7 +181,7 @@ def cage_deviation(V: np.ndarray, F: np.ndarray, Vc: np.ndarray, polys: list[lis
         Surface triangles.
     Vc : (c, 3) array of float
         Cage vertices.
-    polys : list of list of int
+    polygons : list of list of int
         Cage patches (fan-triangulated for the distance).
 
     Returns
@@ -191,7 +192,7 @@ def cage_deviation(V: np.ndarray, F: np.ndarray, Vc: np.ndarray, polys: list[lis
     import igl
 
     V = np.asarray(V, dtype=np.float64)
-    T = np.array([[p[0], p[i], p[i + 1]] for p in polys for i in range(1, len(p) - 1)], np.int64)
+    T = np.array([[p[0], p[i], p[i + 1]] for p in polygons for i in range(1, len(p) - 1)], np.int64)
     d2, _, _ = igl.point_mesh_squared_distance(V, np.asarray(Vc, dtype=np.float64), T)
     return float(np.sqrt(d2.max()) / np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
 
@@ -219,8 +220,8 @@ class ProjectedCage:
 def project_cage(
     mesh: TriMesh,
     Vc: np.ndarray,
-    polys: list[list[int]],
-    transform: bool = True,
+    polygons: list[list[int]],
+    transform: bool,
     corners: list[int] | None = None,
 ) -> ProjectedCage:
     """Project a polygon cage onto a surface: nodes, orientation, edge polylines.
@@ -242,10 +243,11 @@ def project_cage(
     Vc : (k, 3) array
         Cage vertices, in the mesh's *original* coordinates when ``transform`` is true (published
         layouts come that way) or in its current coordinates otherwise.
-    polys : list of list of int
+    polygons : list of list of int
         Cage faces (patches).
     transform : bool
-        Apply ``mesh.transform`` (the normalization) to the cage first.
+        Apply ``mesh.transform`` (the normalization) to the cage first. No default: applied to
+        a cage already in the mesh's coordinates it normalizes twice and the arcs cross.
     corners : list of int, optional
         Valence-2 boundary vertices that are patch corners (open cages); by default all of them
         (:func:`open_layout`).
@@ -259,26 +261,26 @@ def project_cage(
         Two nodes land on the same surface point.
     """
     if corners is not None:
-        rank = {v: i for i, v in enumerate(sorted({v for p in polys for v in p}))}
+        rank = {v: i for i, v in enumerate(sorted({v for p in polygons for v in p}))}
         corners = [rank[c] for c in corners if c in rank]
-    Vc, polys = compact_cage(Vc, polys)
+    Vc, polygons = compact_cage(Vc, polygons)
     X = mesh.transform.apply(Vc) if transform else np.asarray(Vc, dtype=np.float64)
     if mesh.boundary_loops:
-        layout = open_layout(len(X), polys, corners)
+        layout = open_layout(len(X), polygons, corners)
         if layout.num_boundary_loops != mesh.boundary_loops:
             raise LayoutError(
                 f"{mesh.name}: surface has {mesh.boundary_loops} boundary loop(s), the layout "
                 f"{layout.num_boundary_loops}"
             )
     else:
-        layout = Layout(len(X), polys)
+        layout = Layout(len(X), polygons)
     if layout.genus != mesh.genus:
         raise LayoutError(
             f"layout genus {layout.genus} differs from the surface's genus {mesh.genus}"
         )
     nodes, _ = locate(mesh, X, eps=NODE_MARGIN)
-    if cage_orientation(mesh, X, polys, nodes) < 0:
-        reversed_polys = [p[::-1] for p in polys]
+    if cage_orientation(mesh, X, polygons, nodes) < 0:
+        reversed_polys = [p[::-1] for p in polygons]
         if layout.num_boundary_loops:
             layout = Layout(len(X), reversed_polys, layout.named_corners, allow_boundary=True)
         else:
@@ -342,13 +344,13 @@ def _snap_boundary_loops(
 
 
 def cage_orientation(
-    mesh: TriMesh, X: np.ndarray, polys: list[list[int]], nodes: SurfacePoints
+    mesh: TriMesh, X: np.ndarray, polygons: list[list[int]], nodes: SurfacePoints
 ) -> float:
     """Sum over patches of the cage normal (Newell) dotted with the surface normals at its
     vertices: positive when the cage is oriented like the surface."""
     total = 0.0
     Ns = mesh.face_normals[nodes.face]
-    for p in polys:
+    for p in polygons:
         Q = X[p]
         newell = np.cross(Q, np.roll(Q, -1, axis=0)).sum(0)
         total += float(newell @ Ns[p].sum(0))
@@ -356,6 +358,8 @@ def cage_orientation(
 
 
 def _check_distinct(P: np.ndarray, tol: float) -> None:
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs every command a second to import
+
     pairs = cKDTree(P).query_pairs(tol, output_type="ndarray")
     if len(pairs):
         a, b = pairs[0]

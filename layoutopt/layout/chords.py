@@ -44,8 +44,8 @@ def arc_chords(layout: Layout) -> tuple[np.ndarray, int]:
     Examples
     --------
     >>> from layoutopt.layout.init.procedural import cube_cage
-    >>> Vc, polys = cube_cage(1)
-    >>> chord, num = arc_chords(Layout(len(Vc), polys))
+    >>> Vc, polygons = cube_cage(1)
+    >>> chord, num = arc_chords(Layout(len(Vc), polygons))
     >>> num, np.bincount(chord).tolist()
     (3, [4, 4, 4])
     """

@@ -13,8 +13,8 @@ Conventions (every array is numpy, vertex and face ids are 0-based):
 * A *polychord* (dual loop) is the cyclic sequence of quads met by walking from an edge to the
   opposite edge of each quad; every edge lies on exactly one polychord (:attr:`edge_chord`).
 
-These are the combinatorics the layout initializers of :mod:`layoutopt.layout.init.from_quads`
-work on; nothing here depends on a triangle surface.
+These are the combinatorics the layout initializers of :mod:`~layoutopt.layout.init.base_complex`
+and :mod:`~layoutopt.layout.init.motorcycle` work on; nothing here depends on a triangle surface.
 """
 
 from __future__ import annotations
@@ -345,3 +345,54 @@ class QuadMesh:
             "irregular_valence": self.valence_histogram(),
             "polychords": self.num_chords,
         }
+
+
+#: Largest distance, relative to the surface's bounding-box diagonal, between a quad mesh a
+#: layout is read from and the surface it is for (both ways): farther, it is another shape's
+#: (0.6 in issue 24's example). A coarse 3 x 3 box around a rounded cube is 0.063 away.
+MAX_SURFACE_DISTANCE = 0.1
+
+
+def check_fits_surface(
+    V: np.ndarray,
+    polys: list[list[int]],
+    surface,
+    name: str = "quad mesh",
+    max_distance: float = MAX_SURFACE_DISTANCE,
+) -> None:
+    """Refuse a quad mesh that cannot be the surface's: another Euler characteristic (genus), or
+    farther than ``max_distance`` of the diagonal from it in either direction.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+        Quad-mesh vertices, in the surface's coordinates.
+    polys : list of list of int
+    surface : TriMesh
+    name : str
+        For the message.
+
+    Raises
+    ------
+    LayoutError
+        One line naming the quad mesh and what differs.
+    """
+    from layoutopt.errors import LayoutError
+    from layoutopt.layout.cage import cage_deviation
+
+    qm = QuadMesh(V, polys, name=name)
+    if qm.euler_characteristic != surface.euler_characteristic:
+        raise LayoutError(
+            f"{name}: Euler characteristic {qm.euler_characteristic} (genus {qm.genus}), the "
+            f"surface's is {surface.euler_characteristic} (genus {surface.genus}): a quad mesh "
+            "of another surface"
+        )
+    tris = np.asarray(surface.F).tolist()
+    far = max(
+        cage_deviation(surface.V, surface.F, V, polys), cage_deviation(V, tris, surface.V, tris)
+    )
+    if far > max_distance:
+        raise LayoutError(
+            f"{name}: up to {far:.3f} of the bounding-box diagonal from the surface (at most "
+            f"{max_distance:g}): a quad mesh of another shape or in other coordinates"
+        )

@@ -6,8 +6,8 @@ patch for which the node is a side sample) and the third arc ends (the *stem*). 
 cannot say which valence-3 vertices are T-junctions, so the caller does:
 
 * **explicitly**, as ``{node: bar patch}``: the cage JSON (:func:`layoutopt.io.write_cage_json`)
-  and the embedding JSON carry this list, and :func:`~layoutopt.layout.init.from_quads.layout_from_motorcycle`
-  makes it;
+  and the embedding JSON carry this list, and
+  :func:`~layoutopt.layout.init.motorcycle.layout_from_motorcycle` makes it;
 * **by the geometric rule** of :func:`tjunction_angles` for an OBJ cage (the command-line
   ``--tjunctions auto`` or ``--tjunctions N,M,...``): at a valence-3 cage vertex, the angle of
   each of its three patches is the 3D angle between the patch polygon's two cage edges there.
@@ -32,20 +32,20 @@ from layoutopt.layout.layout import Layout
 STRAIGHT_ANGLE = 150.0
 
 
-def tjunction_angles(Vc: np.ndarray, polys: list[list[int]], node: int) -> dict[int, float]:
+def tjunction_angles(Vc: np.ndarray, polygons: list[list[int]], node: int) -> dict[int, float]:
     """Angle in degrees of every patch at a cage vertex: ``{patch: angle}``.
 
     Parameters
     ----------
     Vc : (k, 3) array of float
         Cage vertices.
-    polys : list of list of int
+    polygons : list of list of int
         Cage patches.
     node : int
         The vertex.
     """
     out = {}
-    for p, poly in enumerate(polys):
+    for p, poly in enumerate(polygons):
         if node in poly:
             i = poly.index(node)
             u = Vc[poly[i - 1]] - Vc[node]
@@ -57,7 +57,7 @@ def tjunction_angles(Vc: np.ndarray, polys: list[list[int]], node: int) -> dict[
 
 def mark_tjunctions(
     Vc: np.ndarray,
-    polys: list[list[int]],
+    polygons: list[list[int]],
     nodes: list[int] | str = "auto",
     min_angle: float = STRAIGHT_ANGLE,
 ) -> dict[int, int]:
@@ -67,7 +67,7 @@ def mark_tjunctions(
     ----------
     Vc : (k, 3) array of float
         Cage vertices.
-    polys : list of list of int
+    polygons : list of list of int
         Cage patches.
     nodes : list of int or "auto"
         The vertices to mark, or ``"auto"``: every valence-3 vertex that passes the rule.
@@ -87,11 +87,11 @@ def mark_tjunctions(
 
     Examples
     --------
-    >>> tj = mark_tjunctions(Vc, polys, "auto")
-    >>> Layout(len(Vc), polys, tjunctions=tj).num_tjunctions
+    >>> tj = mark_tjunctions(Vc, polygons, "auto")
+    >>> Layout(len(Vc), polygons, tjunctions=tj).num_tjunctions
     """
     Vc = np.asarray(Vc, dtype=np.float64)
-    layout = Layout(len(Vc), polys)
+    layout = Layout(len(Vc), polygons)
     auto = isinstance(nodes, str)
     if auto and nodes != "auto":
         raise LayoutError(f"T-junctions: expected 'auto' or a list of node ids, got {nodes!r}")
@@ -105,7 +105,7 @@ def mark_tjunctions(
                 f"T-junction node {v} has valence {layout.valence[v]}; a T-junction is a node "
                 "of valence 3"
             )
-        angles = tjunction_angles(Vc, polys, v)
+        angles = tjunction_angles(Vc, polygons, v)
         straight = [p for p, a in angles.items() if a >= min_angle]
         if len(straight) == 1:
             out[v] = straight[0]
@@ -142,10 +142,10 @@ def parse_tjunctions(text: str | None) -> list[int] | str | None:
     return nodes
 
 
-def compact_tjunctions(polys: list[list[int]], tjunctions: dict[int, int]) -> dict[int, int]:
+def compact_tjunctions(polygons: list[list[int]], tjunctions: dict[int, int]) -> dict[int, int]:
     """The T-junctions with the node ids of the compacted cage
     (:func:`~layoutopt.layout.cage.compact_cage`: used cage vertices in their order)."""
-    remap = {v: i for i, v in enumerate(sorted({v for p in polys for v in p}))}
+    remap = {v: i for i, v in enumerate(sorted({v for p in polygons for v in p}))}
     missing = [v for v in tjunctions if v not in remap]
     if missing:
         raise LayoutError(f"T-junction node {missing[0]} belongs to no patch")

@@ -24,12 +24,13 @@ import dataclasses
 from collections.abc import Callable
 
 from layoutopt.embedding.embedding import Embedding
-from layoutopt.embedding.transfer import transfer
-from layoutopt.errors import EmbeddingError, MeshError
+from layoutopt.errors import MeshError
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
-from layoutopt.overlay.overlay import build_overlay
+from layoutopt.optimize.progress import Progress
+from layoutopt.start.transfer import transfer_valid
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
+from layoutopt.surface.split import split_boundary
 
 
 def remesh_level(mesh: TriMesh, faces: int) -> TriMesh:
@@ -46,27 +47,8 @@ def remesh_level(mesh: TriMesh, faces: int) -> TriMesh:
     True
     """
     V, F = isotropic_remesh(mesh.V, mesh.F, target_faces=int(faces), name=mesh.name)
+    V, F, _ = split_boundary(V, F)  # an open remesh has ears too; the level's own faces count
     return TriMesh(V, F, name=f"{mesh.name} at {len(F)} faces", transform=mesh.transform)
-
-
-def transfer_valid(embedding: Embedding, mesh: TriMesh) -> Embedding:
-    """:func:`~layoutopt.embedding.transfer.transfer`, checked by the overlay.
-
-    Raises
-    ------
-    EmbeddingError
-        The transferred embedding is invalid; the one-line message is the overlay's reason
-        (which arcs cross or touch, or where the cyclic order changed).
-    MeshError
-        The meshes are not one surface in one frame.
-    """
-    moved = transfer(embedding, mesh)
-    overlay = build_overlay(moved)
-    if not overlay.is_valid:
-        raise EmbeddingError(
-            f"transfer to {mesh.name} ({mesh.num_faces} faces) is invalid: {overlay.reason}"
-        )
-    return moved
 
 
 def check_levels(levels, mesh: TriMesh) -> list[int]:
@@ -98,6 +80,7 @@ def coarse_to_fine(
     config: OptimizerConfig,
     callback: Callable[[dict], bool | None] | None = None,
     on_level: Callable[[int, TriMesh], None] | None = None,
+    progress: Progress | None = None,
 ) -> Optimizer:
     """Optimize on the coarse levels of ``config.levels``; return the input mesh's optimizer.
 
@@ -112,7 +95,10 @@ def coarse_to_fine(
     callback : callable, optional
         Called with every coarse iteration's record (see :meth:`Optimizer.run`).
     on_level : callable, optional
-        Called with the level index and its mesh before each coarse level runs (progress).
+        Called with the level index and its mesh before each coarse level runs.
+    progress : Progress, optional
+        Reports the remeshing of each level, the transfers between levels and each level's
+        iterations (silent by default).
 
     Returns
     -------
@@ -142,14 +128,31 @@ def coarse_to_fine(
     history: list[dict] = []
     current = embedding
     coarse = dataclasses.replace(config, patience=config.coarse_patience)
+    progress = progress or Progress(enabled=False)
     for k, faces in enumerate(levels):
+        progress.stage(f"level {k}: remeshing to about {faces} faces")
         mesh = remesh_level(fine, faces)
         if on_level is not None:
             on_level(k, mesh)
+        progress.stage(f"level {k}: {mesh.num_faces} faces; moving the embedding there")
         opt = Optimizer(transfer_valid(current, mesh), coarse, level=k)
         opt.history = history
-        opt.run(callback=callback)
-        current = opt.result
-    out = Optimizer(transfer_valid(current, fine), fine_config(config), level=len(levels))
+        with progress.iterations(f"level {k}", coarse.iterations) as tick:
+            opt.run(callback=_both(callback, tick))
+        current = opt.result.embedding
+    n = len(levels)
+    progress.stage(f"level {n}: moving the embedding to the input mesh ({fine.num_faces} faces)")
+    out = Optimizer(transfer_valid(current, fine), fine_config(config), level=n)
     out.history = history
     return out
+
+
+def _both(first: Callable[[dict], bool | None] | None, then: Callable[[dict], None]):
+    """A run callback that calls ``first`` (its answer is the stop switch), then ``then``."""
+
+    def call(rec: dict) -> bool | None:
+        stop = first(rec) if first is not None else None
+        then(rec)
+        return stop
+
+    return call

@@ -12,7 +12,9 @@ collapsed. An update that makes the embedding invalid, or raises the energy by m
 leaves to future work), so no accepted iterate is ever invalid. Momentum lets accepted steps
 climb (by up to that bound each), and near convergence they can drift upwards for dozens of
 iterations (measured: spot with an automatic layout, 1.373 -> 1.425 over its last 30), so the
-optimizer keeps the lowest-energy accepted iterate as its :attr:`~Optimizer.result`.
+optimizer keeps two iterates: :attr:`~Optimizer.result`, the lowest-energy accepted one (what a
+run returns and the command line writes), and :attr:`~Optimizer.last`, the one the next step
+starts from.
 
 Three choices of this implementation make the defaults converge on coarse and fine layouts alike
 (the paper's per-node steps with a fixed spacing of 0.03 stall on a cube layout, whose arcs get a
@@ -32,7 +34,6 @@ dozen samples each; :mod:`layoutopt.optimize.arc_basis` says why):
 from __future__ import annotations
 
 import hashlib
-import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -43,19 +44,21 @@ import numpy as np
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.resample import collapse_samples, layout_spacing, resample
 from layoutopt.embedding.trace import trace_many
-from layoutopt.energy.objective import Objective, ObjectiveWeights
+from layoutopt.energy.objective import Evaluation, Objective, ObjectiveWeights
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutoptError
-from layoutopt.io import atomic_write_text, json_text, read_json
+from layoutopt.files import atomic_write_text, json_text
 from layoutopt.optimize.arc_basis import ArcBasis
-
-#: The checkpoint file :meth:`Optimizer.save_checkpoint` writes in a run's folder.
-CHECKPOINT = "checkpoint.json"
-CHECKPOINT_FORMAT = "layoutopt-checkpoint"
-CHECKPOINT_VERSION = 2
-CHECKPOINT_KEYS = ("iteration", "run", "config", "embedding", "adam", "schedule", "history", "best")
-#: Configuration fields a resumed run may change: they cap or pace the run, not its iterates
-#: (``refine_iterations`` is the cap of a coarse-to-fine run's last level).
-RESUMABLE = ("iterations", "checkpoint_every", "refine_iterations")
+from layoutopt.optimize.checkpoint import (
+    CHECKPOINT,
+    CHECKPOINT_FORMAT,
+    CHECKPOINT_VERSION,
+    RESUMABLE,
+    first_difference,
+    json_data,
+    read_checkpoint,
+    restart_hint,
+    shrunk_cap,
+)
 
 
 @dataclass
@@ -119,6 +122,16 @@ class OptimizerConfig:
     coarse_patience: int = 10
 
 
+@dataclass(frozen=True)
+class Iterate:
+    """One accepted iterate of a run: the embedding, its evaluation and its iteration (-1: the
+    start, before the first step)."""
+
+    embedding: Embedding
+    evaluation: Evaluation
+    iteration: int
+
+
 @dataclass
 class AdamState:
     """Per-node moments: ``m`` (N, 2) in each node's face frame, ``v`` (N,) scalar."""
@@ -155,7 +168,8 @@ class Schedule:
 
 
 class Optimizer:
-    """Runs the optimization loop; holds the current embedding, its evaluation and the history.
+    """Runs the optimization loop; holds the run's two iterates (:attr:`result`, :attr:`last`) and
+    the history.
 
     Parameters
     ----------
@@ -179,12 +193,15 @@ class Optimizer:
         self.config = config or OptimizerConfig()
         self.level = level
         self.objective = objective or Objective(embedding.mesh, self.config.weights)
-        self.embedding = embedding
-        self.current = self.objective.evaluate(embedding)
-        if not self.current.valid:
-            raise EmbeddingError(f"initial embedding is invalid: {self.current.reason}")
-        #: The lowest-energy accepted iterate, its evaluation and its iteration (-1: the start).
-        self.best, self.best_evaluation, self.best_iteration = embedding, self.current, -1
+        start = self.objective.evaluate(embedding)
+        if not start.valid:
+            raise EmbeddingError(f"initial embedding is invalid: {start.reason}")
+        #: The last accepted iterate, which the next step starts from.
+        self.last = Iterate(embedding, start, -1)
+        #: The run's result: the accepted iterate of lowest energy, which is :attr:`last` unless
+        #: the steps climbed at the end (see the module docstring). This is what
+        #: :func:`~layoutopt.optimize.run.optimize_run` writes as ``optimized.json``.
+        self.result = self.last
         self.adam = AdamState.zeros(embedding.layout.num_nodes)
         cfg = self.config
         self.schedule = Schedule(0, cfg.step_start, cfg.resample_first, cfg.resample_first)
@@ -215,8 +232,8 @@ class Optimizer:
         else:
             self._collapse()
         t_embed += time.perf_counter() - t0
-        ev = self.current
-        basis = ArcBasis.of(self.embedding) if cfg.arc_basis else None
+        emb, ev = self.last.embedding, self.last.evaluation
+        basis = ArcBasis.of(emb) if cfg.arc_basis else None
         grad = ev.grad if basis is None else basis.transpose(ev.grad)
         direction = self.adam.direction(grad, cfg)
         cap = self._sample_step_cap()
@@ -236,10 +253,10 @@ class Optimizer:
             if basis is not None:
                 move = np.where(hold[:, None], 0.0, basis.apply(move))
             try:
-                cand, m_moved = self.embedding.moved_with_transport(move, self.adam.m)
+                cand, m_moved = emb.moved_with_transport(move, self.adam.m)
             except EmbeddingError as exc:
                 # on a surface with boundary a node off it can run into it: a failed candidate
-                if not self.embedding.mesh.boundary_loops:
+                if not emb.mesh.boundary_loops:
                     raise
                 t_embed += time.perf_counter() - t0
                 rejections.append(str(exc))
@@ -269,16 +286,17 @@ class Optimizer:
                 else:
                     step *= 0.5
         if accepted:
-            self.embedding, self.current = cand, cand_ev
+            emb, ev = cand, cand_ev
             self.adam.m = m_moved
             sch.step = min(cfg.step_max, step * cfg.step_growth)
         else:
             # Keep the iterate; shrink the step so the next attempt starts smaller.
             sch.step = step
+        self.last = Iterate(emb, ev, sch.iteration)
         record = {
             "iteration": sch.iteration,
-            "energy": self.current.energy,
-            "terms": dict(self.current.terms),
+            "energy": ev.energy,
+            "terms": dict(ev.terms),
             "step": step,
             "accepted": accepted,
             "retries": retries,
@@ -286,15 +304,14 @@ class Optimizer:
             "held_nodes": int(hold.sum()),
             "resampled": resampled,
             "spacing": sch.spacing,
-            "nodes": self.embedding.layout.num_nodes,
-            "flipped_faces": int(self.current.stats.get("flipped_faces", 0)),
+            "nodes": emb.layout.num_nodes,
+            "flipped_faces": int(ev.stats.get("flipped_faces", 0)),
             "level": self.level,
             "seconds": {"embed": t_embed, "eval": t_eval, "backprop": t_back},
         }
         self._update_convergence()
-        if self.current.energy < self.best_evaluation.energy:
-            self.best, self.best_evaluation = self.embedding, self.current
-            self.best_iteration = sch.iteration
+        if ev.energy < self.result.evaluation.energy:
+            self.result = self.last
         record["stall"] = sch.stall
         record["seconds"]["total"] = time.perf_counter() - t_start
         self.history.append(record)
@@ -304,7 +321,7 @@ class Optimizer:
     def _sample_step_cap(self) -> np.ndarray:
         """(N,) largest step of each node's own variable: ``sample_step_ratio`` times the mean
         length of a sample's two segments, no cap (infinity) at corners."""
-        cfg, emb = self.config, self.embedding
+        cfg, emb = self.config, self.last.embedding
         lay = emb.layout
         cap = np.full(lay.num_nodes, np.inf)
         if cfg.sample_step_ratio <= 0:
@@ -317,19 +334,19 @@ class Optimizer:
 
     def _boundary_runner(self, move: np.ndarray) -> np.ndarray:
         """Nodes off the boundary whose move runs into the surface boundary (held next try)."""
-        emb = self.embedding
+        emb = self.last.embedding
         inner = np.where(emb.layout.is_boundary_node[:, None], 0.0, move)
         return np.flatnonzero(trace_many(emb.mesh, emb.nodes, inner).hit_boundary)
 
     def _conflict_nodes(self, ev) -> np.ndarray:
         """Ends of the segments named by a crossing or touching failure (empty otherwise)."""
         segs = getattr(ev.overlay, "conflict_segments", np.zeros(0, np.int64))
-        return np.unique(self.embedding.layout.segments[segs]) if len(segs) else segs
+        return np.unique(self.last.embedding.layout.segments[segs]) if len(segs) else segs
 
     def _update_convergence(self) -> None:
         """Count iterations without a relative improvement of the best energy by ``tolerance``."""
         sch, cfg = self.schedule, self.config
-        e = self.current.energy
+        e = self.last.evaluation.energy
         if e < sch.best_energy * (1 - cfg.tolerance):
             sch.best_energy = e
             sch.stall = 0
@@ -340,33 +357,27 @@ class Optimizer:
     def converged(self) -> bool:
         return self.schedule.stall >= self.config.patience
 
-    @property
-    def result(self) -> Embedding:
-        """The run's result: the accepted iterate of lowest energy (:attr:`best`), which is the
-        last one unless the steps climbed at the end (see the module docstring)."""
-        return self.best
-
     def _collapse(self) -> None:
         """Drop samples that got too close to a neighbour or doubled back; keep their moments."""
         cfg = self.config
-        emb, keep = collapse_samples(self.embedding, cfg.collapse_length, cfg.spike_angle)
-        if emb is self.embedding:
+        emb, keep = collapse_samples(self.last.embedding, cfg.collapse_length, cfg.spike_angle)
+        if emb is self.last.embedding:
             return
         ev = self.objective.evaluate(emb)
         if ev.valid:
-            self.embedding, self.current = emb, ev
+            self.last = Iterate(emb, ev, self.last.iteration)
             self.adam = AdamState(self.adam.m[keep], self.adam.v[keep], self.adam.t)
 
     def _resample(self) -> None:
         cfg, sch = self.config, self.schedule
         spacing = cfg.sample_spacing
         if spacing is None:
-            spacing = layout_spacing(self.embedding, cfg.segments_per_arc)
-        emb = resample(self.embedding, spacing, cfg.collapse_length)
+            spacing = layout_spacing(self.last.embedding, cfg.segments_per_arc)
+        emb = resample(self.last.embedding, spacing, cfg.collapse_length)
         sch.spacing = spacing
         ev = self.objective.evaluate(emb)
         if ev.valid:
-            self.embedding, self.current = emb, ev
+            self.last = Iterate(emb, ev, self.last.iteration)
             self.adam = AdamState.zeros(emb.layout.num_nodes)
             sch.step = cfg.step_start
             # The energy jumps with the new discretization: restart the convergence test.
@@ -392,8 +403,9 @@ class Optimizer:
             Folder for checkpoints, written every ``config.checkpoint_every`` iterations and at
             the end.
         callback : callable, optional
-            Called with each iteration's record (:meth:`step`); returning ``True`` stops the run
-            after that iteration (the stop switch).
+            Called with each iteration's record (:meth:`step`), after that iteration's
+            checkpoint (when one is due) is written; returning ``True`` stops the run after that
+            iteration (the stop switch).
         until_converged : bool
             Stop when :attr:`converged`; ``False`` runs to the cap (the records' ``stall`` says
             where the convergence test would have stopped).
@@ -407,18 +419,17 @@ class Optimizer:
         --------
         >>> opt = Optimizer(emb, OptimizerConfig(iterations=100))
         >>> history = opt.run(callback=lambda rec: rec["energy"] < 1.05)
-        >>> opt.result  # the accepted iterate of lowest energy (opt.embedding: the last)
+        >>> opt.result.embedding  # the accepted iterate of lowest energy (opt.last: the last one)
         """
         total = self.config.iterations if iterations is None else iterations
         while self.schedule.iteration < total and not (until_converged and self.converged):
             rec = self.step()
-            stop = bool(callback(rec)) if callback is not None else False
             if (
                 checkpoint is not None
                 and self.schedule.iteration % self.config.checkpoint_every == 0
             ):
                 self.save_checkpoint(checkpoint)
-            if stop:
+            if callback is not None and callback(rec):
                 break
         if checkpoint is not None and self.checkpointed != self.schedule.iteration:
             self.save_checkpoint(checkpoint)
@@ -448,13 +459,17 @@ class Optimizer:
                 "iteration": self.schedule.iteration,
                 "run": self.run_info,
                 "config": asdict(self.config),
-                "embedding": self.embedding.to_dict(),
+                "embedding": self.last.embedding.to_dict(),
                 "adam": {"m": self.adam.m, "v": self.adam.v, "t": self.adam.t},
                 "schedule": asdict(self.schedule),
                 "history": self.history,
                 "best": {
-                    "iteration": self.best_iteration,
-                    "embedding": None if self.best is self.embedding else self.best.to_dict(),
+                    "iteration": self.result.iteration,
+                    "embedding": (
+                        None
+                        if self.result.embedding is self.last.embedding
+                        else self.result.embedding.to_dict()
+                    ),
                 },
             },
             allow_nan=True,  # the schedule's best energy is +inf before the first iteration
@@ -475,13 +490,15 @@ class Optimizer:
         """Continue from the checkpoint in ``folder`` (:meth:`save_checkpoint`).
 
         The same configuration gives the same run, bit for bit, as the uninterrupted one; only
-        the fields in :data:`RESUMABLE` (the iteration cap, the checkpoint interval) may differ.
+        the fields in :data:`RESUMABLE` (the iteration caps, which may only grow, and the
+        checkpoint interval) may differ.
 
         Raises
         ------
         CheckpointError
             An unreadable or damaged checkpoint, or one whose configuration differs from
-            ``config`` (the message names the first differing field).
+            ``config`` (the message names the first differing field) or has a larger iteration
+            cap.
 
         Examples
         --------
@@ -502,12 +519,15 @@ class Optimizer:
     ) -> Optimizer:
         """The optimizer of a checkpoint's state (:func:`read_checkpoint`); see :meth:`resume`."""
         cfg = config or OptimizerConfig()
-        diff = first_difference(state["config"], json_data(asdict(cfg)), skip=RESUMABLE)
+        current = json_data(asdict(cfg))
+        diff = first_difference(state["config"], current, skip=RESUMABLE) or shrunk_cap(
+            state["config"], current
+        )
         if diff is not None:
             raise CheckpointError(f"{name}: {diff}; {restart_hint(name)}")
         try:
             opt = cls(Embedding.from_dict(state["embedding"], mesh, name), cfg, objective)
-            n = opt.embedding.layout.num_nodes
+            n = opt.last.embedding.layout.num_nodes
             a = state["adam"]
             opt.adam = AdamState(
                 np.array(a["m"], dtype=np.float64), np.array(a["v"], dtype=np.float64), a["t"]
@@ -515,11 +535,14 @@ class Optimizer:
             if opt.adam.m.shape != (n, 2) or opt.adam.v.shape != (n,) or type(a["t"]) is not int:
                 raise ValueError(f"optimizer moments do not fit the embedding's {n} nodes")
             opt.schedule = Schedule(**state["schedule"])
+            last = opt.last
+            opt.last = Iterate(last.embedding, last.evaluation, opt.schedule.iteration - 1)
             best = state["best"]
-            opt.best_iteration = int(best["iteration"])
-            if best["embedding"] is not None:
-                opt.best = Embedding.from_dict(best["embedding"], mesh, name)
-                opt.best_evaluation = opt.objective.evaluate(opt.best)
+            if best["embedding"] is None:
+                opt.result = Iterate(last.embedding, last.evaluation, int(best["iteration"]))
+            else:
+                emb = Embedding.from_dict(best["embedding"], mesh, name)
+                opt.result = Iterate(emb, opt.objective.evaluate(emb), int(best["iteration"]))
             opt.history = list(state["history"])
             # coarse-to-fine: the history starts with the coarse levels' records
             opt.level = int(opt.history[-1].get("level", 0)) if opt.history else 0
@@ -535,84 +558,3 @@ class Optimizer:
         opt.run_info = state["run"]
         opt.checkpointed = opt.schedule.iteration
         return opt
-
-
-def restart_hint(path: str | Path) -> str:
-    """How to get past a checkpoint that cannot be used (ends every :class:`CheckpointError`)."""
-    return f"delete {path} or run without --resume to start over"
-
-
-def read_checkpoint(folder: Path) -> dict:
-    """The state stored in ``folder/checkpoint.json``, checked for completeness and integrity.
-
-    Returns
-    -------
-    dict
-        ``iteration``, ``run``, ``config``, ``embedding``, ``adam``, ``schedule``, ``history``,
-        ``best`` (see :meth:`Optimizer.save_checkpoint`).
-
-    Raises
-    ------
-    CheckpointError
-        A missing, empty, truncated, binary or altered file, or one without a required key; the
-        one-line message says how to start over.
-    """
-    path = Path(folder) / CHECKPOINT
-    hint = restart_hint(path)
-    try:
-        data = read_json(path, "checkpoint", CheckpointError)
-    except CheckpointError as exc:
-        raise CheckpointError(f"{exc}; {hint}") from None
-    state = data.get("state") if isinstance(data, dict) else None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{path}: not a {CHECKPOINT_FORMAT} file; {hint}")
-    if state.get("version") != CHECKPOINT_VERSION:
-        raise CheckpointError(
-            f"{path}: unsupported checkpoint version {state.get('version')!r}; {hint}"
-        )
-    missing = [k for k in CHECKPOINT_KEYS if k not in state]
-    if missing:
-        raise CheckpointError(f"{path}: checkpoint has no {missing[0]!r} entry; {hint}")
-    if not isinstance(state["run"], dict) or not isinstance(state["config"], dict):
-        raise CheckpointError(f"{path}: malformed checkpoint (run or config is not a map); {hint}")
-    digest = hashlib.sha256(json_text(state, allow_nan=True).encode()).hexdigest()
-    if data.get("checksum") != digest:
-        raise CheckpointError(
-            f"{path}: checkpoint checksum mismatch (the file was altered); {hint}"
-        )
-    return state
-
-
-def json_data(x):
-    """``x`` as it reads back from JSON (tuples become lists, numpy values Python numbers)."""
-    return json.loads(json_text(x, allow_nan=True))
-
-
-def first_difference(stored: dict, current: dict, skip: tuple = (), prefix: str = "") -> str | None:
-    """The first entry in which two (nested) JSON maps differ, as a one-line phrase, or ``None``.
-
-    Examples
-    --------
-    >>> first_difference({"a": 1, "w": {"b": 2}}, {"a": 1, "w": {"b": 3}})
-    'the checkpoint has w.b=2, this run w.b=3'
-    """
-    for key in sorted(set(stored) | set(current)):
-        if key in skip:
-            continue
-        name = f"{prefix}{key}"
-        a, b = stored.get(key, _MISSING), current.get(key, _MISSING)
-        if isinstance(a, dict) and isinstance(b, dict):
-            diff = first_difference(a, b, (), f"{name}.")
-            if diff is not None:
-                return diff
-        elif a != b:
-            return f"the checkpoint has {name}={a!r}, this run {name}={b!r}"
-    return None
-
-
-class _Missing:
-    def __repr__(self) -> str:
-        return "(none)"
-
-
-_MISSING = _Missing()

@@ -8,12 +8,17 @@ The checkpoint (:meth:`~layoutopt.optimize.optimizer.Optimizer.save_checkpoint`)
 run's configuration, thread count, perturbation and the SHA-256 of its mesh and layout files;
 ``resume`` continues only the same run and refuses anything else in one line.
 
+One run at a time writes a folder: the run holds its lock (:class:`~layoutopt.lock.FolderLock`)
+from before it reads the checkpoint until ``status.json`` says ``complete``, ``failed`` or
+``interrupted``. While it runs, ``status.json`` follows the level, the iteration and the last
+checkpoint (:class:`RunStatus`, rewritten every ``checkpoint_every`` iterations). A failure
+before the run writes anything (bad input, a busy folder) leaves the folder as it was.
+
 An invalid initial embedding is repaired first
-(:func:`~layoutopt.optimize.start.initial_embedding`; one line on stderr says so). With
-``config.levels`` the coarse levels (:func:`~layoutopt.optimize.multires.coarse_to_fine`) run
-before the folder is touched, like the input checks; the folder then records the input mesh's
-level (its checkpoints, its status), and ``initial.*`` / ``before.png`` show the start before
-the coarse levels.
+(:func:`~layoutopt.start.initial.initial_embedding`; one line on stderr says so). With
+``config.levels`` the coarse levels (:func:`~layoutopt.optimize.multires.coarse_to_fine`) run in
+the folder after ``initial.*`` / ``before.png`` (the start before the coarse levels), without
+checkpoints: the folder's checkpoint and ``--resume`` are the input mesh's level's.
 """
 
 from __future__ import annotations
@@ -28,20 +33,23 @@ import numpy as np
 from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutError, LayoutoptError
-from layoutopt.io import atomic_write_json
+from layoutopt.files import atomic_write_json
+from layoutopt.interrupt import Interrupted, interruption, signal_of
 from layoutopt.layout.cage import save_cage
-from layoutopt.optimize.multires import check_levels, coarse_to_fine, fine_config
-from layoutopt.optimize.optimizer import (
+from layoutopt.lock import LOCK, FolderLock
+from layoutopt.optimize.checkpoint import (
     CHECKPOINT,
-    Optimizer,
-    OptimizerConfig,
     first_difference,
     read_checkpoint,
     restart_hint,
 )
-from layoutopt.optimize.start import initial_embedding
-from layoutopt.overlay.overlay import Overlay, build_overlay
+from layoutopt.optimize.multires import check_levels, coarse_to_fine, fine_config
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.progress import Progress
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.overlay.record import Overlay
 from layoutopt.render import render_embedding
+from layoutopt.start.initial import initial_embedding
 from layoutopt.surface.mesh import load_mesh
 
 #: The folder's status file, written first (``running``) and last (``complete``).
@@ -70,8 +78,12 @@ START_FILES = ("initial.json", "initial.obj", "before.png")
 MAX_PERTURB = 1.0
 
 
-class RunInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`optimize_run`; the message says where, and how to resume."""
+class RunInterrupted(Interrupted):
+    """Ctrl-C or SIGTERM during :func:`optimize_run`; the message says where, and how to
+    resume."""
+
+    def __init__(self, signum: int, where: str):
+        super().__init__(signum, f"{Interrupted(signum)} {where}")
 
 
 def perturbed(emb: Embedding, amount: float, seed: int) -> Embedding:
@@ -152,10 +164,6 @@ def check_same_run(stored: dict, current: dict, name: str) -> None:
         raise CheckpointError(f"{name}: {diff}; {restart_hint(name)}")
 
 
-def _announce_level(k: int, mesh) -> None:
-    print(f"level {k}: {mesh.num_faces} faces", file=sys.stderr)
-
-
 def optimize_run(
     mesh_path: str | Path,
     layout_path: str | Path,
@@ -214,12 +222,16 @@ def optimize_run(
     Raises
     ------
     RunInterrupted
-        Ctrl-C; the last checkpoint is intact and ``status.json`` says ``interrupted``.
+        Ctrl-C or SIGTERM (:mod:`layoutopt.interrupt`) once the run has begun writing; the last
+        checkpoint is intact, temporary files are gone and ``status.json`` says ``interrupted``
+        with the level, iteration and checkpoint reached.
+    FolderBusy
+        Another live run holds ``out``'s lock (:mod:`layoutopt.lock`).
 
     Examples
     --------
     >>> opt = optimize_run("bunny.obj", "cage.obj", Path("out"), OptimizerConfig(iterations=50))
-    >>> opt.current.energy
+    >>> opt.result.evaluation.energy  # of optimized.json
     """
     out = Path(out)
     cfg = config or OptimizerConfig()
@@ -230,56 +242,49 @@ def optimize_run(
     mesh = load_mesh(mesh_path)
     check_levels(cfg.levels, mesh)
     run_info = run_description(mesh_path, layout_path, threads, seed, perturb, tjunctions)
-    opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
-    initial = None
-    if opt is None:
-        _, emb = load_layout(layout_path, mesh, tjunctions)
-        start = initial_embedding(emb, cfg)
-        if start.repaired:
-            print(f"layoutopt: {start.note()}", file=sys.stderr)
-        emb = start.valid_embedding()
-        if perturb > 0:
-            emb = perturbed(emb, perturb, seed)
-        opt = Optimizer(emb, cfg)
-        if cfg.levels:
-            initial = opt.embedding
-            opt = coarse_to_fine(initial, cfg, on_level=_announce_level if progress else None)
-    opt.run_info = run_info
+    report = Progress(enabled=progress)
     created = _missing_ancestor(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
+    lock = FolderLock(out, "optimize")
+    status = RunStatus(out, len(cfg.levels) + 1)
     try:
-        _write_folder(opt, out, mesh, progress, pictures, initial)
+        lock.acquire()
+        opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
+        if opt is None:
+            _, emb = load_layout(layout_path, mesh, tjunctions)
+            start = initial_embedding(mesh, emb, cfg.sample_spacing, cfg.segments_per_arc)
+            if start.repaired:
+                print(f"layoutopt: {start.note()}", file=sys.stderr)
+            emb = start.valid_embedding()
+            if perturb > 0:
+                emb = perturbed(emb, perturb, seed)
+            opt = Optimizer(emb, cfg)
+            opt = _new_run(opt, out, pictures, status, report)
+        else:
+            _continued_run(opt, out, mesh, pictures, status)
+        opt.run_info = run_info
+        _finish(opt, out, pictures, status, report)
     except BaseException as exc:
-        if not _is_interrupt(exc):
-            if isinstance(exc, Exception):
-                if created is not None and {p.name for p in out.iterdir()} <= {STATUS}:
-                    _remove_created(out, created)
-                else:
-                    _write_status(out, opt, "failed", error=str(exc))
+        stop = interruption(exc)
+        if not status.started or (created is not None and _names(out) <= {STATUS, LOCK}):
+            # Nothing of this run's results was written: leave the folder as it was.
+            if created is not None:
+                lock.release()
+                _remove_created(out, created)
             raise
-        _write_status(out, opt, "interrupted")
-        k, j = opt.schedule.iteration, opt.checkpointed
-        since = "it starts over: no checkpoint yet" if j is None else f"from iteration {j}"
-        raise RunInterrupted(
-            f"interrupted at iteration {k}; resume with --resume ({since})"
-        ) from None
+        if stop is None:
+            if isinstance(exc, Exception):
+                status.write("failed", error=str(exc))
+            raise
+        status.write("interrupted")
+        _remove_temporaries(out)
+        raise RunInterrupted(signal_of(stop), status.interruption()) from None
+    finally:
+        lock.release()
     return opt
-
-
-def _is_interrupt(exc: BaseException) -> bool:
-    """A Ctrl-C: a KeyboardInterrupt, or a SystemError caused by one (numba's dispatcher
-    reports a KeyboardInterrupt raised while a kernel calls back into Python, e.g. to unpickle
-    a constant, as "returned a result with an exception set")."""
-    while exc is not None:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        if not isinstance(exc, SystemError):
-            return False
-        exc = exc.__cause__
-    return False
 
 
 def _resumed(
@@ -308,41 +313,128 @@ def _resumed(
         return None
 
 
-def _write_folder(
-    opt: Optimizer, out: Path, mesh, progress: bool, pictures: bool, initial=None
-) -> None:
-    """Everything :func:`optimize_run` writes once the inputs are known to be good; ``initial``
-    is the start before coarse levels (``opt``'s own start by default)."""
+class RunStatus:
+    """``status.json`` of a run's folder, kept true while the run goes: its ``state``, the
+    ``level`` being optimized (of ``levels``; 0 without coarse levels), the ``iteration`` reached
+    on it and the iteration of the last ``checkpoint`` (``null``: none yet; coarse levels are not
+    checkpointed)."""
+
+    def __init__(self, out: Path, levels: int):
+        self.out, self.levels = out, levels
+        self.level, self.iteration, self.checkpoint = 0, 0, None
+        #: Whether this run has begun writing its results (a failure before leaves no trace).
+        self.started = False
+
+    def write(self, state: str, **extra) -> None:
+        status = {
+            "state": state,
+            "level": self.level,
+            "levels": self.levels,
+            "iteration": self.iteration,
+            "checkpoint": self.checkpoint,
+            "layoutopt": __version__,
+            **extra,
+        }
+        try:
+            atomic_write_json(self.out / STATUS, status)
+        except OSError:
+            # Marking an interruption or a failure must not hide the error the user needs to see.
+            if state in ("running", "complete"):
+                raise
+
+    def follow(self, opt: Optimizer) -> None:
+        """Take the level, iteration and checkpoint of ``opt``."""
+        self.level, self.iteration, self.checkpoint = (
+            opt.level,
+            opt.schedule.iteration,
+            opt.checkpointed,
+        )
+
+    def enter(self, level: int) -> None:
+        """A new level starts (iteration 0, no checkpoint): say so."""
+        self.level, self.iteration, self.checkpoint = level, 0, None
+        self.write("running")
+
+    def tracker(self, every: int, opt: Optimizer | None = None):
+        """A run callback that follows each record (and ``opt``'s checkpoints, when given) and
+        rewrites the file every ``every`` iterations."""
+
+        def track(rec: dict) -> None:
+            self.level, self.iteration = rec["level"], rec["iteration"] + 1
+            if opt is not None:
+                self.checkpoint = opt.checkpointed
+            if self.iteration % every == 0:
+                self.write("running")
+
+        return track
+
+    def interruption(self) -> str:
+        """Where the run stopped and how it resumes, in one line."""
+        at = (
+            f"level {self.level}, iteration {self.iteration}"
+            if self.levels > 1
+            else (f"iteration {self.iteration}")
+        )
+        j = self.checkpoint
+        since = "it starts over: no checkpoint yet" if j is None else f"from iteration {j}"
+        return f"at {at}; resume with --resume ({since})"
+
+
+def _new_run(
+    opt: Optimizer, out: Path, pictures: bool, status: RunStatus, progress: Progress
+) -> Optimizer:
+    """Start a new run in ``out`` from ``opt``'s start: remove an earlier run's files, write the
+    start (``initial.*``, ``before.png``) and run the coarse levels, if any; returns the input
+    mesh's optimizer."""
+    _remove(out, RESULT_FILES)
+    _remove_temporaries(out)
+    status.started = True
+    status.write("running")
+    start = opt.last.embedding
+    write_results(start, out, "initial")
+    if pictures:
+        render(start, out / "before.png", opt.last.evaluation.overlay)
     cfg = opt.config
-    new = opt.checkpointed is None
-    if new:
-        _remove(out, RESULT_FILES)
-    _write_status(out, opt, "running")
-    if new:
-        start = opt.embedding if initial is None else initial
-        write_results(start, out, "initial")
-        if pictures:
-            overlay = opt.current.overlay if initial is None else build_overlay(start)
-            render(start, out / "before.png", overlay)
-    elif pictures and not (out / "before.png").is_file() and (out / "initial.json").is_file():
-        # The run started with --no-pictures: draw its start from the saved initial state.
+    if not cfg.levels:
+        return opt
+    return coarse_to_fine(
+        start,
+        cfg,
+        callback=status.tracker(cfg.checkpoint_every),
+        on_level=lambda k, mesh: status.enter(k),
+        progress=progress,
+    )
+
+
+def _continued_run(opt: Optimizer, out: Path, mesh, pictures: bool, status: RunStatus) -> None:
+    """Continue the run of ``out``'s checkpoint (``opt``): mark the folder running, and draw
+    ``before.png`` if the run started with ``--no-pictures``."""
+    status.started = True
+    status.follow(opt)
+    status.write("running")
+    if pictures and not (out / "before.png").is_file() and (out / "initial.json").is_file():
         start = Embedding.load(out / "initial.json", mesh)
         render(start, out / "before.png", build_overlay(start))
-    bar = None
-    if progress:
-        from tqdm import tqdm
 
-        bar = tqdm(total=cfg.iterations, initial=opt.schedule.iteration, unit="it", leave=False)
 
-    def tick(rec: dict) -> None:
-        bar.update(1)
-        bar.set_postfix(E=f"{rec['energy']:.5g}", step=f"{rec['step']:.1e}")
+def _finish(
+    opt: Optimizer, out: Path, pictures: bool, status: RunStatus, progress: Progress
+) -> None:
+    """Optimize on the input mesh (checkpointed), then write the results and mark the folder
+    complete."""
+    cfg = opt.config
+    status.follow(opt)
+    status.write("running")
+    label = f"level {opt.level}" if status.levels > 1 else "optimize"
+    track = status.tracker(cfg.checkpoint_every, opt)
+    with progress.iterations(label, cfg.iterations, opt.schedule.iteration) as tick:
 
-    try:
-        opt.run(checkpoint=out, callback=tick if bar is not None else None)
-    finally:
-        if bar is not None:
-            bar.close()
+        def both(rec: dict) -> None:
+            track(rec)
+            tick(rec)
+
+        opt.run(checkpoint=out, callback=both)
+    status.follow(opt)
     files = [n for n in START_FILES if (out / n).is_file()] + [CHECKPOINT]
     if cfg.weights.w_align > 0:
         vertices, indices = opt.objective.field.singularities()
@@ -357,15 +449,16 @@ def _write_folder(
         )
         files.append("direction_field.json")
     # the lowest-energy accepted iterate (Optimizer.result), usually the last one
-    result = opt.best_evaluation
-    files += write_results(opt.result, out, "optimized")
-    result.overlay.save_obj(out / "overlay.obj")
+    result = opt.result.evaluation
+    files += write_results(opt.result.embedding, out, "optimized")
+    # in the source's coordinates, like every mesh file the tool writes
+    result.overlay.save_obj(out / "overlay.obj", opt.result.embedding.mesh.transform)
     header = {
         "layoutopt": __version__,
         "threads": opt.run_info.get("threads"),
         "config": asdict(cfg),
         "result": {
-            "iteration": opt.best_iteration,
+            "iteration": opt.result.iteration,
             "energy": result.energy,
             "terms": dict(result.terms),
         },
@@ -373,32 +466,24 @@ def _write_folder(
     atomic_write_json(out / "history.json", {"header": header, "records": opt.history})
     files += ["overlay.obj", "history.json"]
     if pictures:
-        render(opt.result, out / "after.png", result.overlay)
+        render(opt.result.embedding, out / "after.png", result.overlay)
         files.append("after.png")
     # Files of an earlier stretch of this run that this one did not rewrite (after.png of a
     # resume with --no-pictures, say), and temporaries of writes a kill cut short.
     _remove(out, [n for n in RESULT_FILES if n not in files and n != STATUS])
+    _remove_temporaries(out)
+    status.write("complete", files=sorted([*files, STATUS]))
+
+
+def _remove_temporaries(out: Path) -> None:
+    """Temporary files of result writes that a kill cut short."""
     for name in RESULT_FILES:
         for tmp in out.glob(f".{name}.*.tmp"):
             tmp.unlink(missing_ok=True)
-    _write_status(out, opt, "complete", files=sorted([*files, STATUS]))
 
 
-def _write_status(out: Path, opt: Optimizer, state: str, **extra) -> None:
-    """``status.json``: the folder's state, the current and the checkpoint's iteration."""
-    status = {
-        "state": state,
-        "iteration": opt.schedule.iteration,
-        "checkpoint": opt.checkpointed,
-        "layoutopt": __version__,
-        **extra,
-    }
-    try:
-        atomic_write_json(out / STATUS, status)
-    except OSError:
-        # Marking an interruption or a failure must not hide the error the user needs to see.
-        if state in ("running", "complete"):
-            raise
+def _names(out: Path) -> set[str]:
+    return {p.name for p in out.iterdir()} if out.is_dir() else set()
 
 
 def _remove(out: Path, names) -> None:

@@ -24,6 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from layoutopt._kernels.union_find import find, union
+
 STATUS_OK = 0
 STATUS_CROSSING = 1
 STATUS_COUNT = 2
@@ -101,14 +103,6 @@ def _within(x, y, a, b, c):
     if abs(x[b] - x[a]) >= abs(y[b] - y[a]):
         return min(x[a], x[b]) <= x[c] <= max(x[a], x[b])
     return min(y[a], y[b]) <= y[c] <= max(y[a], y[b])
-
-
-@njit(cache=True)
-def _find(parent, v):
-    while parent[v] != v:
-        parent[v] = parent[parent[v]]
-        v = parent[v]
-    return v
 
 
 @njit(cache=True)
@@ -297,6 +291,9 @@ def tessellate(
     fstatus, fpair : (T,), (T, 2) outputs, see the module docstring.
     fside : (T,) output, triangles with their three vertices on one arc (see :func:`_ear_clip`).
     """
+    # Scratch of one target face's arrangement: local vertices (position, overlay id, mask of
+    # the face sides they lie on, arc), local edges ``ea -> eb`` with overlay edge ids, and the
+    # half-edge structure; reused from face to face.
     g2l = np.full(nv_total, -1, np.int64)
     lx = np.empty(max_v)
     ly = np.empty(max_v)
@@ -322,183 +319,18 @@ def tessellate(
 
     for fi in range(tfaces.shape[0]):
         f = tfaces[fi]
-        nvl = 0
-        nel = 0
-        # ---- boundary cycle: corner i, then the crossings of local edge i in its direction
-        for i in range(3):
-            i1 = (i + 1) % 3
-            a = F[f, i]
-            lgid[nvl] = a
-            lx[nvl] = V2[f, i, 0]
-            ly[nvl] = V2[f, i, 1]
-            lmask[nvl] = (1 << i) | (1 << ((i + 2) % 3))
-            lvarc[nvl] = vertex_arc[a]
-            g2l[a] = nvl
-            corner = nvl
-            nvl += 1
-            e = FE[f, i]
-            fwd = E[e, 0] == a
-            s0 = edge_ptr[e]
-            nc = edge_ptr[e + 1] - s0
-            dx = V2[f, i1, 0] - V2[f, i, 0]
-            dy = V2[f, i1, 1] - V2[f, i, 1]
-            for r in range(nc):
-                if fwd:
-                    k = cross_sorted[s0 + r]
-                    s = t[k]
-                else:
-                    k = cross_sorted[s0 + nc - 1 - r]
-                    s = 1.0 - t[k]
-                g = cross_vid[k]
-                lgid[nvl] = g
-                lx[nvl] = V2[f, i, 0] + s * dx
-                ly[nvl] = V2[f, i, 1] + s * dy
-                lmask[nvl] = 1 << i
-                lvarc[nvl] = cross_arc[k]
-                g2l[g] = nvl
-                nvl += 1
-            for r in range(nc + 1):
-                eeid[corner + r] = s0 + e + (r if fwd else nc - r)
-        nb = nvl
-        for j in range(nb):
-            ea[j] = j
-            eb[j] = (j + 1) % nb
-        nel = nb
-        # ---- nodes and path pieces
-        dcur = int_ptr[fi]
-        for j in range(pptr[fi], pptr[fi + 1]):
-            for g in (pu[j], pw[j]):
-                if g2l[g] < 0 and g < nbase_node:
-                    # a corner or crossing that is not on this face's boundary: bad input
-                    if fstatus[fi] == STATUS_OK:
-                        fstatus[fi] = STATUS_DEGENERATE
-                    g2l[g] = 0
-                elif g2l[g] < 0:
-                    nd = g - nbase_node
-                    lgid[nvl] = g
-                    lx[nvl] = (
-                        node_bary[nd, 0] * V2[f, 0, 0]
-                        + node_bary[nd, 1] * V2[f, 1, 0]
-                        + node_bary[nd, 2] * V2[f, 2, 0]
-                    )
-                    ly[nvl] = (
-                        node_bary[nd, 0] * V2[f, 0, 1]
-                        + node_bary[nd, 1] * V2[f, 1, 1]
-                        + node_bary[nd, 2] * V2[f, 2, 1]
-                    )
-                    lmask[nvl] = 0
-                    lvarc[nvl] = node_arc[nd]
-                    g2l[g] = nvl
-                    nvl += 1
-            ea[nel] = g2l[pu[j]]
-            eb[nel] = g2l[pw[j]]
-            eeid[nel] = dcur
-            piece_eid[pid[j]] = dcur
-            dcur += 1
-            nel += 1
-        # ---- arcs crossing: any two pieces of this face that meet
-        p0 = nb
-        for q1 in range(p0, nel):
-            for q2 in range(q1 + 1, nel):
-                if fstatus[fi] == STATUS_OK and _intersect(lx, ly, ea[q1], eb[q1], ea[q2], eb[q2]):
-                    fstatus[fi] = STATUS_CROSSING
-                    fpair[fi, 0] = pid[pptr[fi] + q1 - p0]
-                    fpair[fi, 1] = pid[pptr[fi] + q2 - p0]
-        # ---- bridge components that do not touch the boundary (layout parts inside the face)
-        for v in range(nvl):
-            parent[v] = v
-        for q in range(nel):
-            ra, rb = _find(parent, ea[q]), _find(parent, eb[q])
-            if ra != rb:
-                parent[ra] = rb
-        while True:
-            r0 = _find(parent, 0)
-            hole = -1
-            for v in range(nvl):
-                if _find(parent, v) != r0:
-                    hole = v
-                    break
-            if hole < 0:
-                break
-            rh = _find(parent, hole)
-            best = np.inf
-            bp, bq = -1, -1
-            fp, fq = -1, -1
-            for p in range(nvl):
-                if _find(parent, p) != rh:
-                    continue
-                for q in range(nvl):
-                    if _find(parent, q) == rh:
-                        continue
-                    d2 = (lx[p] - lx[q]) ** 2 + (ly[p] - ly[q]) ** 2
-                    if d2 >= best:
-                        continue
-                    if fp < 0:
-                        fp, fq = p, q
-                    visible = True
-                    for qq in range(nel):
-                        if ea[qq] == p or eb[qq] == p or ea[qq] == q or eb[qq] == q:
-                            continue
-                        if _intersect(lx, ly, p, q, ea[qq], eb[qq]):
-                            visible = False
-                            break
-                    if visible:
-                        best = d2
-                        bp, bq = p, q
-            if bp < 0:
-                bp, bq = fp, fq
-                if fstatus[fi] == STATUS_OK:
-                    fstatus[fi] = STATUS_DEGENERATE
-            ea[nel] = bp
-            eb[nel] = bq
-            eeid[nel] = dcur
-            dcur += 1
-            nel += 1
-            parent[_find(parent, bp)] = _find(parent, bq)
-        # ---- half-edges sorted counter-clockwise around each local vertex
+        nb = _boundary_cycle(
+            f, F, FE, E, V2, edge_ptr, cross_sorted, t, cross_vid, vertex_arc, cross_arc,
+            g2l, lx, ly, lgid, lmask, lvarc, ea, eb, eeid,
+        )  # fmt: skip
+        nvl, nel, dcur = _add_pieces(
+            fi, f, nb, V2, node_bary, nbase_node, node_arc, pptr, pu, pw, pid, int_ptr,
+            g2l, lx, ly, lgid, lmask, lvarc, ea, eb, eeid, piece_eid, fstatus,
+        )  # fmt: skip
+        _check_crossings(fi, nb, nel, lx, ly, ea, eb, pptr, pid, fstatus, fpair)
+        nel, dcur = _bridge_holes(fi, nvl, nel, dcur, lx, ly, ea, eb, eeid, parent, fstatus)
         nh = 2 * nel
-        for v in range(nvl + 1):
-            vptr[v] = 0
-        for q in range(nel):
-            vptr[ea[q] + 1] += 1
-            vptr[eb[q] + 1] += 1
-        for v in range(nvl):
-            vptr[v + 1] += vptr[v]
-            vcur[v] = vptr[v]
-        for h in range(nh):
-            q = h >> 1
-            o, d = (ea[q], eb[q]) if (h & 1) == 0 else (eb[q], ea[q])
-            if o < nb:
-                # At a boundary vertex the order is forced: the outgoing counter-clockwise
-                # side first, then the inner edges by angle from it, the clockwise side last.
-                if q < nb:
-                    hang[h] = -1.0 if (h & 1) == 0 else 10.0
-                else:
-                    o1 = (o + 1) % nb
-                    ux, uy = lx[o1] - lx[o], ly[o1] - ly[o]
-                    wx, wy = lx[d] - lx[o], ly[d] - ly[o]
-                    ang = np.arctan2(ux * wy - uy * wx, ux * wx + uy * wy)
-                    hang[h] = min(max(ang, 0.0), np.pi)
-            else:
-                hang[h] = np.arctan2(ly[d] - ly[o], lx[d] - lx[o])
-            vlist[vcur[o]] = h
-            vcur[o] += 1
-        for v in range(nvl):
-            for i in range(vptr[v] + 1, vptr[v + 1]):
-                h = vlist[i]
-                j = i - 1
-                while j >= vptr[v] and hang[vlist[j]] > hang[h]:
-                    vlist[j + 1] = vlist[j]
-                    j -= 1
-                vlist[j + 1] = h
-            for i in range(vptr[v], vptr[v + 1]):
-                hpos[vlist[i]] = i - vptr[v]
-        for h in range(nh):
-            q = h >> 1
-            d = eb[q] if (h & 1) == 0 else ea[q]
-            tw = h ^ 1
-            deg = vptr[d + 1] - vptr[d]
-            hnext[h] = vlist[vptr[d] + (hpos[tw] - 1 + deg) % deg]
+        _sort_half_edges(nb, nvl, nel, lx, ly, ea, eb, vptr, vcur, hang, vlist, hpos, hnext)
         # ---- walk the inner faces of the arrangement and triangulate them
         for h in range(nh):
             hvis[h] = False
@@ -536,6 +368,215 @@ def tessellate(
             # endpoints of bad input that never became local vertices
             g2l[pu[j]] = -1
             g2l[pw[j]] = -1
+
+
+@njit(cache=True, inline="always")
+def _boundary_cycle(
+    f, F, FE, E, V2, edge_ptr, cross_sorted, t, cross_vid, vertex_arc, cross_arc,
+    g2l, lx, ly, lgid, lmask, lvarc, ea, eb, eeid,
+):  # fmt: skip
+    """Local vertices and edges of the boundary cycle of target face ``f``: corner ``i``, then
+    the crossings of local edge ``i`` in its direction. Returns their count ``nb``."""
+    nvl = 0
+    for i in range(3):
+        i1 = (i + 1) % 3
+        a = F[f, i]
+        lgid[nvl] = a
+        lx[nvl] = V2[f, i, 0]
+        ly[nvl] = V2[f, i, 1]
+        lmask[nvl] = (1 << i) | (1 << ((i + 2) % 3))
+        lvarc[nvl] = vertex_arc[a]
+        g2l[a] = nvl
+        corner = nvl
+        nvl += 1
+        e = FE[f, i]
+        fwd = E[e, 0] == a
+        s0 = edge_ptr[e]
+        nc = edge_ptr[e + 1] - s0
+        dx = V2[f, i1, 0] - V2[f, i, 0]
+        dy = V2[f, i1, 1] - V2[f, i, 1]
+        for r in range(nc):
+            if fwd:
+                k = cross_sorted[s0 + r]
+                s = t[k]
+            else:
+                k = cross_sorted[s0 + nc - 1 - r]
+                s = 1.0 - t[k]
+            g = cross_vid[k]
+            lgid[nvl] = g
+            lx[nvl] = V2[f, i, 0] + s * dx
+            ly[nvl] = V2[f, i, 1] + s * dy
+            lmask[nvl] = 1 << i
+            lvarc[nvl] = cross_arc[k]
+            g2l[g] = nvl
+            nvl += 1
+        for r in range(nc + 1):
+            eeid[corner + r] = s0 + e + (r if fwd else nc - r)
+    nb = nvl
+    for j in range(nb):
+        ea[j] = j
+        eb[j] = (j + 1) % nb
+    return nb
+
+
+@njit(cache=True, inline="always")
+def _add_pieces(
+    fi, f, nb, V2, node_bary, nbase_node, node_arc, pptr, pu, pw, pid, int_ptr,
+    g2l, lx, ly, lgid, lmask, lvarc, ea, eb, eeid, piece_eid, fstatus,
+):  # fmt: skip
+    """The nodes inside touched face ``fi`` (target face ``f``) and its path pieces, after the
+    ``nb`` boundary vertices and edges. Returns the local vertex and edge counts and the next
+    inner edge id."""
+    nvl = nb
+    nel = nb
+    dcur = int_ptr[fi]
+    for j in range(pptr[fi], pptr[fi + 1]):
+        for g in (pu[j], pw[j]):
+            if g2l[g] < 0 and g < nbase_node:
+                # a corner or crossing that is not on this face's boundary: bad input
+                if fstatus[fi] == STATUS_OK:
+                    fstatus[fi] = STATUS_DEGENERATE
+                g2l[g] = 0
+            elif g2l[g] < 0:
+                nd = g - nbase_node
+                lgid[nvl] = g
+                lx[nvl] = (
+                    node_bary[nd, 0] * V2[f, 0, 0]
+                    + node_bary[nd, 1] * V2[f, 1, 0]
+                    + node_bary[nd, 2] * V2[f, 2, 0]
+                )
+                ly[nvl] = (
+                    node_bary[nd, 0] * V2[f, 0, 1]
+                    + node_bary[nd, 1] * V2[f, 1, 1]
+                    + node_bary[nd, 2] * V2[f, 2, 1]
+                )
+                lmask[nvl] = 0
+                lvarc[nvl] = node_arc[nd]
+                g2l[g] = nvl
+                nvl += 1
+        ea[nel] = g2l[pu[j]]
+        eb[nel] = g2l[pw[j]]
+        eeid[nel] = dcur
+        piece_eid[pid[j]] = dcur
+        dcur += 1
+        nel += 1
+    return nvl, nel, dcur
+
+
+@njit(cache=True, inline="always")
+def _check_crossings(fi, nb, nel, lx, ly, ea, eb, pptr, pid, fstatus, fpair):
+    """Arcs crossing: mark the first two pieces of touched face ``fi`` that meet."""
+    p0 = nb
+    for q1 in range(p0, nel):
+        for q2 in range(q1 + 1, nel):
+            if fstatus[fi] == STATUS_OK and _intersect(lx, ly, ea[q1], eb[q1], ea[q2], eb[q2]):
+                fstatus[fi] = STATUS_CROSSING
+                fpair[fi, 0] = pid[pptr[fi] + q1 - p0]
+                fpair[fi, 1] = pid[pptr[fi] + q2 - p0]
+
+
+@njit(cache=True, inline="always")
+def _bridge_holes(fi, nvl, nel, dcur, lx, ly, ea, eb, eeid, parent, fstatus):
+    """Bridge the components that do not touch the boundary (layout parts inside the face) to
+    the rest, each by the shortest visible edge. Returns the new edge count and inner edge id."""
+    for v in range(nvl):
+        parent[v] = v
+    for q in range(nel):
+        union(parent, ea[q], eb[q])
+    while True:
+        r0 = find(parent, 0)
+        hole = -1
+        for v in range(nvl):
+            if find(parent, v) != r0:
+                hole = v
+                break
+        if hole < 0:
+            break
+        rh = find(parent, hole)
+        best = np.inf
+        bp, bq = -1, -1
+        fp, fq = -1, -1
+        for p in range(nvl):
+            if find(parent, p) != rh:
+                continue
+            for q in range(nvl):
+                if find(parent, q) == rh:
+                    continue
+                d2 = (lx[p] - lx[q]) ** 2 + (ly[p] - ly[q]) ** 2
+                if d2 >= best:
+                    continue
+                if fp < 0:
+                    fp, fq = p, q
+                visible = True
+                for qq in range(nel):
+                    if ea[qq] == p or eb[qq] == p or ea[qq] == q or eb[qq] == q:
+                        continue
+                    if _intersect(lx, ly, p, q, ea[qq], eb[qq]):
+                        visible = False
+                        break
+                if visible:
+                    best = d2
+                    bp, bq = p, q
+        if bp < 0:
+            bp, bq = fp, fq
+            if fstatus[fi] == STATUS_OK:
+                fstatus[fi] = STATUS_DEGENERATE
+        ea[nel] = bp
+        eb[nel] = bq
+        eeid[nel] = dcur
+        dcur += 1
+        nel += 1
+        union(parent, bp, bq)
+    return nel, dcur
+
+
+@njit(cache=True, inline="always")
+def _sort_half_edges(nb, nvl, nel, lx, ly, ea, eb, vptr, vcur, hang, vlist, hpos, hnext):
+    """Half-edges sorted counter-clockwise around each local vertex, and ``hnext``, the next
+    half-edge of the face on the left of each."""
+    nh = 2 * nel
+    for v in range(nvl + 1):
+        vptr[v] = 0
+    for q in range(nel):
+        vptr[ea[q] + 1] += 1
+        vptr[eb[q] + 1] += 1
+    for v in range(nvl):
+        vptr[v + 1] += vptr[v]
+        vcur[v] = vptr[v]
+    for h in range(nh):
+        q = h >> 1
+        o, d = (ea[q], eb[q]) if (h & 1) == 0 else (eb[q], ea[q])
+        if o < nb:
+            # At a boundary vertex the order is forced: the outgoing counter-clockwise
+            # side first, then the inner edges by angle from it, the clockwise side last.
+            if q < nb:
+                hang[h] = -1.0 if (h & 1) == 0 else 10.0
+            else:
+                o1 = (o + 1) % nb
+                ux, uy = lx[o1] - lx[o], ly[o1] - ly[o]
+                wx, wy = lx[d] - lx[o], ly[d] - ly[o]
+                ang = np.arctan2(ux * wy - uy * wx, ux * wx + uy * wy)
+                hang[h] = min(max(ang, 0.0), np.pi)
+        else:
+            hang[h] = np.arctan2(ly[d] - ly[o], lx[d] - lx[o])
+        vlist[vcur[o]] = h
+        vcur[o] += 1
+    for v in range(nvl):
+        for i in range(vptr[v] + 1, vptr[v + 1]):
+            h = vlist[i]
+            j = i - 1
+            while j >= vptr[v] and hang[vlist[j]] > hang[h]:
+                vlist[j + 1] = vlist[j]
+                j -= 1
+            vlist[j + 1] = h
+        for i in range(vptr[v], vptr[v + 1]):
+            hpos[vlist[i]] = i - vptr[v]
+    for h in range(nh):
+        q = h >> 1
+        d = eb[q] if (h & 1) == 0 else ea[q]
+        tw = h ^ 1
+        deg = vptr[d + 1] - vptr[d]
+        hnext[h] = vlist[vptr[d] + (hpos[tw] - 1 + deg) % deg]
 
 
 @njit(cache=True)
@@ -579,14 +620,12 @@ def extract_patches(tri, teid, n_edges, is_arc, nv):
     parent = np.arange(nf)
     for e in range(n_edges):
         if not cut[e]:
-            ra, rb = _find(parent, EFo[e, 0]), _find(parent, EFo[e, 1])
-            if ra != rb:
-                parent[max(ra, rb)] = min(ra, rb)
+            union(parent, EFo[e, 0], EFo[e, 1])
     comp = np.empty(nf, np.int64)
     root_id = np.full(nf, -1, np.int64)
     ncomp = 0
     for f in range(nf):
-        r = _find(parent, f)
+        r = find(parent, f)
         if root_id[r] < 0:
             root_id[r] = ncomp
             ncomp += 1

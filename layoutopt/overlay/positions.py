@@ -21,7 +21,7 @@ import torch
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.geodesic import PathSet
-from layoutopt.overlay.overlay import Overlay
+from layoutopt.overlay.record import Overlay
 from layoutopt.surface.mesh import TriMesh
 
 

@@ -33,6 +33,10 @@ LAPLACIAN_ROUNDS = 10
 LAPLACIAN_STEP = 0.5
 #: Halvings of a round's step that :func:`laplacian_smoothed` tries before it stops early.
 MAX_HALVINGS = 6
+#: Smoothing has converged when no corner moves more than this in a round (unit-area surface:
+#: round-off); the remaining rounds would change nothing, so a large ``rounds`` ends there
+#: instead of running for minutes.
+CONVERGED_MOVE = 1e-12
 
 #: Relative quad-count error :func:`quadriflow_at_count` accepts.
 COUNT_TOLERANCE = 0.05
@@ -45,7 +49,8 @@ class Smoothing:
     Attributes
     ----------
     embedding : Embedding
-        The smoothed embedding (arcs without samples: one geodesic per arc).
+        The smoothed embedding (arcs without samples, one geodesic per arc, unless
+        ``kept_samples``).
     rounds : int
         Rounds carried out (fewer than asked when a round found no valid step).
     step : list of float
@@ -54,6 +59,9 @@ class Smoothing:
         Largest corner move of each round (the mesh's units).
     stopped : str or None
         Why smoothing stopped early, else ``None``.
+    kept_samples : bool
+        The arcs keep their samples: as single geodesics they would cross
+        (:func:`single_geodesic_arcs`).
     """
 
     embedding: Embedding
@@ -61,6 +69,7 @@ class Smoothing:
     step: list[float] = field(default_factory=list)
     moved: list[float] = field(default_factory=list)
     stopped: str | None = None
+    kept_samples: bool = False
 
     def report(self) -> dict:
         """JSON-ready counts of the run."""
@@ -69,6 +78,7 @@ class Smoothing:
             "step": self.step,
             "max_corner_move": self.moved,
             "stopped": self.stopped,
+            "kept_samples": self.kept_samples,
         }
 
 
@@ -91,6 +101,24 @@ def unsampled(emb: Embedding) -> Embedding:
         raise LayoutError(
             f"cannot drop the arc samples: two arcs join the same corners ({exc})"
         ) from None
+
+
+def single_geodesic_arcs(emb: Embedding) -> tuple[Embedding, bool]:
+    """The valid embedding to smooth: :func:`unsampled` when its arcs do not cross (and no two
+    join the same corners), else ``emb`` with its samples (then ``True``).
+
+    Shortening an arc in its sleeve ignores the other arcs: when a start's arcs were re-routed
+    around each other (the repair of an invalid projection, paper Appendix C), their single
+    geodesics can cross, and the samples that keep them apart have to stay (they stay in place;
+    only the corners move, :func:`laplacian_step`).
+    """
+    if emb.layout.num_samples == 0:
+        return emb, False
+    try:
+        cur = unsampled(emb)
+    except LayoutError:
+        return emb, True
+    return (cur, False) if build_overlay(cur).is_valid else (emb, True)
 
 
 def corner_neighbours(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
@@ -136,7 +164,8 @@ def laplacian_smoothed(
     once. The arcs are single geodesics (:func:`unsampled`); the engine updates them within their
     homotopy class. A round whose embedding is invalid (crossing arcs, a changed cyclic order) is
     retried with half the step, up to ``max_halvings`` times; then smoothing stops with the
-    last valid embedding.
+    last valid embedding. It stops early, too, once it has converged (no corner moved more
+    than :data:`CONVERGED_MOVE` in a round).
 
     Parameters
     ----------
@@ -167,11 +196,11 @@ def laplacian_smoothed(
         raise EmbeddingError(f"smoothing rounds must be a non-negative integer, got {rounds}")
     if not 0 < step <= 1:
         raise EmbeddingError(f"smoothing step must be in (0, 1], got {step}")
-    cur = unsampled(emb)
-    ov = build_overlay(cur)
+    ov = build_overlay(emb)
     if not ov.is_valid:
         raise EmbeddingError(f"invalid embedding: {ov.reason}")
-    out = Smoothing(cur, 0)
+    cur, kept = single_geodesic_arcs(emb)
+    out = Smoothing(cur, 0, kept_samples=kept)
     for _ in range(int(rounds)):
         s = float(step)
         for _ in range(max_halvings + 1):
@@ -192,6 +221,9 @@ def laplacian_smoothed(
         out.embedding, out.rounds = cur, out.rounds + 1
         out.step.append(s)
         out.moved.append(float(np.linalg.norm(deltas, axis=1).max()))
+        if out.moved[-1] <= CONVERGED_MOVE:
+            out.stopped = f"converged (no corner moved more than {CONVERGED_MOVE:g})"
+            break
     return out
 
 

@@ -10,13 +10,9 @@ Its quad-mesh vertices are
 * inside the patch, the points ``(i, j)``, ``0 < i < n``, ``0 < j < m``, of the inverse of the
   patch's harmonic map onto ``[0, n] x [0, m]``.
 
-The harmonic map is the energy's (:meth:`~layoutopt.energy.patches.PatchSystem.harmonic_map`,
-Section 5.1: arc-length boundary on each side, cotangent Laplacian inside), scaled from its
-``W x H`` rectangle to ``n x m`` (the map is linear in its boundary values, so this is the
-harmonic map onto ``[0, n] x [0, m]`` exactly) and turned so that its corner 0 is the layout's
-corner 0 of the patch. A cotangent map can flip triangles where the overlay has obtuse slivers;
-such patches use the uniform-weight (Tutte) map instead, which is bijective onto the convex
-rectangle (Floater 2003), and are reported.
+The harmonic map is the energy's scaled to the patch's grid
+(:func:`~layoutopt.energy.grid_maps.patch_grid_maps`); patches whose cotangent map flips
+triangles use the uniform-weight map and are reported.
 
 Locating the grid points needs no search structure: they are the integer points, so every
 non-degenerate uv triangle lists the integer points in its bounding box (the integer lattice is
@@ -41,30 +37,32 @@ connectivity does not depend on it.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from layoutopt.embedding.embedding import Embedding, mesh_fingerprint
-from layoutopt.energy.patches import PatchSystem
+from layoutopt.energy.grid_maps import double_areas, patch_grid_maps, patch_turns
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import EmbeddingError, LayoutError
-from layoutopt.io import atomic_write_json, write_obj
-from layoutopt.layout.chords import arc_chords
+from layoutopt.files import StagedResult
+from layoutopt.formats import polygon_mesh_format, write_polygon_mesh
 from layoutopt.layout.quadmesh import QuadMesh
-from layoutopt.overlay.overlay import NODE, Overlay, build_overlay
-from layoutopt.quads.sizes import ChordSizes, chord_sizes
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.overlay.record import NODE, Overlay
+from layoutopt.quads.quality import MEASURES, quad_quality
+from layoutopt.quads.sizes import ChordSizes
 from layoutopt.surface.mesh import Similarity
 
 FORMAT = "layoutopt-quads"
 VERSION = 1
+#: Sidecar key of :func:`layout_signature` (which layout the chord integers belong to).
+LAYOUT_KEY = "layout_signature"
 
 #: A grid point belongs to a uv triangle when its barycentrics are all at least ``-BARY_TOL``.
 BARY_TOL = 1e-9
-
-#: A uv triangle is flipped when twice its signed area (in grid units) is below ``-FLIP_TOL``.
-FLIP_TOL = 1e-12
 
 #: uv triangles with twice their area below this (grid units) hold no grid point of their own.
 AREA_TOL = 1e-15
@@ -84,7 +82,7 @@ class QuadExtraction:
         Quads, counter-clockwise seen from outside, patch by patch; the quads of patch ``p`` are
         its ``n x m`` grid in row-major order ``i m + j``: column ``i`` counted along side 0 from
         corner 0, row ``j`` from side 0 towards side 2, as in
-        :attr:`~layoutopt.layout.init.from_quads.QuadLayout.patch_quads`.
+        :attr:`~layoutopt.layout.init.base_complex.QuadLayout.patch_quads`.
     quad_patch : (m,) int64
         Layout patch of each quad.
     vertex_node : (c,) int64
@@ -99,6 +97,8 @@ class QuadExtraction:
         The embedding's mesh's normalization; :meth:`save` writes ``transform.invert(V)``.
     fingerprint : str
         :func:`~layoutopt.embedding.embedding.mesh_fingerprint` of the mesh.
+    layout_signature : str
+        :func:`layout_signature` of the embedding's layout.
     stats : dict
         ``quads``, ``vertices``, ``euler``, ``irregular_valence`` (``{valence: count}``),
         ``fallback_patches`` (count), ``flipped_uv_faces`` (flipped triangles of the cotangent
@@ -114,6 +114,7 @@ class QuadExtraction:
     fallback_patches: np.ndarray
     transform: Similarity
     fingerprint: str
+    layout_signature: str
     stats: dict = field(default_factory=dict)
 
     @property
@@ -124,17 +125,34 @@ class QuadExtraction:
     def num_vertices(self) -> int:
         return len(self.V)
 
-    def save(self, path: str | Path) -> Path:
-        """Write the quads as OBJ in the mesh file's coordinates, and the sidecar JSON.
+    def save(
+        self,
+        path: str | Path,
+        extra: Mapping[str, Callable[[Path], object]] | None = None,
+        owned: Sequence[str] = (),
+    ) -> Path:
+        """Write the quads in the mesh file's coordinates, the sidecar JSON, and the files of
+        ``extra``, all in one commit.
 
-        The OBJ groups the quads by patch (``g patch_<id>``); the sidecar
-        (:func:`sidecar_path`) holds the counts, the chord integers (:meth:`ChordSizes.report`)
-        and each quad's patch id. Both writes are atomic.
+        The suffix names the format (:func:`layoutopt.formats.write_polygon_mesh`): OBJ groups
+        the quads by patch (``g patch_<id>``), PLY and VTK carry the patch id and the quad
+        quality (:data:`~layoutopt.quads.quality.MEASURES`) per quad; the sidecar
+        (:func:`sidecar_path`) holds the counts, the mesh's fingerprint, the layout's
+        :func:`layout_signature`, the chord integers (:meth:`ChordSizes.report`), each quad's
+        patch id and each written file's SHA-256. They are written together
+        (:class:`~layoutopt.files.StagedResult`, the sidecar last): an interruption leaves the
+        previous result or the new one.
 
         Parameters
         ----------
         path : str or Path
-            Output OBJ.
+            Output ``.obj``, ``.ply``, ``.vtk`` or ``.vtu``.
+        extra : mapping of str to callable, optional
+            More files of the result beside ``path``: file name -> a function that writes the
+            file at the path it is given (``quads --quantize``'s re-optimized embedding).
+        owned : sequence of str
+            File names beside ``path`` that an earlier result may have left and that go when
+            this one does not write them (:class:`~layoutopt.files.StagedResult`).
 
         Returns
         -------
@@ -142,28 +160,53 @@ class QuadExtraction:
             The sidecar written.
         """
         path = Path(path)
-        write_obj(
-            path,
-            self.transform.invert(self.V),
-            self.Q,
-            groups=self.quad_patch,
-            comment=f"layoutopt quads: {self.num_quads} quads, {self.num_vertices} vertices",
-        )
+        V = self.transform.invert(self.V)
+        quality = None
+        if polygon_mesh_format(path, "quad mesh") != ".obj":  # OBJ has no per-quad values
+            q = quad_quality(V, self.Q)
+            quality = {m: getattr(q, m) for m in MEASURES}
         side = sidecar_path(path)
         stats = {k: v for k, v in self.stats.items() if k != "seconds"}
-        atomic_write_json(
-            side,
-            {
-                "format": FORMAT,
-                "version": VERSION,
-                "mesh_fingerprint": self.fingerprint,
-                **stats,
-                "fallback_patch_ids": self.fallback_patches.tolist(),
-                "chords": self.sizes.report(),
-                "quad_patch": self.quad_patch.tolist(),
-            },
-        )
-        return side
+        extra = dict(extra or {})
+        owned = (path.name, *owned, *extra)
+        with StagedResult(path.parent, side.name, owned=owned) as result:
+            for name, write in extra.items():
+                write(result.path(name))
+            write_polygon_mesh(
+                result.path(path.name),
+                V,
+                self.Q,
+                patch=self.quad_patch,
+                cell_data=quality,
+                comment=f"layoutopt quads: {self.num_quads} quads, {self.num_vertices} vertices",
+            )
+            return result.commit(
+                {
+                    "format": FORMAT,
+                    "version": VERSION,
+                    "mesh_fingerprint": self.fingerprint,
+                    LAYOUT_KEY: self.layout_signature,
+                    **stats,
+                    "fallback_patch_ids": self.fallback_patches.tolist(),
+                    "chords": self.sizes.report(),
+                    "quad_patch": self.quad_patch.tolist(),
+                }
+            )
+
+
+def layout_signature(layout) -> str:
+    """A hash of which patch lies across each side of every patch: the same for every embedding
+    of one layout (resampling renumbers nodes and arcs but keeps the patches and their first
+    sides), different for another layout with as many patches."""
+    import hashlib
+    import json
+
+    owner = {(arc, sign): p for p, cyc in enumerate(layout.patches) for arc, sign in cyc}
+    across = [
+        [[owner.get((arc, -sign), -1) for arc, sign in side] for side in sides]
+        for sides in layout.patch_sides
+    ]
+    return hashlib.sha256(json.dumps(across).encode()).hexdigest()[:16]
 
 
 def sidecar_path(path: str | Path) -> Path:
@@ -253,116 +296,19 @@ def extract_quads(
         fallback_patches=fallback,
         transform=emb.mesh.transform,
         fingerprint=mesh_fingerprint(emb.mesh),
+        layout_signature=layout_signature(layout),
         stats=stats,
     )
 
 
 def _check_sizes(layout, sizes: ChordSizes) -> None:
-    """``sizes`` must be this layout's: the same chords and the patch grids they imply."""
-    chord, _ = arc_chords(layout)
-    same = len(sizes.chord_of_arc) == layout.num_arcs and len(sizes.patch_size) == (
-        layout.num_patches
-    )
-    if same:
-        again = chord_sizes(layout, sizes.sizes)
-        same = np.array_equal(chord, sizes.chord_of_arc) and np.array_equal(
-            again.patch_size, sizes.patch_size
-        )
-    if not same:
+    """``sizes`` must be this layout's (:meth:`ChordSizes.is_for`)."""
+    if not sizes.is_for(layout):
         raise LayoutError(
             f"chord sizes were made for another layout ({len(sizes.chord_of_arc)} arcs, "
             f"{len(sizes.patch_size)} patches; this one has {layout.num_arcs} and "
             f"{layout.num_patches})"
         )
-
-
-# ---------------------------------------------------------------------- harmonic maps
-def patch_grid_maps(
-    system: PatchSystem, ov: Overlay, nm: np.ndarray, turn: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """uv of every vertex copy on its patch's grid (:func:`_grid_uv`; the unit square when ``nm``
-    is all ones): the cotangent map, or the uniform-weight one for the patches where the
-    cotangent map flips triangles.
-
-    Returns
-    -------
-    uv : (nc, 2) float64
-    flipped : (k,) int64
-        Faces the cotangent map flips.
-    fallback : (f,) int64
-        Patches mapped with uniform weights.
-    """
-    X = torch.from_numpy(np.ascontiguousarray(ov.V, dtype=np.float64))
-    uv = _grid_uv(system, system.harmonic_map(X), nm, turn)
-    flipped = _flipped_faces(system, uv)
-    fallback = np.unique(system.face_patch[flipped])
-    if len(fallback):
-        uniform = _grid_uv(system, system.harmonic_map(X, weights="uniform"), nm, turn)
-        redo = np.isin(system.copy_patch, fallback)
-        uv[redo] = uniform[redo]
-        still = _flipped_faces(system, uv)
-        if len(still):
-            p = int(system.face_patch[still[0]])
-            raise EmbeddingError(
-                f"patch {p}: {int((system.face_patch[still] == p).sum())} uv triangles flip even "
-                f"with uniform weights"
-            )
-    return uv, flipped, fallback
-
-
-def patch_corner_nodes(layout) -> np.ndarray:
-    """(P, 4) corner node at the start of each side, in ``Layout.patch_sides`` order."""
-    return np.array(layout.patch_corners, dtype=np.int64).reshape(-1, 4)
-
-
-def patch_turns(layout, system: PatchSystem, ov: Overlay) -> np.ndarray:
-    """(P,) ``r`` such that the patch system's corner ``k`` is the layout's corner ``k + r``.
-
-    The patch system starts each patch at its corner of smallest overlay index; both go
-    counter-clockwise, so they differ by a rotation.
-    """
-    sys_nodes = ov.vref[system.copy_vertex[system.corners]]
-    lay_nodes = patch_corner_nodes(layout)
-    turn = np.full(layout.num_patches, -1, dtype=np.int64)
-    for r in range(3, -1, -1):
-        turn[(sys_nodes == np.roll(lay_nodes, -r, axis=1)).all(axis=1)] = r
-    if (turn < 0).any():
-        p = int(np.flatnonzero(turn < 0)[0])
-        raise EmbeddingError(
-            f"patch {p}: overlay corners {sys_nodes[p].tolist()} are not the layout's "
-            f"{lay_nodes[p].tolist()} in cyclic order"
-        )
-    return turn
-
-
-def _grid_uv(system: PatchSystem, hm, nm: np.ndarray, turn: np.ndarray) -> np.ndarray:
-    """(nc, 2) uv of every vertex copy in its patch's ``[0, n] x [0, m]``, layout corner 0 at the
-    origin and side 0 along the u axis."""
-    p = system.copy_patch
-    r = turn[p]
-    n, m = nm[p, 0].astype(np.float64), nm[p, 1].astype(np.float64)
-    # The patch system's rectangle is n wide when its side 0 is a layout side 0 or 2.
-    N = np.where(r % 2 == 0, n, m)
-    M = np.where(r % 2 == 0, m, n)
-    uv = hm.uv.detach().numpy()
-    u = uv[:, 0] / hm.W.detach().numpy()[p] * N
-    v = uv[:, 1] / hm.H.detach().numpy()[p] * M
-    # Rotate system corner k onto layout corner k + r (orientation preserving).
-    out = np.empty((len(p), 2))
-    for k, (a, b) in enumerate(((u, v), (n - v, u), (n - u, m - v), (v, m - u))):
-        sel = r == k
-        out[sel, 0], out[sel, 1] = a[sel], b[sel]
-    return out
-
-
-def _double_areas(system: PatchSystem, uv: np.ndarray) -> np.ndarray:
-    T = uv[system.face_copies]
-    e1, e2 = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
-    return e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-
-
-def _flipped_faces(system: PatchSystem, uv: np.ndarray) -> np.ndarray:
-    return np.flatnonzero(_double_areas(system, uv) < -FLIP_TOL)
 
 
 # ---------------------------------------------------------------------- grid points
@@ -461,7 +407,7 @@ def _interior_points(
         return np.zeros((0, 3)), start
     fp = system.face_patch
     T = uv[system.face_copies]  # (nf, 3, 2)
-    a2 = _double_areas(system, uv)
+    a2 = double_areas(system, uv)
     lo, hi = T.min(axis=1), T.max(axis=1)
     i0 = np.maximum(1, np.ceil(lo[:, 0] - BARY_TOL)).astype(np.int64)
     i1 = np.minimum(n_in[fp], np.floor(hi[:, 0] + BARY_TOL)).astype(np.int64)

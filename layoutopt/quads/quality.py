@@ -34,7 +34,9 @@ import numpy as np
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import EmbeddingError, MeshError
 from layoutopt.layout.quadmesh import QuadMesh
-from layoutopt.overlay.overlay import NODE, build_overlay
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.overlay.record import NODE
+from layoutopt.surface.mesh import TriMesh
 
 #: Verdict measures computed per quad, by pyvista's names.
 MEASURES = ("scaled_jacobian", "min_angle", "max_angle", "aspect_ratio")
@@ -44,6 +46,11 @@ ANGLE_THRESHOLDS = (135.0, 150.0)
 
 #: Default barycentric lattice order of the surface samples (:func:`surface_samples`).
 SAMPLE_ORDER = 5
+
+#: A quad whose area is below this fraction of the median quad area is *degenerate* (zero
+#: area: coincident corners, a collapsed side); Verdict's measures of it are meaningless (an
+#: aspect ratio of -1.8e27), so :func:`quality_summary` counts it and leaves it out.
+DEGENERATE_AREA = 1e-12
 
 
 @dataclass(frozen=True)
@@ -230,7 +237,8 @@ def quality_summary(
     Returns
     -------
     dict
-        ``quads``, ``vertices``; ``sj_min``, ``sj_mean``, ``sj_p1`` (1st percentile),
+        ``quads``, ``vertices``, ``degenerate`` (zero-area quads, :func:`degenerate_quads`: left
+        out of every quality measure below); ``sj_min``, ``sj_mean``, ``sj_p1`` (1st percentile),
         ``inverted`` (quads with ``SJ <= 0``); ``min_angle_min``, ``max_angle_max``,
         ``max_angle_mean``, ``max_angle_over_135`` and ``max_angle_over_150`` (shares of the
         quads, in ``[0, 1]``); ``aspect_mean``, ``aspect_max``; ``irregular`` (vertices of valence
@@ -251,26 +259,61 @@ def quality_summary(
     q = quad_quality(qm.V, qm.Q) if quality is None else quality
     if len(q) != qm.num_quads:
         raise MeshError(f"quality has {len(q)} values for {qm.num_quads} quads")
-    sj, amax = q.scaled_jacobian, q.max_angle
+    ok = ~degenerate_quads(qm.V, qm.Q)
+    if not ok.any():
+        raise MeshError(f"all {qm.num_quads} quads are degenerate (zero area)")
+    sj, amin, amax, aspect = (
+        x[ok] for x in (q.scaled_jacobian, q.min_angle, q.max_angle, q.aspect_ratio)
+    )
     out = {
         "quads": qm.num_quads,
         "vertices": qm.num_vertices,
+        "degenerate": int((~ok).sum()),
         "sj_min": float(sj.min()),
         "sj_mean": float(sj.mean()),
         "sj_p1": float(np.percentile(sj, 1)),
         "inverted": int((sj <= 0).sum()),
-        "min_angle_min": float(q.min_angle.min()),
+        "min_angle_min": float(amin.min()),
         "max_angle_max": float(amax.max()),
         "max_angle_mean": float(amax.mean()),
         **{f"max_angle_over_{t:g}": float((amax > t).mean()) for t in ANGLE_THRESHOLDS},
-        "aspect_mean": float(q.aspect_ratio.mean()),
-        "aspect_max": float(q.aspect_ratio.max()),
+        "aspect_mean": float(aspect.mean()),
+        "aspect_max": float(aspect.max()),
         "irregular": len(qm.irregular),
         "irregular_valence": qm.valence_histogram(),
     }
     if surface is not None:
         out.update(surface_distance(qm.V, qm.Q, *surface, order=order))
     return out
+
+
+def degenerate_quads(V: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """(m,) bool: the quads of (nearly) zero area, below :data:`DEGENERATE_AREA` times the
+    median quad area (the area of a quad is half the norm of its diagonals' cross product)."""
+    P = np.asarray(V, dtype=np.float64)[np.asarray(Q)]
+    area = 0.5 * np.linalg.norm(np.cross(P[:, 2] - P[:, 0], P[:, 3] - P[:, 1]), axis=1)
+    return area <= DEGENERATE_AREA * np.median(area)
+
+
+def evaluate_quads(quads, mesh: TriMesh | None = None, order: int = SAMPLE_ORDER) -> dict:
+    """:func:`quality_summary` of a quad mesh object, with its distances to ``mesh``.
+
+    Parameters
+    ----------
+    quads : QuadExtraction or QuadMesh
+        What :func:`~layoutopt.quads.extract.extract_quads` returns (or any object with ``V (n,
+        3)`` and ``Q (m, 4)``), in ``mesh``'s coordinates, where extraction puts it.
+    mesh : TriMesh, optional
+        The surface it remeshes: adds the distances of :func:`surface_distance`.
+    order : int
+        Sampling density of the distances.
+
+    Examples
+    --------
+    >>> evaluate_quads(extract_quads(emb, sizes), emb.mesh)["sj_min"]
+    """
+    surface = None if mesh is None else (mesh.V, mesh.F)
+    return quality_summary(quads.V, quads.Q, surface=surface, order=order)
 
 
 def patch_corner_angles(emb: Embedding, overlay=None) -> np.ndarray:

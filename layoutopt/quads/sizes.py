@@ -4,7 +4,7 @@ The arcs of a quad layout fall into chords (dual loops, :func:`~layoutopt.layout
 opposite sides of a patch carry the same number of quads, so one integer ``k_c >= 1`` per chord
 fixes every patch's grid. Patch ``p`` becomes an ``n x m`` grid, ``n`` the integer of the chord of
 its sides 0 and 2 (``Layout.patches[p][0]``, ``[2]``), ``m`` that of sides 1 and 3, the
-convention of :class:`~layoutopt.layout.init.from_quads.QuadLayout`.
+convention of :class:`~layoutopt.layout.init.base_complex.QuadLayout`.
 
 With T-junctions (paper, Appendix B) a side may consist of several arcs and carries their sum;
 opposite sides must still carry equal counts, which ties chord integers by linear equations
@@ -30,7 +30,7 @@ The integers come
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -39,7 +39,7 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import LayoutError
 from layoutopt.layout.chords import arc_chords, chord_equations, patch_side_chords
-from layoutopt.layout.init.from_quads import QuadLayout
+from layoutopt.layout.init.base_complex import QuadLayout
 from layoutopt.layout.layout import Layout
 
 #: Time limit (seconds) of one integer program.
@@ -50,12 +50,54 @@ MILP_TIME_LIMIT = 60.0
 MILP_BRACKET = 1e-4
 
 
+#: Relative distance from the requested count within which :func:`sizes_fitted_to_quad_count`
+#: accepts a quad count.
+QUAD_COUNT_TOLERANCE = 0.02
+
+#: Weights of the two parts of the misfit of :func:`sizes_fitted_to_quad_count`: cells far from
+#: square, and cells far from the target size (the count fixes the mean size; this part spreads
+#: it evenly over the patches).
+ASPECT_WEIGHT = 1.0
+SIZE_WEIGHT = 1.0
+
+#: Largest change of one chord integer in one move of the local search of
+#: :func:`sizes_fitted_to_quad_count`.
+MAX_STEP = 2
+
+#: Largest factor by which the local search may move a chord integer away from the best fit: on
+#: the pipeline's bunny (chords of 288, 8 and 4 arcs) 3,000 quads were reached without it by
+#: giving the 4-arc chord 34 quads across instead of 8, which raised the aspect mean from 1.46
+#: to 1.64.
+MAX_CHORD_FACTOR = 1.5
+
+#: Most moves of that local search (each lowers the count's distance to its band, or the misfit).
+MAX_MOVES = 500
+
+
+class QuadCountError(LayoutError):
+    """No chord integers near the best fit give a quad count within the tolerance.
+
+    Attributes
+    ----------
+    below, above : int or None
+        The nearest counts found under and over the band (``None`` where there is none).
+    nearest : ChordSizes
+        The integers of the nearer of the two (the larger on a tie).
+    """
+
+    def __init__(self, message: str, below: int | None, above: int | None, nearest: ChordSizes):
+        super().__init__(message)
+        self.below, self.above, self.nearest = below, above, nearest
+
+
 @dataclass(frozen=True)
 class ChordSizes:
     """Chord integers of a quad layout and the grid they give each patch.
 
     Attributes
     ----------
+    layout : Layout
+        The layout the integers are for (extraction checks it is the embedding's).
     chord_of_arc : (A,) int64
         Chord of each arc (:func:`~layoutopt.layout.chords.arc_chords`).
     sizes : (C,) int64
@@ -71,12 +113,24 @@ class ChordSizes:
         ``"edge length"``, ``"quad count"``, ``"explicit"`` or ``"quad mesh"``.
     """
 
+    layout: Layout = field(repr=False, compare=False)
     chord_of_arc: np.ndarray
     sizes: np.ndarray
     patch_size: np.ndarray
     mean_length: np.ndarray
     edge_length: float | None
     source: str
+
+    def is_for(self, layout: Layout) -> bool:
+        """Whether these integers fit ``layout``: it is :attr:`layout`, or one built from the same
+        patches, corners and T-junctions (so it has the same arcs and chords)."""
+        mine = self.layout
+        return layout is mine or (
+            layout.num_nodes == mine.num_nodes
+            and layout.polygons == mine.polygons
+            and layout.tjunctions == mine.tjunctions
+            and np.array_equal(layout.is_corner, mine.is_corner)
+        )
 
     @property
     def num_chords(self) -> int:
@@ -129,6 +183,14 @@ class ChordSizes:
         )
 
 
+def patch_side_lengths(layout: Layout, arc_length: np.ndarray) -> np.ndarray:
+    """(P, 2) mean length of sides 0 and 2, and of sides 1 and 3, of every patch of a quad layout
+    (the free rectangle of Section 5.1), from the arcs' lengths (:func:`embedded_arc_lengths`)."""
+    L = _check_lengths(layout, arc_length)
+    side = np.array([[sum(L[a] for a, _ in sd) for sd in sides] for sides in layout.patch_sides])
+    return 0.5 * (side[:, :2] + side[:, 2:])
+
+
 def embedded_arc_lengths(emb: Embedding) -> np.ndarray:
     """(A,) length of every embedded arc: the sum of its geodesic segments' lengths."""
     lay = emb.layout
@@ -174,26 +236,7 @@ def chord_sizes(
     >>> chord_sizes(Layout(len(Vc), polys), [4, 4, 4]).num_quads
     96
     """
-    chord, C = arc_chords(layout)
-    k = np.asarray(sizes)
-    if k.shape != (C,):
-        raise LayoutError(f"the layout has {C} chords, got {k.size} chord sizes")
-    if k.dtype.kind not in "iu" and not (
-        k.dtype.kind == "f" and np.isfinite(k).all() and (k == np.round(k)).all()
-    ):
-        raise LayoutError(f"chord sizes must be integers, got {k.dtype} values")
-    k = k.astype(np.int64)
-    if (k < 1).any():
-        c = int(np.flatnonzero(k < 1)[0])
-        raise LayoutError(f"chord {c} has size {k[c]}; every chord needs at least 1 quad")
-    if layout.tjunctions:
-        _check_opposite_sides(layout, k[chord])
-    patch_size = (patch_side_chords(layout, chord, C) @ k).reshape(-1, 2)
-    mean = np.full(C, np.nan)
-    if arc_length is not None:
-        L = _check_lengths(layout, arc_length)
-        mean = np.bincount(chord, weights=L, minlength=C) / np.bincount(chord, minlength=C)
-    return ChordSizes(chord, k, patch_size, mean, edge_length, source)
+    return _Chords(layout).sizes(sizes, arc_length, edge_length, source)
 
 
 def sizes_from_edge_length(layout: Layout, arc_length: np.ndarray, h: float) -> ChordSizes:
@@ -214,8 +257,9 @@ def sizes_from_edge_length(layout: Layout, arc_length: np.ndarray, h: float) -> 
     """
     if not (np.isfinite(h) and h > 0):
         raise LayoutError(f"target edge length must be a positive number, got {h}")
-    program = _ChordProgram(layout, arc_length)
-    return chord_sizes(layout, program.integers(h), arc_length, float(h), "edge length")
+    chords = _Chords(layout)
+    k = chords.integers(chords.mean_length(arc_length), h)
+    return chords.sizes(k, arc_length, float(h), "edge length")
 
 
 def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> ChordSizes:
@@ -243,26 +287,26 @@ def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> 
     """
     if not (isinstance(quads, (int, np.integer)) and quads >= 1):
         raise LayoutError(f"target quad count must be a positive integer, got {quads}")
-    program = _ChordProgram(layout, arc_length)
-    mean = program.mean
+    chords = _Chords(layout)
+    mean = chords.mean_length(arc_length)
 
     solved: dict[float, np.ndarray] = {}
 
     def integers(h: float) -> np.ndarray:
         if h not in solved:
-            solved[h] = program.integers(h)
+            solved[h] = chords.integers(mean, h)
         return solved[h]
 
     def count(h: float) -> int:
-        return program.quads(integers(h))
+        return chords.quads(integers(h))
 
     # Above 3 x the longest mean length every chord has one quad (the fewest possible); below
     # the shortest / (2 sqrt(quads) + 1) every single patch has more than ``quads``.
     hi = 3.0 * float(mean.max())
     lo = float(mean.min()) / (2.0 * np.sqrt(quads) + 1.0)
     if count(hi) >= quads:
-        return chord_sizes(layout, integers(hi), arc_length, hi, "quad count")
-    bracket = MILP_BRACKET if len(program.A) else 1e-12
+        return chords.sizes(integers(hi), arc_length, hi, "quad count")
+    bracket = MILP_BRACKET if len(chords.A) else 1e-12
     for _ in range(200):
         mid = np.sqrt(lo * hi)
         if count(mid) >= quads:
@@ -272,7 +316,83 @@ def sizes_for_quad_count(layout: Layout, arc_length: np.ndarray, quads: int) -> 
         if hi / lo < 1 + bracket:
             break
     h = lo if abs(count(lo) - quads) <= abs(count(hi) - quads) else hi
-    return chord_sizes(layout, integers(h), arc_length, float(h), "quad count")
+    return chords.sizes(integers(h), arc_length, float(h), "quad count")
+
+
+def sizes_fitted_to_quad_count(
+    layout: Layout,
+    arc_length: np.ndarray,
+    quads: int,
+    tolerance: float = QUAD_COUNT_TOLERANCE,
+) -> ChordSizes:
+    """Chord integers that fit the patches' embedded sides, with a quad count near ``quads``.
+
+    Patch ``p`` has sides of mean embedded lengths ``W_p`` (sides 0, 2) and ``H_p`` (1, 3), and
+    ``n_p x m_p`` quads, both linear in the chord integers (``S k``,
+    :func:`~layoutopt.layout.chords.patch_side_chords`). At the edge length
+    ``h = sqrt(sum_p W_p H_p / quads)`` of ``quads`` square quads, the misfit
+
+        ``f(k) = sum_p a |(H_p / h) n_p - (W_p / h) m_p|
+        + s ((H_p / h) |n_p - W_p / h| + (W_p / h) |m_p - H_p / h|)``
+
+    (``a``, ``s``: :data:`ASPECT_WEIGHT`, :data:`SIZE_WEIGHT`) counts, over the quads of every
+    patch, how far its cells are from square (the first part: 0 when ``n_p / W_p = m_p / H_p``)
+    and their sides from ``h`` (relative): square cells of the target size make it 0. It is
+    linear in ``k``, so the integer program of the module docstring minimizes it (with the
+    T-junctions' side equations). The count
+    ``sum_p n_p m_p`` is quadratic in ``k``; a local search from that optimum then moves one or
+    two chord integers at a time by up to :data:`MAX_STEP` (keeping the side equations), first
+    towards the band ``|count - quads| <= tolerance * quads``, then, inside it, to lower ``f``.
+
+    Parameters
+    ----------
+    layout : Layout
+    arc_length : (A,) array of float
+        Embedded arc lengths (:func:`embedded_arc_lengths`).
+    quads : int
+        Target quad count.
+    tolerance : float
+        Relative band around ``quads``.
+
+    Returns
+    -------
+    ChordSizes
+        ``edge_length`` is ``h``.
+
+    Raises
+    ------
+    QuadCountError
+        No integers the search reaches (within :data:`MAX_CHORD_FACTOR` of the best fit) give a
+        count in the band (a chord whose step moves the count by more than the band): the
+        message names the nearest counts under and over it, ``nearest`` holds the nearer one's
+        integers.
+
+    Examples
+    --------
+    >>> cs = sizes_fitted_to_quad_count(emb.layout, embedded_arc_lengths(emb), 3000)
+    >>> abs(cs.num_quads - 3000) <= 60
+    True
+    """
+    if not (isinstance(quads, (int, np.integer)) and quads >= 1):
+        raise LayoutError(f"target quad count must be a positive integer, got {quads}")
+    chords = _Chords(layout)
+    WH = patch_side_lengths(layout, arc_length)
+    h = float(np.sqrt((WH[:, 0] * WH[:, 1]).sum() / quads))
+    R, x, weight = _fit_rows(chords.S, WH / h)
+    k = _solve(chords.A, R, x, weight)
+    k, below, above = _count_search(chords, k, R, x, weight, quads, tolerance * quads)
+    n = chords.quads(k)
+    if abs(n - quads) > tolerance * quads:
+        near = [c for c in (below, above) if c is not None]
+        nearest = min(near, key=lambda c: (abs(c[0] - quads), -c[0]))
+        raise QuadCountError(
+            f"no chord integers within a factor {MAX_CHORD_FACTOR:g} of the best fit give "
+            f"{quads} quads within {tolerance:.0%}: the layout's {chords.num} chords move the "
+            f"count in coarse steps; nearest counts " + " and ".join(str(c[0]) for c in near),
+            *(None if c is None else c[0] for c in (below, above)),
+            chords.sizes(nearest[1], arc_length, h, f"nearest to {quads} quads"),
+        )
+    return chords.sizes(k, arc_length, h, f"fitted to {quads} quads")
 
 
 def sizes_from_quad_layout(
@@ -290,7 +410,7 @@ def sizes_from_quad_layout(
     ----------
     layout : Layout
     quad_layout : QuadLayout
-        :func:`~layoutopt.layout.init.from_quads.layout_from_quad_mesh` of the quad mesh.
+        :func:`~layoutopt.layout.init.base_complex.layout_from_quad_mesh` of the quad mesh.
     arc_length : (A,) array of float, optional
         Embedded arc lengths, for the report.
 
@@ -312,7 +432,8 @@ def sizes_from_quad_layout(
             f"the quad mesh's layout has {len(quad_layout.patch_corners)} patches, the "
             f"embedding's {P}: not the same layout"
         )
-    chord, C = arc_chords(layout)
+    chords = _Chords(layout)
+    chord, C = chords.chord, chords.num
     arc_size = np.zeros(layout.num_arcs, dtype=np.int64)
     for p, cyc in enumerate(layout.patches):
         qc = quad_layout.patch_corners[p].tolist()
@@ -340,50 +461,216 @@ def sizes_from_quad_layout(
             f"chord {chord[a]}: the quad mesh gives its arcs different sizes (arc {a}: "
             f"{arc_size[a]}, chord {sizes[chord[a]]})"
         )
-    return chord_sizes(layout, sizes, arc_length, None, "quad mesh")
+    return chords.sizes(sizes, arc_length, None, "quad mesh")
 
 
-class _ChordProgram:
-    """Chord integers for target edge lengths: rounding, or with T-junctions the integer program
-    of the module docstring."""
+class _Chords:
+    """The chord structure of a quad layout, derived once: each arc's chord, the patches' grids
+    as a linear map of the chord integers, and (with T-junctions) the side equations."""
 
-    def __init__(self, layout: Layout, arc_length: np.ndarray):
-        self.chord, C = arc_chords(layout)
-        L = _check_lengths(layout, arc_length)
-        self.arcs = np.bincount(self.chord, minlength=C)
-        self.mean = np.bincount(self.chord, weights=L, minlength=C) / self.arcs
-        self.A = chord_equations(layout, self.chord, C)
-        self.S = patch_side_chords(layout, self.chord, C)
+    def __init__(self, layout: Layout):
+        self.layout = layout
+        self.chord, self.num = arc_chords(layout)
+        self.arcs = np.bincount(self.chord, minlength=self.num)
+        self.S = patch_side_chords(layout, self.chord, self.num)
+        self.A = chord_equations(layout, self.chord, self.num)
 
-    def integers(self, h: float) -> np.ndarray:
-        """(C,) chord integers for the target edge length ``h``."""
-        if not len(self.A):
-            return _rounded(self.mean, h)
-        return _solve(self.A, self.mean / h, self.arcs.astype(np.float64))
+    def mean_length(self, arc_length: np.ndarray) -> np.ndarray:
+        """(C,) mean embedded length of each chord's arcs."""
+        L = _check_lengths(self.layout, arc_length)
+        return np.bincount(self.chord, weights=L, minlength=self.num) / self.arcs
+
+    def sizes(
+        self,
+        sizes: np.ndarray,
+        arc_length: np.ndarray | None = None,
+        edge_length: float | None = None,
+        source: str = "explicit",
+    ) -> ChordSizes:
+        """Check the chord integers ``sizes`` and build the patch grids (:func:`chord_sizes`)."""
+        C = self.num
+        k = np.asarray(sizes)
+        if k.shape != (C,):
+            raise LayoutError(f"the layout has {C} chords, got {k.size} chord sizes")
+        if k.dtype.kind not in "iu" and not (
+            k.dtype.kind == "f" and np.isfinite(k).all() and (k == np.round(k)).all()
+        ):
+            raise LayoutError(f"chord sizes must be integers, got {k.dtype} values")
+        k = k.astype(np.int64)
+        if (k < 1).any():
+            c = int(np.flatnonzero(k < 1)[0])
+            raise LayoutError(f"chord {c} has size {k[c]}; every chord needs at least 1 quad")
+        if self.layout.tjunctions:
+            _check_opposite_sides(self.layout, k[self.chord])
+        mean = np.full(C, np.nan) if arc_length is None else self.mean_length(arc_length)
+        return ChordSizes(self.layout, self.chord, k, self.grids(k), mean, edge_length, source)
+
+    def grids(self, k: np.ndarray) -> np.ndarray:
+        """(P, 2) ``(n, m)`` of every patch for the chord integers ``k``."""
+        return (self.S @ k).reshape(-1, 2)
 
     def quads(self, k: np.ndarray) -> int:
         """Quads of the mesh of the chord integers ``k``: ``sum_p n_p m_p``."""
-        nm = (self.S @ k).reshape(-1, 2)
+        nm = self.grids(k)
         return int((nm[:, 0] * nm[:, 1]).sum())
 
+    def integers(self, mean: np.ndarray, h: float) -> np.ndarray:
+        """(C,) chord integers for the target edge length ``h``: rounding, or with T-junctions
+        the integer program of the module docstring."""
+        if not len(self.A):
+            return _rounded(mean, h)
+        identity = sp.identity(self.num, format="csr")
+        return _solve(self.A, identity, mean / h, self.arcs.astype(np.float64))
 
-def _solve(A: np.ndarray, x: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """``argmin sum_c weight_c |k_c - x_c|`` over integers ``k >= 1`` with ``A k = 0``.
 
-    Variables ``(k, d)``, ``d_c >= |k_c - x_c|`` by the two inequalities ``k - d <= x`` and
-    ``k + d >= x``.
+def _fit_rows(S: sp.csr_matrix, wh: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """The misfit of :func:`sizes_fitted_to_quad_count` as ``sum weight |R k - x|``.
+
+    Parameters
+    ----------
+    S : (2 P, C) sparse
+        :func:`~layoutopt.layout.chords.patch_side_chords`.
+    wh : (P, 2) float64
+        ``(W_p / h, H_p / h)``: the sides in target edge lengths.
+
+    Returns
+    -------
+    R : (3 P, C) sparse
+        ``P`` aspect rows ``(H_p / h) n_p - (W_p / h) m_p``, then the ``2 P`` rows ``n_p, m_p``.
+    x : (3 P,) float64
+        ``0`` for the aspect rows, ``W_p / h, H_p / h`` for the others.
+    weight : (3 P,) float64
+        :data:`ASPECT_WEIGHT` and :data:`SIZE_WEIGHT` times ``H_p / h, W_p / h``.
     """
-    C = len(x)
-    I = sp.identity(C, format="csr")
+    P = len(wh)
+    n, m = S[0::2], S[1::2]
+    aspect = sp.diags(wh[:, 1]) @ n - sp.diags(wh[:, 0]) @ m
+    R = sp.vstack([aspect, S]).tocsr()
+    x = np.concatenate([np.zeros(P), wh.ravel()])
+    weight = np.concatenate([np.full(P, ASPECT_WEIGHT), SIZE_WEIGHT * wh[:, ::-1].ravel()])
+    return R, x, weight
+
+
+def _count_search(
+    chords: _Chords,
+    k: np.ndarray,
+    R: sp.csr_matrix,
+    x: np.ndarray,
+    weight: np.ndarray,
+    quads: int,
+    band: float,
+) -> tuple[np.ndarray, tuple | None, tuple | None]:
+    """Local search of :func:`sizes_fitted_to_quad_count` from the chord integers ``k``.
+
+    Every move changes one or two chord integers by ``+-1 .. +-MAX_STEP`` and keeps the side
+    equations; its effect on the count and on the misfit ``sum weight |R k - x|`` is evaluated
+    for all moves at once from ``S D`` (``D`` the moves), which does not depend on ``k``. A move
+    is taken when it lowers ``(count's distance beyond the band, misfit)`` lexicographically.
+
+    No chord leaves ``[k_c / MAX_CHORD_FACTOR, k_c MAX_CHORD_FACTOR]`` (``k`` the start, at
+    least one step either way).
+
+    Returns
+    -------
+    k : (C,) int64
+    below, above : (int, (C,) int64) or None
+        The nearest counts seen under and over the band and their integers.
+    """
+    D = _moves(chords.num, chords.A)
+    SD = (chords.S @ D.T).tocsr().astype(np.float64)
+    dn, dm = SD[0::2], SD[1::2]
+    ddnm = np.asarray(dn.multiply(dm).sum(axis=0)).ravel()
+    coo = (R @ D.T).tocoo()
+    Dc = D.tocoo()
+    # Every chord stays within a factor MAX_CHORD_FACTOR of its best fit (at least one step
+    # either way): a small chord pumped up to reach the count makes long thin quads.
+    lo = np.maximum(1, np.minimum(k - 1, np.floor(k / MAX_CHORD_FACTOR))).astype(np.int64)
+    hi = np.maximum(k + 1, np.ceil(k * MAX_CHORD_FACTOR)).astype(np.int64)
+    below = above = None
+    for _ in range(MAX_MOVES):
+        G = (chords.S @ k).astype(np.float64)
+        n, m = G[0::2], G[1::2]
+        count = float(n @ m)
+        counts = count + dn.T @ m + dm.T @ n + ddnm
+        r = R @ k - x
+        i, j, v = coo.row, coo.col, coo.data
+        dmis = np.bincount(
+            j, weights=weight[i] * (np.abs(r[i] + v) - np.abs(r[i])), minlength=D.shape[0]
+        )
+        ok = np.ones(D.shape[0], bool)
+        moved = k[Dc.col] + Dc.data
+        ok[Dc.row[(moved < lo[Dc.col]) | (moved > hi[Dc.col])]] = False
+        for c, move in [(count, None)] + list(zip(counts[ok], np.flatnonzero(ok))):
+            step = k if move is None else k + D.getrow(move).toarray().ravel().astype(np.int64)
+            if c < quads - band and (below is None or c > below[0]):
+                below = (int(round(c)), step)
+            if c > quads + band and (above is None or c < above[0]):
+                above = (int(round(c)), step)
+        excess = np.maximum(np.abs(counts - quads) - band, 0.0)
+        excess[~ok] = np.inf
+        now = max(abs(count - quads) - band, 0.0)
+        best = int(np.lexsort((dmis, excess))[0])
+        if excess[best] < now or (excess[best] == now and dmis[best] < -1e-12):
+            k = k + D.getrow(best).toarray().ravel().astype(np.int64)
+        else:
+            break
+    return k, below, above
+
+
+def _moves(C: int, A: np.ndarray) -> sp.csr_matrix:
+    """(M, C) the moves of :func:`_count_search`: one or two chord integers changed by ``+-1 ..
+    +-MAX_STEP``, those that keep ``A k = 0``."""
+    steps = np.array([s for s in range(-MAX_STEP, MAX_STEP + 1) if s], dtype=np.int64)
+    r = C * len(steps)
+    rows, cols, vals = np.arange(r), np.repeat(np.arange(C), len(steps)), np.tile(steps, C)
+    ii, jj = np.triu_indices(C, 1)
+    sa, sb = np.meshgrid(steps, steps, indexing="ij")
+    sa, sb = sa.ravel(), sb.ravel()
+    npair = len(ii) * len(sa)
+    pr = r + np.arange(npair)
+    pi = np.repeat(ii, len(sa))
+    pj = np.repeat(jj, len(sa))
+    rows = np.concatenate([rows, pr, pr])
+    cols = np.concatenate([cols, pi, pj])
+    vals = np.concatenate([vals, np.tile(sa, len(ii)), np.tile(sb, len(ii))])
+    D = sp.csr_matrix((vals, (rows, cols)), shape=(r + npair, C), dtype=np.int64)
+    if len(A):
+        D = D[np.flatnonzero(~np.abs(sp.csr_matrix(A) @ D.T).toarray().any(axis=0))]
+    return D
+
+
+def _solve(A: np.ndarray, R: sp.spmatrix, x: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``argmin sum_r weight_r |(R k)_r - x_r|`` over integers ``k >= 1`` with ``A k = 0``.
+
+    Parameters
+    ----------
+    A : (e, C) int array
+        Side equations (:func:`~layoutopt.layout.chords.chord_equations`), possibly empty.
+    R : (r, C) sparse matrix
+        The fitted quantities as linear maps of the chord integers: the identity (each chord's
+        integer) or :func:`~layoutopt.layout.chords.patch_side_chords` (each patch's grid).
+    x : (r,) float64
+        Their targets.
+    weight : (r,) float64
+
+    Variables ``(k, d)``, ``d_r >= |(R k)_r - x_r|`` by the two inequalities ``R k - d <= x`` and
+    ``R k + d >= x``.
+    """
+    C, r = R.shape[1], R.shape[0]
+    R = sp.csr_matrix(R, dtype=np.float64)
+    I = sp.identity(r, format="csr")
     constraints = [
-        LinearConstraint(sp.hstack([sp.csr_matrix(A), sp.csr_matrix((len(A), C))]), 0, 0),
-        LinearConstraint(sp.hstack([I, -I]), -np.inf, x),
-        LinearConstraint(sp.hstack([I, I]), x, np.inf),
+        LinearConstraint(sp.hstack([R, -I]), -np.inf, x),
+        LinearConstraint(sp.hstack([R, I]), x, np.inf),
     ]
+    if len(A):
+        constraints.append(
+            LinearConstraint(sp.hstack([sp.csr_matrix(A), sp.csr_matrix((len(A), r))]), 0, 0)
+        )
     res = milp(
         np.concatenate([np.zeros(C), weight]),
-        integrality=np.concatenate([np.ones(C), np.zeros(C)]),
-        bounds=Bounds(np.concatenate([np.ones(C), np.zeros(C)]), np.inf),
+        integrality=np.concatenate([np.ones(C), np.zeros(r)]),
+        bounds=Bounds(np.concatenate([np.ones(C), np.zeros(r)]), np.inf),
         constraints=constraints,
         options={"time_limit": MILP_TIME_LIMIT},
     )
@@ -456,7 +743,8 @@ def sizes_from_patch_grids(
             "patch grids cannot be carried to a layout with T-junctions: they do not fix the "
             "integer of every arc on a side"
         )
-    chord, C = arc_chords(layout)
+    chords = _Chords(layout)
+    chord, C = chords.chord, chords.num
     nm = np.asarray(patch_size, dtype=np.int64)
     P = layout.num_patches
     if nm.shape != (P, 2):
@@ -474,4 +762,4 @@ def sizes_from_patch_grids(
             f"patch {i // 4} side {i % 4}: its grid size differs along chord {chord[arc[i]]} of "
             f"the layout: not the same layout"
         )
-    return chord_sizes(layout, per_chord, edge_length=edge_length, source=source)
+    return chords.sizes(per_chord, edge_length=edge_length, source=source)

@@ -148,10 +148,6 @@ class Boundary:
         a, b = self.fan_ptr[h], self.fan_ptr[h + 1]
         return self.fan_faces[a:b], self.fan_edges[a - h : b - h - 1]
 
-    def loop_vertices(self, i: int) -> np.ndarray:
-        """Vertices of loop ``i`` in walking order."""
-        return self.start[self.loop_ptr[i] : self.loop_ptr[i + 1]]
-
     def locate(self, points: SurfacePoints) -> tuple[np.ndarray, np.ndarray]:
         """The boundary half-edge each point lies on and its parameter along it.
 
@@ -341,7 +337,8 @@ class Boundary:
         if len(ears):
             raise EmbeddingError(
                 f"a boundary arc passes boundary vertex {int(self.end[ears[0]])}, whose only face "
-                "has two boundary edges; split that face (or remesh the boundary) first"
+                "has two boundary edges; load the mesh with load_mesh, which splits such faces "
+                "(layoutopt.surface.split)"
             )
         faces, edges, verts = self._passage(int(ha), steps, first, size)
         if steps == 0:

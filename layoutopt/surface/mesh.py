@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,6 +29,9 @@ from scipy.sparse.csgraph import connected_components
 
 from layoutopt.errors import MeshError
 from layoutopt.io import read_mesh
+
+if TYPE_CHECKING:
+    from layoutopt.surface.split import BoundarySplit
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,9 @@ class TriMesh:
     transform : Similarity, optional
         Map from the coordinates the mesh came in (its file's) to ``V``'s; the identity by
         default, set by :meth:`normalized`.
+    split : BoundarySplit, optional
+        How this mesh refines the user's (pinched boundary vertices and ear triangles split,
+        :mod:`layoutopt.surface.split`); ``None`` when it is the user's mesh as given.
 
     Examples
     --------
@@ -84,6 +91,7 @@ class TriMesh:
         name: str = "mesh",
         validate: bool = True,
         transform: Similarity | None = None,
+        split: BoundarySplit | None = None,
     ):
         self.V = np.array(V, dtype=np.float64, order="C")
         self.F = np.array(F, dtype=np.int64, order="C")
@@ -91,6 +99,7 @@ class TriMesh:
         self.F.flags.writeable = False
         self.name = name
         self.transform = transform or Similarity(np.zeros(3), 1.0)
+        self.split = split
         if validate:
             self._validate()
 
@@ -267,7 +276,7 @@ class TriMesh:
     @cached_property
     def aabb(self):
         """libigl AABB tree of the faces for closest-point queries, built once (building it
-        costs far more than a query: 30 ms against 0.1 ms on 20k faces)."""
+        costs hundreds of queries, ``docs/measurements.md``)."""
         import igl
 
         tree = igl.AABB()
@@ -379,15 +388,28 @@ class TriMesh:
             self.name,
             validate=False,
             transform=Similarity(prev.center + centroid / prev.scale, prev.scale * step.scale),
+            split=self.split,
         )
         for name in _TOPOLOGY:
             if name in self.__dict__:
                 out.__dict__[name] = self.__dict__[name]
         return out
 
+    @cached_property
+    def user(self) -> TriMesh:
+        """The mesh as the user gave it, before :attr:`split` (in this mesh's frame, not
+        validated again: a pinched vertex is back); this mesh itself when nothing was split."""
+        if self.split is None:
+            return self
+        n = self.split.num_vertices
+        return TriMesh(
+            self.V[:n], self.split.F, self.name, validate=False, transform=self.transform
+        )
+
     def summary(self) -> dict:
-        """Counts shown by ``layoutopt check``."""
-        return {
+        """Counts shown by ``layoutopt check`` (of this mesh; ``split`` says what a split added to
+        the user's)."""
+        out = {
             "vertices": self.num_vertices,
             "faces": self.num_faces,
             "edges": self.num_edges,
@@ -395,10 +417,22 @@ class TriMesh:
             "boundary_loops": self.boundary_loops,
             "area": self.total_area,
         }
+        if self.split is not None:
+            out["split"] = {
+                "pinched_vertices": int(len(np.unique(self.split.duplicate_of))),
+                "ears": int(len(self.split.ears)),
+            }
+        return out
 
 
 def load_mesh(path: str | Path, normalize: bool = True) -> TriMesh:
-    """Load an OBJ, OFF or PLY triangle mesh and validate it.
+    """Load an OBJ, OFF or PLY triangle mesh, split what an open surface's boundary cannot pass
+    and validate it.
+
+    Exactly coincident vertices are welded first; then pinched boundary vertices are duplicated
+    and faces with two boundary edges split (their inner edges at the midpoints)
+    (:func:`~layoutopt.surface.split.split_boundary`, recorded in ``mesh.split``; the surface is
+    unchanged).
 
     Parameters
     ----------
@@ -418,9 +452,11 @@ def load_mesh(path: str | Path, normalize: bool = True) -> TriMesh:
     >>> mesh = load_mesh("bunny.obj")
     >>> original = mesh.transform.invert(mesh.V)  # back to the file's coordinates
     """
+    from layoutopt.surface.split import split_boundary  # it uses surface points, which use TriMesh
+
     V, F = read_mesh(path)
-    V, F = _merge_duplicate_vertices(V, F)
-    mesh = TriMesh(V, F, name=str(path))
+    V, F, split = split_boundary(*_merge_duplicate_vertices(V, F))
+    mesh = TriMesh(V, F, name=str(path), split=split)
     return mesh.normalized() if normalize else mesh
 
 

@@ -87,15 +87,27 @@ def push_inside(bary: np.ndarray, eps: float = INSIDE_EPS) -> np.ndarray:
 
 def barycentric(mesh: TriMesh, face: np.ndarray, X: np.ndarray) -> np.ndarray:
     """(k, 3) barycentric coordinates of points ``X`` (k, 3) projected onto the planes of ``face``."""
-    P = mesh.V[mesh.F[face]]
-    v0, v1 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
-    v2 = X - P[:, 0]
+    return triangle_barycentric(mesh.V[mesh.F[face]], X)
+
+
+#: Floor of the Gram determinant in :func:`triangle_barycentric` (squared double area): only a
+#: triangle of (numerically) zero area reaches it, which then gets large finite coordinates
+#: instead of a division by zero. A validated mesh's faces never do.
+GRAM_FLOOR = 1e-300
+
+
+def triangle_barycentric(T: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(k, 3) barycentric coordinates of points ``X`` (k, 3) projected onto the planes of the
+    triangles ``T`` (k, 3, 3), by the normal equations of ``X - T[:, 0]`` in the edge basis."""
+    v0, v1 = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
+    v2 = X - T[:, 0]
     d00 = np.einsum("ij,ij->i", v0, v0)
     d01 = np.einsum("ij,ij->i", v0, v1)
     d11 = np.einsum("ij,ij->i", v1, v1)
     d20 = np.einsum("ij,ij->i", v2, v0)
     d21 = np.einsum("ij,ij->i", v2, v1)
     den = d00 * d11 - d01 * d01
+    den = np.where(den > GRAM_FLOOR, den, GRAM_FLOOR)
     b1 = (d11 * d20 - d01 * d21) / den
     b2 = (d00 * d21 - d01 * d20) / den
     return np.stack([1.0 - b1 - b2, b1, b2], axis=1)

@@ -1,9 +1,10 @@
-"""Isotropic remeshing and decimation with pymeshlab, guarded against topology changes.
+"""Isotropic remeshing with pymeshlab, guarded against topology changes.
 
-Both functions take and return ``(V, F)`` arrays in the conventions of :mod:`layoutopt.surface.mesh` and
-check that the number of connected components, the genus and the number of boundary loops of the
-result equal those of the input: remeshing a thin part or a small handle away would silently change
-which layouts fit the surface, so it raises :class:`~layoutopt.errors.MeshError` instead.
+:func:`isotropic_remesh` takes and returns ``(V, F)`` arrays in the conventions of
+:mod:`layoutopt.surface.mesh` and checks that the number of connected components, the genus and
+the number of boundary loops of the result equal those of the input: remeshing a thin part or a
+small handle away would silently change which layouts fit the surface, so it raises
+:class:`~layoutopt.errors.MeshError` instead.
 """
 
 from __future__ import annotations
@@ -128,48 +129,6 @@ def isotropic_remesh(
             length *= np.sqrt(len(Fr) / target_faces)
         _, Vr, Fr = best
     _check_same_topology(before, Vr, Fr, name, "isotropic remeshing")
-    return Vr, Fr
-
-
-def decimate(
-    V: np.ndarray, F: np.ndarray, target_faces: int, name: str = "mesh"
-) -> tuple[np.ndarray, np.ndarray]:
-    """Quadric edge-collapse decimation (pymeshlab) to about ``target_faces`` faces.
-
-    Parameters
-    ----------
-    V : (n, 3) array of float
-    F : (m, 3) array of int
-    target_faces : int
-        Requested face count (collapses stop there; a closed mesh has an even count).
-    name : str
-        Shown in error messages.
-
-    Returns
-    -------
-    V : (n', 3) float64
-    F : (m', 3) int64
-
-    Raises
-    ------
-    MeshError
-        The decimated mesh's topology differs from the input's.
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    before = topology(V, F)
-    ms = _meshset(V, F)
-    ms.meshing_decimation_quadric_edge_collapse(
-        targetfacenum=int(target_faces),
-        preservetopology=True,
-        preservenormal=True,
-        preserveboundary=True,
-        qualitythr=0.5,
-        autoclean=True,
-    )
-    ms.meshing_remove_unreferenced_vertices()
-    Vr, Fr = _arrays(ms)
-    _check_same_topology(before, Vr, Fr, name, "decimation")
     return Vr, Fr
 
 

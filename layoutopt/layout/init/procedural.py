@@ -32,13 +32,13 @@ def cube_cage(
     -------
     Vc : (c, 3) float64
         Cage vertices on the cube's surface.
-    polys : list of list of int
+    polygons : list of list of int
         ``6 k^2`` patches, each ``4 (samples_per_arc + 1)`` vertices long, counter-clockwise seen
         from outside.
 
     Examples
     --------
-    >>> Vc, polys = cube_cage(k=3, fit_to=mesh.V)  # 54 patches
+    >>> Vc, polygons = cube_cage(k=3, fit_to=mesh.V)  # 54 patches
     """
     if k < 1 or samples_per_arc < 0:
         raise LayoutError(
@@ -47,17 +47,17 @@ def cube_cage(
     step = samples_per_arc + 1
     n = k * step
     L, ids = cube_grid(n)
-    polys = []
+    polygons = []
     for side in range(6):
         for i in range(k):
             for j in range(k):
-                polys.append(_cell_boundary(ids[side], i * step, j * step, step))
-    Vc, polys = compact_cage(2.0 * L / n - 1.0, polys)
+                polygons.append(_cell_boundary(ids[side], i * step, j * step, step))
+    Vc, polygons = compact_cage(2.0 * L / n - 1.0, polygons)
     if fit_to is not None:
         P = np.asarray(fit_to, dtype=np.float64)
         lo, hi = P.min(axis=0), P.max(axis=0)
         Vc = 0.5 * (lo + hi) + 0.5 * (hi - lo) * Vc
-    return Vc, polys
+    return Vc, polygons
 
 
 def torus_grid_cage(
@@ -84,7 +84,7 @@ def torus_grid_cage(
     -------
     Vc : (c, 3) float64
         Points on the smooth torus; the corners have valence 4.
-    polys : list of list of int
+    polygons : list of list of int
         ``n m`` patches, counter-clockwise seen from outside.
     """
     if n < 3 or m < 3 or samples_per_arc < 0:
@@ -98,13 +98,13 @@ def torus_grid_cage(
     # Repeat the first row and column so cell boundaries can run past the seam.
     ids = np.concatenate([ids, ids[:1]], axis=0)
     ids = np.concatenate([ids, ids[:, :1]], axis=1)
-    polys = [_cell_boundary(ids, i * step, j * step, step) for i in range(n) for j in range(m)]
+    polygons = [_cell_boundary(ids, i * step, j * step, step) for i in range(n) for j in range(m)]
     U, W = np.meshgrid(
         2 * np.pi * np.arange(nu) / nu, 2 * np.pi * np.arange(nv) / nv, indexing="ij"
     )
     rho = major_radius + minor_radius * np.cos(W)
     P = np.stack([rho * np.cos(U), rho * np.sin(U), minor_radius * np.sin(W)], -1).reshape(-1, 3)
-    return compact_cage(P, polys)
+    return compact_cage(P, polygons)
 
 
 def hemisphere_grid_cage(n: int = 2, radius: float = 1.0) -> tuple[np.ndarray, list[list[int]]]:
@@ -119,19 +119,19 @@ def hemisphere_grid_cage(n: int = 2, radius: float = 1.0) -> tuple[np.ndarray, l
     -------
     Vc : ((n+1)^2, 3) float64
         Points on the smooth hemisphere; ``4 n`` of them on its boundary.
-    polys : list of list of int
+    polygons : list of list of int
         ``n^2`` patches, counter-clockwise seen from outside.
     """
     if n < 1:
         raise LayoutError(f"hemisphere_grid_cage: need n >= 1, got {n}")
     ids = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    polys = [_cell_boundary(ids, i, j, 1) for i in range(n) for j in range(n)]
+    polygons = [_cell_boundary(ids, i, j, 1) for i in range(n) for j in range(n)]
     X, Y = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
     x, y = (X * np.sqrt(1 - Y**2 / 2)).ravel(), (Y * np.sqrt(1 - X**2 / 2)).ravel()
     r = np.hypot(x, y)
     phi = 0.5 * np.pi * np.minimum(r, 1.0)
     scale = np.where(r > 0, np.sin(phi) / np.where(r > 0, r, 1.0), 0.0)
-    return radius * np.column_stack([x * scale, y * scale, np.cos(phi)]), polys
+    return radius * np.column_stack([x * scale, y * scale, np.cos(phi)]), polygons
 
 
 def tube_grid_cage(
@@ -144,21 +144,21 @@ def tube_grid_cage(
     -------
     Vc : (n (m+1), 3) float64
         Points on the smooth tube; the rings ``z = 0`` and ``z = height`` lie on its boundary.
-    polys : list of list of int
+    polygons : list of list of int
         ``n m`` patches, counter-clockwise seen from outside.
     """
     if n < 3 or m < 1:
         raise LayoutError(f"tube_grid_cage: need n >= 3 and m >= 1, got n={n}, m={m}")
     ids = np.arange(n * (m + 1)).reshape(n, m + 1)
     ids = np.concatenate([ids, ids[:1]], axis=0)  # repeat the first column past the seam
-    polys = [_cell_boundary(ids, i, j, 1) for i in range(n) for j in range(m)]
+    polygons = [_cell_boundary(ids, i, j, 1) for i in range(n) for j in range(m)]
     U, Z = np.meshgrid(2 * np.pi * np.arange(n) / n, np.linspace(0, height, m + 1), indexing="ij")
     rho = radius * (1.0 - waist * np.sin(np.pi * Z / height))
-    return np.stack([rho * np.cos(U), rho * np.sin(U), Z], -1).reshape(-1, 3), polys
+    return np.stack([rho * np.cos(U), rho * np.sin(U), Z], -1).reshape(-1, 3), polygons
 
 
 def perturb_cage(
-    Vc: np.ndarray, polys: list[list[int]], amount: float, seed: int = 0
+    Vc: np.ndarray, polygons: list[list[int]], amount: float, seed: int = 0
 ) -> np.ndarray:
     """Move the corners randomly; arc samples follow their arc's two corners.
 
@@ -171,7 +171,7 @@ def perturb_cage(
     ----------
     Vc : (c, 3) array of float
         Cage vertices.
-    polys : list of list of int
+    polygons : list of list of int
         Cage patches.
     amount : float
         Radius of the corner displacements relative to the mean arc chord.
@@ -184,7 +184,7 @@ def perturb_cage(
         Perturbed positions.
     """
     Vc = np.asarray(Vc, dtype=np.float64)
-    arcs = cage_arcs(polys, len(Vc))
+    arcs = cage_arcs(polygons, len(Vc))
     chord = np.mean([np.linalg.norm(Vc[a[-1]] - Vc[a[0]]) for a in arcs])
     rng = np.random.default_rng(seed)
     corners = np.unique([a[i] for a in arcs for i in (0, -1)])
@@ -203,30 +203,30 @@ def perturb_cage(
 
 
 def split_into_triangles(
-    Vc: np.ndarray, polys: list[list[int]], face: int = 0
+    Vc: np.ndarray, polygons: list[list[int]], face: int = 0
 ) -> tuple[np.ndarray, list[list[int]]]:
     """Quad ``face = [a, b, c, d]`` of a cage becomes the triangles ``[a, b, c]`` and
     ``[a, c, d]`` (listed in its place).
 
     Examples
     --------
-    >>> Vc, polys = split_into_triangles(*cube_cage(fit_to=mesh.V))  # 5 quads, 2 triangles
+    >>> Vc, polygons = split_into_triangles(*cube_cage(fit_to=mesh.V))  # 5 quads, 2 triangles
     """
-    if len(polys[face]) != 4:
+    if len(polygons[face]) != 4:
         raise LayoutError(
-            f"split_into_triangles: face {face} has {len(polys[face])} vertices, not 4"
+            f"split_into_triangles: face {face} has {len(polygons[face])} vertices, not 4"
         )
-    a, b, c, d = polys[face]
+    a, b, c, d = polygons[face]
     return np.asarray(Vc, dtype=np.float64), [
-        *polys[:face],
+        *polygons[:face],
         [a, b, c],
         [a, c, d],
-        *polys[face + 1 :],
+        *polygons[face + 1 :],
     ]
 
 
 def cut_corner(
-    Vc: np.ndarray, polys: list[list[int]], vertex: int = 0, t: float = 1.0 / 3.0
+    Vc: np.ndarray, polygons: list[list[int]], vertex: int = 0, t: float = 1.0 / 3.0
 ) -> tuple[np.ndarray, list[list[int]]]:
     """Cut a cage vertex off: a new vertex on each of its edges at ``t`` of the way, every face
     at it gains a side (a cube's become pentagons) and a new face closes the cut (a triangle at
@@ -234,7 +234,7 @@ def cut_corner(
 
     Examples
     --------
-    >>> Vc, polys = cut_corner(*cube_cage(fit_to=mesh.V))  # 3 quads, 3 pentagons, a triangle
+    >>> Vc, polygons = cut_corner(*cube_cage(fit_to=mesh.V))  # 3 quads, 3 pentagons, a triangle
     """
     X = [np.asarray(x, dtype=np.float64) for x in Vc]
     new: dict[int, int] = {}
@@ -246,7 +246,7 @@ def cut_corner(
         return new[w]
 
     out, back = [], {}
-    for poly in polys:
+    for poly in polygons:
         if vertex not in poly:
             out.append(list(poly))
             continue
@@ -264,7 +264,7 @@ def cut_corner(
 
 
 def split_with_tjunctions(
-    Vc: np.ndarray, polys: list[list[int]], face: int = 0
+    Vc: np.ndarray, polygons: list[list[int]], face: int = 0
 ) -> tuple[np.ndarray, list[list[int]], dict[int, int]]:
     """Split quad ``face = [a, b, c, d]`` in two by an arc between the midpoints ``m1`` of
     ``a b`` and ``m2`` of ``c d``: ``[a, m1, m2, d]`` and ``[m1, b, c, m2]`` in its place. The
@@ -272,7 +272,7 @@ def split_with_tjunctions(
 
     Returns
     -------
-    Vc, polys
+    Vc, polygons
         The cage, ``m1`` and ``m2`` appended to the vertices.
     tjunctions : dict of int to int
         ``{m1: face across a b, m2: face across c d}``
@@ -280,21 +280,21 @@ def split_with_tjunctions(
 
     Examples
     --------
-    >>> Vc, polys, tj = split_with_tjunctions(*cube_cage(fit_to=mesh.V))
-    >>> Layout(len(Vc), polys, tjunctions=tj).is_quad.all()
+    >>> Vc, polygons, tj = split_with_tjunctions(*cube_cage(fit_to=mesh.V))
+    >>> Layout(len(Vc), polygons, tjunctions=tj).is_quad.all()
     True
     """
-    if len(polys[face]) != 4:
+    if len(polygons[face]) != 4:
         raise LayoutError(
-            f"split_with_tjunctions: face {face} has {len(polys[face])} vertices, not 4"
+            f"split_with_tjunctions: face {face} has {len(polygons[face])} vertices, not 4"
         )
-    a, b, c, d = polys[face]
+    a, b, c, d = polygons[face]
     Vc = np.asarray(Vc, dtype=np.float64)
     m1, m2 = len(Vc), len(Vc) + 1
     Vc = np.vstack([Vc, 0.5 * (Vc[a] + Vc[b]), 0.5 * (Vc[c] + Vc[d])])
     out: list[list[int]] = []
     tjunctions: dict[int, int] = {}
-    for i, poly in enumerate(polys):
+    for i, poly in enumerate(polygons):
         if i == face:
             out += [[a, m1, m2, d], [m1, b, c, m2]]
             continue

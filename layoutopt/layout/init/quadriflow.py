@@ -2,10 +2,9 @@
 
 QuadriFlow (Huang et al. 2018) turns a triangle mesh into a pure-quad mesh with about a requested
 number of faces. Run coarsely (100 to 300 faces) its quads make a good initial layout: each quad is
-a patch, each vertex a corner. Its face count falls short of the request by up to 40% (about 20%
-typically, measured on the bunny at 100 to 300) and varies with the seed, so
-:func:`quadriflow_cage` corrects the request from the counts it got and runs again (each run takes
-a fraction of a second on a few thousand faces).
+a patch, each vertex a corner. Its face count falls short of the request, by tens of percent
+(``docs/measurements.md``), and varies with the seed, so :func:`quadriflow_cage` corrects
+the request from the counts it got and runs again (a run is cheap at these sizes).
 
 A vertex of valence 2 in the quad mesh would be an arc sample of the cage, not a corner, and the
 patches next to it would have three corners; runs producing one are rejected and retried with
@@ -18,16 +17,15 @@ is quad meshed, and the quads whose centres lie closest to a cap are dropped: th
 has the surface's boundary loops, its boundary vertices near the surface's, which
 :func:`~layoutopt.layout.cage.project_cage` snaps onto them (paper, Appendix B). Runs whose cage
 does not have the surface's boundary loops, or has a boundary vertex too far from the surface
-boundary to snap, are retried like the others. On the open hand (``hand_open_lowres``, 1602
-faces, normalized) the fingers get corners from about 400 patches (request 400, seed 0: 413
-patches, deviation 0.027); with 263 patches or fewer some fingers lie inside one patch (deviation
-0.14 to 0.33).
+boundary to snap, are retried like the others. On an open hand the fingers get corners only
+from a few hundred patches; with fewer some fingers lie inside one patch
+(``docs/measurements.md``).
 
 Coarse QuadriFlow meshes bridge features thinner than a patch: on pymeshlab's bunny the ears get
-no corner below about 500 patches (they end up inside patches at their base). The topology stays
-right, but such a start is far from a good embedding; :func:`~layoutopt.layout.cage.cage_deviation`
-measures it (bunny, 6k faces: about 0.25 of the diagonal at 150 to 300 patches, 0.05 at 500,
-0.02 at 800; a sphere: under 0.01).
+no corner at the patch counts of a layout (they end up inside patches at their base). The
+topology stays right, but such a start is far from a good embedding;
+:func:`~layoutopt.layout.cage.cage_deviation` measures it (figures:
+``docs/measurements.md``), and :mod:`~layoutopt.layout.init.auto` keeps such features.
 """
 
 from __future__ import annotations
@@ -79,7 +77,7 @@ def quadriflow_cage(
     -------
     Vc : (k, 3) float64
         Quad-mesh vertices (all corners), near the surface, in the coordinates of ``V``.
-    polys : list of list of int
+    polygons : list of list of int
         Quads, counter-clockwise seen from outside like ``F``.
 
     Raises
@@ -91,9 +89,9 @@ def quadriflow_cage(
 
     Examples
     --------
-    >>> Vc, polys = quadriflow_cage(mesh.V, mesh.F, 150)
-    >>> Vc, polys = quadriflow_cage(hand.V, hand.F, 400, cap=True)  # open at the wrist
-    >>> layout, emb = embed_cage(mesh, Vc, polys, transform=False)
+    >>> Vc, polygons = quadriflow_cage(mesh.V, mesh.F, 150)
+    >>> Vc, polygons = quadriflow_cage(hand.V, hand.F, 400, cap=True)  # open at the wrist
+    >>> layout, emb = embed_cage(mesh, Vc, polygons, transform=False)
     """
     mesh = TriMesh(V, F, name=name)
     if mesh.boundary_loops and not cap:
@@ -106,19 +104,20 @@ def quadriflow_cage(
     request, best, reason, gains = int(target_patches), None, "no run", []
     for run in range(max_runs):
         try:
-            Vc, polys = quadriflow_quads(mesh, request, int(seed) + run, name)
-            _refuse_samples(Vc, polys, name, mesh.boundary_loops)
+            Vc, polygons = quadriflow_quads(mesh, request, int(seed) + run, name)
+            _refuse_samples(Vc, polygons, name, mesh.boundary_loops)
         except LayoutError as exc:
             reason = str(exc)
             continue
-        err = abs(len(polys) - target_patches) / target_patches
+        err = abs(len(polygons) - target_patches) / target_patches
         if best is None or err < best[0]:
-            best = (err, Vc, polys)
+            best = (err, Vc, polygons)
         if err <= ACCEPT_TOLERANCE:
             break
-        # The count follows the request only on average (it jumps by 20% between nearby requests
-        # or seeds), so correct with the median ratio seen so far and change the seed each run.
-        gains.append(len(polys) / request)
+        # The count follows the request only on average (it jumps between nearby requests or
+        # seeds, docs/measurements.md), so correct with the median ratio seen so far and
+        # change the seed each run.
+        gains.append(len(polygons) / request)
         request = max(6, round(target_patches / float(np.median(gains))))
     if best is None:
         raise LayoutError(f"{reason} (after {max_runs} QuadriFlow runs)")
@@ -137,7 +136,7 @@ def quadriflow_quads(
     ----------
     mesh : TriMesh
     quads : int
-        Requested quad count (QuadriFlow lands within about 20%).
+        Requested quad count (QuadriFlow lands near it, not on it).
     seed : int
         QuadriFlow seed.
     name : str
@@ -186,23 +185,25 @@ def quadriflow_quads(
     _, face, _ = igl.point_mesh_squared_distance(C.mean(axis=1), mesh.V, mesh.F)
     if np.einsum("ij,ij->", nq, mesh.face_normals[face]) < 0:
         Q = Q[:, ::-1]
-    polys = Q.tolist()
+    polygons = Q.tolist()
     check_cage(
         Vc,
-        polys,
+        polygons,
         genus=mesh.genus,
         name=f"{name}: QuadriFlow cage",
         boundary_loops=mesh.boundary_loops or None,
     )
     if mesh.boundary_loops:
-        _check_boundary_reach(mesh, Vc, polys, name)
-    return Vc, polys
+        _check_boundary_reach(mesh, Vc, polygons, name)
+    return Vc, polygons
 
 
-def _refuse_samples(Vc: np.ndarray, polys: list[list[int]], name: str, boundary_loops: int) -> None:
+def _refuse_samples(
+    Vc: np.ndarray, polygons: list[list[int]], name: str, boundary_loops: int
+) -> None:
     """A QuadriFlow cage is a layout only without valence-2 vertices off its boundary (they would
     give patches of 3 corners; on the boundary they are corners)."""
-    samples = check_cage(Vc, polys, boundary_loops=boundary_loops or None)["samples"]
+    samples = check_cage(Vc, polygons, boundary_loops=boundary_loops or None)["samples"]
     if samples:
         raise LayoutError(
             f"{name}: QuadriFlow cage has {samples} vertices of valence 2 (patches with three "
@@ -231,10 +232,12 @@ def capped(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([mesh.V, centres]), np.concatenate([mesh.F, *caps])
 
 
-def _check_boundary_reach(mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], name: str) -> None:
+def _check_boundary_reach(
+    mesh: TriMesh, Vc: np.ndarray, polygons: list[list[int]], name: str
+) -> None:
     """Every cage boundary vertex close enough to the surface boundary to snap onto it."""
     bd = boundary_of(mesh)
-    for i, loop in enumerate(open_layout(len(Vc), polys).boundary_loops):
+    for i, loop in enumerate(open_layout(len(Vc), polygons).boundary_loops):
         edge = float(np.linalg.norm(Vc[np.roll(loop, -1)] - Vc[loop], axis=1).mean())
         far = float(bd.distance(Vc[loop]).max())
         if far > BOUNDARY_SNAP_TOLERANCE * edge:

@@ -1,5 +1,6 @@
 """Figures of the quad-meshing comparison (paper, Section 7.5, Figure 14): quality histograms,
-patch corner angles, energy curves (matplotlib) and side-by-side renders of quad meshes (pyvista).
+patch corner angles, energy curves (matplotlib) and panels of quad meshes rendered by pyvista, one
+per method with its key figures (:func:`quad_panels`).
 
 Every function writes one small PNG atomically and returns its path. Method names map to fixed
 colours (:data:`COLORS`) so that all figures of a report agree.
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from layoutopt.io import atomic_write_bytes
+from layoutopt.files import atomic_write_bytes
 from layoutopt.quads.quality import QuadQuality
 
 #: Colour of each compared method.
@@ -26,6 +27,11 @@ COLORS = {
 }
 
 
+#: Width of the figures in pixels: the width a report shows them at, so their
+#: labels are read at the size they were drawn.
+FIGURE_WIDTH = 900
+
+
 def _pyplot():
     import matplotlib
 
@@ -35,10 +41,10 @@ def _pyplot():
     return plt
 
 
-def _save_figure(fig, out: str | Path, dpi: int = 90) -> Path:
+def _save_figure(fig, out: str | Path, dpi: int = 100) -> Path:
     plt = _pyplot()
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     atomic_write_bytes(out, buf.getvalue())
     return Path(out)
@@ -83,8 +89,12 @@ def quality_figure(
     """
     plt = _pyplot()
     panels = 2 + (corner_angles is not None) + (energy is not None)
-    fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 3.3))
-    axes = np.atleast_1d(axes)
+    # two panels a row, FIGURE_WIDTH pixels wide: labels readable where the report shows it
+    rows = -(-panels // 2)
+    fig, axes = plt.subplots(rows, 2, figsize=(FIGURE_WIDTH / 100, 3.4 * rows))
+    axes = np.ravel(axes)
+    for ax in axes[panels:]:
+        ax.set_axis_off()
     _hist(
         axes[0],
         {k: q.scaled_jacobian for k, q in qualities.items()},
@@ -93,7 +103,7 @@ def quality_figure(
         log=True,
     )
     axes[0].axvline(0.0, color="k", lw=0.6, ls=":")
-    axes[0].legend(loc="upper left", fontsize=8)
+    axes[0].legend(loc="upper left", fontsize=10)
     _hist(
         axes[1],
         {k: q.max_angle for k, q in qualities.items()},
@@ -141,57 +151,103 @@ def view_camera(V: np.ndarray, direction: Sequence[float], up: Sequence[float] =
     return [tuple(centre + dist * d), tuple(centre), tuple(up)]
 
 
-def render_side_by_side(
-    meshes: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
+def quad_panels(
+    meshes: Mapping[str, tuple[np.ndarray, np.ndarray, QuadQuality]],
     out: str | Path,
-    camera,
-    panel: int = 420,
+    view: str = "front",
+    camera=None,
+    up: np.ndarray | None = None,
+    columns: int = 2,
 ) -> Path:
-    """Quad meshes rendered from one camera, side by side, quads coloured by scaled Jacobian.
+    """The quad meshes of the compared methods, one panel each with the method's name and key
+    figures above it, quads coloured by scaled Jacobian, one colour bar below all panels.
 
     Parameters
     ----------
-    meshes : {method: (V (n, 3), Q (m, 4), scaled Jacobian (m,))}
+    meshes : {method: (V (n, 3), Q (m, 4), QuadQuality)}
+        Each method's quad mesh and its :func:`~layoutopt.quads.quality.quad_quality`.
     out : str or Path
-        PNG to write.
-    camera :
-        pyvista camera position shared by all panels (:func:`view_camera`).
-    panel : int
-        Width and height of each panel in pixels.
+        PNG to write, :data:`FIGURE_WIDTH` pixels wide.
+    view : {"front", "side", "worst"}
+        The shape's front or side camera (:func:`layoutopt.camera.shape_cameras` of the first
+        mesh, shared by all panels), or per method a close-up of its worst quad (lowest scaled
+        Jacobian).
+    camera : optional
+        One camera for every panel instead of ``view`` (:func:`view_camera`).
+    up : (3,) array of float, optional
+        The up direction; default the detected one of the first mesh.
+    columns : int
+        Panels per row.
 
     Returns
     -------
     Path
     """
-    from PIL import Image, ImageDraw
+    from matplotlib import cm, colors
+    from PIL import Image
 
+    from layoutopt.camera import closeup_camera, detect_up, fan_triangles, shape_cameras
     from layoutopt.render import render_mesh
 
-    tiles = []
+    plt = _pyplot()
+    names = list(meshes)
+    rows = -(-len(names) // columns)
+    panel = FIGURE_WIDTH // columns
+    V0, Q0, _ = meshes[names[0]]
+    up = detect_up(V0, fan_triangles(Q0)) if up is None else up
+    shared = camera or (None if view == "worst" else shape_cameras(V0, Q0, up)[view])
+    # laid out in pixels: a title band over each panel, the colour bar in a band below all
+    band, legend = 52, 78
+    width, height = FIGURE_WIDTH, rows * (panel + band) + legend
+    fig = plt.figure(figsize=(width / 100, height / 100), dpi=100)
     with tempfile.TemporaryDirectory() as tmp:
-        for name, (V, Q, sj) in meshes.items():
-            path = Path(tmp) / f"{name}.png"
-            render_mesh(
+        for i, name in enumerate(names):
+            V, Q, quality = meshes[name]
+            sj = quality.scaled_jacobian
+            cam = shared or _worst_quad_camera(V, Q, sj, up, closeup_camera)
+            path = render_mesh(
                 V,
                 Q,
-                out=path,
+                out=Path(tmp) / f"{i}.png",
                 show_edges=True,
                 face_values=np.clip(sj, 0.0, 1.0),
                 cmap="RdYlGn",
                 clim=(0.0, 1.0),
-                scalar_name="scaled Jacobian",
                 window_size=(panel, panel),
-                camera=camera,
+                camera=cam,
                 line_width=0.6,
             )
-            img = Image.open(path).convert("RGB")
-            ImageDraw.Draw(img).text((8, 6), name, fill=(0, 0, 0))
-            tiles.append(img)
-    sheet = Image.new("RGB", (panel * len(tiles), panel), (255, 255, 255))
-    for i, img in enumerate(tiles):
-        sheet.paste(img, (i * panel, 0))
+            row, col = divmod(i, columns)
+            bottom = height - (row + 1) * (panel + band)
+            ax = fig.add_axes([col * panel / width, bottom / height, panel / width, panel / height])
+            ax.imshow(np.asarray(Image.open(path).convert("RGB")))
+            ax.set_axis_off()
+            ax.set_title(_panel_title(name, quality), fontsize=11, loc="left", pad=4)
+    bar = fig.add_axes([0.2, 46 / height, 0.6, 14 / height])
+    mappable = cm.ScalarMappable(colors.Normalize(0.0, 1.0), cmap="RdYlGn")
+    cb = fig.colorbar(mappable, cax=bar, orientation="horizontal")
+    cb.set_label("scaled Jacobian per quad (red: 0 or below, green: 1 = square)", fontsize=11)
+    cb.ax.tick_params(labelsize=10)
     buf = io.BytesIO()
-    # A 256-colour palette keeps the sheet small enough to commit.
-    sheet.quantize(colors=256).save(buf, format="PNG", optimize=True)
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
     atomic_write_bytes(out, buf.getvalue())
     return Path(out)
+
+
+def _panel_title(name: str, quality: QuadQuality) -> str:
+    """The method's name and its key figures: scaled Jacobian min / 1% / mean, max angle."""
+    sj = quality.scaled_jacobian
+    return (
+        f"{name} ({len(sj):,} quads)\nSJ min {sj.min():.2f} / 1% {np.percentile(sj, 1):.2f} / "
+        f"mean {sj.mean():.2f}, max angle {quality.max_angle.max():.0f}\N{DEGREE SIGN}"
+    )
+
+
+def _worst_quad_camera(V, Q, sj, up, closeup_camera):
+    """A close-up of the quad of lowest scaled Jacobian and its neighbourhood."""
+    Q = np.asarray(Q, dtype=np.int64)
+    worst = int(np.argmin(sj))
+    centre = V[Q[worst]].mean(axis=0)
+    edge = float(np.mean(np.linalg.norm(V[Q[:, 0]] - V[Q[:, 1]], axis=1)))
+    return closeup_camera(V, Q, centre, 4 * edge, up)

@@ -1,5 +1,6 @@
 """The per-patch submeshes of an overlay and their harmonic maps onto convex polygons (paper,
-Section 5.1 for quads, Appendix B for the other patches).
+Section 5.1 for quads, Appendix B for the other patches; the polygons are
+:mod:`layoutopt.energy.domains`).
 
 :class:`PatchSystem` is the combinatorics shared by every patch-wise computation: the distortion
 energy (:mod:`layoutopt.energy.distortion`), the Hencky ablation (:mod:`layoutopt.energy.hencky`)
@@ -42,35 +43,16 @@ The overlay's ear clipping avoids them where the polygon has another ear; the fe
 
 Per patch (Section 5.1), evaluated for all patches at once:
 
-1. The boundary loop splits at the ``k`` corners into ``k`` *sides*. Side 0 starts at the patch's
-   corner with the smallest overlay vertex index, which maps to ``(0, 0)``; the sides map
-   counter-clockwise onto the edges of a convex polygon, side 0 along the u axis (the domain,
-   :func:`polygon_domains`):
-
-   * ``k = 4``: the rectangle ``[0, W] x [0, H]``, sides 0..3 onto its bottom, right, top and left
-     edges. ``W`` is the mean 3D length of sides 0 and 2, ``H`` that of sides 1 and 3 (Section
-     5.1), each clamped from below to ``min_side`` (Section 6, "Patch Validity"; 0.02 on
-     unit-area surfaces, as in the reference implementation) with a plain ``torch.clamp``: the
-     energy stays continuous and the gradient of a clamped dimension is zero (the uv of the
-     patch still pushes its boundary outward, since a too-large rectangle stretches the patch).
-   * ``k = 3``: the triangle with the embedded side lengths (each clamped to ``min_side``) when
-     every side is at most ``1 - TRIANGLE_MARGIN`` times the sum of the other two, else the
-     equilateral triangle with the mean side length (Appendix B; the margin keeps the fitted
-     triangle away from a flat one, whose harmonic map would be nearly singular).
-   * ``k >= 5``: the regular ``k``-gon with the mean side length (clamped to ``min_side``).
-     Convex whatever the lengths, so the harmonic map stays bijective in theory (Appendix B's
-     one requirement); fitting the side lengths would need a convex polygon with given sides,
-     which need not be unique or exist.
+1. The boundary loop splits at the ``k`` corners into ``k`` *sides*, which map counter-clockwise
+   onto the edges of the patch's convex domain (:mod:`layoutopt.energy.domains`: a rectangle
+   for ``k = 4``, a triangle for ``k = 3``, a regular ``k``-gon for ``k >= 5``).
 2. Boundary uv by arc length along each side; interior uv by the harmonic map with the cotangent
    Laplacian of the patch's 3D submesh, boundary values moved to the right-hand side. All patches
    form one block-diagonal system, factored once per evaluation; u and v share the factorization
-   (:func:`~layoutopt.energy.sparse_solve.sparse_solve`).
-The distortion of the map per face is :mod:`layoutopt.energy.distortion`'s job.
+   (:func:`~layoutopt.energy.sparse_solver.sparse_solve`).
 
-Degenerate faces (twice the 3D area below ``DEGENERATE_TOL`` times the squared longest edge) are
-kept: their double area is floored at that value for the cotangent weights, the Jacobian and the
-area weight, which keeps everything finite (and large), and they are counted in the stats. A face
-whose three vertices coincide raises :class:`~layoutopt.errors.EmbeddingError`.
+The distortion of the map per face is :mod:`layoutopt.energy.distortion`'s job. Degenerate faces
+are kept with a floored area (:mod:`layoutopt.energy.geometry`).
 """
 
 from __future__ import annotations
@@ -81,23 +63,11 @@ import numpy as np
 import torch
 from torch.autograd.function import once_differentiable
 
-from layoutopt.energy import _face_kernels as K
-from layoutopt.energy import _patch_kernels as PK
-from layoutopt.energy.sparse_solve import SparsePattern, sparse_solve
+from layoutopt.energy import _patch_kernels as patch_kernels
+from layoutopt.energy.domains import DomainIndex
+from layoutopt.energy.geometry import FaceGeometry, face_geometry, safe_norm
+from layoutopt.energy.sparse_solver import SparsePattern, sparse_solve
 from layoutopt.errors import EmbeddingError, SingularMatrixError
-
-#: A face is degenerate when twice its area is at most this times its squared longest edge.
-DEGENERATE_TOL = 1e-12
-
-# Rectangle corner k (counter-clockwise from (0, 0)) in units of (W, H), and the direction of side
-# k from corner k to corner k + 1.
-_CORNER_UV = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-_SIDE_DIR = np.roll(_CORNER_UV, -1, axis=0) - _CORNER_UV
-
-#: A triangle patch maps onto the triangle of its side lengths when each is at most
-#: ``1 - TRIANGLE_MARGIN`` times the sum of the other two (its smallest angle is then above
-#: about 6 degrees); otherwise onto the equilateral triangle with the mean side.
-TRIANGLE_MARGIN = 0.05
 
 
 @dataclass
@@ -135,90 +105,6 @@ class HarmonicMap:
     corner_uv: torch.Tensor
     clamped: np.ndarray
     equilateral: np.ndarray
-
-
-@dataclass
-class FaceGeometry:
-    """Per-face 3D quantities shared by the distortion and Hencky energies.
-
-    Attributes
-    ----------
-    double_area : (nf,) float64 tensor
-        Twice the face area, floored for degenerate faces (see the module docstring).
-    dots : (nf, 3) float64 tensor
-        At corner ``k``, the dot product of the two edges leaving it.
-    cot : (nf, 3) float64 tensor
-        Cotangent of the angle at corner ``k``, ``dots / double_area``.
-    degenerate : (nf,) bool array
-        Faces whose area was floored.
-    """
-
-    double_area: torch.Tensor
-    dots: torch.Tensor
-    cot: torch.Tensor
-    degenerate: np.ndarray
-
-
-def safe_norm(v: torch.Tensor) -> torch.Tensor:
-    """Euclidean norm over the last axis with a zero (not NaN) gradient at the zero vector."""
-    sq = (v * v).sum(-1)
-    pos = sq > 0
-    return torch.where(
-        pos, torch.sqrt(torch.where(pos, sq, torch.ones_like(sq))), torch.zeros_like(sq)
-    )
-
-
-def face_geometry(X: torch.Tensor, F: np.ndarray | torch.Tensor) -> FaceGeometry:
-    """Double areas, corner dot products and cotangents of the faces ``F (nf, 3)`` of ``X (nv, 3)``.
-
-    Differentiable in ``X``; values and derivatives come from numba kernels
-    (:mod:`layoutopt.energy._face_kernels`).
-
-    Raises
-    ------
-    EmbeddingError
-        A face whose three vertices coincide (nothing finite can be computed for it).
-    """
-    Xn = np.ascontiguousarray(X.detach().numpy())
-    Fn = np.ascontiguousarray(F.numpy() if isinstance(F, torch.Tensor) else F, dtype=np.int64)
-    A2, dots, degenerate, lmax2 = K.geometry_forward(Xn, Fn, DEGENERATE_TOL)
-    if (lmax2 == 0).any():
-        raise EmbeddingError(
-            f"overlay face {int(np.flatnonzero(lmax2 == 0)[0])} has three coincident vertices"
-        )
-    A2_t, dots_t, cot_t = _FaceGeometry.apply(X, (Xn, Fn, A2, dots, degenerate))
-    return FaceGeometry(A2_t, dots_t, cot_t, degenerate)
-
-
-class _FaceGeometry(torch.autograd.Function):
-    """``X -> (A2, dots, cot)`` with the kernel's values (computed by :func:`face_geometry`)."""
-
-    @staticmethod
-    def forward(ctx, X, arrays):
-        ctx.arrays = arrays
-        _, _, A2, dots, _ = arrays
-        return torch.from_numpy(A2), torch.from_numpy(dots), torch.from_numpy(dots / A2[:, None])
-
-    @staticmethod
-    @once_differentiable
-    def backward(ctx, gA2, gdots, gcot):
-        Xn, Fn, A2, dots, degenerate = ctx.arrays
-
-        def arr(g, shape):
-            return np.zeros(shape) if g is None else np.ascontiguousarray(g.numpy())
-
-        gX = K.geometry_backward(
-            Xn,
-            Fn,
-            A2,
-            dots,
-            degenerate,
-            DEGENERATE_TOL,
-            arr(gA2, A2.shape),
-            arr(gdots, dots.shape),
-            arr(gcot, dots.shape),
-        )
-        return torch.from_numpy(gX), None
 
 
 class PatchSystem:
@@ -282,7 +168,7 @@ class PatchSystem:
 
     @classmethod
     def of_overlay(cls, ov, num_patches: int) -> PatchSystem:
-        """The patch system of a valid overlay (:class:`~layoutopt.overlay.overlay.Overlay`:
+        """The patch system of a valid overlay (:class:`~layoutopt.overlay.record.Overlay`:
         faces, labels, corners and T-junctions) of a layout with ``num_patches`` patches."""
         return cls(
             ov.F,
@@ -333,7 +219,7 @@ class PatchSystem:
         self.face_patch = label
 
         # One copy per (patch, vertex), numbered patch by patch and by vertex inside a patch.
-        self.copy_vertex, self.copy_patch, self.face_copies = PK.copies(Fo, label, nv, P)
+        self.copy_vertex, self.copy_patch, self.face_copies = patch_kernels.copies(Fo, label, nv, P)
         nc = len(self.copy_vertex)
         self._check_topology()
         self.is_boundary_copy = np.zeros(nc, bool)
@@ -367,10 +253,10 @@ class PatchSystem:
 
     def _check_topology(self) -> None:
         """Orientation, connectivity and disk topology of every patch; boundary successor map."""
-        status, info, count, bfrom, bto, succ = PK.topology(
+        status, info, count, bfrom, bto, succ = patch_kernels.topology(
             self.face_copies, self.face_patch, self.copy_patch, self.num_patches
         )
-        if status == PK.TOPOLOGY_ORIENTATION:
+        if status == patch_kernels.TOPOLOGY_ORIENTATION:
             h = info[0]
             f, k = divmod(int(h), 3)
             a = self.copy_vertex[self.face_copies[f, k]]
@@ -379,9 +265,9 @@ class PatchSystem:
                 f"patch {self.face_patch[f]}: overlay faces are not consistently oriented (or "
                 f"non-manifold) at edge ({a}, {b})"
             )
-        if status == PK.TOPOLOGY_SPLIT:
+        if status == patch_kernels.TOPOLOGY_SPLIT:
             self._fail(info[0], f"is split into {info[1]} disconnected pieces", count)
-        if status == PK.TOPOLOGY_PINCH:
+        if status == patch_kernels.TOPOLOGY_PINCH:
             c = info[0]
             self._fail(
                 self.copy_patch[c],
@@ -389,7 +275,7 @@ class PatchSystem:
                 f"{self.copy_vertex[c]}",
                 count,
             )
-        if status == PK.TOPOLOGY_DISK:
+        if status == patch_kernels.TOPOLOGY_DISK:
             self._fail(
                 info[0],
                 f"is not a disk: Euler characteristic {info[1]}, {info[2]} boundary loops",
@@ -400,7 +286,7 @@ class PatchSystem:
     def _build_sides(self, is_corner_copy: np.ndarray) -> None:
         """Split each boundary loop at its corners into sides, ordered along the loop."""
         bfrom, bto, succ = self._bnd_from, self._bnd_to, self._bnd_succ
-        ncorner, side_ptr, order, side, rank, corners = PK.sides(
+        ncorner, side_ptr, order, side, rank, corners = patch_kernels.sides(
             bfrom, succ, is_corner_copy, self.copy_patch, self.num_patches
         )
         if (ncorner < 3).any():
@@ -419,7 +305,7 @@ class PatchSystem:
         self._bnd_from, self._bnd_to = bfrom[order], bto[order]
         self._bnd_side, self._bnd_rank = side[order], rank[order]
         self._max_side_len = int(self._bnd_rank.max()) + 1
-        self._domains = _DomainIndex(ncorner, side_ptr, self._bnd_side)
+        self._domains = DomainIndex(ncorner, side_ptr, self._bnd_side)
 
     def _find_side_faces(self, bfrom: np.ndarray, bto: np.ndarray, side: np.ndarray) -> np.ndarray:
         """Ids of the faces whose three vertices lie on one side (see the module docstring)."""
@@ -449,7 +335,7 @@ class PatchSystem:
         slot[boundary] = n_int + np.arange(len(boundary))
         self._slot = torch.from_numpy(slot)
         self.interior = interior
-        entry, weight, sign, rows, cols, csc, rhs_row, rhs_w, rhs_bnd = PK.laplacian(
+        entry, weight, sign, rows, cols, csc, rhs_row, rhs_w, rhs_bnd = patch_kernels.laplacian(
             self.face_copies, slot, n_int
         )
         self.pattern = SparsePattern(rows, cols, n_int, csc_order=csc)
@@ -509,6 +395,7 @@ class PatchSystem:
         min_side: float = 0.02,
         geometry: FaceGeometry | None = None,
         weights: str = "cotangent",
+        fixed: tuple[torch.Tensor, float] | None = None,
     ) -> HarmonicMap:
         """Domain polygons and harmonic uv of every vertex copy (Section 5.1, Appendix B).
 
@@ -524,6 +411,10 @@ class PatchSystem:
             Laplacian edge weights. ``"uniform"`` (every edge weight 1, Tutte's embedding) gives
             a map that is bijective onto the convex domain whatever the triangle shapes
             (Floater 2003); quad extraction falls back to it where the cotangent map flips.
+        fixed : ((P, 2) tensor, float), optional
+            Given rectangle dimensions in this system's corner order and the blend towards them
+            (quad layouts only; :class:`~layoutopt.energy.grid_maps.GridDomains`); the free
+            rectangles of Section 5.1 when omitted.
 
         Returns
         -------
@@ -549,7 +440,7 @@ class PatchSystem:
         # A side of zero length (coincident corners) has all its points at t = 0.
         safe_len = torch.where(side_len > 0, side_len, torch.ones_like(side_len))
         t = (csum[side, rank] - lb) / safe_len[side]
-        uv_b, dom = self._domains.boundary_uv(side_len, t, min_side)
+        uv_b, dom = self._domains.boundary_uv(side_len, t, min_side, fixed)
 
         if weights not in ("cotangent", "uniform"):
             raise ValueError(f"weights must be 'cotangent' or 'uniform', got {weights!r}")
@@ -561,218 +452,6 @@ class PatchSystem:
         return HarmonicMap(uv, side_length=side_len, **dom)
 
 
-class _DomainIndex:
-    """The constant index arrays that place every boundary half-edge on its patch's domain.
-
-    Quad patches map onto rectangles exactly as in Section 5.1; when every patch is a quad the
-    arrays are those of the plain ``4 p + k`` side numbering and :meth:`boundary_uv` runs the
-    rectangle formula on all of them at once, with the same operations in the same order as
-    for a quad-only system (so quad layouts evaluate bitwise as before the polygon domains).
-    """
-
-    def __init__(self, ncorner: np.ndarray, side_ptr: np.ndarray, bnd_side: np.ndarray):
-        P = len(ncorner)
-        side_patch = np.repeat(np.arange(P), ncorner)
-        local = np.arange(len(side_patch)) - side_ptr[side_patch]
-        quad = ncorner == 4
-        self.num_patches = P
-        self.all_quads = bool(quad.all())
-        self.bnd_local = local[bnd_side]
-        bnd_patch = side_patch[bnd_side]
-        # Quad patches: their sides as rows of 4, their boundary rows and rectangle index.
-        self.quads = np.flatnonzero(quad)
-        qindex = np.cumsum(quad) - 1
-        self.quad_sides = side_ptr[self.quads][:, None] + np.arange(4)
-        self.quad_rows = np.flatnonzero(quad[bnd_patch])
-        self.quad_of_row = qindex[bnd_patch[self.quad_rows]]
-        # Other patches: their sides in order, the unit regular polygon's corner of each, the
-        # next side along the loop, and the triangles among them.
-        self.polys = np.flatnonzero(~quad)
-        pindex = np.cumsum(~quad) - 1
-        self.poly_sides = np.flatnonzero(~quad[side_patch])
-        self.poly_of_side = pindex[side_patch[self.poly_sides]]
-        n = ncorner[side_patch[self.poly_sides]]
-        k = local[self.poly_sides]
-        self.unit_corner = regular_polygon_corners(n, k)
-        position = np.full(len(side_patch), -1, np.int64)
-        position[self.poly_sides] = np.arange(len(self.poly_sides))
-        nxt = side_ptr[side_patch[self.poly_sides]] + (k + 1) % n
-        self.next_side = position[nxt]
-        self.poly_rows = np.flatnonzero(~quad[bnd_patch])
-        self.side_of_poly_row = position[bnd_side[self.poly_rows]]
-        self.poly_counts = ncorner[self.polys].astype(np.float64)
-        tri = ncorner[self.polys] == 3
-        self.triangles = np.flatnonzero(tri)  # among self.polys
-        self.triangle_sides = position[side_ptr[self.polys[tri]]][:, None] + np.arange(3)
-
-    def boundary_uv(
-        self, side_len: torch.Tensor, t: torch.Tensor, min_side: float
-    ) -> tuple[torch.Tensor, dict]:
-        """uv of every boundary half-edge's start and the domains (the fields of
-        :class:`HarmonicMap` other than ``uv`` and ``side_length``)."""
-        P = self.num_patches
-        if self.all_quads:
-            k = self.bnd_local
-            W_raw, H_raw, W, H, uv_b, corner = _rectangles(
-                side_len.reshape(P, 4), t, k, self.quad_of_row, min_side
-            )
-            clamped = ((W_raw < min_side) | (H_raw < min_side)).detach().numpy()
-            dom = dict(W=W, H=H, W_raw=W_raw, H_raw=H_raw, corner_uv=corner.reshape(-1, 2))
-            return uv_b, dict(dom, clamped=clamped, equilateral=np.zeros(P, bool))
-        dt = side_len.dtype
-        uv_b = torch.zeros((len(t), 2), dtype=dt)
-        W, H = torch.zeros(P, dtype=dt), torch.zeros(P, dtype=dt)
-        W_raw, H_raw = torch.zeros(P, dtype=dt), torch.zeros(P, dtype=dt)
-        corner_uv = torch.zeros((len(side_len), 2), dtype=dt)
-        clamped, equilateral = np.zeros(P, bool), np.zeros(P, bool)
-        if len(self.quads):
-            rows, q = torch.from_numpy(self.quad_rows), torch.from_numpy(self.quads)
-            wr, hr, w, h, uv, corner = _rectangles(
-                side_len[torch.from_numpy(self.quad_sides)],
-                t[rows],
-                self.bnd_local[self.quad_rows],
-                self.quad_of_row,
-                min_side,
-            )
-            uv_b = uv_b.index_put((rows,), uv)
-            W, H, W_raw, H_raw = (
-                x.index_put((q,), y) for x, y in ((W, w), (H, h), (W_raw, wr), (H_raw, hr))
-            )
-            corner_uv = corner_uv.index_put(
-                (torch.from_numpy(self.quad_sides.ravel()),), corner.reshape(-1, 2)
-            )
-            clamped[self.quads] = ((wr < min_side) | (hr < min_side)).detach().numpy()
-        if len(self.polys):
-            C, small, eq = polygon_domains(
-                side_len[torch.from_numpy(self.poly_sides)],
-                self.poly_of_side,
-                self.poly_counts,
-                self.unit_corner,
-                self.triangle_sides,
-                self.triangles,
-                min_side,
-            )
-            rows, sp = torch.from_numpy(self.poly_rows), torch.from_numpy(self.side_of_poly_row)
-            a, b = C[sp], C[torch.from_numpy(self.next_side)[sp]]
-            uv_b = uv_b.index_put((rows,), a + t[rows][:, None] * (b - a))
-            corner_uv = corner_uv.index_put((torch.from_numpy(self.poly_sides),), C)
-            # Width and height of each polygon (reports only).
-            idx = torch.from_numpy(self.poly_of_side)[:, None].expand(-1, 2)
-            n = len(self.polys)
-            hi = torch.zeros((n, 2), dtype=dt).scatter_reduce(0, idx, C, "amax", include_self=False)
-            lo = torch.zeros((n, 2), dtype=dt).scatter_reduce(0, idx, C, "amin", include_self=False)
-            ext = hi - lo
-            p = torch.from_numpy(self.polys)
-            W, H = W.index_put((p,), ext[:, 0]), H.index_put((p,), ext[:, 1])
-            W_raw, H_raw = W_raw.index_put((p,), ext[:, 0]), H_raw.index_put((p,), ext[:, 1])
-            clamped[self.polys] = small
-            equilateral[self.polys] = eq
-        dom = dict(W=W, H=H, W_raw=W_raw, H_raw=H_raw, corner_uv=corner_uv)
-        return uv_b, dict(dom, clamped=clamped, equilateral=equilateral)
-
-
-def _rectangles(
-    L: torch.Tensor, t: torch.Tensor, k: np.ndarray, rect: np.ndarray, min_side: float
-) -> tuple[torch.Tensor, ...]:
-    """Rectangles of quad patches (Section 5.1) and the uv of boundary points on them.
-
-    Parameters
-    ----------
-    L : (Q, 4) tensor
-        Side lengths of the quad patches.
-    t, k, rect : (r,) arrays
-        Arc-length fraction along its side, side (0..3) and rectangle of every boundary point.
-
-    Returns
-    -------
-    W_raw, H_raw, W, H : (Q,) tensors
-    uv : (r, 2) tensor
-    corners : (Q, 4, 2) tensor
-    """
-    W_raw = 0.5 * (L[:, 0] + L[:, 2])
-    H_raw = 0.5 * (L[:, 1] + L[:, 3])
-    W = torch.clamp(W_raw, min=min_side)
-    H = torch.clamp(H_raw, min=min_side)
-    base = torch.from_numpy(_CORNER_UV[k]) + torch.from_numpy(_SIDE_DIR[k]) * t[:, None]
-    dims = torch.stack([W, H], 1)
-    uv = base * dims[torch.from_numpy(rect)]
-    return W_raw, H_raw, W, H, uv, torch.from_numpy(_CORNER_UV)[None] * dims[:, None]
-
-
-def regular_polygon_corners(n: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """(m, 2) corner ``k`` of the regular ``n``-gon with unit sides, corner 0 at the origin and
-    side 0 along the u axis, counter-clockwise: ``sum_{j < k} (cos 2 pi j / n, sin 2 pi j / n)``."""
-    n, k = np.asarray(n, dtype=np.int64), np.asarray(k, dtype=np.int64)
-    # The sum of the first k unit steps in closed form (a geometric series of e^{2 pi i / n}).
-    a = np.pi / n
-    r = np.sin(k * a) / np.sin(a)
-    return np.stack([r * np.cos((k - 1) * a), r * np.sin((k - 1) * a)], axis=1)
-
-
-def polygon_domains(
-    L: torch.Tensor,
-    polygon: np.ndarray,
-    count: np.ndarray,
-    unit_corner: np.ndarray,
-    triangle_sides: np.ndarray,
-    triangles: np.ndarray,
-    min_side: float,
-) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
-    """Convex domains of the patches with 3 or at least 5 corners (module docstring, Appendix B).
-
-    Parameters
-    ----------
-    L : (s,) tensor
-        Embedded side lengths, polygon by polygon, each polygon's sides in order.
-    polygon : (s,) int array
-        Polygon of each side.
-    count : (n,) float array
-        Sides of each polygon.
-    unit_corner : (s, 2) array
-        :func:`regular_polygon_corners` of each side's start corner.
-    triangle_sides : (t, 3) int array
-        Rows of ``L`` of the polygons that are triangles.
-    triangles : (t,) int array
-        Those polygons.
-    min_side : float
-        Lower clamp of the side lengths.
-
-    Returns
-    -------
-    corners : (s, 2) tensor
-        The domain's corner at the start of each side (differentiable in ``L``).
-    clamped : (n,) bool array
-        Polygons whose domain the clamp enlarged.
-    equilateral : (n,) bool array
-        Triangles mapped onto the equilateral triangle.
-    """
-    n = len(count)
-    pol = torch.from_numpy(polygon)
-    mean = torch.zeros(n, dtype=L.dtype).index_add(0, pol, L) / torch.from_numpy(count)
-    side = torch.clamp(mean, min=min_side)
-    corners = side[pol][:, None] * torch.from_numpy(unit_corner)
-    clamped = (mean < min_side).detach().numpy()
-    equilateral = np.zeros(n, bool)
-    if len(triangles):
-        Lt = torch.clamp(L[torch.from_numpy(triangle_sides)], min=min_side)
-        d = Lt.detach().numpy()
-        fits = (d <= (1.0 - TRIANGLE_MARGIN) * (d.sum(1, keepdims=True) - d)).all(axis=1)
-        equilateral[triangles[~fits]] = True
-        clamped[triangles[fits]] = (
-            (L[torch.from_numpy(triangle_sides[fits])] < min_side).any(1).numpy()
-        )
-        if fits.any():
-            a, b, c = Lt[torch.from_numpy(fits)].unbind(1)
-            # Corner 2 from the law of cosines; y > 0 (counter-clockwise) by the margin.
-            x = (a * a + c * c - b * b) / (2.0 * a)
-            y = torch.sqrt(c * c - x * x)
-            zero = torch.zeros_like(a)
-            tri = torch.stack([zero, zero, a, zero, x, y], 1).reshape(-1, 2)
-            rows = torch.from_numpy(triangle_sides[fits].ravel())
-            corners = corners.index_put((rows,), tri)
-    return corners, clamped, equilateral
-
-
 class _LaplacianValues(torch.autograd.Function):
     """Flat cotangents ``(3 nf,)`` -> values of the Laplacian's pattern (kernel sums)."""
 
@@ -780,12 +459,14 @@ class _LaplacianValues(torch.autograd.Function):
     def forward(ctx, cot, lap, nnz):
         ctx.lap, ctx.ncot = lap, len(cot)
         c = np.ascontiguousarray(cot.detach().numpy())
-        return torch.from_numpy(PK.laplacian_values(c, *lap, nnz))
+        return torch.from_numpy(patch_kernels.laplacian_values(c, *lap, nnz))
 
     @staticmethod
     @once_differentiable
     def backward(ctx, g):
-        gcot = PK.laplacian_values_backward(*ctx.lap, np.ascontiguousarray(g.numpy()), ctx.ncot)
+        gcot = patch_kernels.laplacian_values_backward(
+            *ctx.lap, np.ascontiguousarray(g.numpy()), ctx.ncot
+        )
         return torch.from_numpy(gcot), None, None
 
 
@@ -797,86 +478,12 @@ class _BoundaryRhs(torch.autograd.Function):
         c = np.ascontiguousarray(cot.detach().numpy())
         u = np.ascontiguousarray(uv_b.detach().numpy())
         ctx.arrays = (c, u, *rhs)
-        return torch.from_numpy(PK.boundary_rhs(c, u, *rhs, n))
+        return torch.from_numpy(patch_kernels.boundary_rhs(c, u, *rhs, n))
 
     @staticmethod
     @once_differentiable
     def backward(ctx, g):
-        gcot, guv = PK.boundary_rhs_backward(*ctx.arrays, np.ascontiguousarray(g.numpy()))
-        return torch.from_numpy(gcot), torch.from_numpy(guv), None, None
-
-
-class PatchSystemCache:
-    """The last :class:`PatchSystem` built, reused while the overlay's combinatorics stay put.
-
-    Everything a :class:`PatchSystem` holds is a function of its inputs ``Fo``, ``patch_of_face``,
-    ``corner_mask``, ``num_vertices``, ``num_patches`` and ``tjunction_patch`` alone (never of positions), so an
-    evaluation whose inputs are equal to the last build's, entry for entry, gets that system back;
-    any difference builds a new one. A build that fails (an invalid patch) raises and leaves the
-    cache as it was.
-
-    In an optimization run the combinatorics of the overlay change at almost every iteration (on
-    the bunny at 6k faces, 80-95% of the patches gain or lose an overlay vertex from one iteration
-    to the next), so the cache pays off where one embedding's combinatorics are evaluated again:
-    finite-difference checks, repeated evaluations, line searches with tiny steps.
-
-    Attributes
-    ----------
-    hits, builds : int
-        Lookups answered from the cache and systems built.
-
-    Examples
-    --------
-    >>> cache = PatchSystemCache()
-    >>> system = cache.get(ov.F, ov.patch_of_face, ov.corner_mask, len(ov.V), layout.num_patches)
-    >>> cache.get(ov.F, ov.patch_of_face, ov.corner_mask, len(ov.V), layout.num_patches) is system
-    True
-    """
-
-    def __init__(self):
-        self._key: tuple | None = None
-        self._system: PatchSystem | None = None
-        self.hits = 0
-        self.builds = 0
-
-    def get(
-        self,
-        Fo: np.ndarray,
-        patch_of_face: np.ndarray,
-        corner_mask: np.ndarray | None,
-        num_vertices: int,
-        num_patches: int,
-        tjunction_patch: np.ndarray | None = None,
-    ) -> PatchSystem:
-        """The :class:`PatchSystem` of these inputs (see :class:`PatchSystem` for them)."""
-        key = (
-            np.array(Fo, dtype=np.int64),
-            np.array(patch_of_face, dtype=np.int64).ravel(),
-            None if corner_mask is None else np.array(corner_mask, dtype=bool).ravel(),
-            int(num_vertices),
-            int(num_patches),
-            None if tjunction_patch is None else np.array(tjunction_patch, dtype=np.int64).ravel(),
+        gcot, guv = patch_kernels.boundary_rhs_backward(
+            *ctx.arrays, np.ascontiguousarray(g.numpy())
         )
-        if self._key is not None and _same_key(self._key, key):
-            self.hits += 1
-            return self._system
-        system = PatchSystem(*key)
-        self._key, self._system = key, system
-        self.builds += 1
-        return system
-
-
-def _same_key(a: tuple, b: tuple) -> bool:
-    """Entry-for-entry equality of two cache keys (arrays, ``None`` or ints)."""
-    for x, y in zip(a, b):
-        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
-            if not (
-                isinstance(x, np.ndarray)
-                and isinstance(y, np.ndarray)
-                and x.shape == y.shape
-                and np.array_equal(x, y)
-            ):
-                return False
-        elif x != y:
-            return False
-    return True
+        return torch.from_numpy(gcot), torch.from_numpy(guv), None, None

@@ -1,25 +1,31 @@
 """The initial embedding of a run: the projection when it is valid, the repair otherwise (paper
 Section 7.1 "Noise" and Appendix C).
 
-:func:`initial_embedding` checks the projected embedding with the overlay; when it is invalid it
-routes the arcs anew (:func:`layoutopt.embedding.repair.route_arcs`, valid by construction with a
-node at every path vertex) and then thins the nodes out, keeping only thinnings the overlay
-accepts (:func:`thinned`). The geodesics between the remaining nodes pull the routed paths
-straight, and the optimizer's first resampling puts samples back at its own spacing.
+:func:`initial_embedding` projects a layout onto a mesh (a :class:`~layoutopt.start.cage.Cage`
+converted from its frame to the mesh's, a cage or embedding file, or an embedding) and checks it
+with the overlay (:func:`projected_start`); when it is invalid, :func:`repaired` routes the arcs
+anew (:func:`layoutopt.start.repair.route_arcs`, valid by construction with a node at every path
+vertex) and then thins the nodes out, keeping only thinnings the overlay accepts
+(:func:`thinned`). The geodesics between the remaining nodes pull the routed paths straight, and
+the optimizer's first resampling puts samples back at its own spacing. Every way the repair can
+fail ends in :func:`repaired` as an :class:`~layoutopt.errors.EmbeddingError`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from layoutopt.embedding.embedding import Embedding
-from layoutopt.embedding.repair import RoutedArcs, route_arcs
+from layoutopt.embedding.embedding import Embedding, embed_cage, load_layout
 from layoutopt.embedding.resample import layout_spacing
-from layoutopt.errors import EmbeddingError
-from layoutopt.optimize.optimizer import OptimizerConfig
+from layoutopt.errors import EmbeddingError, MeshError
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.cage import Cage
+from layoutopt.start.repair import RoutedArcs, route_arcs
+from layoutopt.surface.mesh import TriMesh
 
 #: Node spacing of the thinned repair, in optimizer sample spacings. Routed paths zigzag through
 #: the routing mesh; the longer the geodesics that replace them, the straighter the start. On
@@ -31,7 +37,8 @@ THIN_SPACINGS = 4.0
 
 @dataclass
 class InitialEmbedding:
-    """Outcome of :func:`initial_embedding`.
+    """Outcome of :func:`initial_embedding` (or of :func:`projected_start`, which never
+    repairs).
 
     Attributes
     ----------
@@ -66,6 +73,8 @@ class InitialEmbedding:
                 f"initial embedding is invalid ({self.projected_reason}); repaired: arcs "
                 f"re-routed between the same corners, {self.embedding.layout.num_nodes} nodes"
             )
+        if not self.repair_error:  # projected_start: no repair tried
+            return f"initial embedding is invalid: {self.projected_reason}"
         return (
             f"initial embedding is invalid: {self.projected_reason}; repair failed: "
             f"{self.repair_error}"
@@ -79,43 +88,116 @@ class InitialEmbedding:
         return self.embedding
 
 
-def thin_spacing(embedding: Embedding, config: OptimizerConfig | None = None) -> float:
-    """:data:`THIN_SPACINGS` times the optimizer's sample spacing for ``embedding`` (its
-    ``sample_spacing``, or the layout's spacing when that is ``None``)."""
-    cfg = config or OptimizerConfig()
-    spacing = cfg.sample_spacing
-    if spacing is None:
-        spacing = layout_spacing(embedding, cfg.segments_per_arc)
-    return THIN_SPACINGS * spacing
-
-
-def initial_embedding(
-    embedding: Embedding, config: OptimizerConfig | None = None
-) -> InitialEmbedding:
-    """The projection if the overlay accepts it, else its repair thinned towards
-    :func:`thin_spacing`.
+def thin_spacing(
+    embedding: Embedding, sample_spacing: float | None = None, segments_per_arc: int = 3
+) -> float:
+    """:data:`THIN_SPACINGS` times the optimizer's sample spacing for ``embedding``.
 
     Parameters
     ----------
     embedding : Embedding
-        The projected (cage) or loaded embedding.
-    config : OptimizerConfig, optional
-        The run's configuration (its sample spacing); the defaults when omitted.
+    sample_spacing : float or None
+        The run's ``OptimizerConfig.sample_spacing``; ``None``: the layout's spacing
+        (:func:`~layoutopt.embedding.resample.layout_spacing` with ``segments_per_arc``), as
+        the optimizer chooses it.
+    segments_per_arc : int
+        The run's ``OptimizerConfig.segments_per_arc``.
+    """
+    spacing = sample_spacing
+    if spacing is None:
+        spacing = layout_spacing(embedding, segments_per_arc)
+    return THIN_SPACINGS * spacing
+
+
+def projected_start(mesh: TriMesh, layout: Cage | Embedding | str | Path) -> InitialEmbedding:
+    """The projection of ``layout`` onto ``mesh`` and the overlay's verdict on it, no repair.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    layout : Cage, Embedding, str or Path
+        A cage (in any frame: converted to ``mesh``'s), an embedding on ``mesh``, or a file that
+        :func:`~layoutopt.embedding.embedding.load_layout` reads (cage OBJ or JSON in the mesh
+        file's coordinates, or an embedding JSON).
+
+    Raises
+    ------
+    LayoutError, EmbeddingError
+        The layout does not fit the surface (genus, boundary loops) or cannot be projected at
+        all (two nodes on one point).
+    MeshError
+        ``layout`` is an embedding on another mesh.
+    """
+    if isinstance(layout, Embedding):
+        if layout.mesh is not mesh:
+            raise MeshError(
+                f"the embedding is on {layout.mesh.name}, not on {mesh.name}; move it with "
+                "layoutopt.start.transfer.transfer_valid"
+            )
+        embedding = layout
+    elif isinstance(layout, Cage):
+        V = layout.in_frame(mesh.transform)
+        _, embedding = embed_cage(
+            mesh, V, layout.polygons, transform=False, tjunctions=layout.tjunctions or None
+        )
+    else:
+        _, embedding = load_layout(layout, mesh)
+    overlay = build_overlay(embedding)
+    return InitialEmbedding(embedding, overlay.is_valid, "" if overlay.is_valid else overlay.reason)
+
+
+def initial_embedding(
+    mesh: TriMesh,
+    layout: Cage | Embedding | str | Path,
+    sample_spacing: float | None = None,
+    segments_per_arc: int = 3,
+) -> InitialEmbedding:
+    """The projection of ``layout`` if the overlay accepts it, else its repair thinned towards
+    :func:`thin_spacing`.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    layout : Cage, Embedding, str or Path
+        As :func:`projected_start`.
+    sample_spacing, segments_per_arc
+        The run's sample spacing (:func:`thin_spacing`); the optimizer's defaults when omitted.
+
+    Raises
+    ------
+    LayoutError, EmbeddingError, MeshError
+        As :func:`projected_start`. A failed repair raises nothing: the result says why
+        (:meth:`InitialEmbedding.note`) and :meth:`InitialEmbedding.valid_embedding` raises.
 
     Examples
     --------
-    >>> start = initial_embedding(emb)
+    >>> start = initial_embedding(mesh, make_layout(mesh, "auto"))
     >>> print(start.note())
     >>> opt = Optimizer(start.valid_embedding())
     """
-    overlay = build_overlay(embedding)
-    if overlay.is_valid:
-        return InitialEmbedding(embedding, True)
+    start = projected_start(mesh, layout)
+    if start.projected_valid:
+        return start
+    spacing = thin_spacing(start.embedding, sample_spacing, segments_per_arc)
     try:
-        repaired = thinned(route_arcs(embedding), thin_spacing(embedding, config))
+        embedding = repaired(start.embedding, spacing)
     except EmbeddingError as exc:
-        return InitialEmbedding(embedding, False, overlay.reason, repair_error=str(exc))
-    return InitialEmbedding(repaired, False, overlay.reason, repaired=True)
+        return dataclasses.replace(start, repair_error=str(exc))
+    return dataclasses.replace(start, embedding=embedding, repaired=True)
+
+
+def repaired(embedding: Embedding, spacing: float) -> Embedding:
+    """A valid embedding with ``embedding``'s corners: its arcs routed anew
+    (:func:`~layoutopt.start.repair.route_arcs`) and thinned towards ``spacing``
+    (:func:`thinned`).
+
+    Raises
+    ------
+    EmbeddingError
+        The repair failed (a surface with boundary, an arc that cannot be routed on genus > 0);
+        one line naming why.
+    """
+    return thinned(route_arcs(embedding), spacing)
 
 
 def thinned(routed: RoutedArcs, spacing: float) -> Embedding:

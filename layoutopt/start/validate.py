@@ -16,7 +16,7 @@ from layoutopt.surface.mesh import TriMesh
 
 
 def cage_conflicts(
-    mesh: TriMesh, Vc: np.ndarray, polys: list[list[int]], transform: bool = True
+    mesh: TriMesh, Vc: np.ndarray, polygons: list[list[int]], transform: bool
 ) -> tuple[np.ndarray, str] | None:
     """Embed a cage (:func:`~layoutopt.embedding.embedding.embed_cage`) and check its overlay.
 
@@ -26,10 +26,11 @@ def cage_conflicts(
     Vc : (k, 3) array of float
         Cage vertices, in the mesh's original coordinates when ``transform`` (as published
         layouts come) or in its current ones.
-    polys : list of list of int
+    polygons : list of list of int
         Cage patches; every vertex used (then node ``i`` is cage vertex ``i``).
     transform : bool
-        Apply ``mesh.transform`` to the cage first.
+        Apply ``mesh.transform`` to the cage first (no default, as in
+        :func:`~layoutopt.embedding.embedding.embed_cage`).
 
     Returns
     -------
@@ -47,7 +48,7 @@ def cage_conflicts(
     True
     """
     try:
-        layout, emb = embed_cage(mesh, Vc, polys, transform)
+        layout, emb = embed_cage(mesh, Vc, polygons, transform)
     except EmbeddingError as exc:
         return np.zeros(0, np.int64), str(exc)
     ov = build_overlay(emb)

@@ -1,5 +1,6 @@
-"""Tables of the evaluation: the runtime table in the columns of the paper's Table 1 (Section 7.7),
-built from optimization histories, and the quad-quality comparison of Section 7.5.
+"""Tables of the pipeline's report and of the evaluation scripts (which import them from here):
+the runtime table in the columns of the paper's Table 1 (Section 7.7), built from optimization
+histories, and the quad-quality comparison of Section 7.5.
 
 Both come as rows of plain values (for JSON) and as markdown.
 """
@@ -9,7 +10,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from layoutopt.io import atomic_write_json, atomic_write_text, read_json
+from layoutopt.files import atomic_write_json, atomic_write_text
+from layoutopt.io import read_json
 from layoutopt.optimize.history import summarize_history
 
 #: Table 1's columns: (key, header).

@@ -7,8 +7,9 @@ points to any embedding procedure that guarantees validity, e.g. Born et al. 202
 Embedding via Combinatorial Optimization"); this module follows their construction:
 
 * **Routing mesh.** A refinable copy of the surface's triangulation, subdivided 1-to-4 at the
-  edge midpoints, with every corner inserted as a vertex. Arcs are routed as vertex paths of it: two
-  such paths can only meet at a vertex, so paths with disjoint inner vertices never cross. The
+  edge midpoints, with every corner inserted as a vertex (inside its face:
+  :func:`routable_corners`). Arcs are routed as vertex paths of it: two such paths can only
+  meet at a vertex, so paths with disjoint inner vertices never cross. The
   mesh's own vertices are obstacles that no path passes through, so consecutive path edges lie
   in one face or in two faces across an edge (no path needs a fan of faces around a vertex).
 * **One arc at a time**, by A* over the *free* vertices (neither a mesh vertex, a corner nor on
@@ -35,7 +36,7 @@ A routed arc becomes a chain of nodes, one at each path vertex (pushed off mesh 
 than any other path comes near), with sleeves made of the faces its path edges lie in, so the
 piecewise-geodesic embedding reproduces the paths (each segment is one straight piece in a
 face). :class:`RoutedArcs` cuts embeddings with fewer nodes from the same paths; checking those
-needs the overlay, one stage up (:func:`layoutopt.optimize.start.thinned`).
+needs the overlay, one stage up (:func:`layoutopt.start.initial.thinned`).
 """
 
 from __future__ import annotations
@@ -49,11 +50,18 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from layoutopt._kernels.union_find import union
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import EmbeddingError
 from layoutopt.layout.layout import Layout
 from layoutopt.surface.mesh import TriMesh
-from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, barycentric, push_inside
+from layoutopt.surface.points import (
+    NODE_MARGIN,
+    SurfacePoints,
+    barycentric,
+    push_inside,
+    triangle_barycentric,
+)
 
 #: Cost factor of routing-mesh edges away from an arc's projected path (1 + this): strong
 #: enough that an arc follows its projection where the projection is free, weak enough that
@@ -93,7 +101,7 @@ def repair_embedding(embedding: Embedding) -> Embedding:
 
     Examples
     --------
-    >>> _, emb = embed_cage(noisy_mesh, Vc, polys)
+    >>> _, emb = embed_cage(noisy_mesh, Vc, polys, transform=True)
     >>> build_overlay(emb).is_valid
     False
     >>> build_overlay(repair_embedding(emb)).is_valid
@@ -114,7 +122,7 @@ def route_arcs(embedding: Embedding) -> RoutedArcs:
     if mesh.boundary_loops:
         raise EmbeddingError("repair needs a closed surface; this one has boundary")
     corners = np.flatnonzero(lay.is_corner)
-    router = _Router(mesh, embedding.nodes[corners], corners)
+    router = _Router(mesh, routable_corners(embedding.nodes[corners]), corners)
     lengths = np.bincount(lay.segment_arc, weights=embedding.paths.lengths, minlength=lay.num_arcs)
     sleeves = embedding.sleeves
     tree, generators, cotree = arc_order(lay, lengths)
@@ -122,6 +130,34 @@ def route_arcs(embedding: Embedding) -> RoutedArcs:
         guide = np.unique(np.concatenate([sleeves[s] for s in lay.arc_segments[a]]))
         router.route(lay, a, guide, keep_connected=a in generators)
     return router.routed(lay)
+
+
+def routable_corners(points: SurfacePoints) -> SurfacePoints:
+    """``points`` with those on an edge or a vertex of their face moved into it by
+    ``NODE_MARGIN`` (:func:`~layoutopt.surface.points.push_inside`), the others unchanged.
+
+    A corner's routing vertex must lie inside its own face: on a mesh edge its paths could leave
+    into the next face (a sleeve that does not start at the corner's face), on a mesh edge's
+    midpoint or a mesh vertex it would coincide with a routing vertex (zero-length routing
+    edges). The library places nodes at least ``NODE_MARGIN`` inside their faces
+    (:data:`~layoutopt.surface.points.NODE_MARGIN`), so only corners from elsewhere (a loaded or
+    transferred embedding) move, by at most that margin.
+
+    Parameters
+    ----------
+    points : SurfacePoints
+        ``(k,)`` corners.
+
+    Returns
+    -------
+    SurfacePoints
+        ``(k,)``: the same faces; barycentrics at least ``NODE_MARGIN`` where they were less.
+    """
+    bary = points.bary.copy()
+    low = bary.min(axis=1) < NODE_MARGIN
+    if low.any():
+        bary[low] = push_inside(bary[low], NODE_MARGIN)
+    return SurfacePoints(points.face.copy(), bary)
 
 
 @dataclass
@@ -238,33 +274,16 @@ def arc_order(layout: Layout, lengths: np.ndarray) -> tuple[list[int], list[int]
     """
     sides = layout.segment_sides()[[s[0] for s in layout.arc_segments]]
     order = np.argsort(lengths, kind="stable")
-    corners = _UnionFind(int(layout.num_nodes))
-    patches = _UnionFind(layout.num_patches)
+    corners = np.arange(int(layout.num_nodes))
+    patches = np.arange(layout.num_patches)
     tree, rest = [], []
     for a in order:
         chain = layout.arcs[a]
-        (tree if corners.union(int(chain[0]), int(chain[-1])) else rest).append(int(a))
+        (tree if union(corners, int(chain[0]), int(chain[-1])) else rest).append(int(a))
     generators, cotree = [], []
     for a in rest:
-        (cotree if patches.union(*(int(x) for x in sides[a])) else generators).append(a)
+        (cotree if union(patches, *(int(x) for x in sides[a])) else generators).append(a)
     return tree, generators, cotree
-
-
-class _UnionFind:
-    def __init__(self, n: int):
-        self.parent = list(range(n))
-
-    def root(self, x: int) -> int:
-        while self.parent[x] != x:
-            self.parent[x] = self.parent[self.parent[x]]
-            x = self.parent[x]
-        return x
-
-    def union(self, x: int, y: int) -> bool:
-        """Join the sets of ``x`` and ``y``; False if they were one already."""
-        rx, ry = self.root(x), self.root(y)
-        self.parent[rx] = ry
-        return rx != ry
 
 
 def _dilate(mesh: TriMesh, VF: sp.csr_matrix, faces: np.ndarray) -> np.ndarray:
@@ -378,7 +397,8 @@ class _Router:
         """A vertex at ``x`` (a point of mesh face ``face``) in the routing triangle holding it."""
         best, bary = -1, None
         for t in self.face_tris[face]:
-            b = _bary(np.array([self.X[v] for v in self.tris[t]]), x)
+            T = np.array([self.X[v] for v in self.tris[t]])
+            b = triangle_barycentric(T[None], np.asarray(x)[None])[0]
             if bary is None or b.min() > bary.min():
                 best, bary = t, b
         a, b, c = self.tris[best]
@@ -695,29 +715,22 @@ def _faces_between(mesh: TriMesh, f: int, g: int) -> list[int]:
 
 
 def _point_segment(x, a, b) -> float:
-    """Distance from point ``x`` to segment ``a``-``b`` (3-tuples)."""
+    """Distance from point ``x`` to segment ``a``-``b`` (3-tuples); to ``a`` when the segment
+    has length zero."""
     x, a, b = np.asarray(x), np.asarray(a), np.asarray(b)
     d = b - a
-    s = np.clip(np.dot(x - a, d) / np.dot(d, d), 0.0, 1.0)
+    dd = np.dot(d, d)
+    s = np.clip(np.dot(x - a, d) / dd, 0.0, 1.0) if dd > 0 else 0.0
     return float(np.linalg.norm(a + s * d - x))
 
 
 def _point_line(x, a, b) -> float:
-    """Distance from point ``x`` to the line through ``a`` and ``b``."""
+    """Distance from point ``x`` to the line through ``a`` and ``b``; to ``a`` when they
+    coincide."""
     x, a, b = np.asarray(x), np.asarray(a), np.asarray(b)
     d = b - a
-    return float(np.linalg.norm(np.cross(x - a, d)) / np.linalg.norm(d))
-
-
-def _bary(T: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates of ``x`` in triangle ``T (3, 3)`` (projected to its plane)."""
-    v0, v1, v2 = T[1] - T[0], T[2] - T[0], np.asarray(x) - T[0]
-    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
-    d20, d21 = v2 @ v0, v2 @ v1
-    den = d00 * d11 - d01 * d01
-    b1 = (d11 * d20 - d01 * d21) / den
-    b2 = (d00 * d21 - d01 * d20) / den
-    return np.array([1.0 - b1 - b2, b1, b2])
+    n = np.linalg.norm(d)
+    return float(np.linalg.norm(np.cross(x - a, d)) / n) if n > 0 else float(np.linalg.norm(x - a))
 
 
 def _key(a: int, b: int) -> tuple[int, int]:

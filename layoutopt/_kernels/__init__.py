@@ -1,0 +1,1 @@
+"""Numba helpers below every stage, shared by the kernels of several stages."""

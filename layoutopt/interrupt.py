@@ -1,0 +1,156 @@
+"""One handling of Ctrl-C and SIGTERM for every command (README, "Exit status").
+
+SIGTERM is what ``timeout``, SLURM and every job killer send first; it is handled like Ctrl-C.
+:func:`install` makes both signals raise :class:`Interrupted`, a :class:`KeyboardInterrupt`
+that knows its signal, at the point the Python code is at when the signal arrives: ``finally``
+blocks and ``except BaseException`` cleanups run (temporary files are removed, ``status.json``
+says ``interrupted``) and the command exits with ``128 + signal`` (130 for SIGINT, 143 for
+SIGTERM) after one line on stderr.
+
+The handler is installed when the command line is imported, so a signal during the imports
+that follow (torch and numba take a second) gives that one line, not a traceback
+(:func:`_excepthook`); after a command has returned, :func:`quiet_exit` ignores both signals, so
+a Ctrl-C while the interpreter shuts down cannot print an atexit traceback.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import signal
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+#: The signals handled, each by :func:`_raise`.
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_NAMES = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated (SIGTERM)"}
+
+
+class Interrupted(KeyboardInterrupt):
+    """A Ctrl-C or SIGTERM turned into an exception by :func:`install`.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received.
+    message : str, optional
+        What was interrupted, for the one line the command prints (``"interrupted"`` or
+        ``"terminated (SIGTERM)"`` by default).
+    """
+
+    def __init__(self, signum: int = signal.SIGINT, message: str | None = None):
+        super().__init__(message or _NAMES.get(signum, f"signal {signum}"))
+        self.signum = signum
+
+    @property
+    def exit_status(self) -> int:
+        """``128 + signum``, as shells report a process a signal stopped."""
+        return 128 + self.signum
+
+
+#: Signals that arrived inside a :func:`deferred` block, and how many such blocks are open.
+_held: list[int] = []
+_depth = 0
+
+
+def _raise(signum: int, frame) -> None:
+    if _depth:
+        _held.append(signum)
+        return
+    raise Interrupted(signum)
+
+
+_previous_hook = sys.excepthook
+
+
+def install() -> None:
+    """Make SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; a signal the
+    process inherited as ignored, e.g. SIGINT of a background job, stays ignored)."""
+    for signum in SIGNALS:
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            signal.signal(signum, _raise)
+    if sys.excepthook is not _excepthook:
+        global _previous_hook
+        _previous_hook = sys.excepthook
+        sys.excepthook = _excepthook
+
+
+def _excepthook(kind, value, tb) -> None:
+    """A signal that arrived outside any command (during the imports): one line, its status."""
+    if not isinstance(value, KeyboardInterrupt):
+        _previous_hook(kind, value, tb)
+        return
+    sys.stdout.flush()
+    print(f"layoutopt: {value or 'interrupted'}", file=sys.stderr, flush=True)
+    # Nothing was written yet; exiting here keeps Python from printing the traceback.
+    os._exit(exit_status(value))
+
+
+def interruption(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM behind ``exc``: ``exc`` itself when it is a
+    :class:`KeyboardInterrupt`, the one a :class:`SystemError` was caused by (numba's dispatcher
+    reports an exception raised while a kernel calls back into Python, e.g. to unpickle a
+    constant, as "returned a result with an exception set"), else ``None``."""
+    while exc is not None:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        if not isinstance(exc, SystemError):
+            return None
+        exc = exc.__cause__
+    return None
+
+
+def exit_status(exc: KeyboardInterrupt) -> int:
+    """The exit status of an interruption: ``128 + signal`` (130 for a plain Ctrl-C)."""
+    return exc.exit_status if isinstance(exc, Interrupted) else 128 + signal.SIGINT
+
+
+def signal_of(exc: KeyboardInterrupt) -> int:
+    """The signal behind an interruption (SIGINT for a plain :class:`KeyboardInterrupt`)."""
+    return exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back for the block (they are raised when it ends): for the few
+    statements between creating a temporary file and the ``try`` that removes it.
+
+    With :func:`install`'s handler the handler itself holds the signal back: Python runs signal
+    handlers in the main thread whichever thread the kernel delivered the signal to, so a flag
+    it reads defers every delivery, while a signal mask would not (it is per thread, and torch's,
+    numba's or VTK's threads would take the signal the main thread blocks). Without that handler
+    the main thread's mask is the best there is.
+    """
+    global _depth
+    if signal.getsignal(signal.SIGTERM) is not _raise:
+        if not hasattr(signal, "pthread_sigmask"):
+            yield
+            return
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        return
+    _depth += 1
+    try:
+        yield
+    finally:
+        _depth -= 1
+        if not _depth and _held:
+            signum = _held[0]
+            _held.clear()
+            raise Interrupted(signum)
+
+
+def quiet_exit() -> None:
+    """Ignore SIGINT and SIGTERM from the interpreter's shutdown on (an atexit callback that runs
+    before those registered earlier, torch's and numba's among them)."""
+    atexit.unregister(_ignore_signals)  # once, and after everything registered so far
+    atexit.register(_ignore_signals)
+
+
+def _ignore_signals() -> None:
+    for signum in SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)

@@ -1,0 +1,249 @@
+"""Feature curves of a triangle surface: creases found by dihedral angle, or a user's edge list.
+
+A *crease* is an interior edge whose two faces' normals differ by more than a threshold angle.
+The crease edges form a graph on the mesh vertices; :func:`chain_features` cuts it into
+polylines between *feature corners* (vertices where the graph branches or ends, or where a
+polyline turns sharply) and keeps corner-free cycles as closed loops. The result,
+:class:`FeatureCurves`, is what later stages (layouts, embeddings and quads that follow creases,
+issue 22) and the measures of :mod:`layoutopt.quads.features` take.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from layoutopt.errors import LayoutoptError
+from layoutopt.io import NUMPY_READ_ERRORS
+from layoutopt.surface.mesh import TriMesh
+
+#: Default crease threshold in degrees. CAD exporters and mesh tools put their "sharp edge" or
+#: "auto smooth" angle in the 30-45 degree range (Blender's auto smooth 30, 3D printing slicers and
+#: CAD viewers 40-45); 35 sits inside it with margin on both sides: a smooth surface remeshed to a
+#: few thousand faces has dihedral angles of a few degrees (an icosphere of 1280 faces: under 6),
+#: while machined parts' edges are 90 degrees and their chamfers 45.
+FEATURE_ANGLE = 35.0
+
+#: A crease vertex of valence 2 whose polyline turns by more than this (degrees) is a corner: a
+#: box edge meeting another box edge on a flat face's rim, while a tessellated circle (a cylinder's
+#: rim of 16 or more segments turns by at most 22.5 degrees per vertex) stays one curve.
+TURN_ANGLE = 60.0
+
+
+class FeatureError(LayoutoptError):
+    """A user's feature edge list is unreadable or names edges that are not the mesh's."""
+
+
+@dataclass(frozen=True)
+class FeatureCurves:
+    """Feature edges of a mesh and their chaining into polylines.
+
+    Attributes
+    ----------
+    edges : (k, 2) int64
+        The feature edges as vertex pairs, each sorted (``edges[:, 0] < edges[:, 1]``), in the
+        order of :attr:`TriMesh.E`.
+    chains : list of (p_i,) int64
+        Each chain's vertices in order. An open chain runs between two corners (possibly the same
+        one); a closed loop (``closed[i]``) repeats its first vertex at its end.
+    closed : (c,) bool
+        Whether each chain is a closed loop (first vertex equals last).
+    corners : (r,) int64
+        Feature corners, sorted: crease-graph valence other than 2, or a turn above the threshold.
+    length : float
+        Total length of the feature edges, in the mesh's units.
+    """
+
+    edges: np.ndarray
+    chains: list[np.ndarray]
+    closed: np.ndarray
+    corners: np.ndarray
+    length: float
+
+    @property
+    def num_edges(self) -> int:
+        return len(self.edges)
+
+    def summary(self) -> dict:
+        """``feature_edges``, ``feature_chains``, ``feature_loops``, ``feature_corners`` (counts)
+        and ``feature_length``: JSON-ready."""
+        return {
+            "feature_edges": self.num_edges,
+            "feature_chains": len(self.chains),
+            "feature_loops": int(self.closed.sum()),
+            "feature_corners": len(self.corners),
+            "feature_length": self.length,
+        }
+
+
+def dihedral_angles(mesh: TriMesh) -> np.ndarray:
+    """(ne,) float64: angle in degrees between the normals of each edge's two faces.
+
+    0 on a flat edge, 90 on a cube's edge; 0 on a boundary edge (a boundary is not a crease:
+    :mod:`layoutopt.surface.boundary` treats it).
+    """
+    EF = mesh.EF
+    interior = (EF >= 0).all(axis=1)
+    N = mesh.face_normals
+    n1, n2 = N[EF[interior, 0]], N[EF[interior, 1]]
+    out = np.zeros(mesh.num_edges)
+    out[interior] = vector_angles(n1, n2)
+    return out
+
+
+def vector_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k,) degrees between the rows of ``a`` and ``b`` (k, 3).
+
+    ``atan2(|a x b|, a . b)``: accurate near 0 and 180, where ``acos`` of the normalized dot
+    product is not, and 0 for a zero row (a degenerate triangle's normal).
+    """
+    return np.degrees(
+        np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    )
+
+
+def detect_features(
+    mesh: TriMesh, angle: float = FEATURE_ANGLE, turn_angle: float = TURN_ANGLE
+) -> FeatureCurves:
+    """The creases of ``mesh``: interior edges of dihedral angle above ``angle`` degrees, chained.
+
+    Examples
+    --------
+    >>> curves = detect_features(mesh)  # FEATURE_ANGLE
+    >>> curves.length, len(curves.corners)
+    """
+    return chain_features(mesh, mesh.E[dihedral_angles(mesh) > angle], turn_angle)
+
+
+def chain_features(
+    mesh: TriMesh, edges: np.ndarray, turn_angle: float = TURN_ANGLE
+) -> FeatureCurves:
+    """Chain feature edges into polylines between corners.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    edges : (k, 2) array of int
+        Edges of ``mesh`` (either orientation, no duplicates: :func:`read_feature_edges` checks).
+    turn_angle : float
+        Degrees of turn at a valence-2 vertex above which it is a corner.
+
+    Returns
+    -------
+    FeatureCurves
+    """
+    E = np.sort(np.asarray(edges, dtype=np.int64).reshape(-1, 2), axis=1)
+    E = E[np.lexsort((E[:, 1], E[:, 0]))]
+    P = mesh.V
+    neighbours: dict[int, list[int]] = {}
+    for a, b in E.tolist():
+        neighbours.setdefault(a, []).append(b)
+        neighbours.setdefault(b, []).append(a)
+    corners = sorted(
+        v
+        for v, nb in neighbours.items()
+        if len(nb) != 2 or _turn(P[nb[0]], P[v], P[nb[1]]) > turn_angle
+    )
+    used: set[tuple[int, int]] = set()
+    chains: list[np.ndarray] = []
+    closed: list[bool] = []
+    corner_set = set(corners)
+
+    def walk(start: int, nxt: int) -> list[int]:
+        path = [start]
+        prev, v = start, nxt
+        while True:
+            used.add((min(prev, v), max(prev, v)))
+            path.append(v)
+            if v in corner_set or v == start:
+                return path
+            a, b = neighbours[v]
+            prev, v = v, (b if a == prev else a)
+
+    for c in corners:
+        for n in neighbours[c]:
+            if (min(c, n), max(c, n)) not in used:
+                path = walk(c, n)
+                chains.append(np.array(path, np.int64))
+                closed.append(path[0] == path[-1])
+    # What is left are cycles through valence-2, gently turning vertices only: closed loops.
+    for a, b in E.tolist():
+        if (a, b) not in used:
+            chains.append(np.array(walk(a, b), np.int64))
+            closed.append(True)
+    length = float(np.linalg.norm(P[E[:, 1]] - P[E[:, 0]], axis=1).sum()) if len(E) else 0.0
+    return FeatureCurves(E, chains, np.array(closed, bool), np.array(corners, np.int64), length)
+
+
+def _turn(a: np.ndarray, v: np.ndarray, b: np.ndarray) -> float:
+    """Degrees a polyline ``a -> v -> b`` turns at ``v``: 0 when straight."""
+    return float(vector_angles((v - a)[None], (b - v)[None])[0])
+
+
+def read_feature_edges(
+    path: str | Path, mesh: TriMesh, turn_angle: float = TURN_ANGLE
+) -> FeatureCurves:
+    """A user's feature edges: a text file of vertex index pairs, one per line (``#`` comments
+    and blank lines allowed), or an ``.npy`` array of shape ``(k, 2)``; 0-based indices into
+    ``mesh.V``: the mesh file's vertices in its order, unless the file has coincident or unused
+    vertices, which :func:`~layoutopt.surface.mesh.load_mesh` welds and renumbers.
+
+    Raises
+    ------
+    FeatureError
+        Unreadable file, a line that is not two integers, an index out of range, a pair that is
+        not an edge of the mesh, or a repeated edge; the message names the line (text) or the
+        row (``.npy``).
+    """
+    path = Path(path)
+    rows, where = _read_pairs(path)
+    n = mesh.num_vertices
+    known = {tuple(e) for e in mesh.E.tolist()}
+    seen: set[tuple[int, int]] = set()
+    for (a, b), w in zip(rows, where, strict=True):
+        for i in (a, b):
+            if not 0 <= i < n:
+                raise FeatureError(
+                    f"{path}: {w}: vertex {i} out of range (the mesh has {n} vertices)"
+                )
+        key = (min(a, b), max(a, b))
+        if key not in known:
+            raise FeatureError(f"{path}: {w}: {a} {b} is not an edge of the mesh")
+        if key in seen:
+            raise FeatureError(f"{path}: {w}: edge {a} {b} given twice")
+        seen.add(key)
+    return chain_features(mesh, np.array(rows, np.int64).reshape(-1, 2), turn_angle)
+
+
+def _read_pairs(path: Path) -> tuple[list[tuple[int, int]], list[str]]:
+    """The index pairs of a feature edge file and where each came from (``line N`` or ``row N``)."""
+    if path.suffix.lower() == ".npy":
+        try:
+            A = np.load(path, allow_pickle=False)
+        except NUMPY_READ_ERRORS as exc:
+            raise FeatureError(
+                f"{path}: not a readable .npy array ({type(exc).__name__})"
+            ) from None
+        if A.ndim != 2 or A.shape[1] != 2 or not np.issubdtype(A.dtype, np.integer):
+            raise FeatureError(f"{path}: expected a (k, 2) integer array, got {A.dtype} {A.shape}")
+        return [(int(a), int(b)) for a, b in A.tolist()], [f"row {i}" for i in range(len(A))]
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FeatureError(f"{path}: cannot read the feature edge list ({exc})") from None
+    rows, where = [], []
+    for i, line in enumerate(text.splitlines(), start=1):
+        fields = line.split("#", 1)[0].split()
+        if not fields:
+            continue
+        try:
+            a, b = (int(f) for f in fields)
+        except ValueError:
+            raise FeatureError(
+                f"{path}: line {i}: expected two vertex indices, got {line.strip()!r}"
+            ) from None
+        rows.append((a, b))
+        where.append(f"line {i}")
+    return rows, where
