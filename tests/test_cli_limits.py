@@ -5,6 +5,8 @@ before any work and before any output exists; options that cannot work are refus
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -176,3 +178,33 @@ def test_max_memory_must_be_a_size(files, tmp_path, capsys, value):
                                    value))  # fmt: skip
     assert code == 2 and err.count("\n") == 1
     assert err.startswith("layoutopt quads: error: argument --max-memory: ")
+
+
+@pytest.mark.parametrize(
+    "request_",
+    [
+        ("quads", "--quads", "1000000000"),
+        ("quadriflow", "--quads", "100000000"),
+        ("correspond", "--segments", "64"),
+    ],
+)
+def test_a_refusal_loads_neither_torch_nor_numba(files, tmp_path, request_):
+    """Refused "before any work" holds for the process too: the refusal comes before the
+    seconds of torch and numba imports (the thread pinning sets only their environment)."""
+    command, *size = request_
+    if command == "quads":
+        argv = quads(files, tmp_path / "q.obj", *size)
+    elif command == "quadriflow":
+        argv = ("baseline", "quadriflow", "--mesh", files / "sphere.obj",
+                "--out", tmp_path / "qf.obj", *size)  # fmt: skip
+    else:
+        argv = correspond(files, tmp_path / "run", *size)
+    script = (
+        "import sys\n"
+        "from layoutopt.cli import main\n"
+        f"code = main({[str(a) for a in argv] + ['--max-memory', '1k']!r})\n"
+        "print(code, 'torch' in sys.modules, 'numba' in sys.modules)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert run.stdout.split() == ["2", "False", "False"], run.stderr
+    assert "over the limit of 1.0 kB (--max-memory)" in run.stderr

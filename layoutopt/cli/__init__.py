@@ -84,9 +84,9 @@ def one_line(text: str) -> str:
 def _run(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        from layoutopt.threads import set_threads
+        from layoutopt.threads import pin_threads
 
-        set_threads(args.threads)
+        pin_threads(args.threads)
         return args.func(args)
     except (LayoutoptError, OSError) as exc:
         # OSError: an unwritable output folder, a full disk, a file that is a folder...

@@ -93,19 +93,25 @@ def register(sub) -> None:
 
 
 def run_correspond(args: argparse.Namespace) -> int:
+    from layoutopt.files import check_output_folder
+    from layoutopt.surface.mesh import load_mesh
+
+    out = check_output_folder(args.out)
+    mesh_a = load_mesh(args.mesh_a)
+    # Before the imports below (torch among them: seconds), so a k-means that cannot fit is
+    # refused at once.
+    k = _check_segments(args.segments, len(mesh_a.F), args.max_memory)
+
     from layoutopt.cli.options import config_from
     from layoutopt.correspond.common import check_pair, common_layout
     from layoutopt.correspond.map import map_pair, save_map_pair
     from layoutopt.correspond.transfer import co_segmentation, label_colors, write_labeled_ply
     from layoutopt.embedding.embedding import load_layout
-    from layoutopt.files import StagedResult, check_output_folder
+    from layoutopt.files import StagedResult
     from layoutopt.lock import FolderLock
-    from layoutopt.surface.mesh import load_mesh
 
-    out = check_output_folder(args.out)
-    mesh_a, mesh_b = load_mesh(args.mesh_a), load_mesh(args.mesh_b)
+    mesh_b = load_mesh(args.mesh_b)
     check_pair(mesh_a, mesh_b)
-    k = _check_segments(args.segments, len(mesh_a.F), args.max_memory)
     landmarks = None if args.landmarks is None else read_landmarks(args.landmarks)
     _, emb_a = load_layout(args.layout, mesh_a)
     cfg = config_from(args)

@@ -12,10 +12,21 @@ from __future__ import annotations
 
 import inspect
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from layoutopt.errors import LayoutError
-from layoutopt.start.cage import Cage, read_cage
-from layoutopt.surface.mesh import TriMesh
+
+if TYPE_CHECKING:
+    from layoutopt.start.cage import Cage
+    from layoutopt.surface.mesh import TriMesh
+
+
+def _cage(*args, **kwargs) -> Cage:
+    """A :class:`~layoutopt.start.cage.Cage`, imported when a method runs: the command line
+    reads :data:`METHODS` to build its parser, and a refusal there should not pay for scipy."""
+    from layoutopt.start.cage import Cage
+
+    return Cage(*args, **kwargs)
 
 
 def _quadriflow(mesh: TriMesh, patches: int | None = None, seed: int = 0) -> Cage:
@@ -27,7 +38,7 @@ def _quadriflow(mesh: TriMesh, patches: int | None = None, seed: int = 0) -> Cag
     V, polygons = quadriflow_cage(
         mesh.V, mesh.F, patches, seed=seed, name=mesh.name, cap=mesh.boundary_loops > 0
     )
-    return Cage(V, polygons, mesh.transform)
+    return _cage(V, polygons, mesh.transform)
 
 
 def _auto(
@@ -59,14 +70,14 @@ def _auto(
         + ("" if lay.reached else "; the deviation bound stopped it above the patch target")
     )
     V = mesh.transform.apply(target.transform.invert(lay.Vc))
-    return Cage(V, lay.polygons, mesh.transform, note=note)
+    return _cage(V, lay.polygons, mesh.transform, note=note)
 
 
 def _cube(mesh: TriMesh, k: int = 1) -> Cage:
     """A cube of ``k x k`` patches per side fitted to the mesh's bounding box."""
     from layoutopt.layout.init import cube_cage
 
-    return Cage(*cube_cage(k=k, fit_to=mesh.V), mesh.transform)
+    return _cage(*cube_cage(k=k, fit_to=mesh.V), mesh.transform)
 
 
 def _torus_grid(mesh: TriMesh, k: int = 1) -> Cage:
@@ -74,7 +85,7 @@ def _torus_grid(mesh: TriMesh, k: int = 1) -> Cage:
     from layoutopt.layout.init import torus_grid_cage
 
     V, polygons = torus_grid_cage(k, max(3, k // 2), samples_per_arc=1)
-    return Cage(mesh.transform.apply(V), polygons, mesh.transform)
+    return _cage(mesh.transform.apply(V), polygons, mesh.transform)
 
 
 def _from_quads(
@@ -113,13 +124,15 @@ def _from_quads(
         f"{c['patches']} patches, {chords} chords{extra}"
     )
     V = mesh.transform.apply(ql.Vc)
-    return Cage(V, ql.polygons, mesh.transform, ql.tjunctions, note)
+    return _cage(V, ql.polygons, mesh.transform, ql.tjunctions, note)
 
 
 def _file(mesh: TriMesh, path: str | Path) -> Cage:
     """A user's cage (polygon-cage OBJ or cage JSON, in the mesh file's coordinates)."""
+    from layoutopt.start.cage import read_cage
+
     cage = read_cage(path)
-    return Cage(cage.in_frame(mesh.transform), cage.polygons, mesh.transform, cage.tjunctions)
+    return _cage(cage.in_frame(mesh.transform), cage.polygons, mesh.transform, cage.tjunctions)
 
 
 #: Layout methods by name: ``(mesh, **options) -> Cage``.
@@ -200,5 +213,5 @@ def make_layout(
         from layoutopt.layout.init import perturb_cage
 
         V = perturb_cage(cage.vertices, cage.polygons, perturb, seed)
-        cage = Cage(V, cage.polygons, cage.frame, cage.tjunctions, cage.note)
+        cage = _cage(V, cage.polygons, cage.frame, cage.tjunctions, cage.note)
     return cage
