@@ -1,8 +1,9 @@
 """Robustness to noise (paper Section 7.1 "Noise", Figure 8), with and without the repair of
 invalid initial embeddings (Appendix C).
 
-The bunny (pymeshlab's, isotropically remeshed to ``--faces``) gets one QuadriFlow layout of about
-``--patches`` patches, computed on the clean surface. For each noise level ``a`` the vertices
+The bunny (pymeshlab's, isotropically remeshed to ``--faces``) gets one layout of about
+``--patches`` patches, computed on the clean surface: a coarse QuadriFlow mesh (the default, as
+in the paper's Figure 8) or the automatic layout (``--layout auto``, what the pipeline uses). For each noise level ``a`` the vertices
 are displaced along their normals by ``U(-a, a)`` times the mean edge length
 (:func:`layoutopt.surface.shapes.noisy`), the surface is normalized again, and the same cage (in
 the surface file's coordinates) is projected onto it. Per level:
@@ -19,7 +20,7 @@ and prints the table. Slow (minutes): not part of the test suite.
 Usage::
 
     python -m evaluation.noise --out DIR [--faces 6000] [--patches 150] [--levels 0,0.25,0.5,1]
-        [--iterations 150] [--seed 0] [--threads 1] [--no-pictures]
+        [--layout quadriflow|auto] [--iterations 150] [--seed 0] [--threads 1] [--no-pictures]
 """
 
 from __future__ import annotations
@@ -32,11 +33,12 @@ from pathlib import Path
 from layoutopt.embedding.embedding import Embedding, embed_cage
 from layoutopt.errors import LayoutoptError
 from layoutopt.files import atomic_write_json
-from layoutopt.layout.init import quadriflow_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import render
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.cage import FILE_FRAME
 from layoutopt.start.initial import initial_embedding, repaired, thin_spacing
+from layoutopt.start.methods import make_layout
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.shapes import builtin, noisy
 from layoutopt.threads import set_threads
@@ -160,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--patches", type=int, default=150)
     ap.add_argument("--levels", default="0,0.25,0.5,1")
     ap.add_argument("--iterations", type=int, default=150)
-    ap.add_argument("--seed", type=int, default=0, help="noise and QuadriFlow seed")
+    ap.add_argument("--layout", choices=("quadriflow", "auto"), default="quadriflow")
+    ap.add_argument("--seed", type=int, default=0, help="noise and layout seed")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--no-pictures", action="store_true")
     args = ap.parse_args(argv)
@@ -168,8 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     V, F = builtin("bunny", faces=args.faces)
     clean = TriMesh(V, F, name="bunny").normalized()
-    Vc, polys = quadriflow_cage(clean.V, clean.F, args.patches, seed=args.seed, name="bunny")
-    cage = (clean.transform.invert(Vc), polys)
+    made = make_layout(clean, args.layout, patches=args.patches, seed=args.seed)
+    polys = made.polygons
+    cage = (made.in_frame(FILE_FRAME), polys)
     config = OptimizerConfig(iterations=args.iterations)
     rows = []
     for level in (float(x) for x in args.levels.split(",")):
@@ -180,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "rows": rows,
         "faces": args.faces,
+        "layout": args.layout,
         "patches": len(polys),
         "iterations": args.iterations,
         "threads": args.threads,
@@ -188,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_json(args.out / "noise.json", result)
     print(table(rows))
     print(
-        f"bunny {args.faces} faces, {len(polys)} patches, {args.iterations} iterations cap, "
+        f"bunny {args.faces} faces, {args.layout} layout of {len(polys)} patches, "
+        f"{args.iterations} iterations cap, "
         f"{args.threads} thread(s), load average {os.getloadavg()[0]:.2f}; wrote {args.out}"
     )
     return 0
