@@ -52,12 +52,17 @@ class Interrupted(KeyboardInterrupt):
 #: Signals that arrived inside a :func:`deferred` block, and how many such blocks are open.
 _held: list[int] = []
 _depth = 0
+#: Signals raised as :class:`Interrupted` since :func:`install`: an import in a C extension
+#: (numpy's ``PyCapsule_Import``, say) turns the exception into an ``ImportError`` that does not
+#: chain it, so the interruption is known by this record alone.
+_raised: list[int] = []
 
 
 def _raise(signum: int, frame) -> None:
     if _depth:
         _held.append(signum)
         return
+    _raised.append(signum)
     raise Interrupted(signum)
 
 
@@ -67,6 +72,7 @@ _previous_hook = sys.excepthook
 def install() -> None:
     """Make SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; a signal the
     process inherited as ignored, e.g. SIGINT of a background job, stays ignored)."""
+    _raised.clear()
     for signum in SIGNALS:
         if signal.getsignal(signum) is not signal.SIG_IGN:
             signal.signal(signum, _raise)
@@ -78,26 +84,33 @@ def install() -> None:
 
 def _excepthook(kind, value, tb) -> None:
     """A signal that arrived outside any command (during the imports): one line, its status."""
-    if not isinstance(value, KeyboardInterrupt):
+    stop = interruption(value)
+    if stop is None:
         _previous_hook(kind, value, tb)
         return
     sys.stdout.flush()
-    print(f"layoutopt: {value or 'interrupted'}", file=sys.stderr, flush=True)
+    print(f"layoutopt: {stop or 'interrupted'}", file=sys.stderr, flush=True)
     # Nothing was written yet; exiting here keeps Python from printing the traceback.
-    os._exit(exit_status(value))
+    os._exit(exit_status(stop))
 
 
 def interruption(exc: BaseException | None) -> KeyboardInterrupt | None:
-    """The Ctrl-C or SIGTERM behind ``exc``: ``exc`` itself when it is a
-    :class:`KeyboardInterrupt`, the one a :class:`SystemError` was caused by (numba's dispatcher
-    reports an exception raised while a kernel calls back into Python, e.g. to unpickle a
-    constant, as "returned a result with an exception set"), else ``None``."""
-    while exc is not None:
-        if isinstance(exc, KeyboardInterrupt):
-            return exc
-        if not isinstance(exc, SystemError):
-            return None
-        exc = exc.__cause__
+    """The Ctrl-C or SIGTERM behind ``exc``, else ``None``.
+
+    ``exc`` itself when it is a :class:`KeyboardInterrupt`; the one it was raised from or while
+    handling (numba's dispatcher reports an exception raised while a kernel calls back into
+    Python as a :class:`SystemError` "returned a result with an exception set"; a cleanup may
+    fail while the interruption unwinds); and when the chain is lost, as in an import inside a C
+    extension, the last signal :func:`install`'s handler raised: a command stops at its first
+    interruption, so whatever ends it after one is that interruption's doing.
+    """
+    link = exc
+    while link is not None:
+        if isinstance(link, KeyboardInterrupt):
+            return link
+        link = link.__cause__ or link.__context__
+    if exc is not None and _raised:
+        return Interrupted(_raised[-1])
     return None
 
 

@@ -263,6 +263,50 @@ def test_signal_during_the_imports_is_one_line_without_traceback(sig, code):
     assert (proc.returncode, proc.stderr) == (code, f"layoutopt: {what}\n")
 
 
+#: A signal whose exception an import inside a C extension replaced by an ``ImportError`` that
+#: does not chain it (numpy's ``PyCapsule_Import``, seen when a SIGTERM came during its import).
+LOST_CHAIN = (
+    "import os, signal, time\n"
+    "def c_extension_import():\n"
+    "    try:\n"
+    "        os.kill(os.getpid(), signal.SIGTERM)\n"
+    "        time.sleep(5)\n"
+    "    except KeyboardInterrupt:\n"
+    "        return\n"
+    "c_extension_import()\n"
+    "raise ImportError('PyCapsule_Import could not import module \"datetime\"')\n"
+)
+
+
+def test_a_signal_lost_in_an_import_error_during_the_imports_is_one_line():
+    proc = python_with_cli("import layoutopt.cli\n" + LOST_CHAIN)
+    assert (proc.returncode, proc.stderr) == (143, "layoutopt: terminated (SIGTERM)\n")
+
+
+def test_a_signal_lost_in_an_import_error_inside_a_command_is_one_line(monkeypatch, capsys):
+    from layoutopt import cli
+    from layoutopt.cli import check
+
+    def run(args):
+        exec(LOST_CHAIN, {})
+
+    monkeypatch.setattr(check, "run", run)
+    code = cli.main(["check", "--mesh", "m.obj", "--layout", "c.obj"])
+    assert (code, capsys.readouterr().err) == (143, "layoutopt: terminated (SIGTERM)\n")
+
+
+def test_an_import_error_without_a_signal_stays_a_traceback(monkeypatch):
+    from layoutopt import cli
+    from layoutopt.cli import check
+
+    def run(args):
+        raise ImportError("a missing module")
+
+    monkeypatch.setattr(check, "run", run)
+    with pytest.raises(ImportError, match="a missing module"):
+        cli.main(["check", "--mesh", "m.obj", "--layout", "c.obj"])
+
+
 def test_ctrl_c_during_the_exit_after_success_prints_nothing(inputs, tmp_path):
     # The Ctrl-C is sent by an atexit callback registered before the command runs, so it
     # arrives among the callbacks that torch and numba registered, after main returned.

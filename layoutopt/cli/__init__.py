@@ -88,11 +88,27 @@ def _run(argv: list[str] | None) -> int:
 
         pin_threads(args.threads)
         return args.func(args)
-    except (LayoutoptError, OSError) as exc:
+    except BaseException as exc:
+        return _failure(exc)
+    finally:
+        interrupt.quiet_exit()
+
+
+def _failure(exc: BaseException) -> int:
+    """The exit status of a command that raised ``exc``, after its one line; re-raises what is
+    neither an interruption nor bad input (a bug: its traceback is wanted)."""
+    # First: an interruption may surface as any exception (an import inside a C extension, a
+    # cleanup that fails while it unwinds).
+    stop = interrupt.interruption(exc)
+    if stop is not None:
+        # A run's interruption says where it stopped and how to resume; anything else just stops.
+        print(f"layoutopt: {str(stop) or 'interrupted'}", file=sys.stderr)
+        return interrupt.exit_status(stop)
+    if isinstance(exc, (LayoutoptError, OSError)):
         # OSError: an unwritable output folder, a full disk, a file that is a folder...
         print(f"layoutopt: error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except MemoryError:
+    if isinstance(exc, MemoryError):
         # What the size-estimate guard (layoutopt.limits) did not foresee.
         print(
             "layoutopt: error: out of memory; try a smaller request (--max-memory bounds the "
@@ -100,15 +116,7 @@ def _run(argv: list[str] | None) -> int:
             file=sys.stderr,
         )
         return EXIT_BAD_INPUT
-    except (KeyboardInterrupt, SystemError) as exc:
-        stop = interrupt.interruption(exc)
-        if stop is None:
-            raise
-        # A run's interruption says where it stopped and how to resume; anything else just stops.
-        print(f"layoutopt: {str(stop) or 'interrupted'}", file=sys.stderr)
-        return interrupt.exit_status(stop)
-    finally:
-        interrupt.quiet_exit()
+    raise exc
 
 
 if __name__ == "__main__":
