@@ -21,6 +21,12 @@ from layoutopt.embedding.boundary import (
     take_sleeves,
     walk_boundary_nodes,
 )
+from layoutopt.embedding.creases import (
+    normalized_sleeves,
+    segment_ends,
+    sides_to_fix,
+    walk_crease_nodes,
+)
 from layoutopt.embedding.geodesic import GeodesicSolver, PathSet, sleeves_from_polylines
 from layoutopt.embedding.trace import trace_many
 from layoutopt.errors import EmbeddingError, LayoutError
@@ -29,6 +35,7 @@ from layoutopt.io import CAGE_FORMAT, read_cage_json, read_json
 from layoutopt.layout.cage import load_cage, project_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.tjunctions import compact_tjunctions, mark_tjunctions
+from layoutopt.surface.creases import creases_of
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints
 
@@ -134,25 +141,113 @@ class Embedding:
         """:class:`~layoutopt.embedding.geodesic.PathSet` of all segments (computed once)."""
         if self._paths is None:
             lay = self.layout
-            seg = lay.segments
             if not lay.num_boundary_loops:
-                self._paths = self.solver.shortest_paths(
-                    self.nodes[seg[:, 0]], self.nodes[seg[:, 1]], self._sleeves
-                )
+                self._paths = self._geodesics(np.arange(lay.num_segments), self._sleeves)
             else:
                 # geodesics inside their sleeves; boundary arcs along the boundary (their stored
                 # sleeves are derived data and are not needed)
                 inner = np.flatnonzero(~lay.is_boundary_segment)
                 sl = take_sleeves(self._sleeves, lay.num_segments, inner)
                 self._paths = self._merged(
-                    self.solver.shortest_paths(
-                        self.nodes[seg[inner, 0]], self.nodes[seg[inner, 1]], sl
-                    )
-                    if len(inner)
-                    else None,
-                    self.nodes,
+                    self._geodesics(inner, sl) if len(inner) else None, self.nodes
                 )
         return self._paths
+
+    # ------------------------------------------------------------------ feature curves
+    def _crease_state(self):
+        """``(graph, ids, edges, pinned)``: the mesh's crease graph
+        (:func:`~layoutopt.surface.creases.creases_of`), the crease nodes and their edges, and
+        the nodes pinned at feature corners; ``None`` without a crease graph."""
+        if not hasattr(self, "_creases"):
+            cg = creases_of(self.mesh)
+            if cg is None:
+                self._creases = None
+            else:
+                e, _ = cg.locate(self.nodes)
+                ids = np.flatnonzero(e >= 0)
+                pinned = np.flatnonzero(cg.pinned(self.nodes) & (e < 0))
+                self._creases = (cg, ids, e[ids], pinned)
+        return self._creases
+
+    @property
+    def creases_attached(self) -> bool:
+        """The mesh has a crease graph (features on and creases found)."""
+        return self._crease_state() is not None
+
+    @property
+    def crease_nodes(self) -> np.ndarray:
+        """Ids of the nodes on feature curves (crease points, ``docs/contracts.md``)."""
+        cs = self._crease_state()
+        return np.zeros(0, np.int64) if cs is None else cs[1]
+
+    @property
+    def pinned_nodes(self) -> np.ndarray:
+        """Ids of the nodes pinned at feature corners (they do not move)."""
+        cs = self._crease_state()
+        return np.zeros(0, np.int64) if cs is None else cs[3]
+
+    def _node_edges(self) -> np.ndarray:
+        """(N,) crease edge of each node, ``-1`` off the creases."""
+        out = np.full(self.layout.num_nodes, -1, np.int64)
+        cs = self._crease_state()
+        if cs is not None:
+            out[cs[1]] = cs[2]
+        return out
+
+    def constraint_tangents(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(T, on, pinned)``: (N, 2) unit direction of the curve a node is constrained to (the
+        surface boundary, :meth:`boundary_tangents`, or its crease edge ``E[e, 0] -> E[e, 1]``)
+        in its face's frame, zero rows elsewhere; (N,) bool the constrained nodes; (N,) bool the
+        pinned ones. A constrained node moves only along ``T``, a pinned one not at all."""
+        N = self.layout.num_nodes
+        T = self.boundary_tangents()
+        on = np.asarray(self.layout.is_boundary_node, bool).copy()
+        pinned = np.zeros(N, bool)
+        cs = self._crease_state()
+        if cs is not None:
+            cg, ids, edges, pin = cs
+            if len(ids):
+                T[ids] = cg.tangents(edges, self.nodes.face[ids])
+                on[ids] = True
+            pinned[pin] = True
+        return T, on, pinned
+
+    def _geodesics(self, ids: np.ndarray, sleeves, a=None, b=None) -> PathSet:
+        """Shortest paths of the segments ``ids`` in ``sleeves`` (theirs, in that order), from
+        ``a`` to ``b`` (their nodes by default); at crease nodes each path leaves through the face
+        on its side of the node's edge (:mod:`layoutopt.embedding.creases`)."""
+        seg = self.layout.segments[ids]
+        a = self.nodes[seg[:, 0]] if a is None else a
+        b = self.nodes[seg[:, 1]] if b is None else b
+        cs = self._crease_state()
+        if cs is None or not len(cs[1]):
+            return self.solver.shortest_paths(a, b, sleeves)
+        cg = cs[0]
+        ne = self._node_edges()
+        ea, eb = ne[seg[:, 0]], ne[seg[:, 1]]
+        sl, a, b = normalized_sleeves(cg, sleeves, a, b, ea, eb)
+        return self._fixed_sides(self.solver.shortest_paths(a, b, sl), ea, eb)
+
+    def _fixed_sides(self, paths: PathSet, ea: np.ndarray, eb: np.ndarray) -> PathSet:
+        """``paths`` with the segments that cross their crease node's own edge next to the node
+        run again from the other side (:func:`~layoutopt.embedding.creases.sides_to_fix`)."""
+        cs = self._crease_state()
+        if cs is None:
+            return paths
+        for _ in range(2):
+            fix = sides_to_fix(paths, ea, eb)
+            if not len(fix):
+                break
+            sub = paths.select(fix)
+            sl, a, b = normalized_sleeves(cs[0], sub.sleeves(), sub.a, sub.b, ea[fix], eb[fix])
+            new = self.solver.shortest_paths(a, b, sl)
+            keep = np.setdiff1d(np.arange(len(paths)), fix)
+            both = PathSet.concatenate([paths.select(keep), new])
+            perm = np.empty(len(paths), np.int64)
+            perm[keep] = np.arange(len(keep))
+            perm[fix] = len(keep) + np.arange(len(fix))
+            paths = both.select(perm)
+        return paths
 
     def _merged(self, inner: PathSet | None, nodes: SurfacePoints) -> PathSet:
         """All paths from those of the inner segments and the boundary paths between ``nodes``."""
@@ -207,9 +302,13 @@ class Embedding:
                 f"node moves must be finite with shape ({self.layout.num_nodes}, 2)"
             )
         bnodes = self.boundary_nodes
-        if len(bnodes):
+        cs = self._crease_state()
+        held = bnodes
+        if cs is not None:
+            held = np.concatenate([bnodes, cs[1], cs[3]])
+        if len(held):
             inner_deltas = deltas.copy()
-            inner_deltas[bnodes] = 0.0
+            inner_deltas[held] = 0.0
             walks = trace_many(self.mesh, self.nodes, inner_deltas)
         else:
             walks = trace_many(self.mesh, self.nodes, deltas)
@@ -220,27 +319,39 @@ class Embedding:
         if len(bnodes):
             walks = walk_boundary_nodes(self.mesh, walks, self.nodes, bnodes, deltas)
         seg = self.layout.segments
+        new_edges = np.zeros(0, np.int64)
+        if cs is not None and len(cs[1]):
+            walks, new_edges, _ = walk_crease_nodes(cs[0], walks, self.nodes, cs[1], cs[2], deltas)
         nodes = walks.end
+        a, b, W, wa, wb = segment_ends(
+            None if cs is None else cs[0],
+            self.nodes,
+            nodes,
+            seg,
+            self.paths,
+            walks,
+            np.zeros(0, np.int64) if cs is None else cs[1],
+            np.zeros(0, np.int64) if cs is None else cs[2],
+            new_edges,
+        )
+        ne_new = np.full(self.layout.num_nodes, -1, np.int64)
+        if len(new_edges):
+            ne_new[cs[1]] = new_edges
         if not self.layout.num_boundary_loops:
-            paths = self.solver.update_paths(
-                self.paths, nodes[seg[:, 0]], nodes[seg[:, 1]], walks, seg[:, 0], seg[:, 1]
-            )
+            paths = self.solver.update_paths(self.paths, a, b, W, wa, wb)
+            if len(new_edges):
+                paths = self._fixed_sides(paths, ne_new[seg[:, 0]], ne_new[seg[:, 1]])
         else:
             inner = np.flatnonzero(~self.layout.is_boundary_segment)
             si = seg[inner]
-            paths = self._merged(
-                self.solver.update_paths(
-                    self.paths.select(inner),
-                    nodes[si[:, 0]],
-                    nodes[si[:, 1]],
-                    walks,
-                    si[:, 0],
-                    si[:, 1],
+            inner_paths = None
+            if len(inner):
+                inner_paths = self.solver.update_paths(
+                    self.paths.select(inner), a[inner], b[inner], W, wa[inner], wb[inner]
                 )
-                if len(inner)
-                else None,
-                nodes,
-            )
+                if len(new_edges):
+                    inner_paths = self._fixed_sides(inner_paths, ne_new[si[:, 0]], ne_new[si[:, 1]])
+            paths = self._merged(inner_paths, nodes)
         carried = None if vectors is None else walks.transport(vectors)
         return Embedding(self.mesh, self.layout, nodes, paths=paths, solver=self.solver), carried
 

@@ -59,7 +59,16 @@ def build_overlay(emb: Embedding) -> Overlay:
     >>> ov.is_valid, ov.reason, ov.num_faces
     """
     p = emb.paths
-    return build(emb.mesh, emb.layout, emb.nodes, p.offsets, p.edges, p.t, vertex=p.vertex)
+    return build(
+        emb.mesh,
+        emb.layout,
+        emb.nodes,
+        p.offsets,
+        p.edges,
+        p.t,
+        vertex=p.vertex,
+        end_faces=(p.a.face, p.b.face),
+    )
 
 
 def build(
@@ -70,6 +79,7 @@ def build(
     edges: np.ndarray,
     t: np.ndarray,
     vertex: np.ndarray | None = None,
+    end_faces: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Overlay:
     """Overlay of an embedded layout: tessellation, provenance, patches and validity.
 
@@ -93,6 +103,10 @@ def build(
         Vertex passages (:attr:`PathSet.vertex`): a crossing with ``vertex[k] >= 0`` stands for
         the path passing through that target vertex, an end of ``edges[k]``. It is snapped onto
         the vertex (see the module docstring); ``None`` snaps nothing.
+    end_faces : ((S,), (S,)) int, optional
+        The face each segment's path starts and ends in (:attr:`PathSet.a` / ``b``): a node's
+        face, except at a crease node whose path leaves on the other side of its edge
+        (:mod:`layoutopt.embedding.creases`). ``None``: the nodes' faces.
 
     Returns
     -------
@@ -102,7 +116,7 @@ def build(
         target mesh itself, without arcs.
     """
     try:
-        P = Pieces(mesh, layout, nodes, offsets, edges, t, vertex)
+        P = Pieces(mesh, layout, nodes, offsets, edges, t, vertex, end_faces)
     except Malformed as exc:
         return _bare_overlay(mesh, layout, f"malformed input: {exc}")
     return _assemble(mesh, layout, nodes, P)

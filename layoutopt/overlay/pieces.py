@@ -42,14 +42,16 @@ class Pieces:
     any face's arrangement.
     """
 
-    def __init__(self, mesh, layout, nodes, offsets, edges, t, vertex):
+    def __init__(self, mesh, layout, nodes, offsets, edges, t, vertex, end_faces=None):
         n, N = mesh.num_vertices, int(layout.num_nodes)
         segments, offsets, edges, t, vertex, kseg = _checked_input(
             mesh, layout, nodes, offsets, edges, t, vertex
         )
         S, K = len(segments), len(edges)
+        if end_faces is None:
+            end_faces = (nodes.face[segments[:, 0]], nodes.face[segments[:, 1]])
         cnt, pstart, pseg, first, last, kprev, knext, pface = _raw_pieces(
-            mesh, nodes, segments, offsets, edges, kseg
+            mesh, end_faces, segments, offsets, edges, kseg
         )
         a, b = segments[pseg, 0], segments[pseg, 1]
         flagged = vertex >= 0
@@ -143,16 +145,40 @@ def is_open(mesh: TriMesh, layout) -> bool:
 def _boundary_nodes(mesh: TriMesh, layout, nodes: SurfacePoints) -> tuple[np.ndarray, ...]:
     """Nodes on boundary edges of the surface (boundary points, ``docs/contracts.md``) of an open
     layout: ids, their edges and their parameters from ``E[e, 0]`` to ``E[e, 1]``."""
-    if not is_open(mesh, layout):
-        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
-    bd = boundary_of(mesh)
-    h, s = bd.locate(nodes)
-    ids = np.flatnonzero(h >= 0)
-    e = bd.edge[h[ids]]
-    t = np.where(mesh.E[e, 0] == bd.start[h[ids]], s[ids], 1.0 - s[ids])
+    ids, e, t = _interior_edge_nodes(mesh, nodes)
+    if is_open(mesh, layout):
+        bd = boundary_of(mesh)
+        h, s = bd.locate(nodes)
+        bids = np.flatnonzero(h >= 0)
+        be = bd.edge[h[bids]]
+        bt = np.where(mesh.E[be, 0] == bd.start[h[bids]], s[bids], 1.0 - s[bids])
+        ids, e, t = np.concatenate([bids, ids]), np.concatenate([be, e]), np.concatenate([bt, t])
+        order = np.argsort(ids, kind="stable")
+        ids, e, t = ids[order], e[order], t[order]
     if not ((t > 0) & (t < 1)).all():
         i = int(ids[np.flatnonzero(~((t > 0) & (t < 1)))[0]])
         raise Malformed(f"node {i} sits on a target vertex at the end of its boundary edge")
+    return ids, e, t
+
+
+def _interior_edge_nodes(mesh: TriMesh, nodes: SurfacePoints) -> tuple[np.ndarray, ...]:
+    """Nodes on inner edges of the surface (crease points, ``docs/contracts.md``: a barycentric
+    coordinate exactly 0 opposite an edge with two faces): ids, edges and parameters from
+    ``E[e, 0]``. They split their edge in both its faces, like a crossing."""
+    zero = nodes.bary == 0.0
+    ids = np.flatnonzero(zero.any(axis=1))
+    if not len(ids):
+        return ids, np.zeros(0, np.int64), np.zeros(0)
+    j = np.argmax(zero[ids], axis=1)
+    lo = (j + 1) % 3
+    f = nodes.face[ids]
+    e = mesh.FE[f, lo]
+    inner = (mesh.EF[e] >= 0).all(axis=1)
+    ids, j, lo, f, e = ids[inner], j[inner], lo[inner], f[inner], e[inner]
+    first_is_e0 = mesh.F[f, lo] == mesh.E[e, 0]
+    b = nodes.bary[ids]
+    r = np.arange(len(ids))
+    t = np.where(first_is_e0, b[r, (lo + 1) % 3], b[r, lo])
     return ids, e, t
 
 
@@ -212,7 +238,7 @@ def _checked_input(mesh, layout, nodes, offsets, edges, t, vertex) -> tuple[np.n
     return segments, offsets, edges, t, vertex, kseg
 
 
-def _raw_pieces(mesh, nodes, segments, offsets, edges, kseg) -> tuple[np.ndarray, ...]:
+def _raw_pieces(mesh, end_faces, segments, offsets, edges, kseg) -> tuple[np.ndarray, ...]:
     """One raw piece per sleeve face, in segment order, with its target face; checks that
     consecutive crossings bound one face and that every crossing joins the faces on its sides.
 
@@ -227,15 +253,15 @@ def _raw_pieces(mesh, nodes, segments, offsets, edges, kseg) -> tuple[np.ndarray
     j = np.arange(K + S) - pstart[pseg]
     first, last = j == 0, j == cnt[pseg]
     kprev, knext = offsets[pseg] + j - 1, offsets[pseg] + j
-    a, b = segments[pseg, 0], segments[pseg, 1]
+    fa, fb = (np.asarray(f, np.int64)[pseg] for f in end_faces)
     EF = mesh.EF
-    pface = np.where(first, nodes.face[a], nodes.face[b])
+    pface = np.where(first, fa, fb)
     single = first & last
-    if (nodes.face[a][single] != nodes.face[b][single]).any():
-        s = int(pseg[single][np.flatnonzero(nodes.face[a][single] != nodes.face[b][single])[0]])
+    if (fa[single] != fb[single]).any():
+        s = int(pseg[single][np.flatnonzero(fa[single] != fb[single])[0]])
         raise Malformed(
-            f"segment {s} crosses no edge but its nodes lie in different faces "
-            f"{nodes.face[segments[s, 0]]} and {nodes.face[segments[s, 1]]}"
+            f"segment {s} crosses no edge but its ends lie in different faces "
+            f"{end_faces[0][s]} and {end_faces[1][s]}"
         )
     mid = np.flatnonzero(~first & ~last)
     if len(mid):

@@ -79,6 +79,26 @@ def crossing_parameters(paths: PathSet, bary_a: torch.Tensor, bary_b: torch.Tens
     return torch.where(torch.as_tensor(paths.vertex >= 0), torch.as_tensor(paths.t), t)
 
 
+def end_barycentrics(
+    mesh: TriMesh, bary: torch.Tensor, node_face: np.ndarray, ids: np.ndarray, faces: np.ndarray
+) -> torch.Tensor:
+    """Barycentrics of the nodes ``ids`` in ``faces``: their own (``bary[ids]``) where ``faces``
+    is the node's face, else the node written in ``faces``, a face across its crease edge (a
+    crease node whose path leaves on the other side; the coordinate opposite that edge is 0)."""
+    b = bary[torch.as_tensor(ids)]
+    other = np.flatnonzero(faces != node_face[ids])
+    if not len(other):
+        return b
+    Fn = mesh.F[node_face[ids[other]]]
+    Fe = mesh.F[faces[other]]
+    match = Fe[:, :, None] == Fn[:, None, :]  # (k, 3 corners of faces, 3 corners of own face)
+    col = torch.as_tensor(np.argmax(match, axis=2))
+    has = torch.as_tensor(match.any(axis=2), dtype=torch.float64)
+    rows = torch.as_tensor(other)
+    moved = torch.gather(b[rows], 1, col) * has
+    return b.index_copy(0, rows, moved)
+
+
 def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torch.Tensor:
     """Overlay vertex positions as a differentiable function of node displacements.
 
@@ -99,10 +119,10 @@ def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torc
     """
     mesh, paths = emb.mesh, emb.paths
     nodes = emb.nodes
-    if len(emb.boundary_nodes):
-        T = torch.as_tensor(emb.boundary_tangents())
-        on = torch.as_tensor(emb.layout.is_boundary_node)[:, None]
-        d = torch.where(on, (d * T).sum(dim=1, keepdim=True) * T, d)
+    if len(emb.boundary_nodes) or emb.creases_attached:
+        T, on, pinned = (torch.as_tensor(x) for x in emb.constraint_tangents())
+        d = torch.where(on[:, None], (d * T).sum(dim=1, keepdim=True) * T, d)
+        d = torch.where(pinned[:, None], torch.zeros_like(d), d)
     V = torch.tensor(mesh.V)  # a copy: mesh arrays are read-only, torch wants writable memory
     M = torch.as_tensor(bary_jacobians(mesh, nodes.face))
     bary = torch.as_tensor(nodes.bary) + torch.einsum("nij,nj->ni", M, d)
@@ -110,7 +130,11 @@ def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torc
     node_pos = torch.einsum("ni,nij->nj", bary, corners)
 
     seg = emb.layout.segments
-    t = crossing_parameters(paths, bary[seg[:, 0]], bary[seg[:, 1]])
+    t = crossing_parameters(
+        paths,
+        end_barycentrics(mesh, bary, nodes.face, seg[:, 0], paths.a.face),
+        end_barycentrics(mesh, bary, nodes.face, seg[:, 1], paths.b.face),
+    )
     e = mesh.E[paths.edges]
     cross_pos = (1 - t)[:, None] * V[e[:, 0]] + t[:, None] * V[e[:, 1]]
 

@@ -90,8 +90,8 @@ def rotation_reason(mesh: TriMesh, layout, nodes: SurfacePoints, P: Pieces) -> s
         return f"malformed layout: rotation of corner {flat_c[i]} lists segment {flat_seg[i]}"
     piece = np.where(starts_here, P.first[flat_seg], P.last[flat_seg])
     other = np.where(starts_here, P.pw[piece], P.pu[piece])
-    face = nodes.face[flat_c]
-    node_xy = nodes.local2d(mesh)
+    # the first piece lies in its own face (the corner's, or one across the corner's crease edge)
+    face = P.pface[piece]
     o2 = np.empty((len(flat_c), 2))
     r = np.arange(len(face))
     V2f = mesh.V2[face]
@@ -100,7 +100,7 @@ def rotation_reason(mesh: TriMesh, layout, nodes: SurfacePoints, P: Pieces) -> s
     at_node = other >= P.nbase_node
     at_vertex = other < P.n
     at_cross = ~at_node & ~at_vertex
-    o2[at_node] = node_xy[other[at_node] - P.nbase_node]
+    o2[at_node] = _node_xy(mesh, nodes, P, other[at_node] - P.nbase_node, face[at_node])
     iv = np.argmax(Ff == other[:, None], axis=1)
     o2[at_vertex] = V2f[r, iv][at_vertex]
     k = P.kept_cross[other[at_cross] - P.n]
@@ -108,7 +108,18 @@ def rotation_reason(mesh: TriMesh, layout, nodes: SurfacePoints, P: Pieces) -> s
     i0 = np.argmax(Ff[rc] == mesh.E[e, 0][:, None], axis=1)
     i1 = np.argmax(Ff[rc] == mesh.E[e, 1][:, None], axis=1)
     o2[at_cross] = (1.0 - P.t[k])[:, None] * V2f[rc, i0] + P.t[k][:, None] * V2f[rc, i1]
-    d = o2 - node_xy[flat_c]
+    d = o2 - _node_xy(mesh, nodes, P, flat_c, face)
+    across = np.flatnonzero(face != nodes.face[flat_c])
+    if len(across):
+        # unfold the other face onto the corner's across their shared (crease) edge: a rotation
+        # taking the edge's direction in one frame to its direction in the other
+        en = P.node_edge[flat_c[across]]
+        ta = _edge_direction(mesh, en, face[across])
+        tb = _edge_direction(mesh, en, nodes.face[flat_c[across]])
+        c = (ta * tb).sum(1)
+        sn = ta[:, 0] * tb[:, 1] - ta[:, 1] * tb[:, 0]
+        u = d[across]
+        d[across] = np.stack([c * u[:, 0] - sn * u[:, 1], sn * u[:, 0] + c * u[:, 1]], axis=1)
     grp = np.repeat(np.arange(len(corners)), lens)
     measured = flat_seg[np.lexsort((np.arctan2(d[:, 1], d[:, 0]), grp))]
     ptr = np.r_[0, np.cumsum(lens)]
@@ -127,6 +138,32 @@ def rotation_reason(mesh: TriMesh, layout, nodes: SurfacePoints, P: Pieces) -> s
         f"cyclic order of arcs at corner {corners[g]} differs from the layout: segments {found} "
         f"run counter-clockwise, the layout has {flat_seg[ptr[g] : ptr[g + 1]].tolist()}"
     )
+
+
+def _edge_direction(mesh: TriMesh, e: np.ndarray, face: np.ndarray) -> np.ndarray:
+    """(k, 2) unit direction ``E[e, 0] -> E[e, 1]`` in the frame of ``face`` (a face of ``e``)."""
+    Ff = mesh.F[face]
+    i0 = np.argmax(Ff == mesh.E[e, 0][:, None], axis=1)
+    i1 = np.argmax(Ff == mesh.E[e, 1][:, None], axis=1)
+    d = mesh.V2[face, i1] - mesh.V2[face, i0]
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _node_xy(mesh: TriMesh, nodes: SurfacePoints, P, ids: np.ndarray, face: np.ndarray):
+    """(k, 2) nodes ``ids`` in the frames of ``face``: their own face, or a face across the edge
+    they lie on (a node on an edge, :attr:`Pieces.node_edge`)."""
+    xy = nodes[ids].local2d(mesh)
+    across = np.flatnonzero(face != nodes.face[ids])
+    if len(across):
+        e = P.node_edge[ids[across]]
+        j = np.searchsorted(P.bnode, ids[across])
+        t = P.bt[j]
+        f = face[across]
+        Ff = mesh.F[f]
+        i0 = np.argmax(Ff == mesh.E[e, 0][:, None], axis=1)
+        i1 = np.argmax(Ff == mesh.E[e, 1][:, None], axis=1)
+        xy[across] = (1.0 - t)[:, None] * mesh.V2[f, i0] + t[:, None] * mesh.V2[f, i1]
+    return xy
 
 
 def label_patches(ov: Overlay, layout, n_edges: int) -> str:

@@ -1,0 +1,178 @@
+"""Layout nodes on feature curves (issue 22, item 3): crease nodes walk along their curve.
+
+A node that is a crease point (:mod:`layoutopt.surface.creases`, ``docs/contracts.md``) moves by
+the component of its update along its crease edge, walked over the curve's edges on the side of
+its own face, and never past a feature corner; a node pinned at a feature corner does not move.
+Its segments leave it on either side of the crease: a segment's path starts (or ends) in the face
+of the node's edge on the side the segment leaves to, with the node written in that face
+(:attr:`PathSet.a` / :attr:`PathSet.b` of that segment), so no path crosses the node's own edge
+at the node. Sleeves of the segments on the other side get the walk beside the curve on that
+side.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from layoutopt.embedding.geodesic import PathSet, _as_csr, _ranges
+from layoutopt.embedding.trace import TraceSet
+from layoutopt.surface.creases import CreaseGraph
+from layoutopt.surface.points import INSIDE_EPS, SurfacePoints
+
+#: Smallest edge parameter of a walked crease node from either end of its edge.
+WALK_MARGIN = INSIDE_EPS
+
+
+def walk_crease_nodes(
+    cg: CreaseGraph,
+    walks: TraceSet,
+    nodes: SurfacePoints,
+    ids: np.ndarray,
+    edges: np.ndarray,
+    deltas: np.ndarray,
+) -> tuple[TraceSet, np.ndarray, np.ndarray]:
+    """``walks`` with the rows ``ids`` (crease nodes on ``edges``) replaced by walks along their
+    curves; also the new edges and the old faces' sides' walks are the caller's
+    (:func:`other_side_walks`). Returns the walks, the nodes' new edges and their new faces."""
+    face = nodes.face[ids]
+    _, t = cg.locate(nodes[ids])
+    T0 = cg.tangents(edges, face)
+    length = np.einsum("ij,ij->i", deltas[ids], T0)
+    e2, t2, f2, wl = cg.walk(edges, t, face, length, WALK_MARGIN)
+    T1 = cg.tangents(e2, f2)
+    rot = walks.rotation.copy()
+    rot[ids] = np.stack(
+        [np.einsum("ij,ij->i", T0, T1), T0[:, 0] * T1[:, 1] - T0[:, 1] * T1[:, 0]], axis=1
+    )
+    end = walks.end.copy()
+    moved = cg.points(e2, t2, f2)
+    end.face[ids] = moved.face
+    end.bary[ids] = moved.bary
+    cnt = np.diff(walks.offsets)
+    start = walks.offsets[:-1].copy()
+    cnt[ids] = [len(w) for w in wl]
+    start[ids] = len(walks.faces) + np.concatenate([[0], np.cumsum(cnt[ids])[:-1]])
+    extra = np.concatenate([np.asarray(w, np.int64) for w in wl]) if len(wl) else np.zeros(0)
+    faces = np.concatenate([walks.faces, extra.astype(np.int64)])[_ranges(start, cnt)]
+    offsets = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+    stop = walks.stop.copy()
+    stop[ids] = 0
+    c, sn = rot[ids, 0], rot[ids, 1]
+    vectors = walks.vectors.copy()
+    v = deltas[ids]
+    vectors[ids] = np.stack([c * v[:, 0] - sn * v[:, 1], sn * v[:, 0] + c * v[:, 1]], axis=1)
+    return TraceSet(end, faces, offsets, vectors, stop, rot), e2, f2
+
+
+def segment_ends(
+    cg: CreaseGraph | None,
+    old_nodes: SurfacePoints,
+    new_nodes: SurfacePoints,
+    segments: np.ndarray,
+    paths: PathSet,
+    walks: TraceSet,
+    crease_ids: np.ndarray,
+    old_edges: np.ndarray,
+    new_edges: np.ndarray,
+) -> tuple[SurfacePoints, SurfacePoints, tuple[np.ndarray, np.ndarray], np.ndarray, np.ndarray]:
+    """Per segment its new end points (in the faces its path leaves them through), the walks
+    (``walks``' rows, one per node, then one row per segment end on the other side of a crease
+    node) and each end's walk row, for :meth:`GeodesicSolver.update_paths`."""
+    a = new_nodes[segments[:, 0]]
+    b = new_nodes[segments[:, 1]]
+    wa = segments[:, 0].copy()
+    wb = segments[:, 1].copy()
+    if cg is None or not len(crease_ids):
+        return a, b, (walks.faces, walks.offsets), wa, wb
+    edge_old = np.full(len(old_nodes), -1, np.int64)
+    edge_new = np.full(len(old_nodes), -1, np.int64)
+    edge_old[crease_ids] = old_edges
+    edge_new[crease_ids] = new_edges
+    extra, rows = [], len(walks)
+    a_face, a_bary = a.face.copy(), a.bary.copy()
+    b_face, b_bary = b.face.copy(), b.bary.copy()
+    for end, pts_face, pts_bary, w, first in (
+        (segments[:, 0], a_face, a_bary, wa, True),
+        (segments[:, 1], b_face, b_bary, wb, False),
+    ):
+        seg_face = paths.a.face if first else paths.b.face
+        other = np.flatnonzero((edge_old[end] >= 0) & (seg_face != old_nodes.face[end]))
+        for s in other:
+            x = int(end[s])
+            eo, en = int(edge_old[x]), int(edge_new[x])
+            g_old = int(seg_face[s])
+            g_new = int(cg.other_face(np.array([en]), new_nodes.face[[x]])[0])
+            fw = cg.side_walk(eo, g_old, en)
+            if fw[-1] != g_new:
+                raise ValueError(f"crease node {x}: the walk beside its curve ends off its face")
+            extra.append(np.asarray(fw, np.int64))
+            w[s] = rows
+            rows += 1
+            p = cg.in_face(new_nodes[[x]], np.array([en]), np.array([g_new]))
+            pts_face[s], pts_bary[s] = p.face[0], p.bary[0]
+    faces = np.concatenate([walks.faces, *extra]) if extra else walks.faces
+    off = np.concatenate(
+        [walks.offsets, walks.offsets[-1] + np.cumsum([len(x) for x in extra]).astype(np.int64)]
+    )
+    return SurfacePoints(a_face, a_bary), SurfacePoints(b_face, b_bary), (faces, off), wa, wb
+
+
+def normalized_sleeves(
+    cg: CreaseGraph,
+    sleeves,
+    a: SurfacePoints,
+    b: SurfacePoints,
+    edge_a: np.ndarray,
+    edge_b: np.ndarray,
+) -> tuple[tuple[np.ndarray, np.ndarray], SurfacePoints, SurfacePoints]:
+    """Sleeves whose first step crosses their start node's crease edge start on the other side
+    (their first face dropped, the node written in the next face); likewise at the end.
+    ``edge_a`` / ``edge_b`` (S,): the crease edge of each segment's end node, ``-1`` for none."""
+    S = len(a)
+    faces, off = _as_csr(sleeves, S)
+    faces, off = faces.astype(np.int64), off.astype(np.int64)
+    lo, hi = off[:-1].copy(), off[1:].copy()
+    mesh = cg.mesh
+    a, b = a.copy(), b.copy()
+    # a sleeve stored from paths may start in the face across the node's edge already
+    for s in np.flatnonzero(edge_a >= 0):
+        if faces[lo[s]] != a.face[s] and faces[lo[s]] in mesh.EF[edge_a[s]]:
+            p = cg.in_face(a[[s]], edge_a[[s]], faces[[lo[s]]])
+            a.face[s], a.bary[s] = p.face[0], p.bary[0]
+    for s in np.flatnonzero(edge_b >= 0):
+        if faces[hi[s] - 1] != b.face[s] and faces[hi[s] - 1] in mesh.EF[edge_b[s]]:
+            p = cg.in_face(b[[s]], edge_b[[s]], faces[[hi[s] - 1]])
+            b.face[s], b.bary[s] = p.face[0], p.bary[0]
+    for s in np.flatnonzero(edge_a >= 0):
+        if hi[s] - lo[s] >= 2 and _crosses(mesh, faces[lo[s]], faces[lo[s] + 1], edge_a[s]):
+            lo[s] += 1
+            p = cg.in_face(a[[s]], edge_a[[s]], faces[[lo[s]]])
+            a.face[s], a.bary[s] = p.face[0], p.bary[0]
+    for s in np.flatnonzero(edge_b >= 0):
+        if hi[s] - lo[s] >= 2 and _crosses(mesh, faces[hi[s] - 1], faces[hi[s] - 2], edge_b[s]):
+            hi[s] -= 1
+            p = cg.in_face(b[[s]], edge_b[[s]], faces[[hi[s] - 1]])
+            b.face[s], b.bary[s] = p.face[0], p.bary[0]
+    cnt = hi - lo
+    new_faces = faces[_ranges(lo, cnt)]
+    new_off = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+    return (new_faces, new_off), a, b
+
+
+def _crosses(mesh, f: int, g: int, e: int) -> bool:
+    """Faces ``f`` and ``g`` are the two faces of edge ``e``."""
+    ef = mesh.EF[e]
+    return {int(f), int(g)} == {int(ef[0]), int(ef[1])}
+
+
+def sides_to_fix(paths: PathSet, edge_a: np.ndarray, edge_b: np.ndarray) -> np.ndarray:
+    """Segments whose path crosses its end node's own crease edge right next to the node (the
+    first or last crossing): their sleeves are renormalized (:func:`normalized_sleeves`)."""
+    if not len(paths.edges):
+        return np.zeros(0, np.int64)
+    off = paths.offsets
+    cnt = np.diff(off)
+    has = cnt > 0
+    first = np.where(has, paths.edges[np.minimum(off[:-1], len(paths.edges) - 1)], -2)
+    last = np.where(has, paths.edges[np.maximum(off[1:] - 1, 0)], -2)
+    return np.flatnonzero(((edge_a >= 0) & (first == edge_a)) | ((edge_b >= 0) & (last == edge_b)))
