@@ -99,9 +99,10 @@ def test_snapped_cube_layout_on_the_box_is_valid(box_emb):
     assert (emb.paths.a.face != emb.nodes.face[seg[:, 0]]).any()
 
 
-def test_gradient_with_crease_nodes_is_along_the_curve_and_matches_differences(box_emb):
+@pytest.mark.parametrize("weights", [ObjectiveWeights(w_align=0.0), ObjectiveWeights()])
+def test_gradient_with_crease_nodes_is_along_the_curve_and_matches_differences(box_emb, weights):
     emb = box_emb
-    obj = Objective(emb.mesh, ObjectiveWeights(w_align=0.0))
+    obj = Objective(emb.mesh, weights)
     ev = obj.evaluate(emb)
     assert ev.valid, ev.reason
     T, on, pinned = emb.constraint_tangents()
