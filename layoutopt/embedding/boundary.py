@@ -79,8 +79,6 @@ def boundary_paths(
     hb, sb = bd.locate(b)
     if (ha < 0).any() or (hb < 0).any():
         raise EmbeddingError("a segment of a boundary arc ends off the surface boundary")
-    MI, MF, _ = solver.packed
-    E = mesh.E
     S = len(a)
     faces_l, edges_l, verts_l, lengths = [], [], [], np.zeros(S)
     for i in range(S):
@@ -92,6 +90,27 @@ def boundary_paths(
         faces_l.append(np.ascontiguousarray(f))
         edges_l.append(e)
         verts_l.append(v)
+    return passage_paths(solver, a, b, faces_l, edges_l, verts_l, lengths)
+
+
+def passage_paths(
+    solver: GeodesicSolver,
+    a: SurfacePoints,
+    b: SurfacePoints,
+    faces_l: list[np.ndarray],
+    edges_l: list[np.ndarray],
+    verts_l: list[np.ndarray],
+    lengths: np.ndarray,
+) -> PathSet:
+    """The :class:`PathSet` of paths made of vertex passages only: segment ``i`` runs from
+    ``a[i]`` (in ``faces_l[i][0]``) to ``b[i]`` (in ``faces_l[i][-1]``) through the sleeve
+    ``faces_l[i]``, crossing ``edges_l[i]``, each flagged with its vertex ``verts_l[i]``
+    (``T_EPS`` off it, constant); ``lengths`` the paths' lengths. Boundary paths (above) and
+    crease paths (:mod:`layoutopt.embedding.creases`) are of this kind."""
+    mesh = solver.mesh
+    MI, MF, _ = solver.packed
+    E = mesh.E
+    S = len(a)
     cap = max([len(f) for f in faces_l] + [1])
     WF, WI, _ = new_ws(cap)
     k_all = sum(len(e) for e in edges_l)
@@ -100,7 +119,7 @@ def boundary_paths(
     B2 = np.empty((S, 3, 2))
     r = 0
     for i in range(S):
-        f, e, v = faces_l[i], edges_l[i], verts_l[i]
+        f, e = faces_l[i], edges_l[i]
         k = len(e)
         unfold(f, k + 1, MI, MF, WF, WI)
         portals(f, k, MI, WF, WI)
