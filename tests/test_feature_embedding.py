@@ -8,6 +8,7 @@ from quad_cases import cube_quads
 from test_features import closed_cylinder
 
 from layoutopt.embedding.embedding import embed_cage
+from layoutopt.embedding.resample import resample
 from layoutopt.energy.objective import Objective, ObjectiveWeights
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
@@ -72,7 +73,7 @@ def test_crease_points_round_trip_and_walks_stop_at_corners():
 
 
 def test_walks_wrap_around_a_closed_rim():
-    mesh, bottom, _ = closed_cylinder(segments=16, rings=3)
+    mesh, bottom, _ = closed_cylinder(segments=SEG, rings=RINGS)
     cg = attach_creases(mesh, detect_features(mesh))
     assert cg.closed.all() and cg.num_curves == 2
     c = 0
@@ -126,16 +127,19 @@ def test_optimizer_keeps_crease_nodes_on_their_curves_and_corners_in_place(box_e
     emb = box_emb
     opt = Optimizer(emb, OptimizerConfig(iterations=40))
     e0 = opt.last.evaluation.energy
-    worst, counts = [], []
+    worst, counts, terms = [], [], []
 
     def watch(rec):
         e = opt.last.embedding
         worst.append(crease_distance(e).max())
-        counts.append(len(e.crease_nodes))
+        terms.append(rec["terms"]["dist"])
+        counts.append(int(e.layout.is_corner[e.crease_nodes].sum()))  # samples join them
 
     opt.run(callback=watch, until_converged=False)
     last = opt.last.embedding
-    assert opt.last.evaluation.energy < 0.9 * e0
+    # the box's edge arcs are feature arcs: held on the creases the patches stay near-isometric
+    assert opt.last.evaluation.energy < 0.97 * e0
+    assert terms[-1] < 1.01
     assert max(worst) < 1e-12 and set(counts) == {12}
     # corners keep their ids through resampling (corners come first)
     X0, X1 = emb.node_positions(), last.node_positions()
@@ -151,3 +155,176 @@ def test_without_creases_attached_the_box_embeds_as_before():
     assert same is emb and len(ids) == 0 and notice == ""
     T, on, pinned = emb.constraint_tangents()
     assert not on.any() and not pinned.any()
+
+
+# ---------------------------------------------------------------------- feature arcs
+
+
+def feature_arc_distances(emb) -> tuple[float, float]:
+    """Largest distance, over the diagonal, from the paths of the crease segments to the
+    creases, and from the other segments of feature arcs (at pinned corners) to them."""
+    cg = creases_of(emb.mesh)
+    V, E = emb.mesh.V, cg.curves.edges
+    diag = np.linalg.norm(V.max(0) - V.min(0))
+    lay, on, other = emb.layout, [0.0], [0.0]
+    for s in np.flatnonzero(emb.feature_arcs[lay.segment_arc]):
+        P = emb.paths.path(int(s)).points3d()
+        d = distance_to_segments(P, V[E[:, 0]], V[E[:, 1]]).max() / diag
+        (on if emb.crease_segments[s] else other).append(d)
+    return max(on), max(other)
+
+
+def crease_coverage(emb, per_edge: int = 7) -> np.ndarray:
+    """Distance, over the diagonal, from points along every crease edge to the nearest feature
+    arc (its segments' polylines)."""
+    cg = creases_of(emb.mesh)
+    V, E = emb.mesh.V, cg.curves.edges
+    diag = np.linalg.norm(V.max(0) - V.min(0))
+    w = np.linspace(0.0, 1.0, per_edge)[:, None, None]
+    X = ((1 - w) * V[E[:, 0]] + w * V[E[:, 1]]).reshape(-1, 3)
+    lay = emb.layout
+    A, B = [], []
+    for s in np.flatnonzero(emb.feature_arcs[lay.segment_arc]):
+        P = emb.paths.path(int(s)).points3d()
+        A.append(P[:-1])
+        B.append(P[1:])
+    return distance_to_segments(X, np.concatenate(A), np.concatenate(B)) / diag
+
+
+SEG, RINGS = 16, 3
+
+
+def cylinder_emb():
+    """A 6-patch layout on a cylinder with sharp rims: four nodes on each rim (snapped onto
+    it), a patch on each cap, four on the side. The arcs between rim nodes are feature arcs;
+    their geodesics would cut the rim's chord across a cap."""
+    mesh, bottom, _ = closed_cylinder(segments=SEG, rings=RINGS)
+    mesh = mesh.normalized()
+    attach_creases(mesh, detect_features(mesh))
+    V = mesh.V
+    lo, hi = V[:, 2].min(), V[:, 2].max()
+    c = V[bottom].mean(0)
+    R = np.linalg.norm(V[bottom[0]] - c) * np.cos(np.pi / SEG)
+    ang = (np.arange(4) + 0.3) * np.pi / 2
+    ring = np.stack([np.cos(ang), np.sin(ang)], 1) * R + c[:2]
+    Vc = np.vstack([np.c_[ring, np.full(4, lo)], np.c_[ring, np.full(4, hi)]])
+    polys = [[3, 2, 1, 0], [4, 5, 6, 7]] + [
+        [i, (i + 1) % 4, 4 + (i + 1) % 4, 4 + i] for i in range(4)
+    ]
+    _, emb = embed_cage(mesh, Vc, polys, transform=False)
+    snapped, ids, notice = snap_to_creases(emb, 1e-2)
+    assert notice == "" and len(ids) == 8
+    return emb, snapped
+
+
+@pytest.fixture(scope="module")
+def box_sampled(box_emb):
+    return resample(box_emb, 0.05)
+
+
+def test_feature_arcs_of_the_box_follow_its_edges(box_sampled):
+    emb = box_sampled
+    assert emb.feature_arcs.sum() == 24  # two per box edge; the face arcs are geodesics
+    # samples of feature arcs are crease nodes; segments between them run along the creases
+    # every segment of a feature arc but the one at its pinned corner runs along the crease
+    n_feature = int(emb.feature_arcs[emb.layout.segment_arc].sum())
+    assert emb.crease_segments.sum() == n_feature - 24 > 0
+    ov = build_overlay(emb)
+    assert ov.is_valid, ov.reason
+    on, stub = feature_arc_distances(emb)
+    assert on < 1e-9 and stub < 1e-3
+
+
+def test_rim_arcs_of_the_cylinder_follow_the_rims_not_their_chords():
+    geo, emb = cylinder_emb()
+    assert emb.feature_arcs.sum() == 8  # the rim arcs; the four side arcs join the rims
+    assert emb.crease_segments.sum() == 8
+    rim = emb.crease_segments
+    # the geodesics cut across the caps; the feature arcs are longer: the rim's polyline
+    assert (emb.paths.lengths[rim] > geo.paths.lengths[rim] * 1.05).all()
+    assert build_overlay(emb).is_valid
+    assert feature_arc_distances(emb)[0] < 1e-9
+    assert crease_coverage(emb).max() < 1e-9
+
+
+def check_crease_gradient(emb, weights) -> list[float]:
+    """Relative errors of the gradient along the curve against central differences, at corner
+    nodes on the creases (they move the feature arcs' ends) and samples of feature arcs (on a
+    rim these do not change the arc: the derivative is 0 both ways)."""
+    obj = Objective(emb.mesh, weights)
+    ev = obj.evaluate(emb)
+    assert ev.valid, ev.reason
+    T, _, _ = emb.constraint_tangents()
+    g, h = ev.grad, 1e-6
+    ids = emb.crease_nodes
+    corners = ids[emb.layout.is_corner[ids]]
+    errs = []
+    for i in np.concatenate([corners[:8], ids[~emb.layout.is_corner[ids]][:6]]):
+        d = np.zeros((emb.layout.num_nodes, 2))
+        d[i] = h * T[i]
+        fd = (
+            obj.evaluate(emb.moved(d), grad=False).energy
+            - obj.evaluate(emb.moved(-d), grad=False).energy
+        ) / (2 * h)
+        errs.append(abs(fd - g[i] @ T[i]) / max(abs(fd), 1e-3))
+    return errs
+
+
+def test_gradient_with_feature_arcs_matches_differences_on_the_box(box_sampled):
+    assert box_sampled.crease_segments.any()
+    errs = check_crease_gradient(box_sampled, ObjectiveWeights())
+    assert max(errs) < 1e-4, errs
+
+
+def test_gradient_with_rim_arcs_matches_differences_without_the_distortion():
+    emb = resample(cylinder_emb()[1], 0.1)
+    assert emb.crease_segments.any()
+    errs = check_crease_gradient(emb, ObjectiveWeights(w_dist=0.0))
+    assert max(errs) < 1e-4, errs
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the distortion gradient on this capped-cylinder layout disagrees with central "
+    "differences even with no crease graph attached (the positions' own differences agree with "
+    "the moved embeddings': the backward pass of the distortion term, not the creases)",
+)
+def test_distortion_gradient_on_the_capped_cylinder_without_creases():
+    mesh, bottom, _ = closed_cylinder(segments=SEG, rings=RINGS)
+    geo, _ = cylinder_emb()
+    plain = type(geo)(mesh.normalized(), geo.layout, geo.nodes, geo.sleeves)
+    assert creases_of(plain.mesh) is None
+    obj = Objective(plain.mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0))
+    ev = obj.evaluate(plain)
+    h, errs = 1e-6, []
+    for i in range(8):
+        d = np.zeros((plain.layout.num_nodes, 2))
+        d[i, 0] = h
+        fd = (
+            obj.evaluate(plain.moved(d), grad=False).energy
+            - obj.evaluate(plain.moved(-d), grad=False).energy
+        ) / (2 * h)
+        errs.append(abs(fd - ev.grad[i, 0]) / max(abs(fd), 1e-3))
+    assert max(errs) < 1e-4, errs
+
+
+@pytest.mark.parametrize("which", ["box", "cylinder"])
+def test_optimizer_keeps_feature_arcs_on_the_creases(box_emb, which):
+    emb = box_emb if which == "box" else cylinder_emb()[1]
+    opt = Optimizer(emb, OptimizerConfig(iterations=30))
+    e0 = opt.last.evaluation.energy
+    seen = []
+
+    def watch(rec):
+        seen.append(feature_arc_distances(opt.last.embedding))
+
+    opt.run(callback=watch, until_converged=False)
+    last = opt.last.embedding
+    assert opt.last.evaluation.energy < e0
+    assert max(s[0] for s in seen) < 1e-9
+    assert last.crease_segments.sum() > last.feature_arcs.sum()  # resampled onto the creases
+    cover = crease_coverage(last)
+    if which == "cylinder":
+        assert cover.max() < 1e-9
+    else:  # the box's corner nodes sit NODE_MARGIN inside a face, off the three edges
+        assert np.median(cover) < 1e-9 and cover.max() < 1e-2

@@ -16,8 +16,8 @@ import numpy as np
 
 from layoutopt.embedding.geodesic import PathSet, _as_csr, _ranges
 from layoutopt.embedding.trace import TraceSet
-from layoutopt.surface.creases import CreaseGraph
-from layoutopt.surface.points import INSIDE_EPS, SurfacePoints
+from layoutopt.surface.creases import PIN_MARGIN, CreaseGraph
+from layoutopt.surface.points import INSIDE_EPS, NODE_MARGIN, SurfacePoints
 
 #: Smallest edge parameter of a walked crease node from either end of its edge.
 WALK_MARGIN = INSIDE_EPS
@@ -176,3 +176,162 @@ def sides_to_fix(paths: PathSet, edge_a: np.ndarray, edge_b: np.ndarray) -> np.n
     first = np.where(has, paths.edges[np.minimum(off[:-1], len(paths.edges) - 1)], -2)
     last = np.where(has, paths.edges[np.maximum(off[1:] - 1, 0)], -2)
     return np.flatnonzero(((edge_a >= 0) & (first == edge_a)) | ((edge_b >= 0) & (last == edge_b)))
+
+
+# ---------------------------------------------------------------------- feature arcs
+def feature_arcs(cg: CreaseGraph, layout, nodes: SurfacePoints) -> tuple[np.ndarray, np.ndarray]:
+    """``(arcs (A,) bool, segments (S,) bool)``: the feature arcs and their crease segments.
+
+    An arc is a *feature arc* when all its nodes lie on one feature curve: its samples are crease
+    nodes of that curve and each end is one too or is pinned at a feature corner that ends the
+    curve (``docs/contracts.md``). Its segments between two crease nodes are *crease segments*:
+    their path is the curve's polyline between the nodes (:func:`crease_paths`); a segment at a
+    pinned corner stays a geodesic in its sleeve (the corner node is ``NODE_MARGIN`` inside a
+    face, off every curve).
+    """
+    e, _ = cg.locate(nodes)
+    chain = np.where(e >= 0, cg.chain[np.maximum(e, 0)], -1)
+    pinned = cg.pinned(nodes) & (e < 0)
+    # the feature corner each pinned node sits at
+    corner = np.full(len(nodes), -1, np.int64)
+    F = cg.mesh.F[nodes.face]
+    near = cg.is_corner_vertex[F] & (nodes.bary >= 1.0 - PIN_MARGIN)
+    rows = np.flatnonzero(pinned)
+    corner[rows] = F[rows, np.argmax(near[rows], axis=1)]
+    ends = [
+        set() if cg.closed[c] else {int(ch[0]), int(ch[-1])}
+        for c, ch in enumerate(cg.curves.chains)
+    ]
+    arcs = np.zeros(layout.num_arcs, bool)
+    for i, chain_nodes in enumerate(layout.arcs):
+        ch = chain[chain_nodes]
+        inner, tips = ch[1:-1], chain_nodes[[0, -1]]
+        on = ch[ch >= 0]
+        if not len(on) or (on != on[0]).any() or (inner < 0).any():
+            continue
+        c = int(on[0])
+        arcs[i] = all(chain[x] == c or (pinned[x] and int(corner[x]) in ends[c]) for x in tips)
+    seg = layout.segments
+    segs = arcs[layout.segment_arc] & (chain[seg[:, 0]] >= 0) & (chain[seg[:, 1]] >= 0)
+    return arcs, segs
+
+
+def crease_paths(solver, cg: CreaseGraph, a: SurfacePoints, b: SurfacePoints) -> PathSet:
+    """Paths along the feature curves from ``a[i]`` to ``b[i]``, crease points on one curve.
+
+    The path is the curve's polyline between them (the short way round a closed curve), beside
+    the curve on the side of ``a``'s face (the other side where a curve vertex passed has a single
+    face there): a vertex passage at each curve vertex it passes, flagged and constant, like a
+    boundary path (:func:`~layoutopt.embedding.boundary.passage_paths`); ``b`` is written in the
+    last face; ``lengths`` the arc lengths along the curve.
+    """
+    from layoutopt.embedding.boundary import passage_paths
+
+    mesh = cg.mesh
+    ea, _ = cg.locate(a)
+    eb, _ = cg.locate(b)
+    if (ea < 0).any() or (eb < 0).any() or (cg.chain[ea] != cg.chain[eb]).any():
+        raise ValueError("a crease segment's ends are not on one feature curve")
+    S = len(a)
+    faces_l, edges_l, verts_l = [], [], []
+    a_face, a_bary = a.face.copy(), a.bary.copy()
+    b_face, b_bary = b.face.copy(), b.bary.copy()
+    X = []
+    for i in range(S):
+        for f0 in (int(a.face[i]), int(cg.other_face(ea[[i]], a.face[[i]])[0])):
+            got = _crease_walk(cg, int(ea[i]), f0, int(eb[i]))
+            if got is not None:
+                break
+        else:
+            raise ValueError(
+                f"a crease segment passes a curve vertex with a single face on both sides "
+                f"(edges {int(ea[i])} -> {int(eb[i])})"
+            )
+        faces, edges, verts = got
+        pa = cg.in_face(a[[i]], ea[[i]], np.array([faces[0]]))
+        pb = cg.in_face(b[[i]], eb[[i]], np.array([faces[-1]]))
+        a_face[i], a_bary[i] = pa.face[0], pa.bary[0]
+        b_face[i], b_bary[i] = pb.face[0], pb.bary[0]
+        faces_l.append(np.asarray(faces, np.int64))
+        edges_l.append(np.asarray(edges, np.int64))
+        verts_l.append(np.asarray(verts, np.int64))
+        passed = [v for k, v in enumerate(verts) if k == 0 or verts[k - 1] != v]
+        X.append((pa.positions(mesh)[0], mesh.V[passed], pb.positions(mesh)[0]))
+    lengths = (
+        np.array(
+            [
+                np.linalg.norm(
+                    np.diff(np.vstack([p, *([q] if len(q) else []), r]), axis=0), axis=1
+                ).sum()
+                for p, q, r in X
+            ]
+        )
+        if S
+        else np.zeros(0)
+    )
+    A, B = SurfacePoints(a_face, a_bary), SurfacePoints(b_face, b_bary)
+    return passage_paths(solver, A, B, faces_l, edges_l, verts_l, lengths)
+
+
+def _crease_walk(cg: CreaseGraph, e_from: int, face: int, e_to: int):
+    """Sleeve, crossed edges and their vertices beside the curve from ``face`` (a face of
+    ``e_from``) to the face of ``e_to`` on that side; ``None`` when a curve vertex passed has a
+    single face on that side (no edge to flag the passage with)."""
+    mesh = cg.mesh
+    c = int(cg.chain[e_from])
+    ids = cg.chain_edges[c]
+    n = len(ids)
+    i0, j = int(cg.index[e_from]), int(cg.index[e_to])
+    steps = j - i0
+    if cg.closed[c]:
+        steps = (j - i0) % n
+        if steps > n // 2:
+            steps -= n
+    faces, edges, verts = [face], [], []
+    cur_e, cur_f = int(ids[i0]), face
+    for k in range(abs(steps)):
+        nxt_e = int(ids[(i0 + (k + 1 if steps > 0 else -(k + 1))) % n])
+        v = int(np.intersect1d(mesh.E[cur_e], mesh.E[nxt_e])[0])
+        fan: list[int] = []
+        cur_f = cg._fan(v, cur_f, cur_e, nxt_e, fan)
+        if not fan:
+            return None
+        for g in fan:
+            shared = np.intersect1d(mesh.FE[faces[-1]], mesh.FE[g])
+            edges.append(int(shared[0]))
+            verts.append(v)
+            faces.append(int(g))
+        cur_e = nxt_e
+    return faces, edges, verts
+
+
+def place_on_creases(
+    emb, X: np.ndarray, arc: np.ndarray, face: np.ndarray, bary: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """New arc samples ``(face, bary)`` at ``X`` with those of feature arcs (``arc``: the arc of
+    each) moved onto their curve: the closest point of the curve's edges, exactly on the edge
+    (a crease point), at least ``NODE_MARGIN`` from its vertices, in the sample's face when that
+    is a face of the edge (:func:`~layoutopt.embedding.resample.resample`'s samples)."""
+    cs = emb._crease_state()
+    if cs is None:
+        return face, bary
+    on = np.flatnonzero(emb.feature_arcs[arc])
+    if not len(on):
+        return face, bary
+    cg = cs[0]
+    mesh = emb.mesh
+    e_nodes, _ = cg.locate(emb.nodes)
+    face, bary = face.copy(), bary.copy()
+    for i in on:
+        chain_nodes = emb.layout.arcs[int(arc[i])]
+        c = int(cg.chain[e_nodes[chain_nodes][e_nodes[chain_nodes] >= 0][0]])
+        ids = cg.chain_edges[c]
+        A, B = mesh.V[mesh.E[ids, 0]], mesh.V[mesh.E[ids, 1]]
+        D = B - A
+        t = np.clip(np.einsum("ij,ij->i", X[i] - A, D) / np.einsum("ij,ij->i", D, D), 0.0, 1.0)
+        k = int(np.argmin(np.linalg.norm(A + t[:, None] * D - X[i], axis=1)))
+        e = int(ids[k])
+        f = int(face[i]) if int(face[i]) in mesh.EF[e] else int(mesh.EF[e, 0])
+        p = cg.points(np.array([e]), np.array([np.clip(t[k], NODE_MARGIN, 1 - NODE_MARGIN)]), [f])
+        face[i], bary[i] = p.face[0], p.bary[0]
+    return face, bary

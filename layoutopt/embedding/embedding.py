@@ -17,11 +17,12 @@ from layoutopt.embedding.boundary import (
     boundary_locations,
     boundary_paths,
     boundary_tangents,
-    merge_paths,
     take_sleeves,
     walk_boundary_nodes,
 )
 from layoutopt.embedding.creases import (
+    crease_paths,
+    feature_arcs,
     normalized_sleeves,
     segment_ends,
     sides_to_fix,
@@ -141,12 +142,14 @@ class Embedding:
         """:class:`~layoutopt.embedding.geodesic.PathSet` of all segments (computed once)."""
         if self._paths is None:
             lay = self.layout
-            if not lay.num_boundary_loops:
+            special = self._special_segments()
+            if not special.any():
                 self._paths = self._geodesics(np.arange(lay.num_segments), self._sleeves)
             else:
-                # geodesics inside their sleeves; boundary arcs along the boundary (their stored
-                # sleeves are derived data and are not needed)
-                inner = np.flatnonzero(~lay.is_boundary_segment)
+                # geodesics inside their sleeves; boundary arcs along the boundary and crease
+                # segments along their feature curve (their stored sleeves are derived data and
+                # are not needed)
+                inner = np.flatnonzero(~special)
                 sl = take_sleeves(self._sleeves, lay.num_segments, inner)
                 self._paths = self._merged(
                     self._geodesics(inner, sl) if len(inner) else None, self.nodes
@@ -168,6 +171,37 @@ class Embedding:
                 pinned = np.flatnonzero(cg.pinned(self.nodes) & (e < 0))
                 self._creases = (cg, ids, e[ids], pinned)
         return self._creases
+
+    def _feature_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(arcs (A,), segments (S,))`` bool: the feature arcs and their crease segments
+        (:func:`~layoutopt.embedding.creases.feature_arcs`; none without a crease graph)."""
+        if not hasattr(self, "_features"):
+            cs = self._crease_state()
+            lay = self.layout
+            if cs is None or not len(cs[1]):
+                self._features = (np.zeros(lay.num_arcs, bool), np.zeros(lay.num_segments, bool))
+            else:
+                self._features = feature_arcs(cs[0], lay, self.nodes)
+        return self._features
+
+    @property
+    def feature_arcs(self) -> np.ndarray:
+        """(A,) bool: arcs whose nodes all lie on one feature curve (``docs/contracts.md``)."""
+        return self._feature_state()[0]
+
+    @property
+    def crease_segments(self) -> np.ndarray:
+        """(S,) bool: segments of feature arcs between two crease nodes; their path is the
+        curve's polyline between the nodes."""
+        return self._feature_state()[1]
+
+    def _special_segments(self) -> np.ndarray:
+        """(S,) bool: segments whose path is not a geodesic (boundary and crease segments)."""
+        lay = self.layout
+        special = self.crease_segments
+        if lay.num_boundary_loops:
+            special = special | lay.is_boundary_segment
+        return special
 
     @property
     def creases_attached(self) -> bool:
@@ -250,15 +284,34 @@ class Embedding:
         return paths
 
     def _merged(self, inner: PathSet | None, nodes: SurfacePoints) -> PathSet:
-        """All paths from those of the inner segments and the boundary paths between ``nodes``."""
+        """All paths from those of the inner segments (the geodesics, in segment order), the
+        boundary paths and the crease paths between ``nodes``."""
         lay = self.layout
-        bseg = lay.is_boundary_segment
-        b = np.flatnonzero(bseg)
-        seg = lay.segments[b]
-        outer = boundary_paths(
-            self.solver, nodes[seg[:, 0]], nodes[seg[:, 1]], lay.boundary_forward[b]
-        )
-        return merge_paths(bseg, inner, outer)
+        S = lay.num_segments
+        kind = np.zeros(S, np.int64)  # 0 geodesic, 1 boundary, 2 crease
+        if lay.num_boundary_loops:
+            kind[lay.is_boundary_segment] = 1
+        kind[self.crease_segments] = 2
+        parts = [] if inner is None else [inner]
+        order = [np.flatnonzero(kind == 0)] if inner is not None else []
+        b = np.flatnonzero(kind == 1)
+        seg = lay.segments
+        if len(b):
+            s = seg[b]
+            parts.append(
+                boundary_paths(self.solver, nodes[s[:, 0]], nodes[s[:, 1]], lay.boundary_forward[b])
+            )
+            order.append(b)
+        c = np.flatnonzero(kind == 2)
+        if len(c):
+            s = seg[c]
+            cg = self._crease_state()[0]
+            parts.append(crease_paths(self.solver, cg, nodes[s[:, 0]], nodes[s[:, 1]]))
+            order.append(c)
+        both = parts[0] if len(parts) == 1 else PathSet.concatenate(parts)
+        perm = np.empty(S, np.int64)
+        perm[np.concatenate(order)] = np.arange(S)
+        return both.select(perm)
 
     @property
     def sleeves(self) -> list[np.ndarray]:
@@ -337,12 +390,13 @@ class Embedding:
         ne_new = np.full(self.layout.num_nodes, -1, np.int64)
         if len(new_edges):
             ne_new[cs[1]] = new_edges
-        if not self.layout.num_boundary_loops:
+        special = self._special_segments()
+        if not special.any():
             paths = self.solver.update_paths(self.paths, a, b, W, wa, wb)
             if len(new_edges):
                 paths = self._fixed_sides(paths, ne_new[seg[:, 0]], ne_new[seg[:, 1]])
         else:
-            inner = np.flatnonzero(~self.layout.is_boundary_segment)
+            inner = np.flatnonzero(~special)
             si = seg[inner]
             inner_paths = None
             if len(inner):

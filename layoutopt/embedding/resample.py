@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from layoutopt.embedding.boundary import place_on_boundary
+from layoutopt.embedding.creases import place_on_creases
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.layout.layout import Layout
 from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, barycentric, push_inside
@@ -70,9 +71,11 @@ def resample(
     face = np.concatenate(faces_out)
     bary = barycentric(mesh, face, np.concatenate(points_out))
     bary = push_inside(np.clip(bary, 0.0, 1.0), NODE_MARGIN)
-    if lay.num_boundary_loops:
+    if lay.num_boundary_loops or emb.feature_arcs.any():
         arc_of = np.repeat(np.arange(lay.num_arcs), [len(p) for p in points_out])
-        face, bary = place_on_boundary(emb, np.concatenate(points_out), arc_of, face, bary)
+        if lay.num_boundary_loops:
+            face, bary = place_on_boundary(emb, np.concatenate(points_out), arc_of, face, bary)
+        face, bary = place_on_creases(emb, np.concatenate(points_out), arc_of, face, bary)
     nodes = SurfacePoints(
         np.concatenate([emb.nodes.face[corners], face]),
         np.concatenate([emb.nodes.bary[corners], bary]),
