@@ -328,3 +328,36 @@ def test_optimizer_keeps_feature_arcs_on_the_creases(box_emb, which):
         assert cover.max() < 1e-9
     else:  # the box's corner nodes sit NODE_MARGIN inside a face, off the three edges
         assert np.median(cover) < 1e-9 and cover.max() < 1e-2
+
+
+# ---------------------------------------------------------------------- the CLI switch
+
+
+@pytest.mark.parametrize("flag", [False, True])
+def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, flag):
+    """``layoutopt optimize --crease-constraints`` keeps the box's edge arcs on its edges;
+    without the flag nothing is snapped and the run is as before."""
+    from layoutopt.cli import main
+    from layoutopt.embedding.embedding import Embedding
+    from layoutopt.io import write_mesh
+    from layoutopt.layout.cage import save_cage
+    from layoutopt.surface.mesh import load_mesh
+
+    V, Q = cube_quads(3)
+    write_mesh(tmp_path / "box.obj", *quad_triangles(V, Q))
+    mesh = load_mesh(tmp_path / "box.obj")
+    Vc, polys = cube_cage(k=2, fit_to=V)
+    save_cage(tmp_path / "cage.obj", Vc, polys)
+    out = tmp_path / "out"
+    args = ["optimize", "--mesh", str(tmp_path / "box.obj"), "--layout", str(tmp_path / "cage.obj")]
+    args += ["--out", str(out), "--iterations", "12", "--no-pictures", "--quiet"]
+    assert main(args + (["--crease-constraints"] if flag else [])) == 0
+    attach_creases(mesh, detect_features(mesh))
+    emb = Embedding.load(out / "optimized.json", mesh)
+    if not flag:
+        assert len(emb.crease_nodes) == 0 and not emb.feature_arcs.any()
+        return
+    assert emb.feature_arcs.sum() == 24 and len(emb.pinned_nodes) == 8
+    assert build_overlay(emb).is_valid
+    assert feature_arc_distances(emb)[0] < 1e-9
+    assert crease_distance(emb).max() < 1e-12

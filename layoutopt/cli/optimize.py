@@ -94,6 +94,13 @@ def register(sub) -> None:
         help="with --resume: start over, with a notice, when the checkpoint is of another run or "
         "damaged (for pipelines) instead of refusing",
     )
+    o.add_argument(
+        "--crease-constraints",
+        action="store_true",
+        help="keep the layout on the surface's sharp features (detected creases): nodes near a "
+        "crease snap onto it and slide along it, nodes at feature corners stay put, arcs on a "
+        "crease follow it (opt-in; not with --coarse-faces / --levels)",
+    )
     o.add_argument("--quiet", action="store_true", help="no progress (bars, stage lines)")
     o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")
     o.set_defaults(func=run)
@@ -117,5 +124,6 @@ def run(args: argparse.Namespace) -> int:
         pictures=not args.no_pictures,
         threads=args.threads,
         tjunctions=parse_tjunctions(args.tjunctions),
+        creases=args.crease_constraints,
     )
     return 0

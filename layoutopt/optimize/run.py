@@ -49,7 +49,10 @@ from layoutopt.optimize.progress import Progress
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import Overlay
 from layoutopt.render import render_embedding
+from layoutopt.start.creases import snap_to_creases
 from layoutopt.start.initial import initial_embedding
+from layoutopt.surface.creases import attach_creases
+from layoutopt.surface.features import detect_features
 from layoutopt.surface.mesh import load_mesh
 
 #: The folder's status file, written first (``running``) and last (``complete``).
@@ -76,6 +79,11 @@ RESULT_FILES = (
 START_FILES = ("initial.json", "initial.obj", "before.png")
 #: Largest ``perturb`` (unit-area units): a node moved further wraps around a small surface.
 MAX_PERTURB = 1.0
+
+
+#: With crease constraints, nodes this close to a crease (unit-area units: a projected cage
+#: corner sits ``NODE_MARGIN`` of its face inside it) snap onto it.
+CREASE_SNAP = 2e-3
 
 
 class RunInterrupted(Interrupted):
@@ -177,6 +185,7 @@ def optimize_run(
     threads: int = 1,
     restart_other: bool = False,
     tjunctions: list[int] | str | None = None,
+    creases: bool = False,
 ) -> Optimizer:
     """Optimize an embedding and write everything into ``out``.
 
@@ -218,6 +227,13 @@ def optimize_run(
         option reruns the job and an interrupted job should continue.
     tjunctions : list of int or "auto", optional
         T-junctions to mark on an OBJ cage (:func:`~layoutopt.embedding.embedding.load_layout`).
+    creases : bool
+        Constrain the layout to the surface's sharp features (issue 22, opt-in): the detected
+        creases are attached to the mesh (:func:`~layoutopt.surface.creases.attach_creases`),
+        the layout's nodes within :data:`CREASE_SNAP` of a crease snap onto it
+        (:func:`~layoutopt.start.creases.snap_to_creases`), crease nodes slide along their
+        curves, nodes at feature corners stay put and arcs on a curve follow it. Not with
+        coarse levels; recorded in the checkpoint (only when on).
 
     Raises
     ------
@@ -242,6 +258,13 @@ def optimize_run(
     mesh = load_mesh(mesh_path)
     check_levels(cfg.levels, mesh)
     run_info = run_description(mesh_path, layout_path, threads, seed, perturb, tjunctions)
+    if creases:
+        if cfg.levels:
+            raise EmbeddingError(
+                "crease constraints do not combine with coarse levels yet; drop one of them"
+            )
+        attach_creases(mesh, detect_features(mesh))
+        run_info["creases"] = True
     report = Progress(enabled=progress)
     created = _missing_ancestor(out)
     try:
@@ -259,6 +282,10 @@ def optimize_run(
             if start.repaired:
                 print(f"layoutopt: {start.note()}", file=sys.stderr)
             emb = start.valid_embedding()
+            if creases:
+                emb, _, notice = snap_to_creases(emb, CREASE_SNAP)
+                if notice:
+                    print(f"layoutopt: {notice}", file=sys.stderr)
             if perturb > 0:
                 emb = perturbed(emb, perturb, seed)
             opt = Optimizer(emb, cfg)
