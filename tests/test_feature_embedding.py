@@ -5,7 +5,7 @@ of the energy with those constraints, on generated CAD-like shapes whose creases
 import numpy as np
 import pytest
 from quad_cases import cube_quads
-from test_features import closed_cylinder
+from test_features import closed_cylinder, triangulated, voxel_quads
 
 from layoutopt.embedding.embedding import embed_cage
 from layoutopt.embedding.resample import resample
@@ -248,24 +248,27 @@ def test_rim_arcs_of_the_cylinder_follow_the_rims_not_their_chords():
 
 
 def check_crease_gradient(emb, weights) -> list[float]:
-    """Relative errors of the gradient along the curve against central differences, at corner
-    nodes on the creases (they move the feature arcs' ends) and samples of feature arcs (on a
-    rim these do not change the arc: the derivative is 0 both ways)."""
+    """Relative errors of the gradient along the curve against central differences
+    (Richardson-extrapolated from h = 1e-6 and h / 2, as in test_objective), at corner nodes on
+    the creases (they move the feature arcs' ends) and samples of feature arcs (on a rim these do
+    not change the arc: the derivative is 0 both ways)."""
     obj = Objective(emb.mesh, weights)
     ev = obj.evaluate(emb)
     assert ev.valid, ev.reason
     T, _, _ = emb.constraint_tangents()
-    g, h = ev.grad, 1e-6
+    g = ev.grad
+
+    def central(i, h):
+        d = np.zeros((emb.layout.num_nodes, 2))
+        d[i] = h * T[i]
+        plus = obj.evaluate(emb.moved(d), grad=False).energy
+        return (plus - obj.evaluate(emb.moved(-d), grad=False).energy) / (2 * h)
+
     ids = emb.crease_nodes
     corners = ids[emb.layout.is_corner[ids]]
     errs = []
     for i in np.concatenate([corners[:8], ids[~emb.layout.is_corner[ids]][:6]]):
-        d = np.zeros((emb.layout.num_nodes, 2))
-        d[i] = h * T[i]
-        fd = (
-            obj.evaluate(emb.moved(d), grad=False).energy
-            - obj.evaluate(emb.moved(-d), grad=False).energy
-        ) / (2 * h)
+        fd = (4 * central(i, 5e-7) - central(i, 1e-6)) / 3
         errs.append(abs(fd - g[i] @ T[i]) / max(abs(fd), 1e-3))
     return errs
 
@@ -328,6 +331,52 @@ def test_optimizer_keeps_feature_arcs_on_the_creases(box_emb, which):
         assert cover.max() < 1e-9
     else:  # the box's corner nodes sit NODE_MARGIN inside a face, off the three edges
         assert np.median(cover) < 1e-9 and cover.max() < 1e-2
+
+
+def l_prism_emb():
+    """The L-shaped prism (an L of side 2 and height 1, cells of 1/2) with a 14-patch layout: its
+    bottom and top L each three squares, eight side walls. Its twelve corners sit at the feature
+    corners (pinned), the two extra outline points per level on the creases; the vertical arc at
+    the reflex edge runs along a concave crease."""
+    cells = np.zeros((2, 2, 1), bool)
+    cells[0, 0] = cells[1, 0] = cells[0, 1] = True
+    V, Q = voxel_quads(np.repeat(np.repeat(np.repeat(cells, 2, 0), 2, 1), 2, 2))
+    mesh = triangulated(V / 2.0, Q).normalized()
+    attach_creases(mesh, detect_features(mesh))
+    outline = np.array([(0, 0), (0.9, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2), (0, 1.1)])
+    Vc = mesh.transform.apply(np.vstack([np.c_[outline, np.zeros(8)], np.c_[outline, np.ones(8)]]))
+    squares = ([0, 1, 4, 7], [1, 2, 3, 4], [7, 4, 5, 6])
+    polys = [q[::-1] for q in squares] + [[i + 8 for i in q] for q in squares]
+    polys += [[i, (i + 1) % 8, 8 + (i + 1) % 8, 8 + i] for i in range(8)]
+    _, emb = embed_cage(mesh, Vc, polys, transform=False)
+    snapped, ids, notice = snap_to_creases(emb, 2e-3)
+    assert notice == "" and len(ids) == 4
+    return snapped
+
+
+def test_l_prism_keeps_its_edges_under_optimization():
+    emb = l_prism_emb()
+    # every arc along an edge of the prism: all but the four inner ones of the Ls and the two
+    # side arcs on flat walls; the arcs between two corners are feature arcs by their curve
+    assert len(emb.pinned_nodes) == 12 and emb.feature_arcs.sum() == 22
+    assert build_overlay(emb).is_valid
+    opt = Optimizer(emb, OptimizerConfig(iterations=20))
+    e0 = opt.last.evaluation.energy
+    seen = []
+
+    def watch(rec):
+        e = opt.last.embedding
+        seen.append((feature_arc_distances(e)[0], crease_distance(e).max()))
+
+    opt.run(callback=watch, until_converged=False)
+    last = opt.last.embedding
+    assert opt.last.evaluation.energy < e0
+    assert max(s[0] for s in seen) < 1e-9 and max(s[1] for s in seen) < 1e-12
+    assert last.feature_arcs.sum() == 22 and last.crease_segments.sum() > 0
+    cover = crease_coverage(last)
+    assert np.median(cover) < 1e-9 and cover.max() < 1e-3  # off only beside the corner nodes
+    errs = check_crease_gradient(last, ObjectiveWeights())
+    assert max(errs) < 1e-4, errs
 
 
 # ---------------------------------------------------------------------- the CLI switch

@@ -179,15 +179,19 @@ def sides_to_fix(paths: PathSet, edge_a: np.ndarray, edge_b: np.ndarray) -> np.n
 
 
 # ---------------------------------------------------------------------- feature arcs
-def feature_arcs(cg: CreaseGraph, layout, nodes: SurfacePoints) -> tuple[np.ndarray, np.ndarray]:
-    """``(arcs (A,) bool, segments (S,) bool)``: the feature arcs and their crease segments.
+def feature_arcs(
+    cg: CreaseGraph, layout, nodes: SurfacePoints
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(arcs (A,) bool, segments (S,) bool, curve (A,) int64)``: the feature arcs, their crease
+    segments and each feature arc's curve (``-1`` for the other arcs).
 
     An arc is a *feature arc* when all its nodes lie on one feature curve: its samples are crease
     nodes of that curve and each end is one too or is pinned at a feature corner that ends the
-    curve (``docs/contracts.md``). Its segments between two crease nodes are *crease segments*:
-    their path is the curve's polyline between the nodes (:func:`crease_paths`); a segment at a
-    pinned corner stays a geodesic in its sleeve (the corner node is ``NODE_MARGIN`` inside a
-    face, off every curve).
+    curve; an arc of two pinned ends and no sample is one when exactly one curve joins its two
+    corners (``docs/contracts.md``). Its segments between two crease nodes are *crease
+    segments*: their path is the curve's polyline between the nodes (:func:`crease_paths`); a
+    segment at a pinned corner stays a geodesic in its sleeve (the corner node is
+    ``NODE_MARGIN`` inside a face, off every curve).
     """
     e, _ = cg.locate(nodes)
     chain = np.where(e >= 0, cg.chain[np.maximum(e, 0)], -1)
@@ -202,18 +206,32 @@ def feature_arcs(cg: CreaseGraph, layout, nodes: SurfacePoints) -> tuple[np.ndar
         set() if cg.closed[c] else {int(ch[0]), int(ch[-1])}
         for c, ch in enumerate(cg.curves.chains)
     ]
-    arcs = np.zeros(layout.num_arcs, bool)
+    joining: dict[frozenset, list[int]] = {}
+    for c, ch in enumerate(cg.curves.chains):
+        if not cg.closed[c] and int(ch[0]) != int(ch[-1]):
+            joining.setdefault(frozenset((int(ch[0]), int(ch[-1]))), []).append(c)
+    curve = np.full(layout.num_arcs, -1, np.int64)
     for i, chain_nodes in enumerate(layout.arcs):
         ch = chain[chain_nodes]
         inner, tips = ch[1:-1], chain_nodes[[0, -1]]
+        if (inner < 0).any():
+            continue
         on = ch[ch >= 0]
-        if not len(on) or (on != on[0]).any() or (inner < 0).any():
+        if not len(on):
+            if len(chain_nodes) == 2 and pinned[tips].all():
+                found = joining.get(frozenset(int(corner[x]) for x in tips), [])
+                if len(found) == 1:
+                    curve[i] = found[0]
             continue
         c = int(on[0])
-        arcs[i] = all(chain[x] == c or (pinned[x] and int(corner[x]) in ends[c]) for x in tips)
+        if (on != c).any():
+            continue
+        if all(chain[x] == c or (pinned[x] and int(corner[x]) in ends[c]) for x in tips):
+            curve[i] = c
+    arcs = curve >= 0
     seg = layout.segments
     segs = arcs[layout.segment_arc] & (chain[seg[:, 0]] >= 0) & (chain[seg[:, 1]] >= 0)
-    return arcs, segs
+    return arcs, segs, curve
 
 
 def crease_paths(solver, cg: CreaseGraph, a: SurfacePoints, b: SurfacePoints) -> PathSet:
@@ -320,11 +338,10 @@ def place_on_creases(
         return face, bary
     cg = cs[0]
     mesh = emb.mesh
-    e_nodes, _ = cg.locate(emb.nodes)
+    curve = emb.feature_curves
     face, bary = face.copy(), bary.copy()
     for i in on:
-        chain_nodes = emb.layout.arcs[int(arc[i])]
-        c = int(cg.chain[e_nodes[chain_nodes][e_nodes[chain_nodes] >= 0][0]])
+        c = int(curve[arc[i]])
         ids = cg.chain_edges[c]
         A, B = mesh.V[mesh.E[ids, 0]], mesh.V[mesh.E[ids, 1]]
         D = B - A

@@ -172,14 +172,19 @@ class Embedding:
                 self._creases = (cg, ids, e[ids], pinned)
         return self._creases
 
-    def _feature_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(arcs (A,), segments (S,))`` bool: the feature arcs and their crease segments
-        (:func:`~layoutopt.embedding.creases.feature_arcs`; none without a crease graph)."""
+    def _feature_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(arcs (A,), segments (S,), curve (A,))``: the feature arcs and their crease segments
+        (bool) and each feature arc's curve (:func:`~layoutopt.embedding.creases.feature_arcs`;
+        none without a crease graph)."""
         if not hasattr(self, "_features"):
             cs = self._crease_state()
             lay = self.layout
             if cs is None or not len(cs[1]):
-                self._features = (np.zeros(lay.num_arcs, bool), np.zeros(lay.num_segments, bool))
+                self._features = (
+                    np.zeros(lay.num_arcs, bool),
+                    np.zeros(lay.num_segments, bool),
+                    np.full(lay.num_arcs, -1, np.int64),
+                )
             else:
                 self._features = feature_arcs(cs[0], lay, self.nodes)
         return self._features
@@ -188,6 +193,11 @@ class Embedding:
     def feature_arcs(self) -> np.ndarray:
         """(A,) bool: arcs whose nodes all lie on one feature curve (``docs/contracts.md``)."""
         return self._feature_state()[0]
+
+    @property
+    def feature_curves(self) -> np.ndarray:
+        """(A,) int64: the feature curve of each feature arc, ``-1`` for the other arcs."""
+        return self._feature_state()[2]
 
     @property
     def crease_segments(self) -> np.ndarray:
