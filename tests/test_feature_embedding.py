@@ -279,36 +279,16 @@ def test_gradient_with_feature_arcs_matches_differences_on_the_box(box_sampled):
     assert max(errs) < 1e-4, errs
 
 
-def test_gradient_with_rim_arcs_matches_differences_without_the_distortion():
-    emb = resample(cylinder_emb()[1], 0.1)
-    assert emb.crease_segments.any()
-    errs = check_crease_gradient(emb, ObjectiveWeights(w_dist=0.0))
-    assert max(errs) < 1e-4, errs
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="the distortion gradient on this capped-cylinder layout disagrees with central "
-    "differences even with no crease graph attached (the positions' own differences agree with "
-    "the moved embeddings': the backward pass of the distortion term, not the creases)",
-)
-def test_distortion_gradient_on_the_capped_cylinder_without_creases():
-    mesh, bottom, _ = closed_cylinder(segments=SEG, rings=RINGS)
-    geo, _ = cylinder_emb()
-    plain = type(geo)(mesh.normalized(), geo.layout, geo.nodes, geo.sleeves)
-    assert creases_of(plain.mesh) is None
-    obj = Objective(plain.mesh, ObjectiveWeights(w_align=0.0, w_corner=0.0))
-    ev = obj.evaluate(plain)
-    h, errs = 1e-6, []
-    for i in range(8):
-        d = np.zeros((plain.layout.num_nodes, 2))
-        d[i, 0] = h
-        fd = (
-            obj.evaluate(plain.moved(d), grad=False).energy
-            - obj.evaluate(plain.moved(-d), grad=False).energy
-        ) / (2 * h)
-        errs.append(abs(fd - ev.grad[i, 0]) / max(abs(fd), 1e-3))
-    assert max(errs) < 1e-4, errs
+def test_gradient_with_rim_arcs_matches_differences():
+    """Off the symmetric start: there 40 cap faces map exactly conformally (s_max = s_min to
+    2e-16), where the isometric term ``1 / s_min^2 + s_max^2`` has a kink and no difference
+    quotient can match a gradient; a small random move breaks the symmetry."""
+    emb = cylinder_emb()[1]
+    emb = emb.moved(np.random.default_rng(0).normal(size=(emb.layout.num_nodes, 2)) * 0.01)
+    for e in (emb, resample(emb, 0.1)):
+        assert e.crease_segments.any() and len(e.crease_nodes) >= 8
+        errs = check_crease_gradient(e, ObjectiveWeights())
+        assert max(errs) < 1e-5, errs
 
 
 @pytest.mark.parametrize("which", ["box", "cylinder"])
