@@ -235,6 +235,21 @@ def test_feature_arcs_of_the_box_follow_its_edges(box_sampled):
     assert on < 1e-9 and stub < 1e-3
 
 
+def test_a_sample_overtaking_its_neighbour_along_a_crease_is_invalid(box_sampled):
+    emb = box_sampled
+    arc = emb.layout.arcs[int(np.flatnonzero(emb.feature_arcs)[0])]
+    i, j = int(arc[1]), int(arc[2])
+    T, _, _ = emb.constraint_tangents()
+    X = emb.node_positions()
+    toward = np.sign((X[j] - X[i]) @ (emb.mesh.face_frames[emb.nodes.face[i], :2].T @ T[i]))
+    for k, valid in ((0.5, True), (1.5, False)):
+        d = np.zeros((emb.layout.num_nodes, 2))
+        d[i] = toward * k * np.linalg.norm(X[j] - X[i]) * T[i]
+        ov = build_overlay(emb.moved(d))
+        assert ov.is_valid == valid, ov.reason
+        assert valid or "arcs cross" in ov.reason
+
+
 def test_rim_arcs_of_the_cylinder_follow_the_rims_not_their_chords():
     geo, emb = cylinder_emb()
     assert emb.feature_arcs.sum() == 8  # the rim arcs; the four side arcs join the rims

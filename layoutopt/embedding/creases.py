@@ -16,6 +16,7 @@ import numpy as np
 
 from layoutopt.embedding.geodesic import PathSet, _as_csr, _ranges
 from layoutopt.embedding.trace import TraceSet
+from layoutopt.errors import EmbeddingError
 from layoutopt.surface.creases import PIN_MARGIN, CreaseGraph
 from layoutopt.surface.points import INSIDE_EPS, NODE_MARGIN, SurfacePoints
 
@@ -249,7 +250,7 @@ def crease_paths(solver, cg: CreaseGraph, a: SurfacePoints, b: SurfacePoints) ->
     ea, _ = cg.locate(a)
     eb, _ = cg.locate(b)
     if (ea < 0).any() or (eb < 0).any() or (cg.chain[ea] != cg.chain[eb]).any():
-        raise ValueError("a crease segment's ends are not on one feature curve")
+        raise EmbeddingError("a crease segment's ends are not on one feature curve")
     S = len(a)
     faces_l, edges_l, verts_l = [], [], []
     a_face, a_bary = a.face.copy(), a.bary.copy()
@@ -261,7 +262,7 @@ def crease_paths(solver, cg: CreaseGraph, a: SurfacePoints, b: SurfacePoints) ->
             if got is not None:
                 break
         else:
-            raise ValueError(
+            raise EmbeddingError(
                 f"a crease segment passes a curve vertex with a single face on both sides "
                 f"(edges {int(ea[i])} -> {int(eb[i])})"
             )
