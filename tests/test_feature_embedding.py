@@ -405,3 +405,26 @@ def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, flag):
     assert build_overlay(emb).is_valid
     assert feature_arc_distances(emb)[0] < 1e-9
     assert crease_distance(emb).max() < 1e-12
+
+
+def test_crease_constrained_runs_resume_only_as_such(tmp_path, capsys):
+    from layoutopt.cli import main
+    from layoutopt.io import write_mesh
+    from layoutopt.layout.cage import save_cage
+
+    V, Q = cube_quads(3)
+    write_mesh(tmp_path / "box.obj", *quad_triangles(V, Q))
+    save_cage(tmp_path / "cage.obj", *cube_cage(k=2, fit_to=V))
+    base = ["optimize", "--mesh", str(tmp_path / "box.obj"), "--layout", str(tmp_path / "cage.obj")]
+    base += ["--out", str(tmp_path / "out"), "--no-pictures", "--quiet"]
+    assert main(base + ["--iterations", "6", "--crease-constraints"]) == 0
+    assert main(base + ["--iterations", "9", "--crease-constraints", "--resume"]) == 0
+    capsys.readouterr()
+    assert main(base + ["--iterations", "12", "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "creases" in err and len(err.splitlines()) == 1
+    other = base[:-3] + [str(tmp_path / "coarse"), "--no-pictures", "--quiet"]
+    assert main(other + ["--crease-constraints", "--coarse-faces", "100"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "coarse levels" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "coarse").exists()
