@@ -4,8 +4,14 @@ between them, and data carried across it (paper, Section 7.6).
 ``correspond`` writes to ``--out``: ``embedding_a.json``, ``embedding_b.json`` (optimized) and
 ``initial_b.json`` (B's start), ``maps.npz`` (:func:`~layoutopt.correspond.map.save_map_pair`),
 the co-segmentation (``labels_a.npy``, ``labels_b.npy``, ``segmentation_a.ply``,
-``segmentation_b.ply``, ``segmentation.png``) and ``summary.json``. ``transfer`` carries a
-per-vertex or per-face ``.npy`` field across a folder's ``maps.npz``.
+``segmentation_b.ply``, ``segmentation.png``) and ``summary.json``; with a size option
+(``--quads N``, ``--edge-length``, ``--sizes-from``, ``--same-grids-as``, those of
+``layoutopt quads``) also the compatible quad meshes ``quads_a.obj`` and ``quads_b.obj`` with
+their sidecars (:mod:`layoutopt.correspond.quads`: one set of chord integers, vertex ``i`` of
+one is vertex ``i`` of the other). Where A and B share their face list (a known
+correspondence), the summary's ``truth`` holds the map's and the quad vertices' errors.
+``collection`` does the same for one reference and several other surfaces (quads only).
+``transfer`` carries a per-vertex or per-face ``.npy`` field across a folder's ``maps.npz``.
 """
 
 from __future__ import annotations
@@ -14,13 +20,17 @@ import argparse
 from pathlib import Path
 
 from layoutopt.cli.options import BOUNDS, add_max_memory, add_threads, add_w_align, number
+from layoutopt.cli.quads import add_size_options
 
 #: File names in a ``correspond`` folder; the summary, written last, is its manifest
 #: (:class:`~layoutopt.files.StagedResult`).
 MAPS_FILE = "maps.npz"
 SUMMARY_FILE = "summary.json"
 PICTURE_FILE = "segmentation.png"
+#: The compatible quad meshes of ``--quads`` and their sidecars, per surface.
+QUAD_FILES = ("quads_a.obj", "quads_a.quads.json", "quads_b.obj", "quads_b.quads.json")
 RESULT_FILES = (
+    *QUAD_FILES,
     "embedding_a.json",
     "embedding_b.json",
     "initial_b.json",
@@ -67,9 +77,41 @@ def register(sub) -> None:
         " (default 8)",
     )
     c.add_argument("--no-picture", action="store_true", help="skip segmentation.png")
+    # The size options of `layoutopt quads`, optional here: given, the compatible quad meshes
+    # quads_a.obj and quads_b.obj are written too (--sizes-from and --same-grids-as refer to A).
+    add_size_options(c, required=False)
     add_max_memory(c)
     add_threads(c)
     c.set_defaults(func=run_correspond)
+
+    k = sub.add_parser(
+        "collection",
+        help="embed one layout on a reference and several other surfaces; write their "
+        "compatible quad meshes",
+    )
+    k.add_argument("--mesh-a", required=True, help="the reference surface (OBJ, OFF, PLY)")
+    k.add_argument(
+        "--mesh-b", required=True, nargs="+", help="the other surfaces, each of A's genus"
+    )
+    k.add_argument(
+        "--layout", required=True, help="polygon-cage OBJ or embedding JSON of the layout on A"
+    )
+    k.add_argument("--out", required=True, help="output folder")
+    k.add_argument(
+        "--keep-orientation",
+        action="store_true",
+        help="the files share their up and forward directions (as for correspond)",
+    )
+    k.add_argument(
+        "--iterations",
+        type=number(int, 0),
+        help="optimizer iterations on each surface (0: the initial embeddings; default 200)",
+    )
+    add_w_align(k)
+    add_size_options(k, required=True)
+    add_max_memory(k)
+    add_threads(k)
+    k.set_defaults(func=run_collection)
 
     t = sub.add_parser("transfer", help="carry a per-vertex or per-face field across a map")
     t.add_argument(
@@ -103,6 +145,11 @@ def run_correspond(args: argparse.Namespace) -> int:
     from layoutopt.surface.mesh import load_mesh
 
     out = check_output_folder(args.out)
+    with_quads = wants_quads(args)
+    if with_quads:
+        from layoutopt.cli.quads import check_requested_quads
+
+        check_requested_quads(args)
     mesh_a, mesh_b = load_mesh(args.mesh_a), load_mesh(args.mesh_b)
     check_pair(mesh_a, mesh_b)
     k = _check_segments(args.segments, len(mesh_a.F), args.max_memory)
@@ -127,6 +174,8 @@ def run_correspond(args: argparse.Namespace) -> int:
             print(line)
         maps = map_pair(pair.a, pair.b)
         labels_a, labels_b = co_segmentation(maps, mesh_a, **k)
+        extracted = compatible(args, [pair.a, pair.b]) if with_quads else None
+        truth = pair_truth(mesh_a, mesh_b, maps, extracted)
         # Every file into a staging folder, moved into place together, the summary last: an
         # interruption leaves the previous complete folder (a --no-picture rerun drops its picture).
         with StagedResult(out, SUMMARY_FILE, owned=RESULT_FILES) as result:
@@ -138,6 +187,9 @@ def run_correspond(args: argparse.Namespace) -> int:
             save_npy(result.path("labels_b.npy"), labels_b)
             write_labeled_ply(result.path("segmentation_a.ply"), mesh_a, labels_a)
             write_labeled_ply(result.path("segmentation_b.ply"), mesh_b, labels_b)
+            quads = None
+            if extracted is not None:
+                quads = write_compatible(result, extracted, ("a", "b"), [mesh_a, mesh_b])
             if not args.no_picture:
                 from layoutopt.render import render_side_by_side
 
@@ -164,9 +216,182 @@ def run_correspond(args: argparse.Namespace) -> int:
                     },
                     "iterations": [len(pair.history_a), len(pair.history_b)],
                     "segments": int(labels_a.max()) + 1,
+                    "quads": quads,
+                    "truth": truth,
                 }
             )
     print(f"wrote {out}: embeddings, {MAPS_FILE}, co-segmentation of {labels_a.max() + 1} parts")
+    if extracted is not None:
+        print_compatible(quads, ("a", "b"))
+    print_truth(truth)
+    return 0
+
+
+def wants_quads(args: argparse.Namespace) -> bool:
+    """Whether a size option of ``layoutopt quads`` was given."""
+    return any(
+        getattr(args, k, None) is not None
+        for k in ("quads", "edge_length", "sizes_from", "same_grids_as")
+    )
+
+
+def compatible(args: argparse.Namespace, embeddings: list) -> tuple:
+    """``(sizes, quad meshes)``: one set of chord integers for all ``embeddings`` (of one layout,
+    the reference first), from the size option given, fitted to the embeddings' mean arc
+    lengths (:func:`~layoutopt.correspond.quads.mean_arc_lengths`), and the quad meshes with
+    it, their connectivity checked identical."""
+    from layoutopt.cli.quads import sizes_from_args
+    from layoutopt.correspond.quads import compatible_quads, mean_arc_lengths
+    from layoutopt.limits import QUAD_BYTES, check_memory
+
+    ref = embeddings[0]
+    sizes = sizes_from_args(args, ref, mean_arc_lengths(embeddings), prog=args.command)
+    count = sum(int(n) * int(m) for n, m in sizes.patch_size.tolist())
+    check_memory(
+        f"{count} quads on {len(embeddings)} surfaces",
+        count * QUAD_BYTES * len(embeddings),
+        args.max_memory,
+    )
+    return sizes, compatible_quads(embeddings, sizes)
+
+
+def write_compatible(result, extracted: tuple, names, meshes) -> dict:
+    """Write ``quads_<name>.obj`` and its sidecar (``<...>.quads.json``, as ``layoutopt quads``
+    writes it, so ``quads --same-grids-as`` and ``evaluate`` read it) for every quad mesh into
+    the staged ``result``; the summary's ``quads`` entry: the chord integers once, each mesh's
+    checks (:func:`~layoutopt.correspond.quads.quad_checks`), and the identical connectivity."""
+    from layoutopt.correspond.quads import quad_checks
+    from layoutopt.files import MANIFEST_FILES, atomic_write_json, file_sha256
+
+    sizes, quads = extracted
+    checks = {}
+    for name, q, mesh in zip(names, quads, meshes):
+        obj = f"quads_{name}.obj"
+        q.write_mesh(result.path(obj))
+        side = {
+            **q.sidecar(),
+            "compatible_with": [f"quads_{n}.obj" for n in names if n != name],
+            MANIFEST_FILES: {obj: file_sha256(result.path(obj))},
+        }
+        atomic_write_json(result.path(f"quads_{name}.quads.json"), side)
+        checks[name] = quad_checks(q, mesh)
+    return {
+        "chords": sizes.summary(),
+        "sizes_fitted_to": "the mean arc lengths over all surfaces",
+        "num_quads": quads[0].num_quads,
+        "num_vertices": quads[0].num_vertices,
+        "identical_connectivity": True,  # compatible_quads refuses anything else
+        "checks": checks,
+    }
+
+
+def print_compatible(report: dict, names) -> None:
+    c = report["checks"]
+    bad = {n: (c[n]["inverted"], c[n]["flipped"]) for n in names}
+    print(
+        f"compatible quads: {report['num_quads']} quads, {report['num_vertices']} vertices on "
+        f"each of {len(names)} surfaces, identical connectivity; chords: {report['chords']}; "
+        "inverted / flipped quads: " + ", ".join(f"{n} {i} / {f}" for n, (i, f) in bad.items())
+    )
+
+
+def pair_truth(mesh_a, mesh_b, maps, extracted) -> dict | None:
+    """Errors against ground truth where A and B share their faces (vertex ``i`` is vertex
+    ``i``): the map's images of A's vertices, and the quad vertices of B against the true images
+    of A's; mean, p95, max relative to the square root of B's area. None without ground truth."""
+    import numpy as np
+
+    from layoutopt.correspond.quads import error_stats, same_connectivity, truth_errors
+
+    if not same_connectivity(mesh_a, mesh_b):
+        return None
+    err = np.linalg.norm(maps.vertices_ab.X - mesh_b.V, axis=1) / np.sqrt(mesh_b.total_area)
+    truth = {"kind": "same connectivity", "map_vertices": error_stats(err)}
+    if extracted is not None:
+        qa, qb = extracted[1]
+        truth["quad_vertices"] = error_stats(truth_errors(qa, qb, mesh_a, mesh_b))
+    return truth
+
+
+def print_truth(truth: dict | None, name: str = "b") -> None:
+    if truth is None:
+        return
+    for key in ("map_vertices", "quad_vertices"):
+        if key in truth:
+            s = truth[key]
+            print(
+                f"against ground truth ({name}, {key.replace('_', ' ')}): mean {s['mean']:.4f}, "
+                f"p95 {s['p95']:.4f}, max {s['max']:.4f} of sqrt(area)"
+            )
+
+
+def run_collection(args: argparse.Namespace) -> int:
+    """One layout on the reference A and on every B (each B optimized from the projection of
+    A's optimized embedding, as ``correspond`` does), and their compatible quad meshes."""
+    from layoutopt.cli.options import config_from
+    from layoutopt.cli.quads import check_requested_quads
+    from layoutopt.correspond.common import common_collection
+    from layoutopt.correspond.quads import error_stats, same_connectivity, truth_errors
+    from layoutopt.embedding.embedding import load_layout
+    from layoutopt.errors import LayoutoptError
+    from layoutopt.files import StagedResult, check_output_folder
+    from layoutopt.lock import FolderLock
+    from layoutopt.surface.mesh import load_mesh
+
+    out = check_output_folder(args.out)
+    check_requested_quads(args)
+    if len(set(args.mesh_b)) != len(args.mesh_b) or args.mesh_a in args.mesh_b:
+        raise LayoutoptError("--mesh-b: a surface is given twice (or is the reference)")
+    mesh_a = load_mesh(args.mesh_a)
+    meshes_b = [load_mesh(m) for m in args.mesh_b]
+    _, emb_a = load_layout(args.layout, mesh_a)
+    cfg = config_from(args)
+    names = ["a", *(f"b{i}" for i in range(1, len(meshes_b) + 1))]
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
+    with FolderLock(out, "collection"):
+        pairs = common_collection(emb_a, meshes_b, cfg, cfg, args.keep_orientation)
+        for p in pairs:
+            for line in p.notes:
+                print(line)
+        embeddings = [pairs[0].a, *(p.b for p in pairs)]
+        extracted = compatible(args, embeddings)
+        qa = extracted[1][0]
+        truth = {
+            name: error_stats(truth_errors(qa, q, mesh_a, mb))
+            for name, q, mb in zip(names[1:], extracted[1][1:], meshes_b)
+            if same_connectivity(mesh_a, mb)
+        }
+        owned = {
+            f.name
+            for pattern in ("embedding_b*.json", "quads_b*.obj", "quads_b*.quads.json")
+            for f in out.glob(pattern)
+        }
+        with StagedResult(out, SUMMARY_FILE, owned=sorted(owned)) as result:
+            for name, e in zip(names, embeddings):
+                e.save(result.path(f"embedding_{name}.json"))
+            quads = write_compatible(result, extracted, names, [mesh_a, *meshes_b])
+            result.commit(
+                {
+                    "collection": True,
+                    "mesh_a": str(args.mesh_a),
+                    "mesh_b": [str(m) for m in args.mesh_b],
+                    "names": names,
+                    "notes": [line for p in pairs for line in p.notes],
+                    "alignment": [
+                        {"method": p.alignment.method, "error": p.alignment.error} for p in pairs
+                    ],
+                    "iterations": [len(pairs[0].history_a), *(len(p.history_b) for p in pairs)],
+                    "quads": quads,
+                    "truth": truth,
+                }
+            )
+    print(f"wrote {out}: {len(names)} embeddings and compatible quad meshes")
+    print_compatible(quads, names)
+    for name, s in truth.items():
+        print_truth({"quad_vertices": s}, name)
     return 0
 
 

@@ -27,29 +27,7 @@ def register(sub) -> None:
         "(g patch_<id> groups), .ply (patch id face property), .vtk or .vtu (patch id and quad "
         "quality as cell data); chord integers and patch ids go to <out stem>.quads.json",
     )
-    size = q.add_mutually_exclusive_group(required=True)
-    size.add_argument(
-        "--edge-length",
-        type=number(float, 0, strict=True),
-        help="target quad edge length on the unit-area surface",
-    )
-    size.add_argument(
-        "--quads",
-        type=number(int, 1),
-        help="target quad count: the chord integers that best fit the patches' sides with a "
-        "count within 2%% of it (where the chords cannot, one line names the nearest counts and "
-        "the nearer is used)",
-    )
-    size.add_argument(
-        "--sizes-from",
-        help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads, "
-        "its motorcycle graph for a layout with T-junctions): reproduce its grid sizes",
-    )
-    size.add_argument(
-        "--same-grids-as",
-        help="a quad mesh this command extracted from another embedding of the same layout: "
-        "the same chord integers (read from its .quads.json sidecar), for fair comparisons",
-    )
+    add_size_options(q, required=True)
     q.add_argument(
         "--quantize",
         action="store_true",
@@ -82,10 +60,40 @@ def register(sub) -> None:
     q.set_defaults(func=run)
 
 
+def add_size_options(parser, required: bool) -> None:
+    """The chord-integer options (``--edge-length``, ``--quads``, ``--sizes-from``,
+    ``--same-grids-as``), one of which picks the grid sizes; :func:`sizes_from_args` reads them.
+    ``quads`` requires one; ``correspond`` and ``collection`` extract quads only when one is
+    given."""
+    size = parser.add_mutually_exclusive_group(required=required)
+    size.add_argument(
+        "--edge-length",
+        type=number(float, 0, strict=True),
+        help="target quad edge length on the unit-area surface",
+    )
+    size.add_argument(
+        "--quads",
+        type=number(int, 1),
+        help="target quad count: the chord integers that best fit the patches' sides with a "
+        "count within 2%% of it (where the chords cannot, one line names the nearest counts and "
+        "the nearer is used)",
+    )
+    size.add_argument(
+        "--sizes-from",
+        help="the quad mesh OBJ the layout was read from (layoutopt layout --method from_quads, "
+        "its motorcycle graph for a layout with T-junctions): reproduce its grid sizes",
+    )
+    size.add_argument(
+        "--same-grids-as",
+        help="a quad mesh this command extracted from another embedding of the same layout: "
+        "the same chord integers (read from its .quads.json sidecar), for fair comparisons",
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     # Before the imports below (torch among them: seconds), so a request that cannot fit is
     # refused at once.
-    _check_requested_quads(args)
+    check_requested_quads(args)
     from tqdm import tqdm
 
     from layoutopt.embedding.embedding import load_layout
@@ -111,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         lengths = embedded_arc_lengths(emb)
         bar.update()
         bar.set_description("chord sizes", refresh=False)
-        sizes = _sizes(args, emb, lengths)
+        sizes = sizes_from_args(args, emb, lengths)
         # The exact count of any size source (--sizes-from, --same-grids-as too), in Python
         # integers: a sidecar's grids may be absurd, and int64 products would wrap.
         count = sum(int(n) * int(m) for n, m in sizes.patch_size.tolist())
@@ -157,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_requested_quads(args: argparse.Namespace) -> None:
+def check_requested_quads(args: argparse.Namespace) -> None:
     """Refuse a ``--quads`` or ``--edge-length`` whose quads cannot fit in memory, before any
     work: on the unit-area surface an edge length ``h`` makes about ``1 / h^2`` quads."""
     from layoutopt.limits import QUAD_BYTES, check_memory
@@ -173,7 +181,7 @@ def _check_requested_quads(args: argparse.Namespace) -> None:
         )
 
 
-def _sizes(args: argparse.Namespace, emb, lengths):
+def sizes_from_args(args: argparse.Namespace, emb, lengths, prog: str = "quads"):
     """The chord integers of whichever of ``--edge-length``, ``--quads``, ``--sizes-from`` or
     ``--same-grids-as`` was given."""
     from layoutopt.quads.sizes import (
@@ -192,7 +200,7 @@ def _sizes(args: argparse.Namespace, emb, lengths):
             return sizes_fitted_to_quad_count(layout, lengths, args.quads)
         except QuadCountError as exc:
             # Say so in one line and go on with the nearer count: a pipeline keeps running.
-            print(f"layoutopt quads: {exc}; using {exc.nearest.num_quads}", file=sys.stderr)
+            print(f"layoutopt {prog}: {exc}; using {exc.nearest.num_quads}", file=sys.stderr)
             return exc.nearest
     if args.same_grids_as is not None:
         from layoutopt.embedding.embedding import mesh_fingerprint

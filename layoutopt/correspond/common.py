@@ -186,6 +186,50 @@ def common_layout(
     return CommonLayout(emb_a, initial_b, out_a, out_b, al, notes, hist_a, hist_b)
 
 
+def common_collection(
+    emb_a: Embedding,
+    meshes_b: list[TriMesh],
+    config_a: OptimizerConfig | None = None,
+    config_b: OptimizerConfig | None = None,
+    keep_orientation: bool = False,
+) -> list[CommonLayout]:
+    """:func:`common_layout` of ``emb_a``'s layout with every surface of ``meshes_b``: A (the
+    reference) optimized once, in the first pair, and every B optimized from the projection of
+    that result, as in a pair.
+
+    Parameters
+    ----------
+    emb_a : Embedding
+        The layout on the reference surface.
+    meshes_b : list of TriMesh
+        The other surfaces (at least one).
+    config_a, config_b : OptimizerConfig, optional
+    keep_orientation : bool
+        Align each B by ICP from the identity (``correspond --keep-orientation``) rather than by
+        the best principal-axes rotation.
+
+    Returns
+    -------
+    list of CommonLayout
+        One per B; every one's ``a`` is the first's (the reference optimized once).
+    """
+    from dataclasses import replace
+
+    cfg_a = config_a or OptimizerConfig()
+    out = []
+    for k, mesh_b in enumerate(meshes_b):
+        al = align_surfaces(emb_a.mesh, mesh_b, rotation=np.eye(3)) if keep_orientation else None
+        if k == 0:
+            out.append(common_layout(emb_a, mesh_b, None, cfg_a, config_b, al))
+            continue
+        ref = out[0].a
+        pair = common_layout(ref, mesh_b, None, replace(cfg_a, iterations=0), config_b, al)
+        # The reference is the first pair's result whatever the validity check did to it here.
+        pair.a, pair.notes = ref, pair.notes[1:]
+        out.append(pair)
+    return out
+
+
 def _projected(
     emb_a: Embedding, mesh_b: TriMesh, al: Alignment, cfg: OptimizerConfig, notes: list[str]
 ) -> Embedding:

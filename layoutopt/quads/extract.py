@@ -160,38 +160,47 @@ class QuadExtraction:
             The sidecar written.
         """
         path = Path(path)
-        V = self.transform.invert(self.V)
-        quality = None
-        if polygon_mesh_format(path, "quad mesh") != ".obj":  # OBJ has no per-quad values
-            q = quad_quality(V, self.Q)
-            quality = {m: getattr(q, m) for m in MEASURES}
         side = sidecar_path(path)
-        stats = {k: v for k, v in self.stats.items() if k != "seconds"}
         extra = dict(extra or {})
         owned = (path.name, *owned, *extra)
         with StagedResult(path.parent, side.name, owned=owned) as result:
             for name, write in extra.items():
                 write(result.path(name))
-            write_polygon_mesh(
-                result.path(path.name),
-                V,
-                self.Q,
-                patch=self.quad_patch,
-                cell_data=quality,
-                comment=f"layoutopt quads: {self.num_quads} quads, {self.num_vertices} vertices",
-            )
-            return result.commit(
-                {
-                    "format": FORMAT,
-                    "version": VERSION,
-                    "mesh_fingerprint": self.fingerprint,
-                    LAYOUT_KEY: self.layout_signature,
-                    **stats,
-                    "fallback_patch_ids": self.fallback_patches.tolist(),
-                    "chords": self.sizes.report(),
-                    "quad_patch": self.quad_patch.tolist(),
-                }
-            )
+            self.write_mesh(result.path(path.name))
+            return result.commit(self.sidecar())
+
+    def write_mesh(self, path: str | Path) -> None:
+        """Write the quads alone (no sidecar), in the mesh file's coordinates; the suffix names
+        the format, as in :meth:`save`. For a caller that commits them with other files
+        (``layoutopt correspond --quads``), with :meth:`sidecar` beside them."""
+        path = Path(path)
+        V = self.transform.invert(self.V)
+        quality = None
+        if polygon_mesh_format(path, "quad mesh") != ".obj":  # OBJ has no per-quad values
+            q = quad_quality(V, self.Q)
+            quality = {m: getattr(q, m) for m in MEASURES}
+        write_polygon_mesh(
+            path,
+            V,
+            self.Q,
+            patch=self.quad_patch,
+            cell_data=quality,
+            comment=f"layoutopt quads: {self.num_quads} quads, {self.num_vertices} vertices",
+        )
+
+    def sidecar(self) -> dict:
+        """The sidecar's content (:meth:`save`), without the files' hashes."""
+        stats = {k: v for k, v in self.stats.items() if k != "seconds"}
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "mesh_fingerprint": self.fingerprint,
+            LAYOUT_KEY: self.layout_signature,
+            **stats,
+            "fallback_patch_ids": self.fallback_patches.tolist(),
+            "chords": self.sizes.report(),
+            "quad_patch": self.quad_patch.tolist(),
+        }
 
 
 def layout_signature(layout) -> str:
