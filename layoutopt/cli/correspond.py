@@ -330,7 +330,7 @@ def run_collection(args: argparse.Namespace) -> int:
     A's optimized embedding, as ``correspond`` does), and their compatible quad meshes."""
     from layoutopt.cli.options import config_from
     from layoutopt.cli.quads import check_requested_quads
-    from layoutopt.correspond.common import common_collection
+    from layoutopt.correspond.common import check_pair, common_collection
     from layoutopt.correspond.quads import error_stats, same_connectivity, truth_errors
     from layoutopt.embedding.embedding import load_layout
     from layoutopt.errors import LayoutoptError
@@ -344,6 +344,8 @@ def run_collection(args: argparse.Namespace) -> int:
         raise LayoutoptError("--mesh-b: a surface is given twice (or is the reference)")
     mesh_a = load_mesh(args.mesh_a)
     meshes_b = [load_mesh(m) for m in args.mesh_b]
+    for mesh_b in meshes_b:  # every surface checked before the first optimization
+        check_pair(mesh_a, mesh_b)
     _, emb_a = load_layout(args.layout, mesh_a)
     cfg = config_from(args)
     names = ["a", *(f"b{i}" for i in range(1, len(meshes_b) + 1))]
