@@ -35,6 +35,7 @@ report: "report/workflow.rst"
 wildcard_constraints:
     shape="[A-Za-z0-9_-]+",
     pair="[A-Za-z0-9_-]+",
+    collection="[A-Za-z0-9_-]+",
     method="|".join(METHODS),
 
 
@@ -45,6 +46,7 @@ rule all:
         expand(f"{OUT}/{{shape}}/initial.png", shape=SHAPES),
         expand(f"{OUT}/{{shape}}/figures/quality.png", shape=SHAPES),
         expand(f"{OUT}/pairs/{{pair}}/segmentation.png", pair=PAIRS),
+        expand(f"{OUT}/collections/{{collection}}/summary.json", collection=COLLECTIONS),
         # the per-method metrics are targets too: deleting one reruns it and the report only
         shape_outputs(f"{OUT}/{{shape}}/evaluate/{{method}}.json"),
 

@@ -124,3 +124,27 @@ properties:
         k: {type: integer, minimum: 1, maximum: 64, default: 8, description: number of normal clusters}
         iterations: {type: integer, minimum: 1, maximum: 100000}
         w_align: {type: number, minimum: 0, maximum: 1000, description: alignment weight of both optimizations}
+        quads: {type: integer, minimum: 6, description: "compatible quad meshes on a and b at about this count (default: shape a's quads setting)"}
+  collections:
+    type: object
+    description: >
+      compatible quad meshes of several shapes: the layout of `reference` carried to each of
+      `shapes` (as a pair does), quads with one set of chord integers on all, so that quad vertex
+      i is the same point on every shape (results/collections/<name>/)
+    propertyNames:
+      pattern: "^[A-Za-z0-9_-]+$"
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [reference, shapes]
+      properties:
+        reference: {type: string, description: a shape of `shapes`, the one whose layout is used}
+        shapes:
+          type: array
+          minItems: 1
+          uniqueItems: true
+          items: {type: string}
+          description: the other shapes of `shapes`
+        quads: {type: integer, minimum: 6, description: "about this many quads (default: the reference's quads setting)"}
+        iterations: {type: integer, minimum: 1, maximum: 100000}
+        w_align: {type: number, minimum: 0, maximum: 1000, description: alignment weight of every optimization}

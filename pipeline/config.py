@@ -45,6 +45,9 @@ class Plan:
         Name -> pair entry (``a``, ``b``, ``k``, ...) of every co-segmentation pair to run.
     defaults : dict
         Group (``quads``, ``pairs``) -> the schema's defaults of its keys.
+    collections : dict
+        Name -> collection entry (``reference``, ``shapes``, ...) of every collection of
+        compatible quad meshes to run.
     notes : list of str
         One line per shape or pair left out (printed on stderr).
     failed : dict
@@ -58,6 +61,7 @@ class Plan:
     defaults: dict
     notes: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
+    collections: dict = field(default_factory=dict)
 
     def setting(self, config: dict, shape: str, group: str) -> dict:
         """The options of ``group`` (``optimize``, ``quads``) for ``shape``: the schema's
@@ -118,6 +122,7 @@ def read_config(config: dict, schema_path: str | Path, inspect_sources: bool = T
             if name in batch:
                 plan.failed[name] = reason
     _plan_pairs(plan, config, shapes, inspect_sources)
+    _plan_collections(plan, config, shapes, inspect_sources)
     return plan
 
 
@@ -241,3 +246,29 @@ def _plan_pairs(plan: Plan, config: dict, shapes: dict, inspect_sources: bool) -
                     "layout can only be carried between surfaces of the same genus"
                 )
         plan.pairs[name] = pair
+
+
+def _plan_collections(plan: Plan, config: dict, shapes: dict, inspect_sources: bool) -> None:
+    """The collections whose shapes all run, a note per one left out; every shape's genus
+    checked against the reference's."""
+    for name, coll in config.get("collections", {}).items():
+        ref, others = coll["reference"], coll["shapes"]
+        for i, s in enumerate([ref, *others]):
+            if s not in shapes:
+                key = "reference" if i == 0 else f"shapes[{i - 1}]"
+                raise ConfigError(f"collections.{name}.{key}: no shape named {s!r}")
+        if ref in others:
+            raise ConfigError(f"collections.{name}: the reference {ref!r} is among its shapes")
+        if not all(s in plan.shapes for s in [ref, *others]):
+            plan.notes.append(f"skipping collection {name}: one of its shapes was skipped")
+            continue
+        if inspect_sources:
+            g = source_genus(plan.shapes[ref]["source"])
+            for s in others:
+                gs = source_genus(plan.shapes[s]["source"])
+                if gs != g:
+                    raise ConfigError(
+                        f"collections.{name}: {ref} has genus {g} and {s} genus {gs}; a layout "
+                        "can only be carried between surfaces of the same genus"
+                    )
+        plan.collections[name] = coll

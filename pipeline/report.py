@@ -39,6 +39,7 @@ class Tables:
     pairs: str | None
     rules: str | None = None
     failed: dict[str, str] | None = None
+    collections: str | None = None
 
 
 def tables(
@@ -49,10 +50,12 @@ def tables(
     pairs: list[Path] = (),
     benchmarks: Path | None = None,
     failed: dict[str, str] | None = None,
+    collections: list[Path] = (),
 ) -> Tables:
     """The tables; ``evaluations`` holds the same number of files per shape, in order;
     ``pairs`` the ``summary.json`` of each pair's ``correspond`` folder; ``benchmarks`` the
-    folder of the jobs' benchmark records; ``failed`` shape -> why it was left out."""
+    folder of the jobs' benchmark records; ``failed`` shape -> why it was left out;
+    ``collections`` the ``summary.json`` of each collection's folder."""
     rows = read_json(summary, "summary")
     per_shape = len(evaluations) // len(shapes)
     quality, runtime = [], []
@@ -69,7 +72,7 @@ def tables(
         runtime.append(runtime_row(shape, histories[i], r["faces"], r["patches"]))
     rules = None
     if benchmarks is not None:
-        jobs = {*shapes, *(Path(f).parent.name for f in pairs), "all"}
+        jobs = {*shapes, *(Path(f).parent.name for f in [*pairs, *collections]), "all"}
         rules = rule_runtime_markdown(rule_runtimes(benchmarks, jobs, exclude={"report"}))
     return Tables(
         quality,
@@ -77,6 +80,7 @@ def tables(
         pairs_markdown(pairs) if pairs else None,
         rules,
         failed or None,
+        collections_markdown(collections) if collections else None,
     )
 
 
@@ -103,25 +107,77 @@ def report_markdown(t: Tables) -> str:
         lines += ["## Runtime per rule", "", RULES_NOTE, "", t.rules, ""]
     if t.pairs:
         lines += ["## Co-segmentation pairs", "", t.pairs, ""]
+    if t.collections:
+        lines += ["## Compatible quad meshes", "", COLLECTIONS_NOTE, "", t.collections, ""]
     if t.failed:
         lines += ["## Failed shapes", "", failed_markdown(t.failed), ""]
     return "\n".join(lines)
 
 
 def pairs_markdown(pairs: list[Path]) -> str:
-    """One row per co-segmentation pair (the folder's name is the pair's)."""
+    """One row per co-segmentation pair (the folder's name is the pair's), with its compatible
+    quad meshes and, where the two surfaces share their faces, the quad vertices' error."""
     lines = [
-        "| pair | a | b | alignment | alignment error | iterations (a, b) | parts | notes |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| pair | a | b | alignment | alignment error | iterations (a, b) | parts | compatible "
+        "quads | quad vertices vs truth (mean / p95 / max) | notes |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for f in pairs:
         s = read_json(f, "correspondence summary")
         al = s["alignment"]
+        truth = (s.get("truth") or {}).get("quad_vertices")
         lines.append(
             f"| {Path(f).parent.name} | {Path(s['mesh_a']).parent.name} | "
             f"{Path(s['mesh_b']).parent.name} | {al['method']} | {al['error']:.4g} | "
             f"{s['iterations'][0]}, {s['iterations'][1]} | {s['segments']} | "
+            f"{quads_cell(s.get('quads'))} | {truth_cell(truth)} | "
             f"{'; '.join(s['notes']) or '-'} |"
+        )
+    return "\n".join(lines)
+
+
+#: What the collections table shows.
+COLLECTIONS_NOTE = (
+    "One layout on a reference and several shapes, quads with one set of chord integers on "
+    "all: quad vertex i is the same point on every shape. Inverted: Verdict's scaled Jacobian "
+    "<= 0; flipped: the quad's normal against the surface's."
+)
+
+
+def quads_cell(q: dict | None) -> str:
+    """``quads, identical connectivity, inverted / flipped per surface`` of a summary's
+    ``quads`` entry."""
+    if not q:
+        return "-"
+    same = "identical" if q["identical_connectivity"] else "DIFFERENT"
+    checks = q["checks"].values()
+    ok = all(c["closed"] and c["manifold"] for c in checks)
+    bad = ", ".join(f"{c['inverted']}/{c['flipped']}" for c in checks)
+    return (
+        f"{q['num_quads']} quads, {same} connectivity, "
+        f"{'closed manifold' if ok else 'NOT closed manifold'}, inverted/flipped {bad}"
+    )
+
+
+def truth_cell(t: dict | None) -> str:
+    return "-" if not t else f"{t['mean']:.4f} / {t['p95']:.4f} / {t['max']:.4f}"
+
+
+def collections_markdown(collections: list[Path]) -> str:
+    """One row per collection of compatible quad meshes (the folder's name is its name)."""
+    lines = [
+        "| collection | reference | shapes | compatible quads | quad vertices vs truth "
+        "(mean / p95 / max) | notes |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for f in collections:
+        s = read_json(f, "collection summary")
+        names = s["names"][1:]
+        truth = "; ".join(f"{n}: {truth_cell(s['truth'][n])}" for n in names if n in s["truth"])
+        lines.append(
+            f"| {Path(f).parent.name} | {Path(s['mesh_a']).parent.name} | "
+            f"{', '.join(Path(m).parent.name for m in s['mesh_b'])} | {quads_cell(s['quads'])} | "
+            f"{truth or '-'} | {'; '.join(s['notes']) or '-'} |"
         )
     return "\n".join(lines)
 
@@ -153,7 +209,13 @@ def write_report(t: Tables, run: dict, summary: Path, out: Path, html_dir: Path)
         "runtime.html": page_html("Runtime (the columns of the paper's Table 1)", runtime),
         "pairs.html": page_html(
             "Co-segmentation pairs",
-            table_html(t.pairs) if t.pairs else "<p>No pairs in this run.</p>",
+            (table_html(t.pairs) if t.pairs else "<p>No pairs in this run.</p>")
+            + (
+                f"<h3>Compatible quad meshes</h3><p>{COLLECTIONS_NOTE}</p>"
+                f"{table_html(t.collections)}"
+                if t.collections
+                else ""
+            ),
         ),
         "landing.html": landing_html(
             run, read_json(summary, "summary"), versions(), t.quality, t.runtime, t.pairs
@@ -171,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--evaluations", nargs="+", required=True, type=Path)
     p.add_argument("--histories", nargs="+", required=True, type=Path)
     p.add_argument("--pairs", action="append", default=[], type=Path, help="a pair's summary.json")
+    p.add_argument(
+        "--collections", action="append", default=[], type=Path, help="a collection's summary.json"
+    )
     p.add_argument("--benchmarks", type=Path, help="folder of the jobs' benchmark records")
     p.add_argument("--failed", action="append", default=[], help="NAME=REASON of a shape left out")
     p.add_argument("--run", default="{}", help="JSON: per shape its source, faces, layout, ...")
@@ -180,7 +245,16 @@ def main(argv: list[str] | None = None) -> int:
     failed = dict(f.split("=", 1) for f in a.failed)
 
     def body() -> None:
-        t = tables(a.shapes, a.summary, a.evaluations, a.histories, a.pairs, a.benchmarks, failed)
+        t = tables(
+            a.shapes,
+            a.summary,
+            a.evaluations,
+            a.histories,
+            a.pairs,
+            a.benchmarks,
+            failed,
+            a.collections,
+        )
         write_report(t, json.loads(a.run), a.summary, a.out, a.html_dir)
 
     return run_script("report", body)

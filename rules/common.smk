@@ -27,6 +27,7 @@ if workflow.is_main_process:
 OUT = PLAN.results
 SHAPES = PLAN.shapes
 PAIRS = PLAN.pairs
+COLLECTIONS = PLAN.collections
 
 #: The software of all the rules, with --use-conda (the package and its pinned dependencies).
 ENV = "../envs/layoutopt.yaml"
@@ -150,9 +151,39 @@ def pair_file(side, name):
     return lambda wildcards: f"{OUT}/{PAIRS[wildcards.pair][side]}/{name}"
 
 
+def compatible_quads_args(entry, shape):
+    """The size option of the compatible quad meshes of a pair or collection: its own ``quads``,
+    else the quads setting of ``shape`` (a pair's a, a collection's reference)."""
+    if "quads" in entry:
+        return ["--quads", str(entry["quads"])]
+    q = setting(shape, "quads")
+    if "edge_length" in q:
+        return ["--edge-length", str(q["edge_length"])]
+    return ["--quads", str(q["quads"])]
+
+
 def correspond_args(wildcards):
     p = PLAN.pair(wildcards.pair)
-    return ["--segments", str(p["k"]), *options(p, ("iterations", "w_align"))]
+    return [
+        "--segments",
+        str(p["k"]),
+        *options(p, ("iterations", "w_align")),
+        *compatible_quads_args(p, p["a"]),
+    ]
+
+
+def collection_file(name):
+    """``name`` in the folder of a collection's reference shape."""
+    return lambda wildcards: f"{OUT}/{COLLECTIONS[wildcards.collection]['reference']}/{name}"
+
+
+def collection_meshes(wildcards):
+    return [f"{OUT}/{s}/mesh.obj" for s in COLLECTIONS[wildcards.collection]["shapes"]]
+
+
+def collection_args(wildcards):
+    c = COLLECTIONS[wildcards.collection]
+    return [*options(c, ("iterations", "w_align")), *compatible_quads_args(c, c["reference"])]
 
 
 def run_spec(wildcards):

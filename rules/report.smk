@@ -26,6 +26,9 @@ rule report:
         evaluations=shape_outputs(f"{OUT}/{{shape}}/evaluate/{{method}}.json"),
         histories=expand(f"{OUT}/{{shape}}/optimized/history.json", shape=SHAPES),
         pairs=expand(f"{OUT}/pairs/{{pair}}/summary.json", pair=PAIRS),
+        collections=expand(
+            f"{OUT}/collections/{{collection}}/summary.json", collection=COLLECTIONS
+        ),
         # not read: every other job runs first, so that the runtime table has all their records
         pictures=expand(
             [f"{OUT}/{{shape}}/initial.png", f"{OUT}/{{shape}}/figures/quality.png"],
@@ -53,6 +56,9 @@ rule report:
     params:
         shapes=list(SHAPES),
         pairs=lambda wildcards, input: [w for f in input.pairs for w in ("--pairs", f)],
+        collections=lambda wildcards, input: [
+            w for f in input.collections for w in ("--collections", f)
+        ],
         # shapes_from files left out at parse time, as NAME=REASON words
         failed=[w for name, why in PLAN.failed.items() for w in ("--failed", f"{name}={why}")],
         benchmarks=f"{OUT}/benchmarks",
@@ -67,5 +73,5 @@ rule report:
     shell:
         "python -m pipeline.report --shapes {params.shapes:q} --summary {input.summary:q}"
         " --evaluations {input.evaluations:q} --histories {input.histories:q} {params.pairs:q}"
-        " {params.failed:q} --benchmarks {params.benchmarks:q} --run {params.run:q}"
+        " {params.collections:q} {params.failed:q} --benchmarks {params.benchmarks:q} --run {params.run:q}"
         " --out {output.markdown:q} --html-dir {params.html_dir:q} > {log:q} 2>&1"

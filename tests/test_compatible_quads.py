@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from cli_helpers import cli
 
 from layoutopt import TriMesh
@@ -36,6 +38,7 @@ from layoutopt.quads.sidecar import read_sidecar
 from layoutopt.quads.sizes import sizes_fitted_to_quad_count
 from layoutopt.surface import shapes
 
+ROOT = Path(__file__).resolve().parents[1]
 QUADS = 216  # 6 x 6 on each of the cube layout's 6 patches: reachable exactly
 #: Bound on the mean error of the quad vertices on a smooth deformation, unoptimized embeddings
 #: (unit area; measured 0.048 and 0.055 for the two deformations below at 300 quads): the
@@ -222,3 +225,77 @@ def test_cli_bad_input_is_one_line_and_exit_2(files, tmp_path, capsys, name, b, 
     assert code == 2, err
     assert err.count("\n") == 1 and err.startswith("layoutopt")
     assert re.search(message, err), err
+
+
+# ---------------------------------------------------------------------- pipeline
+@pytest.mark.slow
+def test_pipeline_plans_a_collection_and_gives_pairs_their_quads(tmp_path):
+    """A ``collections:`` entry is a job of the dry run, with the reference's layout and every
+    shape's mesh; the pair's correspond job writes compatible quads; a bad entry fails in one
+    line at parse time."""
+    from test_pipeline import snakemake, tiny_config
+
+    for name in ("config", "pipeline", "envs", "report", "evaluation"):
+        (tmp_path / name).symlink_to(ROOT / name)
+    cfg = tiny_config(tmp_path / "results")
+    cfg["shapes"]["egg"] = {
+        "source": "builtin:sphere",
+        "faces": 800,
+        "noise": 0.2,
+        "layout": {"method": "cube", "k": 1},
+    }
+    cfg["collections"] = {"three": {"reference": "ball", "shapes": ["box", "egg"], "quads": 150}}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    out = snakemake("-n", "-p", "--configfile", "c.yaml", cwd=tmp_path).stdout
+    assert "layoutopt collection --mesh-a" in out and "collections/three/summary.json" in out
+    assert re.search(r"layoutopt correspond .* --quads 150", out), out
+    cfg["collections"]["three"]["shapes"] = ["box", "ball"]
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(cfg))
+    proc = snakemake("-n", "--configfile", "bad.yaml", cwd=tmp_path, check=False)
+    assert proc.returncode != 0
+    assert proc.stderr.strip().splitlines() == [
+        "config: collections.three: the reference 'ball' is among its shapes"
+    ]
+
+
+def test_report_tables_show_the_compatible_quads(tmp_path):
+    from pipeline.report import collections_markdown, pairs_markdown
+
+    checks = {"closed": True, "manifold": True, "inverted": 0, "flipped": 1}
+    quads = {
+        "num_quads": 216,
+        "identical_connectivity": True,
+        "checks": {"a": checks, "b1": checks, "b2": checks},
+    }
+    truth = {"mean": 0.01, "p95": 0.02, "max": 0.03, "count": 218}
+    (tmp_path / "three").mkdir()
+    (tmp_path / "three" / "summary.json").write_text(
+        json.dumps(
+            {
+                "mesh_a": "r/ball/mesh.obj",
+                "mesh_b": ["r/box/mesh.obj", "r/egg/mesh.obj"],
+                "names": ["a", "b1", "b2"],
+                "notes": [],
+                "quads": quads,
+                "truth": {"b2": truth},
+            }
+        )
+    )
+    row = collections_markdown([tmp_path / "three" / "summary.json"]).splitlines()[-1]
+    assert row.startswith("| three | ball | box, egg | 216 quads, identical connectivity")
+    assert "b2: 0.0100 / 0.0200 / 0.0300" in row and "inverted/flipped 0/1, 0/1, 0/1" in row
+    pair = {
+        "mesh_a": "r/ball/mesh.obj",
+        "mesh_b": "r/box/mesh.obj",
+        "alignment": {"method": "icp", "error": 0.01},
+        "iterations": [3, 3],
+        "segments": 3,
+        "notes": [],
+    }
+    (tmp_path / "p").mkdir()
+    (tmp_path / "p" / "summary.json").write_text(json.dumps(pair))  # before compatible quads
+    assert (
+        pairs_markdown([tmp_path / "p" / "summary.json"])
+        .splitlines()[-1]
+        .endswith("| 3 | - | - | - |")
+    )
