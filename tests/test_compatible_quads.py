@@ -299,3 +299,20 @@ def test_report_tables_show_the_compatible_quads(tmp_path):
         .splitlines()[-1]
         .endswith("| 3 | - | - | - |")
     )
+
+
+def test_point_geodesics_of_the_evaluation_are_great_circle_arcs():
+    from evaluation.compatible_quads import point_geodesics
+    from layoutopt.surface.points import locate
+
+    mesh = TriMesh(*shapes.icosphere(4))
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(8, 3))
+    Y = X + 0.2 * rng.normal(size=(8, 3))
+    X, Y = (P / np.linalg.norm(P, axis=1, keepdims=True) for P in (X, Y))
+    Y[0] = X[0]  # the same point: the same face split twice
+    on = [locate(mesh, P, eps=0.0)[0] for P in (X, Y)]
+    Xs, Ys = (np.einsum("kj,kjd->kd", p.bary, mesh.V[mesh.F[p.face]]) for p in on)
+    d = point_geodesics(mesh, Xs, Ys)
+    arc = np.arccos(np.clip((X * Y).sum(1), -1, 1))
+    np.testing.assert_allclose(d, arc, atol=2e-3)
