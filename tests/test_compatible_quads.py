@@ -32,7 +32,7 @@ from layoutopt.embedding.embedding import embed_cage
 from layoutopt.errors import LayoutError
 from layoutopt.io import read_obj_polygons, write_mesh
 from layoutopt.layout.cage import save_cage
-from layoutopt.layout.init.procedural import cube_cage
+from layoutopt.layout.init.procedural import cube_cage, split_into_triangles
 from layoutopt.optimize.optimizer import OptimizerConfig
 from layoutopt.quads.sidecar import read_sidecar
 from layoutopt.quads.sizes import sizes_fitted_to_quad_count
@@ -128,10 +128,11 @@ def files(tmp_path_factory, sphere):
     write_mesh(d / "s2.obj", deformed(V, 0.8, 1.3, -0.2), F)
     write_mesh(d / "torus.obj", *shapes.torus(20, 10))
     save_cage(d / "cube.obj", *cube_cage(k=1, samples_per_arc=1, fit_to=V))
+    save_cage(d / "triangles.obj", *split_into_triangles(*cube_cage(k=1, fit_to=V)))
     return d
 
 
-def command(files, name, out, *b, extra=("--quads", QUADS)):
+def command(files, name, out, *b, extra=("--quads", QUADS), layout="cube.obj"):
     return (
         name,
         "--mesh-a",
@@ -139,7 +140,7 @@ def command(files, name, out, *b, extra=("--quads", QUADS)):
         "--mesh-b",
         *(files / x for x in b),
         "--layout",
-        files / "cube.obj",
+        files / layout,
         "--out",
         out,
         "--iterations",
@@ -197,6 +198,12 @@ def test_cli_collection_of_three(files, tmp_path, capsys):
     [
         (
             "collection",
+            ("s1.obj", "s2.obj"),
+            ("--quads", QUADS, "--layout", "triangles.obj"),
+            "patch 0 has 3 corners",
+        ),
+        (
+            "collection",
             ("s1.obj", "torus.obj"),
             ("--quads", QUADS),
             "genus 0 and .* genus 1: one layout cannot be embedded on both",
@@ -221,7 +228,10 @@ def test_cli_bad_input_is_one_line_and_exit_2(files, tmp_path, capsys, name, b, 
         code, err = cli(capsys, "quads", "--mesh", tmp_path / "fine.obj", *other, "--quads", QUADS)
         assert code == 0, err
         extra = ("--same-grids-as", tmp_path / "q_other.obj")
-    code, err = cli(capsys, *command(files, name, tmp_path / "out", *b, extra=extra))
+    layout = "cube.obj"
+    if "--layout" in extra:  # another layout file
+        layout, extra = extra[-1], extra[:-2]
+    code, err = cli(capsys, *command(files, name, tmp_path / "out", *b, extra=extra, layout=layout))
     assert code == 2, err
     assert err.count("\n") == 1 and err.startswith("layoutopt")
     assert re.search(message, err), err

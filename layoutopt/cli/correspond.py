@@ -155,6 +155,7 @@ def run_correspond(args: argparse.Namespace) -> int:
     k = _check_segments(args.segments, len(mesh_a.F), args.max_memory)
     landmarks = None if args.landmarks is None else read_landmarks(args.landmarks)
     _, emb_a = load_layout(args.layout, mesh_a)
+    given = early_sizes(args, emb_a) if with_quads else None
     cfg = config_from(args)
     # One writer per folder (layoutopt.lock): a second correspond into it refuses in one line.
     try:
@@ -174,7 +175,7 @@ def run_correspond(args: argparse.Namespace) -> int:
             print(line)
         maps = map_pair(pair.a, pair.b)
         labels_a, labels_b = co_segmentation(maps, mesh_a, **k)
-        extracted = compatible(args, [pair.a, pair.b]) if with_quads else None
+        extracted = compatible(args, [pair.a, pair.b], given) if with_quads else None
         truth = pair_truth(mesh_a, mesh_b, maps, extracted)
         # Every file into a staging folder, moved into place together, the summary last: an
         # interruption leaves the previous complete folder (a --no-picture rerun drops its picture).
@@ -235,17 +236,36 @@ def wants_quads(args: argparse.Namespace) -> bool:
     )
 
 
-def compatible(args: argparse.Namespace, embeddings: list) -> tuple:
+def early_sizes(args: argparse.Namespace, emb_a):
+    """Before the optimizations, what can be refused then: a layout without chords (not a quad
+    layout) and, for ``--sizes-from`` and ``--same-grids-as``, whose integers do not depend on the
+    embeddings, the integers themselves (a sidecar of another mesh or layout), returned for
+    :func:`compatible`; None for ``--quads`` and ``--edge-length``."""
+    from layoutopt.cli.quads import sizes_from_args
+    from layoutopt.layout.chords import arc_chords
+    from layoutopt.quads.sizes import embedded_arc_lengths
+
+    arc_chords(emb_a.layout)
+    if args.sizes_from is None and args.same_grids_as is None:
+        return None
+    return sizes_from_args(args, emb_a, embedded_arc_lengths(emb_a), prog=args.command)
+
+
+def compatible(args: argparse.Namespace, embeddings: list, sizes=None) -> tuple:
     """``(sizes, quad meshes)``: one set of chord integers for all ``embeddings`` (of one layout,
     the reference first), from the size option given, fitted to the embeddings' mean arc
-    lengths (:func:`~layoutopt.correspond.quads.mean_arc_lengths`), and the quad meshes with
-    it, their connectivity checked identical."""
+    lengths (:func:`~layoutopt.correspond.quads.mean_arc_lengths`), or ``sizes`` when
+    :func:`early_sizes` had them; and the quad meshes with it, their connectivity checked
+    identical."""
     from layoutopt.cli.quads import sizes_from_args
-    from layoutopt.correspond.quads import compatible_quads, mean_arc_lengths
+    from layoutopt.correspond.quads import carry_sizes, compatible_quads, mean_arc_lengths
     from layoutopt.limits import QUAD_BYTES, check_memory
 
     ref = embeddings[0]
-    sizes = sizes_from_args(args, ref, mean_arc_lengths(embeddings), prog=args.command)
+    if sizes is None:
+        sizes = sizes_from_args(args, ref, mean_arc_lengths(embeddings), prog=args.command)
+    else:
+        sizes = carry_sizes(sizes, ref.layout)
     count = sum(int(n) * int(m) for n, m in sizes.patch_size.tolist())
     check_memory(
         f"{count} quads on {len(embeddings)} surfaces",
@@ -347,6 +367,7 @@ def run_collection(args: argparse.Namespace) -> int:
     for mesh_b in meshes_b:  # every surface checked before the first optimization
         check_pair(mesh_a, mesh_b)
     _, emb_a = load_layout(args.layout, mesh_a)
+    given = early_sizes(args, emb_a)
     cfg = config_from(args)
     names = ["a", *(f"b{i}" for i in range(1, len(meshes_b) + 1))]
     try:
@@ -359,7 +380,7 @@ def run_collection(args: argparse.Namespace) -> int:
             for line in p.notes:
                 print(line)
         embeddings = [pairs[0].a, *(p.b for p in pairs)]
-        extracted = compatible(args, embeddings)
+        extracted = compatible(args, embeddings, given)
         qa = extracted[1][0]
         truth = {
             name: error_stats(truth_errors(qa, q, mesh_a, mb))
