@@ -183,7 +183,10 @@ def check_requested_quads(args: argparse.Namespace) -> None:
 
 def sizes_from_args(args: argparse.Namespace, emb, lengths, prog: str = "quads"):
     """The chord integers of whichever of ``--edge-length``, ``--quads``, ``--sizes-from`` or
-    ``--same-grids-as`` was given."""
+    ``--same-grids-as`` was given (:func:`add_size_options`), for the layout of ``emb``, fitted to
+    the arc lengths ``lengths`` (``correspond`` and ``collection`` pass the mean over their
+    surfaces); ``prog`` names the command in the line printed when ``--quads`` falls back to the
+    nearest count."""
     from layoutopt.quads.sizes import (
         QuadCountError,
         sizes_fitted_to_quad_count,
