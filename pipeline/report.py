@@ -172,8 +172,8 @@ def collections_markdown(collections: list[Path]) -> str:
     ]
     for f in collections:
         s = read_json(f, "collection summary")
-        names = s["names"][1:]
-        truth = "; ".join(f"{n}: {truth_cell(s['truth'][n])}" for n in names if n in s["truth"])
+        shapes = {n: Path(m).parent.name for n, m in zip(s["names"][1:], s["mesh_b"])}
+        truth = "; ".join(f"{shapes[n]}: {truth_cell(t)}" for n, t in s["truth"].items())
         lines.append(
             f"| {Path(f).parent.name} | {Path(s['mesh_a']).parent.name} | "
             f"{', '.join(Path(m).parent.name for m in s['mesh_b'])} | {quads_cell(s['quads'])} | "

@@ -249,9 +249,8 @@ def test_pipeline_plans_a_collection_and_gives_pairs_their_quads(tmp_path):
         (tmp_path / name).symlink_to(ROOT / name)
     cfg = tiny_config(tmp_path / "results")
     cfg["shapes"]["egg"] = {
-        "source": "builtin:sphere",
+        "source": "builtin:noisy_sphere",
         "faces": 800,
-        "noise": 0.2,
         "layout": {"method": "cube", "k": 1},
     }
     cfg["collections"] = {"three": {"reference": "ball", "shapes": ["box", "egg"], "quads": 150}}
@@ -293,7 +292,7 @@ def test_report_tables_show_the_compatible_quads(tmp_path):
     )
     row = collections_markdown([tmp_path / "three" / "summary.json"]).splitlines()[-1]
     assert row.startswith("| three | ball | box, egg | 216 quads, identical connectivity")
-    assert "b2: 0.0100 / 0.0200 / 0.0300" in row and "inverted/flipped 0/1, 0/1, 0/1" in row
+    assert "egg: 0.0100 / 0.0200 / 0.0300" in row and "inverted/flipped 0/1, 0/1, 0/1" in row
     pair = {
         "mesh_a": "r/ball/mesh.obj",
         "mesh_b": "r/box/mesh.obj",
