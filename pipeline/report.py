@@ -173,7 +173,9 @@ def collections_markdown(collections: list[Path]) -> str:
     for f in collections:
         s = read_json(f, "collection summary")
         shapes = {n: Path(m).parent.name for n, m in zip(s["names"][1:], s["mesh_b"])}
-        truth = "; ".join(f"{shapes[n]}: {truth_cell(t)}" for n, t in s["truth"].items())
+        truth = "; ".join(
+            f"{shapes[n]}: {truth_cell(t['quad_vertices'])}" for n, t in s["truth"].items()
+        )
         lines.append(
             f"| {Path(f).parent.name} | {Path(s['mesh_a']).parent.name} | "
             f"{', '.join(Path(m).parent.name for m in s['mesh_b'])} | {quads_cell(s['quads'])} | "

@@ -191,6 +191,7 @@ def test_cli_collection_of_three(files, tmp_path, capsys):
     for c in summary["quads"]["checks"].values():
         assert c["closed"] and c["manifold"] and c["inverted"] == 0 and c["flipped"] == 0
     assert set(summary["truth"]) == {"b1", "b2"}
+    assert summary["truth"]["b1"]["quad_vertices"]["mean"] < DEFORMED_MEAN
 
 
 @pytest.mark.parametrize(
@@ -286,7 +287,7 @@ def test_report_tables_show_the_compatible_quads(tmp_path):
                 "names": ["a", "b1", "b2"],
                 "notes": [],
                 "quads": quads,
-                "truth": {"b2": truth},
+                "truth": {"b2": {"kind": "same connectivity", "quad_vertices": truth}},
             }
         )
     )

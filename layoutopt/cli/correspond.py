@@ -382,8 +382,12 @@ def run_collection(args: argparse.Namespace) -> int:
         embeddings = [pairs[0].a, *(p.b for p in pairs)]
         extracted = compatible(args, embeddings, given)
         qa = extracted[1][0]
+        # As a pair's summary has it (pair_truth), per surface that shares A's faces.
         truth = {
-            name: error_stats(truth_errors(qa, q, mesh_a, mb))
+            name: {
+                "kind": "same connectivity",
+                "quad_vertices": error_stats(truth_errors(qa, q, mesh_a, mb)),
+            }
             for name, q, mb in zip(names[1:], extracted[1][1:], meshes_b)
             if same_connectivity(mesh_a, mb)
         }
@@ -413,8 +417,8 @@ def run_collection(args: argparse.Namespace) -> int:
             )
     print(f"wrote {out}: {len(names)} embeddings and compatible quad meshes")
     print_compatible(quads, names)
-    for name, s in truth.items():
-        print_truth({"quad_vertices": s}, name)
+    for name, t in truth.items():
+        print_truth(t, name)
     return 0
 
 
