@@ -42,3 +42,10 @@ shapes:
 pairs:
   # no alignment term: the sphere's curvature directions are arbitrary (see its shape above)
   sphere_cube: {a: sphere, b: cube, k: 6, w_align: 0}
+# Each pair also gets compatible quad meshes (quads_a.obj, quads_b.obj: one set of chord integers,
+# quad vertex i of one is quad vertex i of the other), at the count of shape a's quads setting or
+# the pair's own `quads`.
+
+# Compatible quad meshes of several shapes (none by default; results/collections/<name>/), e.g.
+# collections:
+#   genus0: {reference: sphere, shapes: [cube, bunny], quads: 600}
