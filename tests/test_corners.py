@@ -5,10 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from general_cases import cube, rotation
 
+from layoutopt import TriMesh
+from layoutopt.embedding.embedding import embed_cage
 from layoutopt.energy.corners import corner_angles, corner_energy
 from layoutopt.energy.objective import Objective, ObjectiveWeights
+from layoutopt.layout.init.procedural import split_with_tjunctions
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.surface.shapes import rounded_cube
 
 
 def quadrants(center=(0.0, 0.0)):
@@ -55,6 +60,65 @@ def test_gradient_matches_central_differences():
     X.requires_grad_(True)
     assert torch.autograd.gradcheck(
         lambda Y: corner_energy(Y, F, label, mask, 4)[0], (X,), eps=1e-6, atol=1e-8
+    )
+
+
+def torch_corner_energy(X, F, label, mask, num_patches, tolerance, tjunction_patch=None):
+    """The module docstring's formula as a torch graph (the reference of the numba kernel)."""
+    theta, vertex, patch = corner_angles(X, F, label, mask, tjunction_patch)
+    with torch.no_grad():
+        whole, whole_vertex, _ = corner_angles(X, F, label, mask)
+    around = np.bincount(whole_vertex, weights=whole.numpy(), minlength=len(mask))
+    turn = np.pi * np.maximum(np.round(around[vertex] / np.pi), 1.0)
+    if tjunction_patch is not None:
+        turn -= np.pi * (np.asarray(tjunction_patch)[vertex] >= 0)
+    target = torch.as_tensor(turn / np.bincount(vertex)[vertex])
+    P = X[torch.as_tensor(np.asarray(F, dtype=np.int64))]
+    area = 0.5 * torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]).norm(dim=1)
+    patch_area = torch.zeros(num_patches, dtype=X.dtype).index_add(0, torch.as_tensor(label), area)
+    count = torch.as_tensor(np.bincount(patch, minlength=num_patches), dtype=X.dtype)
+    weight = (patch_area / count.clamp(min=1))[torch.as_tensor(patch)]
+    excess = torch.clamp(torch.abs(theta - target) / target - tolerance, min=0.0)
+    return (weight * excess**2).sum(), theta
+
+
+def tjunction_embedding():
+    """The cube cage on a rounded cube with one face split by an arc between two T-junctions."""
+    mesh = TriMesh(*rounded_cube(14)).normalized()
+    Vc, polys, tj = split_with_tjunctions(*cube(mesh.V))
+    return embed_cage(mesh, Vc @ rotation(25.0).T, polys, transform=False, tjunctions=tj)[1]
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 0.1])
+@pytest.mark.parametrize("kind", ["quads", "tjunctions"])
+def test_kernel_matches_the_torch_graph(sphere_cube, tolerance, kind):
+    # the hand-written gradient against autograd of the formula, on a layout's overlay with
+    # the vertices moved off the surface (angles and areas both change)
+    emb = sphere_cube[1] if kind == "quads" else tjunction_embedding()
+    ov = build_overlay(emb)
+    assert (ov.tjunction_patch >= 0).any() == (kind == "tjunctions")
+    rng = np.random.default_rng(1)
+    X0 = torch.tensor(ov.V + 0.003 * rng.normal(size=ov.V.shape))
+    args = (ov.F, ov.patch_of_face, ov.corner_mask, emb.layout.num_patches, tolerance)
+    X1, X2 = X0.clone().requires_grad_(True), X0.clone().requires_grad_(True)
+    e1, stats = corner_energy(X1, *args, ov.tjunction_patch)
+    e2, theta = torch_corner_energy(X2, *args, ov.tjunction_patch)
+    e1.backward()
+    e2.backward()
+    assert e2.item() > 0
+    assert e1.item() == pytest.approx(e2.item(), rel=1e-13)
+    assert np.allclose(stats["corner_angles"], np.degrees(theta.detach().numpy()), atol=1e-12)
+    scale = float(X2.grad.abs().max())
+    assert torch.allclose(X1.grad, X2.grad, rtol=0, atol=1e-12 * scale)
+
+
+def test_gradient_with_a_tolerance_matches_central_differences():
+    X, F, label, mask = quadrants(center=(0.45, 0.3))
+    X = X + 0.05 * torch.tensor(np.random.default_rng(2).normal(size=X.shape))
+    X.requires_grad_(True)
+    assert float(corner_energy(X, F, label, mask, 4, 0.1)[0]) > 0
+    assert torch.autograd.gradcheck(
+        lambda Y: corner_energy(Y, F, label, mask, 4, 0.1)[0], (X,), eps=1e-6, atol=1e-8
     )
 
 

@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 import torch
 
-from layoutopt.energy.sparse_solver import SparsePattern, sparse_solve
+from layoutopt.energy.sparse_solver import EnvelopeCholesky, SparsePattern, sparse_solve
 from layoutopt.errors import SingularMatrixError
 
 
@@ -102,3 +102,36 @@ def test_empty_system():
         torch.zeros(0, dtype=torch.float64), torch.zeros(0, 2, dtype=torch.float64), pattern
     )
     assert x.shape == (0, 2)
+
+
+def test_symmetric_patterns_use_the_envelope_cholesky_and_fall_back_to_superlu():
+    rng = np.random.default_rng(3)
+    rows, cols, n = grid_laplacian_pattern(7)
+    pattern = SparsePattern(rows, cols, n, symmetric=True)
+    spd = spd_values(rows, cols, n, rng)
+    b = rng.normal(size=(n, 2))
+    A = dense(torch.as_tensor(spd), rows, cols, n).numpy()
+    lu = pattern.solver(spd)
+    assert isinstance(lu, EnvelopeCholesky)
+    assert np.allclose(lu.solve(b), np.linalg.solve(A, b), rtol=0, atol=1e-12)
+    assert np.allclose(lu.solve(b[:, 0], trans="T"), np.linalg.solve(A, b[:, 0]), atol=1e-12)
+    # not positive definite, not symmetric, singular: SuperLU decides
+    indefinite = np.where(rows == cols, -spd, spd)
+    assert not isinstance(pattern.solver(indefinite), EnvelopeCholesky)
+    unsymmetric = spd_values(rows, cols, n, rng, symmetric=False)
+    assert not isinstance(pattern.solver(unsymmetric), EnvelopeCholesky)
+    lap = np.where(rows == cols, spd - 0.5, spd)  # rows sum to zero: singular
+    lap[rows == cols] = np.bincount(rows, -lap * (rows != cols), n)
+    with pytest.raises(SingularMatrixError):
+        pattern.solver(np.where(np.isin(rows, [0]) | np.isin(cols, [0]), 0.0, lap))
+    with pytest.raises(ValueError, match="symmetric"):
+        SparsePattern(np.array([0, 0, 1]), np.array([0, 1, 1]), 2, symmetric=True)
+
+
+def test_solves_with_the_envelope_cholesky_are_bitwise_reproducible():
+    rng = np.random.default_rng(4)
+    rows, cols, n = grid_laplacian_pattern(9)
+    values = spd_values(rows, cols, n, rng)
+    b = rng.normal(size=(n, 2))
+    x = [SparsePattern(rows, cols, n, symmetric=True).solver(values).solve(b) for _ in range(2)]
+    assert np.array_equal(x[0], x[1])

@@ -317,22 +317,21 @@ def laplacian(face_copies, slot, n_int):
     ccol = np.empty(k, np.int64)
     weight = np.empty(k, np.int64)
     sign = np.empty(k)
-    t = 0
-    for part in range(4):
-        for m in range(nm):
-            ii, jj = si[m] < n_int, sj[m] < n_int
-            if part == 0 and ii and jj:
-                crow[t], ccol[t], sign[t] = si[m], sj[m], -1.0
-            elif part == 1 and ii and jj:
-                crow[t], ccol[t], sign[t] = sj[m], si[m], -1.0
-            elif part == 2 and ii:
-                crow[t], ccol[t], sign[t] = si[m], si[m], 1.0
-            elif part == 3 and jj:
-                crow[t], ccol[t], sign[t] = sj[m], sj[m], 1.0
-            else:
-                continue
-            weight[t] = m
-            t += 1
+    # One pass with a cursor per part (each part lists its contributions in order of m).
+    t0, t1, t2, t3 = 0, n_both, 2 * n_both, 2 * n_both + n_i
+    for m in range(nm):
+        a, b = si[m], sj[m]
+        if a < n_int:
+            if b < n_int:
+                crow[t0], ccol[t0], sign[t0], weight[t0] = a, b, -1.0, m
+                crow[t1], ccol[t1], sign[t1], weight[t1] = b, a, -1.0, m
+                t0 += 1
+                t1 += 1
+            crow[t2], ccol[t2], sign[t2], weight[t2] = a, a, 1.0, m
+            t2 += 1
+        if b < n_int:
+            crow[t3], ccol[t3], sign[t3], weight[t3] = b, b, 1.0, m
+            t3 += 1
     # Entries: contributions grouped by row, columns sorted and deduplicated inside a row.
     ptr, members = _csr(crow, n_int)
     entry = np.empty(k, np.int64)
@@ -372,18 +371,15 @@ def laplacian(face_copies, slot, n_int):
     rhs_row = np.empty(n_ib + n_jb, np.int64)
     rhs_weight = np.empty(n_ib + n_jb, np.int64)
     rhs_bnd = np.empty(n_ib + n_jb, np.int64)
-    t = 0
-    for part in range(2):
-        for m in range(nm):
-            ii, jj = si[m] < n_int, sj[m] < n_int
-            if part == 0 and ii and not jj:
-                rhs_row[t], rhs_bnd[t] = si[m], sj[m] - n_int
-            elif part == 1 and jj and not ii:
-                rhs_row[t], rhs_bnd[t] = sj[m], si[m] - n_int
-            else:
-                continue
-            rhs_weight[t] = m
-            t += 1
+    t0, t1 = 0, n_ib
+    for m in range(nm):
+        a, b = si[m], sj[m]
+        if a < n_int and b >= n_int:
+            rhs_row[t0], rhs_bnd[t0], rhs_weight[t0] = a, b - n_int, m
+            t0 += 1
+        elif b < n_int and a >= n_int:
+            rhs_row[t1], rhs_bnd[t1], rhs_weight[t1] = b, a - n_int, m
+            t1 += 1
     return entry, weight, sign, rows, cols, csc, rhs_row, rhs_weight, rhs_bnd
 
 

@@ -35,6 +35,9 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from torch.autograd.function import once_differentiable
+
+from layoutopt.energy import _corner_kernels as corner_kernels
 
 
 def corner_angle_pairs(
@@ -121,6 +124,10 @@ def corner_energy(
     """The corner regularizer of the module docstring and a report (arguments: those of
     :func:`corner_angles`; only relative deviations beyond ``tolerance`` count).
 
+    The value and its exact gradient w.r.t. ``X`` come from one numba pass
+    (:mod:`layoutopt.energy._corner_kernels`) rather than an autograd graph: the same formulas as
+    :func:`corner_angles` and the module docstring, with the areas differentiated too.
+
     Returns
     -------
     energy : float64 scalar tensor
@@ -128,26 +135,22 @@ def corner_energy(
         ``corner_angles`` (K,) in degrees, ``corner_vertex``, ``corner_patch`` (K,),
         ``min_corner_angle`` and ``max_corner_angle`` (degrees).
     """
-    theta, vertex, patch = corner_angles(X, Fo, patch_of_face, corner_mask, tjunction_patch)
-    pairs = np.bincount(vertex)[vertex]
-    with torch.no_grad():  # Theta_c: every patch's angle, a T-junction's bar patch too, snapped
-        whole, whole_vertex, _ = corner_angles(X, Fo, patch_of_face, corner_mask)
-    around = np.bincount(whole_vertex, weights=whole.numpy(), minlength=len(corner_mask))
-    turn = np.pi * np.maximum(np.round(around[vertex] / np.pi), 1.0)
-    if tjunction_patch is not None:
-        turn -= np.pi * (np.asarray(tjunction_patch, dtype=np.int64)[vertex] >= 0)
-    target = torch.as_tensor(turn / pairs)
-    Fo = np.asarray(Fo, dtype=np.int64)
-    P = X[torch.as_tensor(Fo)]
-    area = 0.5 * torch.linalg.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]).norm(dim=1)
-    patch_area = torch.zeros(num_patches, dtype=X.dtype).index_add(
-        0, torch.as_tensor(np.asarray(patch_of_face, dtype=np.int64)), area
+    X = torch.as_tensor(X)
+    Fo = np.ascontiguousarray(Fo, dtype=np.int64)
+    label = np.ascontiguousarray(patch_of_face, dtype=np.int64).ravel()
+    mask = np.ascontiguousarray(corner_mask, dtype=np.bool_).ravel()
+    if tjunction_patch is None:
+        tj = np.full(len(mask), -1, np.int64)
+    else:
+        tj = np.ascontiguousarray(tjunction_patch, dtype=np.int64).ravel()
+    P = max(int(num_patches), int(label.max()) + 1)
+    face, local, pair, vertex, patch = corner_kernels.pairs(Fo, label, mask, tj, P)
+    Xn = np.ascontiguousarray(X.detach().numpy())
+    value, theta, grad = corner_kernels.energy(
+        Xn, Fo, label, face, local, pair, vertex, patch, tj, P, float(tolerance)
     )
-    corners_per_patch = torch.as_tensor(np.bincount(patch, minlength=num_patches), dtype=X.dtype)
-    weight = (patch_area / corners_per_patch.clamp(min=1))[torch.as_tensor(patch)]
-    excess = torch.clamp(torch.abs(theta - target) / target - tolerance, min=0.0)
-    energy = (weight * excess**2).sum()
-    deg = np.degrees(theta.detach().numpy())
+    energy = _CornerEnergy.apply(X, value, grad)
+    deg = np.degrees(theta)
     stats = {
         "corner_angles": deg,
         "corner_vertex": vertex,
@@ -156,3 +159,17 @@ def corner_energy(
         "max_corner_angle": float(deg.max()),
     }
     return energy, stats
+
+
+class _CornerEnergy(torch.autograd.Function):
+    """``X -> E_corner`` with the kernel's value and gradient (computed by :func:`corner_energy`)."""
+
+    @staticmethod
+    def forward(ctx, X, value, grad):
+        ctx.grad = grad
+        return torch.tensor(value, dtype=torch.float64)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, g):
+        return g * torch.from_numpy(ctx.grad), None, None

@@ -338,7 +338,7 @@ class PatchSystem:
         entry, weight, sign, rows, cols, csc, rhs_row, rhs_w, rhs_bnd = patch_kernels.laplacian(
             self.face_copies, slot, n_int
         )
-        self.pattern = SparsePattern(rows, cols, n_int, csc_order=csc)
+        self.pattern = SparsePattern(rows, cols, n_int, csc_order=csc, symmetric=True)
         self._lap = (entry, weight, sign)
         # -L_IB u_B: an interior end gains w times the boundary end's value.
         self._rhs = (rhs_row, rhs_w, rhs_bnd)

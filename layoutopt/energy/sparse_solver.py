@@ -14,6 +14,16 @@ adjoint solve of the backward pass. With ``A x = b`` and upstream gradient ``g =
 The solver does not need symmetry or definiteness, only a nonsingular matrix; the fill-reducing
 ordering is chosen for symmetric patterns (``MMD_AT_PLUS_A``), which is what the cotangent
 Laplacians of the energies produce.
+
+A pattern declared ``symmetric`` (the interior cotangent Laplacians, which are symmetric positive
+definite: each face adds a Gram matrix of its edge vectors over its positive double area) is
+factored by :class:`EnvelopeCholesky` instead: a reverse Cuthill-McKee ordering computed once per
+pattern and a Cholesky factorization in the envelope of the reordered matrix. On the
+block-diagonal patch systems (a few dozen unknowns per patch) it needs a fraction of SuperLU's
+time, most of which goes to the ordering and bookkeeping rather than to arithmetic. SuperLU
+remains the fallback, used whenever the values are not exactly symmetric, a pivot is not positive
+(a matrix that round-off or degenerate faces made indefinite, or a singular one, which SuperLU
+then reports), or the envelope would be too large (a patch of many thousands of unknowns).
 """
 
 from __future__ import annotations
@@ -24,7 +34,13 @@ import scipy.sparse.linalg as sla
 import torch
 from torch.autograd.function import once_differentiable
 
+from layoutopt.energy import _solver_kernels as solver_kernels
 from layoutopt.errors import SingularMatrixError
+
+#: Largest factorization work (multiply-adds) of an :class:`EnvelopeCholesky`; a larger envelope
+#: (patches of many thousands of unknowns, whose bandwidth grows with their diameter) is left to
+#: SuperLU, whose fill-reducing ordering wins there.
+ENVELOPE_MAX_WORK = 2e7
 
 
 class SparsePattern:
@@ -40,14 +56,20 @@ class SparsePattern:
     csc_order : (nnz,) array of int, optional
         The entries in column-major order (by column, then row), when the caller has it; checked
         in linear time instead of sorted.
+    symmetric : bool
+        The pattern is symmetric and every matrix on it is meant to be symmetric positive
+        definite: :meth:`solver` tries :class:`EnvelopeCholesky` first (module docstring).
 
     Raises
     ------
     ValueError
-        Out-of-range or repeated positions, or a ``csc_order`` that is not column-major.
+        Out-of-range or repeated positions, a ``csc_order`` that is not column-major, or a
+        ``symmetric`` pattern that is not.
     """
 
-    def __init__(self, rows: np.ndarray, cols: np.ndarray, n: int, csc_order=None):
+    def __init__(
+        self, rows: np.ndarray, cols: np.ndarray, n: int, csc_order=None, symmetric: bool = False
+    ):
         rows = np.asarray(rows, dtype=np.int64).ravel()
         cols = np.asarray(cols, dtype=np.int64).ravel()
         if rows.shape != cols.shape:
@@ -85,6 +107,21 @@ class SparsePattern:
         self._indptr = np.searchsorted(cols[order], np.arange(n + 1)).astype(np.int32)
         self._rows_t = torch.from_numpy(rows)
         self._cols_t = torch.from_numpy(cols)
+        self.symmetric = bool(symmetric)
+        self._transpose = None
+        self._envelope = None
+        if self.symmetric:
+            # Row-major rank p and column-major rank p name transposed positions.
+            rkey = rows * n + cols
+            if len(rkey) > 1 and (rkey[1:] < rkey[:-1]).any():
+                csr = np.lexsort((cols, rows))
+            else:
+                csr = np.arange(self.nnz)  # already row-major (the Laplacians' patterns)
+            transpose = np.empty(self.nnz, np.int64)
+            transpose[csr] = order
+            if (rows[transpose] != cols).any() or (cols[transpose] != rows).any():
+                raise ValueError("a pattern declared symmetric is not")
+            self._transpose = transpose
 
     def to_scipy(self, values: np.ndarray) -> sp.csc_matrix:
         """The matrix with the given ``(nnz,)`` values as a scipy CSC matrix."""
@@ -98,11 +135,62 @@ class SparsePattern:
         except RuntimeError as exc:  # SuperLU reports "Factor is exactly singular"
             raise SingularMatrixError(f"sparse {self.n} x {self.n} system: {exc}") from None
 
+    def solver(self, values: np.ndarray):
+        """A factorization of the matrix with an ``lu.solve(b, trans=...)`` method:
+        :class:`EnvelopeCholesky` for a symmetric pattern when it applies (module docstring),
+        :meth:`factorize` otherwise; raises :class:`SingularMatrixError` if singular."""
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        if self.symmetric and self.n > 0:
+            env = self._symbolic()
+            if env is not None and np.array_equal(values, values[self._transpose]):
+                first, ptr, lower, pos, perm = env
+                L, bad = solver_kernels.cholesky(values, lower, pos, first, ptr)
+                if bad < 0:
+                    return EnvelopeCholesky(L, first, ptr, perm)
+        return self.factorize(values)
+
+    def _symbolic(self):
+        """``(first, ptr, lower, pos, perm)`` of the envelope of the reverse Cuthill-McKee
+        reordered pattern, or ``None`` when the envelope is too large (computed once)."""
+        if self._envelope is None:
+            from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+            # The structure in CSR (rows of the transposed CSC arrays: the pattern is symmetric).
+            A = sp.csr_matrix(
+                (np.ones(self.nnz), self._indices, self._indptr), shape=(self.n, self.n)
+            )
+            perm = np.asarray(reverse_cuthill_mckee(A, symmetric_mode=True), dtype=np.int64)
+            iperm = np.empty(self.n, np.int64)
+            iperm[perm] = np.arange(self.n)
+            first, ptr, lower, pos, work = solver_kernels.envelope(
+                iperm[self.rows], iperm[self.cols], self.n
+            )
+            ok = work <= ENVELOPE_MAX_WORK and bool((first <= np.arange(self.n)).all())
+            self._envelope = (first, ptr, lower, pos, perm) if ok else False
+        return self._envelope or None
+
+
+class EnvelopeCholesky:
+    """``A = P^T L L^T P`` of a symmetric positive definite matrix, ``L`` in envelope storage
+    (:mod:`layoutopt.energy._solver_kernels`); :meth:`solve` mirrors ``SuperLU.solve``."""
+
+    def __init__(self, L: np.ndarray, first: np.ndarray, ptr: np.ndarray, perm: np.ndarray):
+        self.L, self.first, self.ptr, self.perm = L, first, ptr, perm
+
+    def solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
+        """``A^{-1} rhs`` for ``(n,)`` or ``(n, c)`` right-hand sides (``trans`` is accepted
+        and ignored: ``A`` is symmetric)."""
+        b = np.asarray(rhs, dtype=np.float64)
+        x = solver_kernels.solve(
+            self.L, self.first, self.ptr, self.perm, np.ascontiguousarray(b.reshape(len(b), -1))
+        )
+        return x.reshape(b.shape)
+
 
 class _SparseSolve(torch.autograd.Function):
     @staticmethod
     def forward(ctx, values: torch.Tensor, rhs: torch.Tensor, pattern: SparsePattern):
-        lu = pattern.factorize(values.detach().numpy())
+        lu = pattern.solver(values.detach().numpy())
         b = rhs.detach().numpy()
         x = torch.from_numpy(lu.solve(np.ascontiguousarray(b)))
         ctx.lu = lu
