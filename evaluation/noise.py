@@ -14,6 +14,10 @@ the surface file's coordinates) is projected onto it. Per level:
   the projection is valid the repair is run anyway, marked "not needed", to show what it costs)
   is checked and optimized the same way.
 
+Both are optimized as the pipeline does, from :func:`layoutopt.optimize.start.optimizer_start`:
+a start the optimizer cannot work from is begun on a smoothed copy of the surface (the table
+shows the given start's energy, then ``smoothed start``, the energy it starts from and ends at).
+
 Writes ``noise.json`` and, per level and start, ``before.png`` / ``after.png`` into ``--out``,
 and prints the table. Slow (minutes): not part of the test suite.
 
@@ -26,6 +30,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 from pathlib import Path
@@ -35,8 +40,9 @@ from layoutopt.errors import LayoutoptError
 from layoutopt.files import atomic_write_json
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.run import render
+from layoutopt.optimize.start import optimizer_start
 from layoutopt.overlay.overlay import build_overlay
-from layoutopt.start.cage import FILE_FRAME
+from layoutopt.start.cage import FILE_FRAME, Cage
 from layoutopt.start.initial import initial_embedding, repaired, thin_spacing
 from layoutopt.start.methods import make_layout
 from layoutopt.surface.mesh import TriMesh
@@ -44,17 +50,30 @@ from layoutopt.surface.shapes import builtin, noisy
 from layoutopt.threads import set_threads
 
 
-def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None) -> dict:
-    """Optimize a valid embedding; energies, validity and time, pictures into ``folder``
+def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None, layout=None) -> dict:
+    """Optimize a valid embedding as the pipeline does (from
+    :func:`~layoutopt.optimize.start.optimizer_start`, which starts on a smoothed copy when the
+    optimizer cannot work from ``emb``); energies, validity and time, pictures into ``folder``
     (``refused`` instead when the optimizer refuses the start, e.g. a non-finite energy;
-    ``crashed`` says why a run stopped with an exception, the energies are its last iterate's)."""
+    ``crashed`` says why a run stopped with an exception, the energies are its last iterate's;
+    ``energy_given`` is ``emb``'s energy, ``smoothed`` whether the start was made on the
+    smoothed copy, ``start_note`` the start's one-line notice)."""
     t0 = time.perf_counter()
+    begun = optimizer_start(emb, config, layout)
+    given = begun.energy_given if math.isfinite(begun.energy_given) else None  # JSON: no inf
+    info = {"smoothed": begun.smoothed, "energy_given": given}
+    info["start_note"] = begun.note
+    emb = begun.embedding
     try:
         opt = Optimizer(emb, config)
     except LayoutoptError as exc:
-        return {"refused": str(exc), "nodes_before": emb.layout.num_nodes}
+        return {"refused": str(exc), "nodes_before": emb.layout.num_nodes, **info}
     except ArithmeticError as exc:  # the energy kernels divide by zero on degenerate faces
-        return {"refused": f"{type(exc).__name__}: {exc}", "nodes_before": emb.layout.num_nodes}
+        return {
+            "refused": f"{type(exc).__name__}: {exc}",
+            "nodes_before": emb.layout.num_nodes,
+            **info,
+        }
     e0 = opt.last.evaluation.energy
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
@@ -76,6 +95,7 @@ def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None) -> d
         "iterations": len(opt.history),
         "seconds": time.perf_counter() - t0,
         "nodes_before": emb.layout.num_nodes,
+        **info,
     }
 
 
@@ -86,6 +106,7 @@ def level_row(
     Vn, Fn = (V, F) if level == 0 else noisy(V, F, level, seed)
     mesh = TriMesh(Vn, Fn, name=f"bunny, noise {level}").normalized()
     _, emb = embed_cage(mesh, *cage, transform=True)  # the cage is in the file's coordinates
+    made = Cage(cage[0], cage[1], FILE_FRAME)  # for the start on a smoothed copy
 
     def folder(name: str) -> Path | None:
         return None if out is None else out / f"noise_{level:g}" / name
@@ -94,7 +115,7 @@ def level_row(
     row = {"noise": level, "faces": mesh.num_faces, "projection_valid": start.projected_valid}
     row["projection_reason"] = start.projected_reason
     row["projection"] = (
-        optimized(emb, config, folder("projection")) if start.projected_valid else None
+        optimized(emb, config, folder("projection"), made) if start.projected_valid else None
     )
     # the repair, also where the projection needs none (then forced, to compare)
     t0 = time.perf_counter()
@@ -114,7 +135,7 @@ def level_row(
         "seconds": time.perf_counter() - t0,
     }
     if row["repair"]["valid"]:
-        row["repair"].update(optimized(rep, config, folder("repair")))
+        row["repair"].update(optimized(rep, config, folder("repair"), made))
     return row
 
 
@@ -128,6 +149,9 @@ def table(rows: list[dict]) -> str:
         if r is None or "energy_before" not in r:
             return "-", "-"
         e = f"{r['energy_before']:.4g} -> {r['energy_after']:.4g} ({r['drop_pct']:.1f}%)"
+        if r.get("smoothed"):
+            given = "inf" if r["energy_given"] is None else f"{r['energy_given']:.4g}"
+            e = f"{given}, smoothed start {e}"
         if r.get("crashed"):
             e += f" CRASHED ({r['crashed'].split(':')[0]})"
         return e, "yes" if r["valid_after"] else "NO"
@@ -190,8 +214,8 @@ def main(argv: list[str] | None = None) -> int:
         "threads": args.threads,
         "load_average": list(os.getloadavg()),
     }
-    atomic_write_json(args.out / "noise.json", result)
     print(table(rows))
+    atomic_write_json(args.out / "noise.json", result)
     print(
         f"bunny {args.faces} faces, {args.layout} layout of {len(polys)} patches, "
         f"{args.iterations} iterations cap, "

@@ -15,7 +15,9 @@ checkpoint (:class:`RunStatus`, rewritten every ``checkpoint_every`` iterations)
 before the run writes anything (bad input, a busy folder) leaves the folder as it was.
 
 An invalid initial embedding is repaired first
-(:func:`~layoutopt.start.initial.initial_embedding`; one line on stderr says so). With
+(:func:`~layoutopt.start.initial.initial_embedding`; one line on stderr says so). A start the
+optimizer cannot work from (its map folds on a very noisy surface) is begun on a smoothed copy
+of the surface (:func:`~layoutopt.optimize.start.optimizer_start`; one line on stderr). With
 ``config.levels`` the coarse levels (:func:`~layoutopt.optimize.multires.coarse_to_fine`) run in
 the folder after ``initial.*`` / ``before.png`` (the start before the coarse levels), without
 checkpoints: the folder's checkpoint and ``--resume`` are the input mesh's level's.
@@ -46,6 +48,7 @@ from layoutopt.optimize.checkpoint import (
 from layoutopt.optimize.multires import check_levels, coarse_to_fine, fine_config
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.progress import Progress
+from layoutopt.optimize.start import optimizer_start
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import Overlay
 from layoutopt.render import render_embedding
@@ -254,14 +257,17 @@ def optimize_run(
         lock.acquire()
         opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
         if opt is None:
-            _, emb = load_layout(layout_path, mesh, tjunctions)
-            start = initial_embedding(mesh, emb, cfg.sample_spacing, cfg.segments_per_arc)
+            _, projected = load_layout(layout_path, mesh, tjunctions)
+            start = initial_embedding(mesh, projected, cfg.sample_spacing, cfg.segments_per_arc)
             if start.repaired:
                 print(f"layoutopt: {start.note()}", file=sys.stderr)
             emb = start.valid_embedding()
             if perturb > 0:
                 emb = perturbed(emb, perturb, seed)
-            opt = Optimizer(emb, cfg)
+            begun = optimizer_start(emb, cfg, layout_path if tjunctions is None else projected)
+            if begun.note:
+                print(f"layoutopt: {begun.note}", file=sys.stderr)
+            opt = Optimizer(begun.embedding, cfg)
             opt = _new_run(opt, out, pictures, status, report)
         else:
             _continued_run(opt, out, mesh, pictures, status)

@@ -1,0 +1,75 @@
+"""The optimizer's start on a smoothed copy of the surface (issue 23, heavy noise): Taubin
+smoothing keeps the faces, a start the optimizer can work from is returned as it is, one it
+cannot work from is begun on the smoothed copy and carried back valid and lower."""
+
+import numpy as np
+
+from layoutopt import TriMesh
+from layoutopt.embedding.embedding import embed_cage
+from layoutopt.layout.init.procedural import cube_cage
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.start import optimizer_start
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.initial import initial_embedding
+from layoutopt.surface import shapes
+from layoutopt.surface.smooth import taubin_smoothed
+
+
+def noisy_sphere_start(amplitude: float, seed: int):
+    """A cube layout's start (projection or repair) on a noisy sphere, and its projection."""
+    V, F = shapes.icosphere(3)
+    mesh = TriMesh(*shapes.noisy(V, F, amplitude, seed=seed), name="noisy sphere").normalized()
+    Vc, polys = cube_cage(k=1, fit_to=mesh.V)
+    _, emb = embed_cage(mesh, Vc, polys, transform=False)
+    return initial_embedding(mesh, emb).valid_embedding(), emb
+
+
+def test_taubin_smoothing_keeps_faces_and_frame_and_removes_noise():
+    V, F = shapes.icosphere(3)
+    mesh = TriMesh(*shapes.noisy(V, F, 2.0, seed=1), name="noisy sphere")
+    smooth = taubin_smoothed(mesh, 10)
+    assert np.array_equal(smooth.F, mesh.F) and smooth.transform is mesh.transform
+    radius = np.linalg.norm(mesh.V, axis=1)
+    radius_smooth = np.linalg.norm(smooth.V, axis=1)
+    assert radius_smooth.std() < 0.5 * radius.std()
+    assert abs(radius_smooth.mean() - 1) < 0.02  # Taubin does not shrink the sphere
+    assert np.array_equal(taubin_smoothed(mesh, 0).V, mesh.V)
+
+
+def test_taubin_smoothing_keeps_the_boundary():
+    mesh = TriMesh(*shapes.noisy(*shapes.hemisphere(8), 1.0, seed=0), name="noisy hemisphere")
+    smooth = taubin_smoothed(mesh, 5)
+    b = mesh.is_boundary_vertex
+    assert np.array_equal(smooth.V[b], mesh.V[b]) and not np.allclose(smooth.V[~b], mesh.V[~b])
+
+
+def test_a_start_without_flipped_faces_is_returned_as_it_is():
+    V, F = shapes.icosphere(3)
+    mesh = TriMesh(V, F, name="sphere").normalized()
+    Vc, polys = cube_cage(k=1, fit_to=mesh.V)
+    _, emb = embed_cage(mesh, Vc, polys, transform=False)
+    begun = optimizer_start(emb, OptimizerConfig(), emb)
+    assert begun.embedding is emb and not begun.folded and not begun.smoothed
+    assert begun.note == "" and begun.energy == begun.energy_given < np.inf
+
+
+def test_a_start_with_flipped_faces_that_optimizes_is_returned_as_it_is():
+    start, emb = noisy_sphere_start(3.0, 0)
+    begun = optimizer_start(start, OptimizerConfig(), emb)
+    assert begun.embedding is start and not begun.folded and begun.note == ""
+
+
+def test_a_failing_start_begins_on_a_smoothed_copy():
+    start, emb = noisy_sphere_start(2.0, 1)  # its energy stalls within 20 iterations
+    begun = optimizer_start(start, OptimizerConfig(), emb)
+    assert begun.folded and begun.smoothed and "started on a smoothed copy" in begun.note
+    moved = begun.embedding
+    assert moved.mesh is start.mesh
+    assert moved.layout.is_corner.sum() == start.layout.is_corner.sum()
+    assert build_overlay(moved).is_valid
+    assert begun.energy < 0.5 * begun.energy_given
+    opt = Optimizer(moved, OptimizerConfig(iterations=40))
+    assert opt.last.evaluation.energy == begun.energy
+    opt.run()
+    assert opt.result.evaluation.energy < 0.8 * begun.energy
+    assert build_overlay(opt.result.embedding).is_valid
