@@ -5,7 +5,10 @@ cannot work from is begun on the smoothed copy and carried back valid and lower.
 import numpy as np
 
 from layoutopt import TriMesh
+from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage
+from layoutopt.io import write_mesh
+from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.start import optimizer_start
@@ -73,3 +76,15 @@ def test_a_failing_start_begins_on_a_smoothed_copy():
     opt.run()
     assert opt.result.evaluation.energy < 0.8 * begun.energy
     assert build_overlay(opt.result.embedding).is_valid
+
+
+def test_optimize_says_when_it_begins_on_a_smoothed_copy(tmp_path, capsys):
+    V, F = shapes.noisy(*shapes.icosphere(3), 2.0, seed=1)  # the failing start above, from files
+    write_mesh(tmp_path / "noisy.obj", V, F)
+    save_cage(tmp_path / "cube.obj", *cube_cage(k=1, fit_to=V))
+    out = tmp_path / "run"
+    files = ["--mesh", str(tmp_path / "noisy.obj"), "--layout", str(tmp_path / "cube.obj")]
+    assert main(["optimize", *files, "--out", str(out), "--iterations", "20", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("started on a smoothed copy of the surface") == 1
+    assert (out / "optimized.json").exists()
