@@ -407,6 +407,45 @@ def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, flag):
     assert crease_distance(emb).max() < 1e-12
 
 
+def test_a_crease_constrained_result_reads_back_in_every_command(tmp_path, capsys):
+    """The embedding file carries its constraint curves: a fresh mesh (nothing attached) reads
+    it with its crease nodes and feature arcs, and ``check`` and ``quads`` take it as it is
+    (before, their plain loader refused it: "sleeve ... does not start and end at its points'
+    faces"). A file without crease constraints carries none; a damaged entry is one line."""
+    import json
+
+    from layoutopt.cli import main
+    from layoutopt.embedding.embedding import Embedding
+    from layoutopt.errors import EmbeddingError
+    from layoutopt.io import write_mesh
+    from layoutopt.layout.cage import save_cage
+    from layoutopt.surface.mesh import load_mesh
+
+    V, Q = cube_quads(3)
+    write_mesh(tmp_path / "box.obj", *quad_triangles(V, Q))
+    save_cage(tmp_path / "cage.obj", *cube_cage(k=2, fit_to=V))
+    common = ["--mesh", str(tmp_path / "box.obj")]
+    for name, extra in (("plain", []), ("creased", ["--crease-constraints"])):
+        args = ["optimize", *common, "--layout", str(tmp_path / "cage.obj"), "--out"]
+        args += [str(tmp_path / name), "--iterations", "6", "--no-pictures", "--quiet", *extra]
+        assert main(args) == 0
+    assert "creases" not in json.loads((tmp_path / "plain" / "optimized.json").read_text())
+    result = tmp_path / "creased" / "optimized.json"
+    emb = Embedding.load(result, load_mesh(tmp_path / "box.obj"))
+    assert emb.feature_arcs.sum() == 24 and len(emb.pinned_nodes) == 8
+    assert crease_distance(emb).max() < 1e-12
+    assert main(["check", *common, "--layout", str(result)]) == 0
+    quads = ["quads", *common, "--embedding", str(result), "--out", str(tmp_path / "q.obj")]
+    assert main([*quads, "--quads", "200", "--quiet"]) == 0
+    data = json.loads(result.read_text())
+    data["creases"]["chains"][0] = [0, int(len(V) - 1)]
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(
+        EmbeddingError, match="^.*bad.json: malformed embedding .*not a feature edge"
+    ):
+        Embedding.load(tmp_path / "bad.json", load_mesh(tmp_path / "box.obj"))
+
+
 def test_crease_constrained_runs_resume_only_as_such(tmp_path, capsys):
     from layoutopt.cli import main
     from layoutopt.io import write_mesh

@@ -36,7 +36,8 @@ from layoutopt.io import CAGE_FORMAT, read_cage_json, read_json
 from layoutopt.layout.cage import load_cage, project_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.tjunctions import compact_tjunctions, mark_tjunctions
-from layoutopt.surface.creases import creases_of
+from layoutopt.surface.creases import attach_creases, creases_of
+from layoutopt.surface.features import FeatureCurves
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import SurfacePoints
 
@@ -440,7 +441,7 @@ class Embedding:
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict:
-        return {
+        data = {
             "format": FORMAT,
             "version": VERSION,
             "mesh": {
@@ -452,6 +453,13 @@ class Embedding:
             "nodes": {"face": self.nodes.face.tolist(), "bary": self.nodes.bary.tolist()},
             "sleeves": [s.tolist() for s in self.sleeves],
         }
+        graph = creases_of(self.mesh)
+        if graph is not None:
+            # The curves its crease nodes and arcs lie on (docs/contracts.md): without them a
+            # reader sees a node on an inner edge and an arc leaving it on the far side, which
+            # only a crease point may have; with them any command reads the file back.
+            data["creases"] = graph.curves.to_dict()
+        return data
 
     def save(self, path: str | Path) -> None:
         """Write the state as JSON, atomically; floats round-trip exactly."""
@@ -476,6 +484,8 @@ class Embedding:
                 "fingerprint"
             ] != mesh_fingerprint(mesh):
                 raise EmbeddingError("embedding was made for a different mesh")
+            if "creases" in data:  # the constraint curves it was made on (to_dict)
+                attach_creases(mesh, FeatureCurves.from_dict(data["creases"], mesh))
             layout = Layout.from_dict(data["layout"])
             nodes = SurfacePoints(np.array(data["nodes"]["face"]), np.array(data["nodes"]["bary"]))
             emb = cls(mesh, layout, nodes, [np.asarray(x, dtype=np.int64) for x in data["sleeves"]])

@@ -66,6 +66,44 @@ class FeatureCurves:
     def num_edges(self) -> int:
         return len(self.edges)
 
+    def to_dict(self) -> dict:
+        """The curves as JSON-ready lists (:meth:`from_dict` reads them back exactly)."""
+        return {
+            "edges": self.edges.tolist(),
+            "chains": [c.tolist() for c in self.chains],
+            "closed": self.closed.tolist(),
+            "corners": self.corners.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, mesh: TriMesh) -> FeatureCurves:
+        """The curves of :meth:`to_dict`'s output on ``mesh``.
+
+        Raises
+        ------
+        ValueError
+            A vertex out of range, or two consecutive chain vertices that are not a feature
+            edge.
+        """
+        edges = np.asarray(data["edges"], dtype=np.int64).reshape(-1, 2)
+        chains = [np.asarray(c, dtype=np.int64) for c in data["chains"]]
+        if edges.size and (edges.min() < 0 or edges.max() >= mesh.num_vertices):
+            raise ValueError("a feature edge's vertex is out of range")
+        known = {tuple(e) for e in np.sort(edges, axis=1).tolist()}
+        steps = [np.sort(np.stack([c[:-1], c[1:]], axis=1), axis=1) for c in chains]
+        if any(tuple(e) not in known for st in steps for e in st.tolist()):
+            raise ValueError("a feature chain steps along an edge that is not a feature edge")
+        lengths = [
+            np.linalg.norm(mesh.V[st[:, 1]] - mesh.V[st[:, 0]], axis=1).sum() for st in steps
+        ]
+        return cls(
+            edges=edges,
+            chains=chains,
+            closed=np.asarray(data["closed"], dtype=bool),
+            corners=np.asarray(data["corners"], dtype=np.int64),
+            length=float(sum(lengths)),
+        )
+
     def summary(self) -> dict:
         """``feature_edges``, ``feature_chains``, ``feature_loops``, ``feature_corners`` (counts)
         and ``feature_length``: JSON-ready."""
