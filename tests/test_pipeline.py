@@ -318,16 +318,22 @@ def test_sigterm_at_random_times_of_a_run_leaves_whole_files_and_a_rerun_complet
     command += ["--cores", "2", "--configfile", "one.yaml", "--rerun-incomplete"]
     env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
     rng = random.Random(24)
-    # A whole run takes minutes (a dozen jobs, each importing torch): both kills land in it.
+    # A whole run takes a minute or more (a dozen jobs, each importing torch): the first kill
+    # lands in it; the run that resumes it has less to do and may end before the second.
+    interrupted = []
     for delay in (rng.uniform(3.0, 40.0), rng.uniform(3.0, 40.0)):
         proc = subprocess.Popen(command, cwd=tmp_path, env=env, start_new_session=True,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
         time.sleep(delay)
-        assert proc.poll() is None, f"the run ended before the kill: {proc.communicate()[1]}"
-        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:  # the run and all its jobs are gone already
+            pass
         _, err = proc.communicate(timeout=300)  # a guard against a hung shutdown, not a timing
-        assert proc.returncode != 0, err
+        # Exit 0: the run was done (but perhaps for its exit) when the signal came.
+        interrupted.append(proc.returncode != 0)
         assert incomplete_files(results) == [], f"after a SIGTERM at {delay:.1f} s"
+    assert interrupted[0], "the first SIGTERM, mid-run, did not stop the run"
     proc = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=3600)  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
