@@ -191,29 +191,7 @@ def walk_boundary_nodes(
     h, s = boundary_locations(mesh, nodes, ids)
     t0 = bd.tangents(h)
     h2, s2, wf, wo = bd.walk(h, s, np.einsum("ij,ij->i", deltas[ids], t0), WALK_MARGIN)
-    t1 = bd.tangents(h2)
-    rot = walks.rotation.copy()
-    rot[ids] = np.stack(
-        [np.einsum("ij,ij->i", t0, t1), t0[:, 0] * t1[:, 1] - t0[:, 1] * t1[:, 0]], axis=1
-    )
-    end = walks.end.copy()
-    moved = bd.points(h2, s2)
-    end.face[ids] = moved.face
-    end.bary[ids] = moved.bary
-    # rows of ids from the boundary walks, the others from the traces
-    cnt = np.diff(walks.offsets)
-    start = walks.offsets[:-1].copy()
-    cnt[ids] = np.diff(wo)
-    start[ids] = len(walks.faces) + wo[:-1]
-    faces = np.concatenate([walks.faces, wf])[_ranges(start, cnt)]
-    offsets = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
-    stop = walks.stop.copy()
-    stop[ids] = 0
-    c, sn = rot[ids, 0], rot[ids, 1]
-    vectors = walks.vectors.copy()
-    v = deltas[ids]
-    vectors[ids] = np.stack([c * v[:, 0] - sn * v[:, 1], sn * v[:, 0] + c * v[:, 1]], axis=1)
-    return TraceSet(end, faces, offsets, vectors, stop, rot)
+    return walks.with_walks(ids, bd.points(h2, s2), wf, wo, (t0, bd.tangents(h2)), deltas)
 
 
 def place_on_boundary(

@@ -40,29 +40,10 @@ def walk_crease_nodes(
     T0 = cg.tangents(edges, face)
     length = np.einsum("ij,ij->i", deltas[ids], T0)
     e2, t2, f2, wl = cg.walk(edges, t, face, length, WALK_MARGIN)
-    T1 = cg.tangents(e2, f2)
-    rot = walks.rotation.copy()
-    rot[ids] = np.stack(
-        [np.einsum("ij,ij->i", T0, T1), T0[:, 0] * T1[:, 1] - T0[:, 1] * T1[:, 0]], axis=1
-    )
-    end = walks.end.copy()
+    wo = np.concatenate([[0], np.cumsum([len(w) for w in wl])]).astype(np.int64)
+    wf = np.concatenate([np.asarray(w, np.int64) for w in wl]) if len(wl) else np.zeros(0, np.int64)
     moved = cg.points(e2, t2, f2)
-    end.face[ids] = moved.face
-    end.bary[ids] = moved.bary
-    cnt = np.diff(walks.offsets)
-    start = walks.offsets[:-1].copy()
-    cnt[ids] = [len(w) for w in wl]
-    start[ids] = len(walks.faces) + np.concatenate([[0], np.cumsum(cnt[ids])[:-1]])
-    extra = np.concatenate([np.asarray(w, np.int64) for w in wl]) if len(wl) else np.zeros(0)
-    faces = np.concatenate([walks.faces, extra.astype(np.int64)])[_ranges(start, cnt)]
-    offsets = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
-    stop = walks.stop.copy()
-    stop[ids] = 0
-    c, sn = rot[ids, 0], rot[ids, 1]
-    vectors = walks.vectors.copy()
-    v = deltas[ids]
-    vectors[ids] = np.stack([c * v[:, 0] - sn * v[:, 1], sn * v[:, 0] + c * v[:, 1]], axis=1)
-    return TraceSet(end, faces, offsets, vectors, stop, rot), e2, f2
+    return walks.with_walks(ids, moved, wf, wo, (T0, cg.tangents(e2, f2)), deltas), e2, f2
 
 
 def segment_ends(

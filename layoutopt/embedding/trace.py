@@ -83,6 +83,48 @@ class TraceSet:
         c, s = self.rotation[:, 0], self.rotation[:, 1]
         return np.stack([c * u[:, 0] - s * u[:, 1], s * u[:, 0] + c * u[:, 1]], axis=1)
 
+    def with_walks(
+        self,
+        ids: np.ndarray,
+        moved: SurfacePoints,
+        walk_faces: np.ndarray,
+        walk_offsets: np.ndarray,
+        tangents: tuple[np.ndarray, np.ndarray],
+        deltas: np.ndarray,
+    ) -> TraceSet:
+        """These traces with the rows ``ids`` replaced by walks along a constraint curve (the
+        surface boundary, a crease).
+
+        Node ``ids[i]`` ends at ``moved[i]`` over the faces of walk ``i`` (CSR ``walk_faces``,
+        ``walk_offsets``); its transport is the rotation from its curve's direction before the
+        walk to the one after it (``tangents``, two (m, 2) arrays in the old and new faces'
+        frames), so a moment along the curve stays along it; ``deltas`` are every node's
+        updates, whose rows ``ids`` are transported so.
+        """
+        from layoutopt.embedding.geodesic import _ranges  # geodesic imports this module
+
+        t0, t1 = tangents
+        rot = self.rotation.copy()
+        rot[ids] = np.stack(
+            [np.einsum("ij,ij->i", t0, t1), t0[:, 0] * t1[:, 1] - t0[:, 1] * t1[:, 0]], axis=1
+        )
+        end = self.end.copy()
+        end.face[ids] = moved.face
+        end.bary[ids] = moved.bary
+        cnt = np.diff(self.offsets)
+        start = self.offsets[:-1].copy()
+        cnt[ids] = np.diff(walk_offsets)
+        start[ids] = len(self.faces) + walk_offsets[:-1]
+        faces = np.concatenate([self.faces, walk_faces.astype(np.int64)])[_ranges(start, cnt)]
+        offsets = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+        stop = self.stop.copy()
+        stop[ids] = 0
+        c, sn = rot[ids, 0], rot[ids, 1]
+        vectors = self.vectors.copy()
+        v = deltas[ids]
+        vectors[ids] = np.stack([c * v[:, 0] - sn * v[:, 1], sn * v[:, 0] + c * v[:, 1]], axis=1)
+        return TraceSet(end, faces, offsets, vectors, stop, rot)
+
     @property
     def hit_boundary(self) -> np.ndarray:
         """(k,) bool: the trace stopped at the surface boundary."""
