@@ -64,8 +64,8 @@ def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None, layo
     info = {"smoothed": begun.smoothed, "energy_given": given}
     info["start_note"] = begun.note
     emb = begun.embedding
-    try:
-        opt = Optimizer(emb, config)
+    try:  # the start's probe, when it passed, is the run's first iterations
+        opt = begun.optimizer or Optimizer(emb, config)
     except LayoutoptError as exc:
         return {"refused": str(exc), "nodes_before": emb.layout.num_nodes, **info}
     except ArithmeticError as exc:  # the energy kernels divide by zero on degenerate faces
@@ -74,10 +74,11 @@ def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None, layo
             "nodes_before": emb.layout.num_nodes,
             **info,
         }
-    e0 = opt.last.evaluation.energy
+    start = begun.evaluation if begun.evaluation is not None else opt.last.evaluation
+    e0 = start.energy
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
-        render(emb, folder / "before.png", opt.last.evaluation.overlay)
+        render(emb, folder / "before.png", start.overlay)
     crash = ""
     try:
         opt.run()

@@ -10,8 +10,9 @@ from layoutopt.embedding.embedding import embed_cage
 from layoutopt.io import write_mesh
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage
+from layoutopt.optimize import multires
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
-from layoutopt.optimize.start import optimizer_start
+from layoutopt.optimize.start import PROBE_ITERATIONS, optimizer_start
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.start.initial import initial_embedding
 from layoutopt.surface import shapes
@@ -56,10 +57,44 @@ def test_a_start_without_flipped_faces_is_returned_as_it_is():
     assert begun.note == "" and begun.energy == begun.energy_given < np.inf
 
 
-def test_a_start_with_flipped_faces_that_optimizes_is_returned_as_it_is():
+def test_a_start_with_flipped_faces_that_optimizes_is_returned_with_its_probe_as_the_run():
     start, emb = noisy_sphere_start(3.0, 0)
-    begun = optimizer_start(start, OptimizerConfig(), emb)
+    cfg = OptimizerConfig(iterations=30)
+    begun = optimizer_start(start, cfg, emb)
     assert begun.embedding is start and not begun.folded and begun.note == ""
+    probe = begun.optimizer
+    assert probe is not None and len(probe.history) == PROBE_ITERATIONS
+    assert begun.evaluation.energy == Optimizer(start, cfg).last.evaluation.energy
+    probe.run()
+    fresh = Optimizer(start, cfg)
+    fresh.run()
+    # the probe's iterations are the run's first ones: the same run, to the bit
+    assert [r["energy"] for r in probe.history] == [r["energy"] for r in fresh.history]
+    assert np.array_equal(probe.result.embedding.nodes.bary, fresh.result.embedding.nodes.bary)
+
+
+def test_the_probe_stops_at_the_runs_own_cap():
+    start, emb = noisy_sphere_start(3.0, 0)
+    begun = optimizer_start(start, OptimizerConfig(iterations=5), emb)
+    assert begun.optimizer is not None and len(begun.optimizer.history) == 5
+
+
+def test_a_coarse_to_fine_run_checks_its_start_on_the_coarsest_level(monkeypatch):
+    V, F = shapes.icosphere(4)
+    mesh = TriMesh(V, F, name="sphere").normalized()
+    Vc, polys = cube_cage(k=1, fit_to=mesh.V)
+    _, start = embed_cage(mesh, Vc, polys, transform=False)
+    seen = []
+
+    def recording(embedding, config, layout=None):
+        seen.append(embedding.mesh.num_faces)
+        return optimizer_start(embedding, config, layout)
+
+    monkeypatch.setattr(multires, "optimizer_start", recording)
+    cfg = OptimizerConfig(iterations=10, levels=(600, 1500), refine_iterations=5)
+    opt = multires.coarse_to_fine(start, cfg)
+    assert len(seen) == 1 and seen[0] < 0.2 * start.mesh.num_faces
+    assert [r["level"] for r in opt.history][:1] == [0]
 
 
 def test_a_failing_start_begins_on_a_smoothed_copy():

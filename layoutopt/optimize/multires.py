@@ -27,6 +27,7 @@ from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import MeshError
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.progress import Progress
+from layoutopt.optimize.start import optimizer_start
 from layoutopt.start.transfer import transfer_valid
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
@@ -81,6 +82,7 @@ def coarse_to_fine(
     callback: Callable[[dict], bool | None] | None = None,
     on_level: Callable[[int, TriMesh], None] | None = None,
     progress: Progress | None = None,
+    notice: Callable[[str], None] | None = None,
 ) -> Optimizer:
     """Optimize on the coarse levels of ``config.levels``; return the input mesh's optimizer.
 
@@ -99,6 +101,10 @@ def coarse_to_fine(
     progress : Progress, optional
         Reports the remeshing of each level, the transfers between levels and each level's
         iterations (silent by default).
+    notice : callable, optional
+        Called with the one-line notice of the start's check on the coarsest level
+        (:func:`~layoutopt.optimize.start.optimizer_start`: the optimizer starts there, so a
+        start that folds is begun on a smoothed copy of that level) when there is one.
 
     Returns
     -------
@@ -135,9 +141,17 @@ def coarse_to_fine(
         if on_level is not None:
             on_level(k, mesh)
         progress.stage(f"level {k}: {mesh.num_faces} faces; moving the embedding there")
-        opt = Optimizer(transfer_valid(current, mesh), coarse, level=k)
+        moved = transfer_valid(current, mesh)
+        if k == 0:
+            begun = optimizer_start(moved, coarse)
+            if notice is not None and begun.note:
+                notice(begun.note)
+            opt = begun.optimizer or Optimizer(begun.embedding, coarse, level=k)
+        else:
+            opt = Optimizer(moved, coarse, level=k)
+        history.extend(opt.history)  # a probe's iterations are the level's first ones
         opt.history = history
-        with progress.iterations(f"level {k}", coarse.iterations) as tick:
+        with progress.iterations(f"level {k}", coarse.iterations, opt.schedule.iteration) as tick:
             opt.run(callback=_both(callback, tick))
         current = opt.result.embedding
     n = len(levels)

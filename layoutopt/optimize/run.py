@@ -17,8 +17,8 @@ before the run writes anything (bad input, a busy folder) leaves the folder as i
 An invalid initial embedding is repaired first
 (:func:`~layoutopt.start.initial.initial_embedding`; one line on stderr says so). A start the
 optimizer cannot work from (its map folds on a very noisy surface) is begun on a smoothed copy
-of the surface (:func:`~layoutopt.optimize.start.optimizer_start`; one line on stderr). With
-``config.levels`` the coarse levels (:func:`~layoutopt.optimize.multires.coarse_to_fine`) run in
+of the surface (:func:`~layoutopt.optimize.start.optimizer_start`, on the coarsest level when
+there are coarse levels; one line on stderr). With ``config.levels`` the coarse levels (:func:`~layoutopt.optimize.multires.coarse_to_fine`) run in
 the folder after ``initial.*`` / ``before.png`` (the start before the coarse levels), without
 checkpoints: the folder's checkpoint and ``--resume`` are the input mesh's level's.
 """
@@ -34,6 +34,7 @@ import numpy as np
 
 from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
+from layoutopt.energy.objective import Evaluation
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutError, LayoutoptError
 from layoutopt.files import atomic_write_json
 from layoutopt.interrupt import Interrupted, interruption, signal_of
@@ -283,19 +284,22 @@ def optimize_run(
             _, projected = load_layout(layout_path, mesh, tjunctions)
             start = initial_embedding(mesh, projected, cfg.sample_spacing, cfg.segments_per_arc)
             if start.repaired:
-                print(f"layoutopt: {start.note()}", file=sys.stderr)
+                _notify(start.note())
             emb = start.valid_embedding()
             if creases:
                 emb, _, notice = snap_to_creases(emb, CREASE_SNAP)
-                if notice:
-                    print(f"layoutopt: {notice}", file=sys.stderr)
+                _notify(notice)
             if perturb > 0:
                 emb = perturbed(emb, perturb, seed)
-            begun = optimizer_start(emb, cfg, layout_path if tjunctions is None else projected)
-            if begun.note:
-                print(f"layoutopt: {begun.note}", file=sys.stderr)
-            opt = Optimizer(begun.embedding, cfg)
-            opt = _new_run(opt, out, pictures, status, report)
+            if cfg.levels:  # the start is checked on the coarsest level, where it runs
+                opt = Optimizer(emb, cfg)
+                start, start_ev = emb, opt.last.evaluation
+            else:
+                begun = optimizer_start(emb, cfg, layout_path if tjunctions is None else projected)
+                _notify(begun.note)
+                opt = begun.optimizer or Optimizer(begun.embedding, cfg)
+                start, start_ev = begun.embedding, begun.evaluation
+            opt = _new_run(opt, start, start_ev, out, pictures, status, report)
         else:
             _continued_run(opt, out, mesh, pictures, status)
         opt.run_info = run_info
@@ -333,7 +337,7 @@ def _resumed(
                 f"{old[0]}: checkpoint of an older layoutopt, which cannot be checked; "
                 "run without --resume to start over"
             )
-        print(f"layoutopt: no checkpoint in {out}; starting a new run", file=sys.stderr)
+        _notify(f"no checkpoint in {out}; starting a new run")
         return None
     try:
         state = read_checkpoint(out)
@@ -342,7 +346,7 @@ def _resumed(
     except CheckpointError as exc:
         if not restart_other:
             raise
-        print(f"layoutopt: not resuming ({exc}); starting a new run", file=sys.stderr)
+        _notify(f"not resuming ({exc}); starting a new run")
         return None
 
 
@@ -414,19 +418,26 @@ class RunStatus:
 
 
 def _new_run(
-    opt: Optimizer, out: Path, pictures: bool, status: RunStatus, progress: Progress
+    opt: Optimizer,
+    start: Embedding,
+    evaluation: Evaluation | None,
+    out: Path,
+    pictures: bool,
+    status: RunStatus,
+    progress: Progress,
 ) -> Optimizer:
-    """Start a new run in ``out`` from ``opt``'s start: remove an earlier run's files, write the
-    start (``initial.*``, ``before.png``) and run the coarse levels, if any; returns the input
-    mesh's optimizer."""
+    """Start a new run in ``out`` from ``opt`` (begun at ``start``, whose ``evaluation`` draws the
+    patches; ``opt`` may be some iterations in, see
+    :attr:`~layoutopt.optimize.start.OptimizerStart.optimizer`): remove an earlier run's files,
+    write the start (``initial.*``, ``before.png``) and run the coarse levels, if any; returns
+    the input mesh's optimizer."""
     _remove(out, RESULT_FILES)
     _remove_temporaries(out)
     status.started = True
     status.write("running")
-    start = opt.last.embedding
     write_results(start, out, "initial")
     if pictures:
-        render(start, out / "before.png", opt.last.evaluation.overlay)
+        render(start, out / "before.png", evaluation.overlay if evaluation else None)
     cfg = opt.config
     if not cfg.levels:
         return opt
@@ -436,7 +447,14 @@ def _new_run(
         callback=status.tracker(cfg.checkpoint_every),
         on_level=lambda k, mesh: status.enter(k),
         progress=progress,
+        notice=_notify,
     )
+
+
+def _notify(line: str) -> None:
+    """A one-line notice on stderr (nothing for an empty line)."""
+    if line:
+        print(f"layoutopt: {line}", file=sys.stderr)
 
 
 def _continued_run(opt: Optimizer, out: Path, mesh, pictures: bool, status: RunStatus) -> None:

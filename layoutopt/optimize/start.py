@@ -23,13 +23,18 @@ shortened again on the other geometry). So :func:`optimizer_start`, when the sta
 Whether a start folds is not a static property: clean and mildly noisy starts have a few
 flipped faces too (on the bunny: 3 on the clean surface, 10 to 176 at 1x) and optimize fine,
 while the energy and the flipped counts of the failing starts overlap theirs. So a start with
-flipped faces gets a probe: :data:`PROBE_ITERATIONS` iterations of the optimizer, thrown away.
-The start *fails* when the probe does not lower its energy, or its last
+flipped faces gets a probe: :data:`PROBE_ITERATIONS` iterations of the optimizer with the run's
+configuration. The start *fails* when the probe does not lower its energy, or its last
 :data:`PROBE_TAIL` iterations lower it by less than :data:`PROBE_STALL` (measured on the
 bunny: the working starts' tails drop 19% to 53%, the failing ones' 0% to 2.4%). Only then is
 the smoothed start made. A start without flipped faces and a finite energy is returned as it is
-without a probe, one with flipped faces that passes the probe is returned as it is too (the run
-is then the one it was without this module, 20 iterations slower).
+without a probe; one with flipped faces that passes the probe is returned with the probe's
+optimizer (:attr:`OptimizerStart.optimizer`), whose iterations are the run's first ones: the run
+is then the one it was without this module, to the bit (the optimizer is deterministic).
+
+In a coarse-to-fine run the optimizer starts on the coarsest level, so that is where the start is
+checked (:func:`~layoutopt.optimize.multires.coarse_to_fine`): a probe there costs coarse
+iterations, and a fold of the input mesh's start is of no concern to levels that never run on it.
 """
 
 from __future__ import annotations
@@ -91,6 +96,12 @@ class OptimizerStart:
         :attr:`embedding`'s energy.
     note : str
         One line for the user when the start folded (empty otherwise).
+    evaluation : Evaluation or None
+        :attr:`embedding`'s evaluation (without gradient; ``None`` for an invalid start).
+    optimizer : Optimizer or None
+        When the start passed its probe: the probe's optimizer, :data:`PROBE_ITERATIONS`
+        iterations into the run from :attr:`embedding` with the given configuration; the caller
+        continues it instead of starting a new one (``None``: no probe ran, or it failed).
     """
 
     embedding: Embedding
@@ -99,30 +110,41 @@ class OptimizerStart:
     energy_given: float = float("inf")
     energy: float = float("inf")
     note: str = ""
+    evaluation: Evaluation | None = None
+    optimizer: Optimizer | None = None
 
 
 def fails(
     embedding: Embedding, evaluation: Evaluation, config: OptimizerConfig
-) -> tuple[str, float]:
-    """Why the optimizer cannot work from an evaluated valid start (empty: it can), and the
-    energy it reaches in the probe (``inf`` without one).
+) -> tuple[str, float, Optimizer | None]:
+    """Why the optimizer cannot work from an evaluated valid start (empty: it can), the
+    energy it reaches in the probe (``inf`` without one) and the probe's optimizer (``None``
+    without one).
 
     Its energy is not finite; or it has flipped faces and the probe (module docstring) does not
-    lower its energy or stalls.
+    lower its energy or stalls. The probe runs with ``config`` as given (the optimizer's steps
+    do not read ``config.levels``), so a probe that passes is the run's first iterations.
     """
     if not evaluation.valid:
         why = "its energy is not finite" if evaluation.reason == "energy is not finite" else ""
-        return why, np.inf
+        return why, np.inf, None
     flipped = int(evaluation.stats.get("flipped_faces", 0))
     if not flipped:
-        return "", np.inf
-    probe = Optimizer(embedding, dataclasses.replace(config, levels=()))
-    energies = [probe.step()["energy"] for _ in range(PROBE_ITERATIONS)]
-    e0, tail, end = evaluation.energy, energies[-PROBE_TAIL - 1], min(energies)
-    if energies[-1] < e0 and energies[-1] <= (1 - PROBE_STALL) * tail:
-        return "", end
-    why = f"{flipped} flipped faces; energy {e0:.4g}, {energies[-1]:.4g} after {PROBE_ITERATIONS} iterations"
-    return why, end
+        return "", np.inf, None
+    probe = Optimizer(embedding, config)
+    # run() stops where the run would (its cap, its convergence test), so a probe that passes
+    # is exactly the run's first iterations.
+    probe.run(iterations=min(PROBE_ITERATIONS, config.iterations))
+    energies = [rec["energy"] for rec in probe.history]
+    if not energies:  # a run of no iterations: nothing to judge
+        return "", np.inf, probe
+    n, e0, end = len(energies), evaluation.energy, min(energies)
+    tail = energies[max(n - PROBE_TAIL - 1, 0)]
+    # a run that stopped before the probe's length is judged on its descent alone
+    if energies[-1] < e0 and (n < PROBE_ITERATIONS or energies[-1] <= (1 - PROBE_STALL) * tail):
+        return "", end, probe
+    why = f"{flipped} flipped faces; energy {e0:.4g}, {energies[-1]:.4g} after {n} iterations"
+    return why, end, None
 
 
 def optimizer_start(
@@ -157,7 +179,8 @@ def optimizer_start(
     ev = objective.evaluate(embedding, grad=False)
     given = OptimizerStart(embedding, energy_given=ev.energy if ev.valid else np.inf)
     given.energy = given.energy_given
-    what, probed = fails(embedding, ev, cfg)
+    given.evaluation = ev if ev.valid else None
+    what, probed, given.optimizer = fails(embedding, ev, cfg)
     if not what:
         return given
     given.folded = True
@@ -180,6 +203,7 @@ def optimizer_start(
         f"the start fails ({what}); started on a smoothed copy of the surface "
         f"({SMOOTHING_ROUNDS} Taubin rounds, {SMOOTHED_ITERATIONS} iterations): energy "
         f"{back.energy:.4g}",
+        back,
     )
 
 
