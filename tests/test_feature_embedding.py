@@ -378,9 +378,9 @@ def test_l_prism_keeps_its_edges_under_optimization():
 
 
 @pytest.mark.parametrize("flag", [False, True])
-def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, flag):
-    """``layoutopt optimize --crease-constraints`` keeps the box's edge arcs on its edges;
-    without the flag nothing is snapped and the run is as before."""
+def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, capsys, flag):
+    """``layoutopt optimize --crease-constraints`` keeps the box's edge arcs on its edges and
+    says what it snapped; without the flag nothing is snapped and the run is as before."""
     from layoutopt.cli import main
     from layoutopt.embedding.embedding import Embedding
     from layoutopt.io import write_mesh
@@ -398,9 +398,15 @@ def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, flag):
     assert main(args + (["--crease-constraints"] if flag else [])) == 0
     attach_creases(mesh, detect_features(mesh))
     emb = Embedding.load(out / "optimized.json", mesh)
+    said = capsys.readouterr().err
     if not flag:
         assert len(emb.crease_nodes) == 0 and not emb.feature_arcs.any()
+        assert "crease" not in said
         return
+    assert (
+        "crease constraints: 12 curve(s) of 36 crease edges; 12 node(s) snapped, 12 on a crease, "
+        "8 at a feature corner; 24 of 48 arcs follow a crease"
+    ) in said
     assert emb.feature_arcs.sum() == 24 and len(emb.pinned_nodes) == 8
     assert build_overlay(emb).is_valid
     assert feature_arc_distances(emb)[0] < 1e-9

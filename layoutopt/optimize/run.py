@@ -53,7 +53,7 @@ from layoutopt.optimize.start import optimizer_start
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import Overlay
 from layoutopt.render import render_embedding
-from layoutopt.start.creases import snap_to_creases
+from layoutopt.start.creases import crease_report, snap_to_creases
 from layoutopt.start.initial import initial_embedding
 from layoutopt.surface.creases import attach_creases
 from layoutopt.surface.features import detect_features
@@ -287,8 +287,9 @@ def optimize_run(
                 _notify(start.note())
             emb = start.valid_embedding()
             if creases:
-                emb, _, notice = snap_to_creases(emb, CREASE_SNAP)
+                emb, snapped, notice = snap_to_creases(emb, CREASE_SNAP)
                 _notify(notice)
+                _notify(crease_report(emb, snapped))
             if perturb > 0:
                 emb = perturbed(emb, perturb, seed)
             if cfg.levels:  # the start is checked on the coarsest level, where it runs

@@ -56,11 +56,11 @@ def snap_to_creases(emb, tolerance: float):
         return emb, np.zeros(0, np.int64), ""
     out = type(emb)(mesh, emb.layout, SurfacePoints(face, bary), emb.sleeves, solver=emb.solver)
     try:
-        ok = build_overlay(out).is_valid
+        overlay = build_overlay(out)
     except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
         ok, why = False, str(exc)
     else:
-        why = "" if ok else build_overlay(out).reason
+        ok, why = overlay.is_valid, overlay.reason
     if not ok:
         return (
             emb,
@@ -69,3 +69,20 @@ def snap_to_creases(emb, tolerance: float):
             f"the snapped embedding would be invalid ({why})",
         )
     return out, np.asarray(snapped, np.int64), ""
+
+
+def crease_report(emb, snapped: np.ndarray) -> str:
+    """One line on what the crease constraints hold of ``emb``: the curves, the nodes snapped
+    (``snapped``, from :func:`snap_to_creases`), on a crease or pinned at a feature corner, and
+    the arcs that follow a curve."""
+    cg = creases_of(emb.mesh)
+    if cg is None:
+        return "crease constraints: the surface has no crease above the feature angle"
+    e_on, _ = cg.locate(emb.nodes)
+    pinned = cg.pinned(emb.nodes)
+    return (
+        f"crease constraints: {cg.num_curves} curve(s) of {int(cg.is_crease.sum())} crease "
+        f"edges; {len(snapped)} node(s) snapped, {int((e_on >= 0).sum())} on a crease, "
+        f"{int(pinned.sum())} at a feature corner; {int(emb.feature_arcs.sum())} of "
+        f"{emb.layout.num_arcs} arcs follow a crease"
+    )
