@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from gradient_checks import central_difference
 
 from layoutopt.cli import main
 from layoutopt.embedding.boundary import WALK_MARGIN
@@ -337,14 +338,8 @@ def test_gradient_of_boundary_nodes_is_along_the_boundary_and_matches_difference
     b, T = emb.boundary_nodes, emb.boundary_tangents()
     g = ev.grad[b]
     np.testing.assert_allclose(g - np.einsum("ij,ij->i", g, T[b])[:, None] * T[b], 0, atol=1e-12)
-    h = 1e-6
     for i in b[::2]:
-        d = np.zeros((emb.layout.num_nodes, 2))
-        d[i] = h * T[i]
-        fd = (
-            obj.evaluate(emb.moved(d), grad=False).energy
-            - obj.evaluate(emb.moved(-d), grad=False).energy
-        ) / (2 * h)
+        fd = central_difference(obj, emb, i, T[i], 1e-6)
         assert fd == pytest.approx(ev.grad[i] @ T[i], rel=1e-5, abs=1e-8)
 
 

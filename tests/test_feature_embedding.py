@@ -4,6 +4,7 @@ of the energy with those constraints, on generated CAD-like shapes whose creases
 
 import numpy as np
 import pytest
+from gradient_checks import central_difference, richardson
 from quad_cases import cube_quads
 from test_features import closed_cylinder, triangulated, voxel_quads
 
@@ -112,14 +113,8 @@ def test_gradient_with_crease_nodes_is_along_the_curve_and_matches_differences(b
         g[on] - np.einsum("ij,ij->i", g[on], T[on])[:, None] * T[on], 0, atol=1e-12
     )
     assert np.abs(g[pinned]).max() == 0.0
-    h = 1e-6
     for i in emb.crease_nodes:
-        d = np.zeros((emb.layout.num_nodes, 2))
-        d[i] = h * T[i]
-        fd = (
-            obj.evaluate(emb.moved(d), grad=False).energy
-            - obj.evaluate(emb.moved(-d), grad=False).energy
-        ) / (2 * h)
+        fd = central_difference(obj, emb, i, T[i], 1e-6)
         assert fd == pytest.approx(g[i] @ T[i], rel=1e-5, abs=1e-7)
 
 
@@ -273,17 +268,11 @@ def check_crease_gradient(emb, weights) -> list[float]:
     T, _, _ = emb.constraint_tangents()
     g = ev.grad
 
-    def central(i, h):
-        d = np.zeros((emb.layout.num_nodes, 2))
-        d[i] = h * T[i]
-        plus = obj.evaluate(emb.moved(d), grad=False).energy
-        return (plus - obj.evaluate(emb.moved(-d), grad=False).energy) / (2 * h)
-
     ids = emb.crease_nodes
     corners = ids[emb.layout.is_corner[ids]]
     errs = []
     for i in np.concatenate([corners[:8], ids[~emb.layout.is_corner[ids]][:6]]):
-        fd = (4 * central(i, 5e-7) - central(i, 1e-6)) / 3
+        fd = richardson(lambda h, i=i: central_difference(obj, emb, i, T[i], h), 1e-6)
         errs.append(abs(fd - g[i] @ T[i]) / max(abs(fd), 1e-3))
     return errs
 

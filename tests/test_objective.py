@@ -3,6 +3,7 @@ against central finite differences of *moved* embeddings, where the combinatoric
 
 import numpy as np
 import pytest
+from gradient_checks import central_difference
 
 from layoutopt import load_mesh
 from layoutopt.embedding.embedding import embed_cage
@@ -29,16 +30,16 @@ def same_combinatorics(a, b) -> bool:
     )
 
 
-def central_difference(obj, emb, i, j, h):
+def axis_difference(obj, emb, i, j, h):
     """Central difference of the energy along node ``i``'s tangent axis ``j``, or None when the
     move changes the combinatorics (then the energy is not the same smooth function)."""
-    D = np.zeros((emb.layout.num_nodes, 2))
-    D[i, j] = h
-    plus, minus = emb.moved(D), emb.moved(-D)
-    if not (same_combinatorics(emb, plus) and same_combinatorics(emb, minus)):
-        return None
-    return (obj.evaluate(plus, grad=False).energy - obj.evaluate(minus, grad=False).energy) / (
-        2 * h
+    return central_difference(
+        obj,
+        emb,
+        i,
+        np.eye(2)[j],
+        h,
+        accept=lambda plus, minus: same_combinatorics(emb, plus) and same_combinatorics(emb, minus),
     )
 
 
@@ -54,8 +55,8 @@ def check_gradient(emb, weights, nodes, min_checked):
     checked = 0
     for i in nodes:
         for j in range(2):
-            fd1 = central_difference(obj, emb, i, j, H)
-            fd2 = central_difference(obj, emb, i, j, H / 2)
+            fd1 = axis_difference(obj, emb, i, j, H)
+            fd2 = axis_difference(obj, emb, i, j, H / 2)
             if fd1 is None or fd2 is None:
                 continue
             fd = (4 * fd2 - fd1) / 3
