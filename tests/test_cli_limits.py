@@ -8,13 +8,10 @@ import re
 import subprocess
 import sys
 
-import numpy as np
 import pytest
-from cli_helpers import cli
+from cli_helpers import cli, write_sphere_pair
 
 from layoutopt.io import write_mesh
-from layoutopt.layout.cage import save_cage
-from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.limits import available_memory, check_memory, format_size, parse_size
 from layoutopt.surface import shapes
 
@@ -24,11 +21,8 @@ ERROR = "layoutopt: error: "
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("limits")
-    V, F = shapes.icosphere(2)
-    write_mesh(d / "sphere.obj", V, F)
-    write_mesh(d / "ellipsoid.obj", V * np.array([1.5, 1.0, 0.8]), F)
+    write_sphere_pair(d)
     write_mesh(d / "ico.obj", *shapes.icosphere(0))
-    save_cage(d / "cube.obj", *cube_cage(k=1, samples_per_arc=1, fit_to=V))
     return d
 
 

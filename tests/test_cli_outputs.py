@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_helpers import cli
+from cli_helpers import cli, write_sphere_pair
 
 import layoutopt.cli.evaluate as evaluate_cli
 import layoutopt.files as files_module
@@ -28,12 +28,9 @@ ERROR = "layoutopt: error: "
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("outputs")
-    V, F = shapes.icosphere(2)
-    write_mesh(d / "sphere.obj", V, F)
-    write_mesh(d / "ellipsoid.obj", V * np.array([1.5, 1.0, 0.8]), F)
+    V, _ = write_sphere_pair(d)
     write_mesh(d / "fine.obj", *shapes.icosphere(3))
     Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=V)
-    save_cage(d / "cube.obj", Vc, polys)
     # the same cube with its patches numbered otherwise: as many patches, another layout
     save_cage(d / "renumbered.obj", Vc, polys[1:] + polys[:1])
     return d

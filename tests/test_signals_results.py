@@ -14,13 +14,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
-
-from layoutopt.io import write_mesh
-from layoutopt.layout.cage import save_cage
-from layoutopt.layout.init.procedural import cube_cage
-from layoutopt.surface import shapes
+from cli_helpers import write_sphere_pair
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -28,10 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("signal_results")
-    V, F = shapes.icosphere(2)
-    write_mesh(d / "sphere.obj", V, F)
-    write_mesh(d / "ellipsoid.obj", V * np.array([1.5, 1.0, 0.8]), F)
-    save_cage(d / "cube.obj", *cube_cage(k=1, samples_per_arc=1, fit_to=V))
+    write_sphere_pair(d)
     return d
 
 

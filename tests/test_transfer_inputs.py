@@ -8,15 +8,11 @@ import shutil
 
 import numpy as np
 import pytest
-from cli_helpers import cli
+from cli_helpers import cli, write_sphere_pair
 
 from layoutopt.cli import main
 from layoutopt.correspond.map import load_map_pair
 from layoutopt.correspond.transfer import transfer_field
-from layoutopt.io import write_mesh
-from layoutopt.layout.cage import save_cage
-from layoutopt.layout.init.procedural import cube_cage
-from layoutopt.surface import shapes
 
 ERROR = "layoutopt: error: "
 NV, NF = 162, 320  # icosphere(2)
@@ -26,10 +22,7 @@ NV, NF = 162, 320  # icosphere(2)
 def run(tmp_path_factory):
     """A ``correspond`` folder (sphere to ellipsoid, the initial embeddings)."""
     d = tmp_path_factory.mktemp("transfer")
-    V, F = shapes.icosphere(2)
-    write_mesh(d / "sphere.obj", V, F)
-    write_mesh(d / "ellipsoid.obj", V * np.array([1.5, 1.0, 0.8]), F)
-    save_cage(d / "cube.obj", *cube_cage(k=1, samples_per_arc=1, fit_to=V))
+    write_sphere_pair(d)
     args = ["correspond", "--mesh-a", d / "sphere.obj", "--mesh-b", d / "ellipsoid.obj",
             "--layout", d / "cube.obj", "--out", d / "run", "--iterations", 0, "--no-picture"]  # fmt: skip
     assert main([str(a) for a in args]) == 0
