@@ -70,9 +70,11 @@ def main() -> None:
     ip, sizes = timed(
         lambda: sizes_fitted_to_quad_count(emb.layout, lengths, args.quads), args.repeats
     )
-    t0 = time.perf_counter()
+    # CPU time beside wall time: at one thread they agree on a quiet machine, and on a loaded
+    # one the CPU time is the figure that does not count the other processes' turns.
+    t0, c0 = time.perf_counter(), time.process_time()
     stage = quantized_stage(emb, sizes, args.stage_iterations, args.cell, args.blend)
-    stage_s = time.perf_counter() - t0
+    stage_s, stage_cpu = time.perf_counter() - t0, time.process_time() - c0
     result = {
         "machine": machine(),
         "threads": threads,
@@ -83,6 +85,7 @@ def main() -> None:
         "quantized_stage": {
             **stage.report(),
             "seconds": stage_s,
+            "cpu_seconds": stage_cpu,
             "seconds_per_iteration": stage_s / max(stage.iterations, 1),
         },
         "total_seconds": ip["median"] + stage_s,
@@ -94,7 +97,7 @@ def main() -> None:
                 ("integer program (median)", f"{ip['median']:.3f} s", f"{sizes.num_quads} quads"),
                 (
                     f"quantized stage ({stage.iterations} it.)",
-                    f"{stage_s:.2f} s",
+                    f"{stage_s:.2f} s ({stage_cpu:.2f} s CPU)",
                     f"E {stage.energy_before:.4g} -> {stage.energy_after:.4g}",
                 ),
                 ("both", f"{result['total_seconds']:.2f} s", ""),

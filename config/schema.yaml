@@ -74,6 +74,7 @@ $defs:
       quads: {type: integer, minimum: 6, default: 3000}
       edge_length: {type: number, exclusiveMinimum: 0}
       quadriflow: {type: boolean, default: true, description: extract the QuadriFlow peer at the same quad count}
+      quantized: {type: boolean, default: true, description: "also extract ours after the quantized stage (`layoutopt quads --quantize`, same chord integers as ours; needs a layout without T-junctions)"}
 properties:
   results:
     type: string

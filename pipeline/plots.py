@@ -21,10 +21,20 @@ from layoutopt.quads.quality import QuadQuality
 #: Colour of each compared method.
 COLORS = {
     "ours": "#1f77b4",
+    "quantized": "#17becf",
     "laplacian": "#d62728",
     "unoptimized": "#7f7f7f",
     "quadriflow": "#2ca02c",
 }
+
+
+#: What a method is called in figures and tables, where its key says too little.
+LABELS = {"quantized": "ours (quantized)"}
+
+
+def label(method: str) -> str:
+    """The name figures and tables show for ``method``."""
+    return LABELS.get(method, method)
 
 
 #: Width of the figures in pixels: the width a report shows them at, so their
@@ -53,7 +63,7 @@ def _save_figure(fig, out: str | Path, dpi: int = 100) -> Path:
 def _hist(ax, values: Mapping[str, np.ndarray], bins: np.ndarray, xlabel: str, log: bool) -> None:
     for name, v in values.items():
         v = np.clip(np.asarray(v, dtype=np.float64), bins[0], bins[-1])
-        ax.hist(v, bins=bins, histtype="step", lw=1.6, color=COLORS.get(name), label=name)
+        ax.hist(v, bins=bins, histtype="step", lw=1.6, color=COLORS.get(name), label=label(name))
     ax.set_xlabel(xlabel)
     ax.set_ylabel("quads")
     if log:
@@ -239,7 +249,7 @@ def _panel_title(name: str, quality: QuadQuality) -> str:
     """The method's name and its key figures: scaled Jacobian min / 1% / mean, max angle."""
     sj = quality.scaled_jacobian
     return (
-        f"{name} ({len(sj):,} quads)\nSJ min {sj.min():.2f} / 1% {np.percentile(sj, 1):.2f} / "
+        f"{label(name)} ({len(sj):,} quads)\nSJ min {sj.min():.2f} / 1% {np.percentile(sj, 1):.2f} / "
         f"mean {sj.mean():.2f}, max angle {quality.max_angle.max():.0f}\N{DEGREE SIGN}"
     )
 

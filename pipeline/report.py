@@ -20,6 +20,7 @@ from pathlib import Path
 from layoutopt.files import atomic_write_text
 from layoutopt.io import read_json
 from pipeline import run_script
+from pipeline.plots import label
 from pipeline.report_html import landing_html, page_html, table_html
 from pipeline.runtimes import rule_runtime_markdown, rule_runtimes
 from pipeline.tables import quality_markdown, runtime_markdown, runtime_row
@@ -61,7 +62,7 @@ def tables(
     quality, runtime = [], []
     for i, shape in enumerate(shapes):
         files = evaluations[i * per_shape : (i + 1) * per_shape]
-        summaries = {Path(f).stem: read_json(f, "evaluation") for f in files}
+        summaries = {label(Path(f).stem): read_json(f, "evaluation") for f in files}
         r = rows[shape]
         sentence = (
             f"{r['faces']:,} faces, {r['patches']} patches; distortion "

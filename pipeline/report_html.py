@@ -119,7 +119,9 @@ _QUALITY_NOTE = (
     "<p>Per quad mesh: scaled Jacobian (SJ; 1 is a square, 0 or below a degenerate or inverted "
     "quad), interior angles in degrees, aspect ratio, irregular vertices by valence, and "
     "Hausdorff / RMS distances to the surface relative to its bounding-box diagonal. "
-    "<b>ours</b>: from the optimized layout; <b>laplacian</b> and <b>unoptimized</b>: the "
+    "<b>ours</b>: from the optimized layout; <b>ours (quantized)</b>: the same chord integers "
+    "after the quantized stage (the embedding optimized again towards square grid cells); "
+    "<b>laplacian</b> and <b>unoptimized</b>: the "
     "Laplacian-smoothed and the initial layout at our chord integers; <b>quadriflow</b>: "
     "QuadriFlow at our quad count.</p>"
 )

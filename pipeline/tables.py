@@ -49,6 +49,16 @@ QUALITY_COLUMNS = (
     ("rms", "RMS sym", ".5f"),
 )
 
+#: Sharp-feature columns (:func:`~layoutopt.quads.features.feature_summary`), shown for a surface
+#: with creases: the share of the crease length a quad edge follows, the largest distance from a
+#: crease to the quad edges (in mean quad edges), and the quads folded across a diagonal.
+FEATURE_COLUMNS = (
+    ("feature_coverage", "crease coverage", ".1%"),
+    ("feature_distance_max", "crease dist max", ".2f"),
+    ("folded_30", "folded > 30 deg", "d"),
+    ("folded_60", "folded > 60 deg", "d"),
+)
+
 
 def runtime_row(model: str, history: str | Path | Mapping, faces: int, patches: int) -> dict:
     """One row of the runtime table from a run's ``history.json`` (or its parsed content).
@@ -108,11 +118,16 @@ def _runtime_cell(key: str, value) -> str:
     return f"{value:,}" if isinstance(value, int) else str(value)
 
 
-def quality_markdown(summaries: Mapping[str, Mapping], columns=QUALITY_COLUMNS) -> str:
+def quality_markdown(summaries: Mapping[str, Mapping], columns=None) -> str:
     """One row per method of :func:`~layoutopt.quads.quality.quality_summary` values.
 
     Distances are relative to the surface's bounding-box diagonal; shares are of the quads.
+    ``columns`` defaults to :data:`QUALITY_COLUMNS`, and :data:`FEATURE_COLUMNS` too when a
+    summary measured a crease coverage (the surface has sharp features).
     """
+    if columns is None:
+        creased = any(s.get("feature_coverage") is not None for s in summaries.values())
+        columns = QUALITY_COLUMNS + (FEATURE_COLUMNS if creased else ())
     lines = _header(["method", *(h for _, h, _ in columns)])
     for name, s in summaries.items():
         cells = [name]

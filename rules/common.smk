@@ -32,9 +32,10 @@ COLLECTIONS = PLAN.collections
 #: The software of all the rules, with --use-conda (the package and its pinned dependencies).
 ENV = "../envs/layoutopt.yaml"
 
-#: Quad meshes compared per shape: ours (optimized), the Laplacian-smoothed and the unoptimized
-#: layouts with our chord integers, and QuadriFlow at our quad count.
-METHODS = ["ours", "laplacian", "unoptimized", "quadriflow"]
+#: Quad meshes compared per shape: ours (optimized), ours after the quantized stage, the
+#: Laplacian-smoothed and the unoptimized layouts with our chord integers, and QuadriFlow at our
+#: quad count.
+METHODS = ["ours", "quantized", "laplacian", "unoptimized", "quadriflow"]
 
 # Optimizer options: only the keys a config sets are passed on (global ones under `optimize:`,
 # per-shape ones under the shape's `optimize:`); everything else keeps layoutopt's defaults.
@@ -77,9 +78,8 @@ def shape_file(name):
 
 
 def methods_of(shape):
-    if setting(shape, "quads")["quadriflow"]:
-        return METHODS
-    return [m for m in METHODS if m != "quadriflow"]
+    q = setting(shape, "quads")
+    return [m for m in METHODS if q.get(m, True)]
 
 
 def shape_outputs(pattern):

@@ -1,5 +1,6 @@
-# Stage 3: quad meshes: ours from the optimized embedding, the Laplacian-smoothed and the
-# unoptimized layouts with our chord integers, and QuadriFlow at our quad count.
+# Stage 3: quad meshes: ours from the optimized embedding, ours after the quantized stage, the
+# Laplacian-smoothed and the unoptimized layouts with our chord integers, and QuadriFlow at our
+# quad count.
 
 
 rule quads:
@@ -20,6 +21,29 @@ rule quads:
     shell:
         "layoutopt quads --mesh {input.mesh:q} --embedding {input.embedding:q}"
         " --out {output.quads:q} {params.args:q} --threads {threads} --quiet > {log:q} 2>&1"
+
+
+rule quads_quantized:
+    # ours' chord integers, then the quantized stage (docs/evaluation.md): the same quad count
+    input:
+        mesh=shape_file("mesh.obj"),
+        embedding=shape_file("optimized/optimized.json"),
+        ours=shape_file("quads/ours.obj"),
+        sidecar=shape_file("quads/ours.quads.json"),
+    output:
+        quads=f"{OUT}/{{shape}}/quads/quantized.obj",
+        sidecar=f"{OUT}/{{shape}}/quads/quantized.quads.json",
+        embedding=f"{OUT}/{{shape}}/quads/quantized.quantized.json",
+    log:
+        f"{OUT}/{{shape}}/logs/quads_quantized.log",
+    benchmark:
+        f"{OUT}/benchmarks/quads_quantized/{{shape}}.tsv"
+    conda:
+        ENV
+    shell:
+        "layoutopt quads --mesh {input.mesh:q} --embedding {input.embedding:q}"
+        " --out {output.quads:q} --same-grids-as {input.ours:q} --quantize"
+        " --threads {threads} --quiet > {log:q} 2>&1"
 
 
 rule baseline_laplacian:

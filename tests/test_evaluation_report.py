@@ -7,7 +7,10 @@ from quad_cases import cube_quads
 
 from layoutopt.files import atomic_write_json
 from layoutopt.io import read_json
-from layoutopt.quads.quality import quad_quality, quality_summary
+from layoutopt.quads.features import feature_summary
+from layoutopt.quads.quality import quad_quality, quad_triangles, quality_summary
+from layoutopt.surface.features import detect_features
+from layoutopt.surface.mesh import TriMesh
 from pipeline.plots import FIGURE_WIDTH, quad_panels, quality_figure, view_camera
 from pipeline.tables import (
     RUNTIME_COLUMNS,
@@ -57,6 +60,21 @@ def test_quality_markdown_one_row_per_method():
     assert len(md) == 4 and md[2].startswith("| ours | 24 | 1.000 |")
     assert "3:8" in md[3]
     assert md[2].count("|") == md[0].count("|")  # distances absent: empty cells
+
+
+def test_quality_markdown_adds_the_crease_columns_for_a_surface_with_creases():
+    """The box's quads on the box itself: its 12 edges are creases, every quad edge along
+    them, nothing folded; a smooth surface's table keeps the plain columns."""
+    V, Q = cube_quads(3)
+    tri = TriMesh(*quad_triangles(V, Q))
+    creased = quality_summary(V, Q) | feature_summary(V, Q, tri.V, detect_features(tri))
+    smooth = quality_summary(V, Q) | feature_summary(V, Q, tri.V, None)
+    md = quality_markdown({"ours": creased}).splitlines()
+    assert md[0].endswith(
+        "| crease coverage | crease dist max | folded > 30 deg | folded > 60 deg |"
+    )
+    assert md[2].endswith("| 100.0% | 0.00 | 0 | 0 |")
+    assert "crease" not in quality_markdown({"ours": smooth})
 
 
 def test_figures_are_written(tmp_path):

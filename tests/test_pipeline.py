@@ -23,6 +23,7 @@ STAGES = {
     "render_initial",
     "optimize",
     "quads",
+    "quads_quantized",
     "baseline_laplacian",
     "quads_same_grids",
     "quadriflow",
@@ -125,8 +126,10 @@ def test_run_then_rerun_is_a_no_op(workdir, local_run):
     summary = json.loads((local_run / "summary.json").read_text())
     assert summary["ball"]["iterations"] == 3 and summary["ball"]["patches"] == 6
     report = (local_run / "report.md").read_text()
-    for method in ("ours", "laplacian", "unoptimized", "quadriflow"):
-        assert f"| {method} |" in report
+    for method, row in (("ours", "ours"), ("quantized", "ours (quantized)"),
+                        ("laplacian", "laplacian"), ("unoptimized", "unoptimized"),
+                        ("quadriflow", "quadriflow")):  # fmt: skip
+        assert f"| {row} |" in report
         ev = json.loads((local_run / "ball" / "evaluate" / f"{method}.json").read_text())
         assert ev["quads"] > 0 and -1 <= ev["sj_min"] <= 1
     assert "Embed. (%)" in report  # the runtime table

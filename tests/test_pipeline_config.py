@@ -89,10 +89,15 @@ def test_the_schemas_defaults_fill_what_the_config_leaves_out():
         "ball": {"source": "builtin:sphere"},
         "ball2": {"source": "builtin:rounded_cube", "quads": {"quadriflow": False}},
     }), SCHEMA)  # fmt: skip
-    assert plan.setting({}, "ball", "quads") == {"quads": 3000, "quadriflow": True}
+    assert plan.setting({}, "ball", "quads") == {
+        "quads": 3000,
+        "quadriflow": True,
+        "quantized": True,
+    }
     assert plan.setting({"quads": {"quads": 900}}, "ball2", "quads") == {
         "quads": 900,
         "quadriflow": False,
+        "quantized": True,
     }
     assert plan.pair("p")["k"] == 8
 
