@@ -24,6 +24,7 @@ from layoutopt.camera import Camera, fan_triangles, shape_cameras
 from layoutopt.errors import LayoutoptError
 from layoutopt.files import atomic_write_bytes
 from layoutopt.layout.cage import cage_arcs
+from layoutopt.surface.creases import creases_of
 
 # VTK picks its window class when the first render window is made; EGL renders without a display.
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
@@ -33,6 +34,8 @@ ARC_COLOR = (0.80, 0.10, 0.10)
 CORNER_COLOR = (0.10, 0.10, 0.10)
 SAMPLE_COLOR = (0.15, 0.30, 0.85)
 BOUNDARY_COLOR = (0.10, 0.65, 0.25)
+#: Sharp-feature curves the embedding keeps to (drawn beneath the arcs, like the boundary).
+CREASE_COLOR = (0.95, 0.60, 0.05)
 EDGE_COLOR = (0.10, 0.10, 0.10)
 BACKGROUND = (1.0, 1.0, 1.0)
 #: Picture formats written (PIL's names); the file name's suffix picks one.
@@ -72,6 +75,7 @@ def render_layout(
     views: Sequence[str] = ("front", "side"),
     up: np.ndarray | None = None,
     max_faces: int | None = None,
+    creases: Sequence[np.ndarray] = (),
 ) -> Path:
     """Render a surface with arcs and nodes on it to a picture (PNG, JPEG, ...).
 
@@ -110,6 +114,8 @@ def render_layout(
     max_faces : int, optional
         Surfaces with more faces are drawn decimated to this count (:func:`screen_surface`);
         default :func:`screen_face_count` of the picture.
+    creases : sequence of (k_i, 3) arrays
+        Sharp-feature curves, drawn as tubes beneath the arcs (feature arcs run on them).
 
     Returns
     -------
@@ -133,12 +139,16 @@ def render_layout(
         surf.cell_data["rgb"] = (patch_colors(face_labels) * 255).astype(np.uint8)
         plotter.add_mesh(surf, scalars="rgb", rgb=True, smooth_shading=False, **culling)
     else:
-        plotter.add_mesh(surf, color=SURFACE_COLOR, smooth_shading=True, **culling)
-    if rim:
+        # normals split at sharp edges: a CAD part's faces stay flat instead of shading across
+        # its creases (a smooth surface has none above pyvista's 30 degrees)
         plotter.add_mesh(
-            _lines(pv, [V[r] for r in rim]).tube(radius=1.6 * tube_radius * diag, n_sides=10),
-            color=BOUNDARY_COLOR,
+            surf, color=SURFACE_COLOR, smooth_shading=True, split_sharp_edges=True, **culling
         )
+    for curves, color in (([V[r] for r in rim], BOUNDARY_COLOR), (creases, CREASE_COLOR)):
+        if len(curves):
+            plotter.add_mesh(
+                _lines(pv, curves).tube(radius=1.6 * tube_radius * diag, n_sides=10), color=color
+            )
     # lifted off the exact surface, and past the drawn one where decimation moved it outwards;
     # points closer than half a pixel along an arc are not drawn (a 300k-face arc has thousands)
     lift_by = lift * diag + shown.deviation
@@ -185,6 +195,9 @@ def render_embedding(emb, out: str | Path, overlay=None, **kwargs) -> Path:
     """
     P = np.asarray(emb.node_positions(), dtype=np.float64)
     corner = np.asarray(emb.layout.is_corner, dtype=bool)
+    # the crease constraints' curves (optimize --crease-constraints), in the mesh's vertices
+    cg = creases_of(emb.mesh)
+    creases = [] if cg is None else [emb.mesh.V[c] for c in cg.curves.chains]
     if overlay is not None:
         V, F, labels = overlay.V, overlay.F, overlay.patch_of_face
     else:
@@ -197,6 +210,7 @@ def render_embedding(emb, out: str | Path, overlay=None, **kwargs) -> Path:
         samples=P[~corner],
         face_labels=labels,
         out=out,
+        creases=creases,
         **kwargs,
     )
 

@@ -147,3 +147,35 @@ def test_render_embedding_uses_embedding_interface(sphere, tmp_path):
     overlay = SimpleNamespace(V=V, F=F, patch_of_face=(V[F].mean(axis=1)[:, 2] > 0).astype(int))
     img2 = load(render.render_embedding(emb, tmp_path / "o.png", overlay=overlay, **iso))
     assert not np.array_equal(img, img2)
+
+
+def orange(img):
+    """Pixels of the crease colour (strong red, middling green, little blue)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return (r > 150) & (g > 0.4 * r) & (g < 0.8 * r) & (b < 0.3 * r)
+
+
+def test_render_embedding_draws_the_crease_constraints_curves(tmp_path):
+    """A box's edges are drawn like a boundary once its creases are attached (``optimize
+    --crease-constraints``), and not before."""
+    from types import SimpleNamespace
+
+    from quad_cases import cube_quads
+
+    from layoutopt.quads.quality import quad_triangles
+    from layoutopt.surface.creases import attach_creases
+    from layoutopt.surface.features import detect_features
+    from layoutopt.surface.mesh import TriMesh
+
+    mesh = TriMesh(*quad_triangles(*cube_quads(3)))
+    emb = SimpleNamespace(
+        mesh=mesh,
+        node_positions=lambda: np.zeros((0, 3)),
+        layout=SimpleNamespace(is_corner=np.zeros(0, bool)),
+        arc_polylines=lambda: [],
+    )
+    iso = {"window_size": (240, 180), "camera": "iso"}
+    plain = load(render.render_embedding(emb, tmp_path / "plain.png", **iso))
+    attach_creases(mesh, detect_features(mesh))
+    creased = load(render.render_embedding(emb, tmp_path / "creased.png", **iso))
+    assert orange(plain).sum() == 0 and orange(creased).sum() > 200
