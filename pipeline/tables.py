@@ -51,10 +51,12 @@ QUALITY_COLUMNS = (
 
 #: Sharp-feature columns (:func:`~layoutopt.quads.features.feature_summary`), shown for a surface
 #: with creases: the share of the crease length a quad edge follows, the largest distance from a
-#: crease to the quad edges (in mean quad edges), and the quads folded across a diagonal.
+#: crease to the quad edges (in mean quad edges), the quads a crease runs through, and the quads
+#: folded across a diagonal.
 FEATURE_COLUMNS = (
     ("feature_coverage", "crease coverage", ".1%"),
     ("feature_distance_max", "crease dist max", ".2f"),
+    ("straddling", "straddling", "d"),
     ("folded_30", "folded > 30 deg", "d"),
     ("folded_60", "folded > 60 deg", "d"),
 )

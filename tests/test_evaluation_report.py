@@ -71,9 +71,9 @@ def test_quality_markdown_adds_the_crease_columns_for_a_surface_with_creases():
     smooth = quality_summary(V, Q) | feature_summary(V, Q, tri.V, None)
     md = quality_markdown({"ours": creased}).splitlines()
     assert md[0].endswith(
-        "| crease coverage | crease dist max | folded > 30 deg | folded > 60 deg |"
+        "| crease coverage | crease dist max | straddling | folded > 30 deg | folded > 60 deg |"
     )
-    assert md[2].endswith("| 100.0% | 0.00 | 0 | 0 |")
+    assert md[2].endswith("| 100.0% | 0.00 | 0 | 0 | 0 |")
     assert "crease" not in quality_markdown({"ours": smooth})
 
 

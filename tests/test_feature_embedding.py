@@ -432,6 +432,10 @@ def test_a_crease_constrained_result_reads_back_in_every_command(tmp_path, capsy
     assert main(["check", *common, "--layout", str(result)]) == 0
     quads = ["quads", *common, "--embedding", str(result), "--out", str(tmp_path / "q.obj")]
     assert main([*quads, "--quads", "200", "--quiet"]) == 0
+    # the feature arcs are grid lines: the quads' edges follow every crease, none straddles one
+    assert "creases: 100.0% of their length on quad edges, 0 quad(s) straddling one" in (
+        capsys.readouterr().out
+    )
     data = json.loads(result.read_text())
     data["creases"]["chains"][0] = [0, int(len(V) - 1)]
     (tmp_path / "bad.json").write_text(json.dumps(data))

@@ -10,6 +10,7 @@ from layoutopt.quads.features import (
     distance_to_segments,
     feature_summary,
     quad_folds,
+    straddling_quads,
 )
 from layoutopt.quads.quality import quad_triangles
 from layoutopt.surface import shapes
@@ -241,7 +242,7 @@ def test_cube_grid_quads_cover_the_creases():
     mesh = triangulated(V, Q)
     s = feature_summary(V, Q, mesh.V, detect_features(mesh))
     assert s["feature_coverage"] == 1.0 and s["feature_distance_max"] == pytest.approx(0, abs=1e-12)
-    assert s["folded_30"] == 0 and s["folded_60"] == 0
+    assert s["folded_30"] == 0 and s["folded_60"] == 0 and s["straddling"] == 0
     assert s["feature_length"] == pytest.approx(36.0, abs=1e-12) and s["feature_corners"] == 8
 
 
@@ -268,10 +269,39 @@ def test_quads_shifted_off_the_creases_cover_a_known_share(delta):
     assert s["feature_distance_median"] == pytest.approx(median, abs=0.025)
 
 
+def roof_quads(n: int, ys: np.ndarray, slope: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """A grid of quads over ``x = 0..n`` and the rows ``ys`` on the roof ``z = -slope |y|``,
+    whose ridge is the x axis."""
+    x, y = np.meshgrid(np.arange(n + 1.0), ys, indexing="ij")
+    V = np.stack([x, y, -slope * np.abs(y)], axis=-1).reshape(-1, 3)
+    k = len(ys)
+    i, j = np.meshgrid(np.arange(n), np.arange(k - 1), indexing="ij")
+    a = (i * k + j).ravel()
+    return V, np.stack([a, a + k, a + k + 1, a + 1], axis=1)
+
+
+@pytest.mark.parametrize(
+    "ys, expected",
+    [(np.array([-1.5, -0.5, 0.5, 1.5]), 4), (np.array([-2.0, -1.0, 0.0, 1.0, 2.0]), 0)],
+    ids=["ridge-inside-a-row", "ridge-on-grid-lines"],
+)
+def test_straddling_quads_are_the_ones_the_ridge_runs_through(ys, expected):
+    """Quads rows ``-0.5..0.5`` over a ridge chamfer it: each of their 4 quads holds the nearest
+    points of the ridge, half a cell from the long edges; with a grid line on the ridge none."""
+    V, Q = roof_quads(4, ys)
+    X = np.stack([np.linspace(0.05, 3.95, 79), np.zeros(79), np.zeros(79)], axis=1)
+    ids = straddling_quads(V, Q, X, 0.1)
+    assert len(ids) == expected
+    if expected:
+        row = V[Q[ids]][:, :, 1]
+        assert np.allclose(row.min(axis=1), -0.5) and np.allclose(row.max(axis=1), 0.5)
+
+
 def test_no_features_leaves_coverage_empty():
     V, Q = cube_quads(2)
     s = feature_summary(V, Q, V, None)
     assert s["feature_coverage"] is None and s["feature_length"] == 0.0 and s["folded_30"] == 0
+    assert s["straddling"] is None
 
 
 def kite(phi_deg: float) -> np.ndarray:

@@ -126,7 +126,8 @@ def _print_features(s: dict) -> None:
             f"({s['feature_loops']} closed), {s['feature_corners']} corners, length "
             f"{s['feature_length']:.6g}; covered by quad edges: {s['feature_coverage']:.2%}; "
             f"distance to quad edges / mean quad edge: max {s['feature_distance_max']:.4f}, "
-            f"median {s['feature_distance_median']:.4f}"
+            f"median {s['feature_distance_median']:.4f}; quads straddling a crease: "
+            f"{s['straddling']}"
         )
     print(f"folded quads: > 30 deg {s['folded_30']}, > 60 deg {s['folded_60']}")
 

@@ -134,6 +134,9 @@ def run(args: argparse.Namespace) -> int:
             emb, sizes = stage.embedding, stage.sizes
         bar.set_description("extracting", refresh=False)
         quads = extract_quads(emb, sizes)
+        creases = crease_check(quads, emb.mesh)
+        if creases is not None:
+            quads.stats["creases"] = creases
         bar.update()
         bar.set_description("writing", refresh=False)
         # The re-optimized embedding is part of the result: one commit with the quads and the
@@ -154,6 +157,11 @@ def run(args: argparse.Namespace) -> int:
         f"{s['euler']}, irregular vertices: {valence or 'none'}; patches mapped with uniform "
         f"weights (cotangent map flipped): {fallback or 'none'}"
     )
+    if creases is not None:
+        print(
+            f"creases: {creases['coverage']:.1%} of their length on quad edges, "
+            f"{creases['straddling']} quad(s) straddling one"
+        )
     if stage is not None:
         r = stage.report()
         print(
@@ -163,6 +171,22 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {sidecar}")
     return 0
+
+
+def crease_check(quads, mesh) -> dict | None:
+    """For an embedding with crease constraints (its mesh carries feature curves): the share of
+    the crease length on quad edges and the number of quads a crease runs through
+    (:func:`~layoutopt.quads.features.feature_summary`); None without."""
+    from layoutopt.quads.features import feature_summary
+    from layoutopt.surface.creases import creases_of
+
+    cg = creases_of(mesh)
+    if cg is None:
+        return None
+    s = feature_summary(quads.V, quads.Q, mesh.V, cg.curves)
+    if s["feature_coverage"] is None:
+        return None
+    return {"coverage": s["feature_coverage"], "straddling": s["straddling"]}
 
 
 def check_requested_quads(args: argparse.Namespace) -> None:

@@ -1,8 +1,9 @@
 """How well a quad mesh keeps a surface's feature curves (issue 22, item 5).
 
-Two measures. *Feature coverage*: the share of the crease length that lies within a tolerance
+Three measures. *Feature coverage*: the share of the crease length that lies within a tolerance
 (:data:`COVERAGE_TOLERANCE` mean quad edges) of some quad edge, with the largest and median
-distance from a crease point to the quad edges. *Folded quads*: quads bent across a diagonal
+distance from a crease point to the quad edges. *Straddling quads*: quads a crease runs through
+rather than along (:func:`straddling_quads`). *Folded quads*: quads bent across a diagonal
 (:func:`quad_folds`), which is what a quad straddling a crease looks like.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from layoutopt.quads.quality import quad_triangles
 from layoutopt.surface.features import FeatureCurves, vector_angles
 
 #: Crease points within this many mean quad edge lengths of a quad edge count as covered.
@@ -45,6 +47,40 @@ def quad_folds(V: np.ndarray, Q: np.ndarray) -> np.ndarray:
     fold_ac = vector_angles(np.cross(b - a, c - a), np.cross(c - a, d - a))
     fold_bd = vector_angles(np.cross(b - a, d - a), np.cross(c - b, d - b))
     return np.maximum(fold_ac, fold_bd)
+
+
+def straddling_quads(V: np.ndarray, Q: np.ndarray, X: np.ndarray, tol: float) -> np.ndarray:
+    """The quads a crease runs through: those whose surface holds the nearest point of a crease
+    point farther than ``tol`` from all four of its edges.
+
+    A crease that quad edges follow has every point within ``tol`` of an edge; one that cuts
+    across a quad, or that the quads chamfer (then its points are nearest to a quad's inside),
+    marks that quad.
+
+    Parameters
+    ----------
+    V : (n, 3) array of float
+    Q : (m, 4) array of int
+    X : (s, 3) array of float
+        Crease points (:func:`crease_samples`).
+    tol : float
+        Distance to a quad edge that still counts as on it.
+
+    Returns
+    -------
+    (k,) int64
+        Sorted ids of the straddling quads.
+    """
+    import igl
+
+    V = np.asarray(V, dtype=np.float64)
+    Q = np.asarray(Q, dtype=np.int64)
+    Vt, Ft = quad_triangles(V, Q)
+    _, tri, C = igl.point_mesh_squared_distance(np.asarray(X, np.float64), Vt, Ft)
+    quad = np.asarray(tri, np.int64) // 4  # quad_triangles: four triangles per quad, in order
+    P = V[Q[quad]]
+    d = np.min([_point_segment(C, P[:, k], P[:, (k + 1) % 4]) for k in range(4)], axis=0)
+    return np.unique(quad[d > tol])
 
 
 def crease_samples(
@@ -120,6 +156,7 @@ def feature_summary(
         ``feature_coverage`` (share of the crease length within :data:`COVERAGE_TOLERANCE` mean
         quad edges of a quad edge, in ``[0, 1]``), ``feature_distance_max`` and
         ``feature_distance_median`` (from crease points to the quad edges, in mean quad edges);
+        ``straddling`` (:func:`straddling_quads` at the coverage tolerance);
         ``folded_30`` and ``folded_60`` (quads of :func:`quad_folds` above those degrees).
 
     Examples
@@ -131,7 +168,9 @@ def feature_summary(
     folds = quad_folds(V, Q)
     out: dict = {"feature_edges": 0, "feature_chains": 0, "feature_loops": 0}
     out |= {"feature_corners": 0, "feature_length": 0.0}
-    out |= dict.fromkeys(("feature_coverage", "feature_distance_max", "feature_distance_median"))
+    out |= dict.fromkeys(
+        ("feature_coverage", "feature_distance_max", "feature_distance_median", "straddling")
+    )
     if curves is not None and curves.num_edges:
         E = quad_edges(Q)
         h = float(np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1).mean())
@@ -142,6 +181,7 @@ def feature_summary(
         out["feature_coverage"] = float(w[d <= tol].sum() / w.sum())
         out["feature_distance_max"] = float(d.max() / h)
         out["feature_distance_median"] = float(_weighted_median(d, w) / h)
+        out["straddling"] = len(straddling_quads(V, Q, X, tol))
     out |= {f"folded_{t:g}": int((folds > t).sum()) for t in FOLD_THRESHOLDS}
     return out
 
