@@ -9,6 +9,7 @@ from layoutopt.surface import shapes
 from layoutopt.surface.directions import (
     connection_laplacian,
     curvature_guide,
+    edge_directions,
     rosy4_field,
     singularities,
     smoothest_field,
@@ -175,3 +176,54 @@ def test_bundled_bunny_satisfies_poincare_hopf():
     mesh = load_mesh(shapes.bundled_bunny_path())
     _, idx = rosy4_field(mesh).singularities()
     assert idx.sum() == mesh.euler_characteristic == 2
+
+
+# ------------------------------------------------------------ constraints along edges (creases)
+def test_a_field_constrained_along_a_diagonal_of_a_plane_is_that_cross_everywhere():
+    """On a flat grid the smoothest field with one diagonal row of edges fixed at 45 degrees is
+    that cross on every face (a constant field has zero energy and meets the constraints)."""
+    mesh = TriMesh(*shapes.plane(8, 8, size=(1.0, 1.0)))
+    d = mesh.V[mesh.E[:, 1]] - mesh.V[mesh.E[:, 0]]
+    diagonal = np.flatnonzero(np.abs(np.abs(d[:, 0]) - np.abs(d[:, 1])) < 1e-12)
+    assert len(diagonal) > 0
+    faces, z = edge_directions(mesh, diagonal[:3])
+    field = rosy4_field(mesh, constraints=(faces, z))  # no curvature: the constraints decide
+    np.testing.assert_allclose(field.z[faces], z, atol=1e-15)
+    expected = np.exp(4j * np.arctan2(*d[diagonal[0], [1, 0]]))
+    assert np.abs(global_angle4(mesh, field) - expected).max() < 1e-6
+
+
+def test_edge_directions_of_a_corner_face_average_its_two_edges():
+    """A face with two constrained edges (here at 90 degrees and, transported into 4th powers,
+    the same cross) gets the normalized mean of their 4th powers."""
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    F = np.array([[0, 1, 2]])
+    mesh = TriMesh(V, F)
+    faces, z = edge_directions(mesh, np.arange(mesh.num_edges)[:2])
+    assert faces.tolist() == [0] and abs(abs(z[0]) - 1) < 1e-15
+    frame = mesh.face_frames[0]
+    dirs = [V[mesh.E[e, 1]] - V[mesh.E[e, 0]] for e in range(2)]
+    fourth = [np.exp(4j * np.arctan2(u @ frame[1], u @ frame[0])) for u in dirs]
+    assert abs(np.angle(z[0] * np.conj(fourth[0] + fourth[1]))) < 1e-12
+
+
+def test_the_alignment_field_runs_along_attached_creases():
+    """``Objective.field`` on a box with crease constraints fixes every face beside an edge of the
+    box to that edge's cross; without creases it is the plain curvature field, unchanged."""
+    from quad_cases import cube_quads
+
+    from layoutopt.energy.objective import Objective
+    from layoutopt.quads.quality import quad_triangles
+    from layoutopt.surface.creases import attach_creases
+    from layoutopt.surface.features import detect_features
+
+    V, Q = cube_quads(3)
+    plain = TriMesh(*quad_triangles(V, Q))
+    np.testing.assert_array_equal(Objective(plain).field.z, rosy4_field(plain).z)
+    mesh = TriMesh(*quad_triangles(V, Q))
+    cg = attach_creases(mesh, detect_features(mesh))
+    field = Objective(mesh).field
+    faces, z = edge_directions(mesh, np.flatnonzero(cg.is_crease))
+    assert len(faces) == 12 * 3 * 2  # two faces beside each of the 36 crease edges
+    np.testing.assert_allclose(field.z[faces], z, atol=1e-15)
+    assert np.isfinite(field.z).all() and np.allclose(np.abs(field.z), 1.0)

@@ -25,7 +25,8 @@ from layoutopt.energy.patch_cache import PatchSystemCache
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
-from layoutopt.surface.directions import rosy4_field
+from layoutopt.surface.creases import creases_of
+from layoutopt.surface.directions import edge_directions, rosy4_field
 from layoutopt.surface.mesh import TriMesh
 
 
@@ -108,8 +109,13 @@ class Objective:
 
     @property
     def field(self):
+        """The alignment term's 4-RoSy field (Section 5.2); on a mesh with crease constraints
+        it runs along the creases (:func:`~layoutopt.surface.directions.edge_directions`), so
+        arcs leaving a crease are pulled square to it."""
         if self._field is None:
-            self._field = rosy4_field(self.mesh)
+            cg = creases_of(self.mesh)
+            along = None if cg is None else edge_directions(self.mesh, np.flatnonzero(cg.is_crease))
+            self._field = rosy4_field(self.mesh, constraints=along)
         return self._field
 
     def evaluate(self, emb: Embedding, grad: bool = True) -> Evaluation:

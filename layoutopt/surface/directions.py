@@ -68,6 +68,11 @@ _EIG_SHIFT = -1e-8
 # curvature fit returns rounding noise): its directions would be noise.
 _GUIDE_TOL = 1e-9
 
+#: Without guidance a constrained field is pulled this faintly (a smoothing length of about
+#: 1000 sqrt(area)) towards the smoothest field, only so that free faces no constraint reaches
+#: are determined.
+_UNGUIDED_PULL = 1e-6
+
 
 def connection_angles(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray]:
     """Levi-Civita transport angle across every interior edge.
@@ -265,16 +270,52 @@ def smoothest_field(mesh: TriMesh) -> Rosy4Field:
     return Rosy4Field(mesh, _normalize(z), np.abs(z) / np.sqrt(np.sum(M * np.abs(z) ** 2)))
 
 
+def edge_directions(mesh: TriMesh, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hard constraints that align a field with mesh edges (creases, a boundary).
+
+    Every face of an edge gets the edge's direction as one of its four; a face with several such
+    edges (at a feature corner) the normalized mean of their 4th powers.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    edges : (k,) int
+        Edge ids.
+
+    Returns
+    -------
+    faces : (c,) int64
+        The constrained faces, sorted.
+    z : (c,) complex128
+        Their unit 4th powers, in the faces' frames.
+    """
+    edges = np.asarray(edges, dtype=np.int64)
+    sides = mesh.EF[edges]
+    e = np.repeat(edges, 2)[sides.ravel() >= 0]
+    f = sides.ravel()[sides.ravel() >= 0]
+    d = mesh.V[mesh.E[e, 1]] - mesh.V[mesh.E[e, 0]]
+    R = mesh.face_frames
+    u = np.einsum("ij,ij->i", d, R[f, 0]) + 1j * np.einsum("ij,ij->i", d, R[f, 1])
+    faces, inverse = np.unique(f, return_inverse=True)
+    z = np.zeros(len(faces), np.complex128)
+    np.add.at(z, inverse, (u / np.abs(u)) ** N_SYM)
+    return faces, _normalize(z)
+
+
 def rosy4_field(
     mesh: TriMesh,
     w_curvature: float = DEFAULT_W_CURVATURE,
     guide: np.ndarray | None = None,
     curvature_radius: int = 5,
+    constraints: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Rosy4Field:
     """Smooth 4-RoSy field pulled towards principal curvature directions.
 
     Minimizes ``z^H A z + w_curvature * sum_f M_f |z_f - q_f|^2`` (see the module docstring) with
-    one sparse solve, then normalizes ``z`` per face.
+    one sparse solve, then normalizes ``z`` per face. With ``constraints`` the constrained faces
+    keep their values and the free ones solve the same system with those as Dirichlet data
+    (``K_ff z_f = w M_f q_f - K_fc z_c``): a field along creases, where a quad mesh's edges must
+    run (issue 22).
 
     Parameters
     ----------
@@ -287,11 +328,13 @@ def rosy4_field(
         :func:`curvature_guide`.
     curvature_radius : int
         Passed to :func:`curvature_guide`.
+    constraints : ((c,) int, (c,) complex), optional
+        Faces and their fixed unit 4th powers (:func:`edge_directions`).
 
     Returns
     -------
     Rosy4Field
-        When the guidance vanishes (``|q| <= 1e-9`` on every face: a plane, or ``guide`` all zero)
+        The constrained faces' magnitude is 1. When the guidance vanishes (``|q| <= 1e-9`` on every face: a plane, or ``guide`` all zero)
         the solution would be ``z = 0``; the smoothest field is returned instead.
 
     Raises
@@ -315,12 +358,35 @@ def rosy4_field(
                 f"{mesh.name}: guide has shape {q.shape}, expected ({mesh.num_faces},) complex"
             )
     M = _mass(mesh)
-    if w_curvature == 0 or not np.any(np.abs(q) > _GUIDE_TOL):
+    unguided = w_curvature == 0 or not np.any(np.abs(q) > _GUIDE_TOL)
+    if constraints is not None and len(constraints[0]):
+        if unguided:  # the constraints decide; a faint pull to the smoothest field elsewhere
+            w_curvature, q = _UNGUIDED_PULL, smoothest_field(mesh).z
+        return _constrained_field(mesh, w_curvature, q, M, *constraints)
+    if unguided:
         return smoothest_field(mesh)
     A = connection_laplacian(mesh)
     K = (A + sp.diags(w_curvature * M)).tocsc()
     z = spla.splu(K).solve(w_curvature * M * q)
     return Rosy4Field(mesh, _normalize(z), np.abs(z))
+
+
+def _constrained_field(
+    mesh: TriMesh, w: float, q: np.ndarray, M: np.ndarray, faces: np.ndarray, zc: np.ndarray
+) -> Rosy4Field:
+    """:func:`rosy4_field`'s solve with ``z[faces] = zc`` fixed (``w > 0`` keeps ``K_ff``
+    positive definite even for free faces that no constraint reaches)."""
+    free = np.ones(mesh.num_faces, bool)
+    free[faces] = False
+    K = (connection_laplacian(mesh) + sp.diags(w * M)).tocsr()
+    z = np.zeros(mesh.num_faces, np.complex128)
+    z[faces] = zc
+    if free.any():
+        rhs = w * M[free] * q[free] - K[free][:, ~free] @ zc
+        z[free] = spla.splu(K[free][:, free].tocsc()).solve(rhs)
+    magnitude = np.abs(z)
+    magnitude[faces] = 1.0
+    return Rosy4Field(mesh, _normalize(z), magnitude)
 
 
 def singularities(mesh: TriMesh, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
