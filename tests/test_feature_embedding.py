@@ -461,8 +461,35 @@ def test_crease_constrained_runs_resume_only_as_such(tmp_path, capsys):
     assert main(base + ["--iterations", "12", "--resume"]) == 2
     err = capsys.readouterr().err.strip()
     assert "creases" in err and len(err.splitlines()) == 1
-    other = base[:-3] + [str(tmp_path / "coarse"), "--no-pictures", "--quiet"]
-    assert main(other + ["--crease-constraints", "--coarse-faces", "100"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "coarse levels" in err and len(err.splitlines()) == 1
-    assert not (tmp_path / "coarse").exists()
+
+
+def test_crease_constraints_hold_on_every_level_of_a_coarse_to_fine_run(tmp_path, capsys):
+    """A finer box (12 x 12 quads a side, 3,456 faces) optimized on a 1,000-face level first:
+    the level keeps the box's edges, the moved nodes snap onto them, and the result on the input
+    mesh has the 24 edge arcs on the creases, its crease nodes on them to 1e-12."""
+    import json
+
+    from layoutopt.cli import main
+    from layoutopt.embedding.embedding import Embedding
+    from layoutopt.io import write_mesh
+    from layoutopt.layout.cage import save_cage
+    from layoutopt.surface.mesh import load_mesh
+
+    V, Q = cube_quads(12)
+    write_mesh(tmp_path / "box.obj", *quad_triangles(V, Q))
+    save_cage(tmp_path / "cage.obj", *cube_cage(k=2, fit_to=V))
+    out = tmp_path / "out"
+    args = ["optimize", "--mesh", str(tmp_path / "box.obj"), "--layout", str(tmp_path / "cage.obj")]
+    args += ["--out", str(out), "--no-pictures", "--quiet", "--crease-constraints"]
+    assert (
+        main(args + ["--coarse-faces", "1000", "--iterations", "8", "--refine-iterations", "4"])
+        == 0
+    )
+    mesh = load_mesh(tmp_path / "box.obj")
+    attach_creases(mesh, detect_features(mesh))
+    emb = Embedding.load(out / "optimized.json", mesh)
+    assert emb.feature_arcs.sum() == 24 and len(emb.pinned_nodes) == 8
+    assert crease_distance(emb).max() < 1e-12 and build_overlay(emb).is_valid
+    records = json.loads((out / "history.json").read_text())["records"]
+    levels = {rec["level"] for rec in records}
+    assert levels == {0, 1}

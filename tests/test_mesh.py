@@ -137,3 +137,23 @@ def test_load_reports_missing_and_unreadable_files(tmp_path):
     empty.write_text("# nothing\n")
     with pytest.raises(MeshError, match="needs vertices and faces"):
         load_mesh(empty)
+
+
+def test_fan_walk_goes_round_the_shared_vertex_the_short_way():
+    """On an icosphere (valence 5 and 6): faces of one vertex are joined through adjacent faces
+    of that vertex, the shorter way round; adjacent faces directly; faces apart not at all."""
+    mesh = TriMesh(*shapes.icosphere(2))
+    v = 0
+    fan = np.flatnonzero((mesh.F == v).any(axis=1))
+    adjacent = {frozenset(p) for p in mesh.EF.tolist()}
+    for f in fan:
+        for g in fan:
+            walk = mesh.fan_walk(int(f), int(g))
+            assert walk[0] == f and walk[-1] == g and all(v in mesh.F[x] for x in walk)
+            assert all(frozenset(p) in adjacent for p in zip(walk[:-1], walk[1:]))
+            assert len(walk) <= len(fan) // 2 + 1
+    e = 0
+    f, g = mesh.EF[e]
+    assert mesh.fan_walk(int(f), int(g)) == [int(f), int(g)]
+    far = int(np.argmax(np.linalg.norm(mesh.face_centroids - mesh.V[v], axis=1)))
+    assert mesh.fan_walk(int(fan[0]), far) is None

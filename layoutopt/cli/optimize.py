@@ -99,7 +99,7 @@ def register(sub) -> None:
         action="store_true",
         help="keep the layout on the surface's sharp features (detected creases): nodes near a "
         "crease snap onto it and slide along it, nodes at feature corners stay put, arcs on a "
-        "crease follow it (opt-in; not with --coarse-faces / --levels)",
+        "crease follow it, on every level of a coarse-to-fine run (opt-in)",
     )
     o.add_argument("--quiet", action="store_true", help="no progress (bars, stage lines)")
     o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")

@@ -325,6 +325,11 @@ def place_on_creases(
     for i in on:
         c = int(curve[arc[i]])
         ids = cg.chain_edges[c]
+        # the curve's edges of the sample's own face first: the sample stays in its face, which
+        # is where its segments' sleeves (cut from the arc's) end
+        own = mesh.FE[face[i]][cg.chain[mesh.FE[face[i]]] == c]
+        if len(own):
+            ids = own
         A, B = mesh.V[mesh.E[ids, 0]], mesh.V[mesh.E[ids, 1]]
         D = B - A
         t = np.clip(np.einsum("ij,ij->i", X[i] - A, D) / np.einsum("ij,ij->i", D, D), 0.0, 1.0)

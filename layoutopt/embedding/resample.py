@@ -15,6 +15,7 @@ import numpy as np
 from layoutopt.embedding.boundary import place_on_boundary
 from layoutopt.embedding.creases import place_on_creases
 from layoutopt.embedding.embedding import Embedding
+from layoutopt.errors import EmbeddingError
 from layoutopt.layout.layout import Layout
 from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, barycentric, push_inside
 
@@ -80,7 +81,31 @@ def resample(
         np.concatenate([emb.nodes.face[corners], face]),
         np.concatenate([emb.nodes.bary[corners], bary]),
     )
+    for chain, sleeves in zip(arc_chains, arc_sleeves):
+        for k, (x, y) in enumerate(zip(chain[:-1], chain[1:])):
+            sleeves[k] = sleeve_between(mesh, sleeves[k], nodes.face[x], nodes.face[y])
     return _rebuild(emb, nodes, n_nodes, arc_chains, arc_sleeves, new_id)
+
+
+def sleeve_between(mesh, sleeve: np.ndarray, start: int, end: int) -> np.ndarray:
+    """``sleeve`` extended to start in face ``start`` and end in face ``end``, each joined to it
+    around a vertex they share (:meth:`~layoutopt.surface.mesh.TriMesh.fan_walk`). A node on a
+    crease edge is stored in one face of the edge while its arc may leave through another face
+    at it, and a snapped node or a feature arc's new sample moves onto its crease edge, out of
+    the face its sleeves were cut in; the walk keeps the sleeve a walk of adjacent faces and
+    its homotopy class."""
+    if sleeve[0] != start:
+        sleeve = np.concatenate([_around(mesh, start, int(sleeve[0]))[:-1], sleeve])
+    if sleeve[-1] != end:
+        sleeve = np.concatenate([sleeve, _around(mesh, int(sleeve[-1]), end)[1:]])
+    return sleeve
+
+
+def _around(mesh, f: int, g: int) -> list[int]:
+    walk = mesh.fan_walk(f, g)
+    if walk is None:
+        raise EmbeddingError(f"faces {f} and {g} share no vertex to join a sleeve around")
+    return walk
 
 
 def _arc_geometries(emb: Embedding) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -14,6 +14,12 @@ result moves to the fine mesh for a short refinement:
 3. the result moves level by level up to the input mesh, which gets
    ``config.refine_iterations``.
 
+With crease constraints (the input mesh carries feature curves, ``optimize
+--crease-constraints``) every level gets its own: the remeshing keeps the creases, they are
+detected again on the level and attached, and the moved embedding's nodes near them snap onto
+them (:func:`~layoutopt.start.creases.snap_to_creases`), so crease nodes slide and feature arcs
+follow the curves on every level.
+
 Every history record carries its ``level`` (0 the coarsest; the input mesh is
 ``len(config.levels)``).
 """
@@ -28,7 +34,10 @@ from layoutopt.errors import MeshError
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.progress import Progress
 from layoutopt.optimize.start import optimizer_start
+from layoutopt.start.creases import snap_to_creases
 from layoutopt.start.transfer import transfer_valid
+from layoutopt.surface.creases import attach_creases, creases_of
+from layoutopt.surface.features import detect_features
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
 from layoutopt.surface.split import split_boundary
@@ -131,6 +140,18 @@ def coarse_to_fine(
     """
     fine = embedding.mesh
     levels = check_levels(config.levels, fine)
+    creased = creases_of(fine) is not None
+    say = notice or (lambda line: None)
+
+    def moved_to(mesh: TriMesh) -> Embedding:
+        moved = transfer_valid(current, mesh)
+        if not creased:
+            return moved
+        snapped, _, why = snap_to_creases(moved)
+        if why:
+            say(why)
+        return snapped
+
     history: list[dict] = []
     current = embedding
     coarse = dataclasses.replace(config, patience=config.coarse_patience)
@@ -138,14 +159,16 @@ def coarse_to_fine(
     for k, faces in enumerate(levels):
         progress.stage(f"level {k}: remeshing to about {faces} faces")
         mesh = remesh_level(fine, faces)
+        if creased:
+            attach_creases(mesh, detect_features(mesh))
         if on_level is not None:
             on_level(k, mesh)
         progress.stage(f"level {k}: {mesh.num_faces} faces; moving the embedding there")
-        moved = transfer_valid(current, mesh)
+        moved = moved_to(mesh)
         if k == 0:
             begun = optimizer_start(moved, coarse)
-            if notice is not None and begun.note:
-                notice(begun.note)
+            if begun.note:
+                say(begun.note)
             opt = begun.optimizer or Optimizer(begun.embedding, coarse, level=k)
         else:
             opt = Optimizer(moved, coarse, level=k)
@@ -156,7 +179,7 @@ def coarse_to_fine(
         current = opt.result.embedding
     n = len(levels)
     progress.stage(f"level {n}: moving the embedding to the input mesh ({fine.num_faces} faces)")
-    out = Optimizer(transfer_valid(current, fine), fine_config(config), level=n)
+    out = Optimizer(moved_to(fine), fine_config(config), level=n)
     out.history = history
     return out
 

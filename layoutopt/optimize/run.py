@@ -85,11 +85,6 @@ START_FILES = ("initial.json", "initial.obj", "before.png")
 MAX_PERTURB = 1.0
 
 
-#: With crease constraints, nodes this close to a crease (unit-area units: a projected cage
-#: corner sits ``NODE_MARGIN`` of its face inside it) snap onto it.
-CREASE_SNAP = 2e-3
-
-
 class RunInterrupted(Interrupted):
     """Ctrl-C or SIGTERM during :func:`optimize_run`; the message says where, and how to
     resume."""
@@ -263,10 +258,6 @@ def optimize_run(
     check_levels(cfg.levels, mesh)
     run_info = run_description(mesh_path, layout_path, threads, seed, perturb, tjunctions)
     if creases:
-        if cfg.levels:
-            raise EmbeddingError(
-                "crease constraints do not combine with coarse levels yet; drop one of them"
-            )
         attach_creases(mesh, detect_features(mesh))
         run_info["creases"] = True
     report = Progress(enabled=progress)
@@ -287,7 +278,7 @@ def optimize_run(
                 _notify(start.note())
             emb = start.valid_embedding()
             if creases:
-                emb, snapped, notice = snap_to_creases(emb, CREASE_SNAP)
+                emb, snapped, notice = snap_to_creases(emb)
                 _notify(notice)
                 _notify(crease_report(emb, snapped))
             if perturb > 0:

@@ -8,14 +8,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from layoutopt.embedding.resample import sleeve_between
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface.creases import creases_of
-from layoutopt.surface.points import NODE_MARGIN, SurfacePoints
+from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, push_inside
+
+#: Nodes this close to a crease (unit-area units: a projected cage corner sits ``NODE_MARGIN`` of
+#: its face inside it, and a node moved to another level of a coarse-to-fine run lands within
+#: the remeshing's deviation) snap onto it.
+SNAP_TOLERANCE = 2e-3
 
 
-def snap_to_creases(emb, tolerance: float):
-    """Nodes within ``tolerance`` of a crease edge (and not at a feature corner) moved onto it,
-    in their own face (a face of that edge), when the result is valid.
+def snap_to_creases(emb, tolerance: float = SNAP_TOLERANCE):
+    """Layout corners within ``tolerance`` of a feature corner at their face pinned there, and
+    the other nodes within ``tolerance`` of a crease edge at a vertex of their face moved onto it, in the face of the edge nearest theirs (their sleeves
+    extended around the vertex between), when the result is valid.
 
     Returns
     -------
@@ -32,13 +39,28 @@ def snap_to_creases(emb, tolerance: float):
     e_on, _ = cg.locate(emb.nodes)
     pinned = cg.pinned(emb.nodes)
     snapped = []
+    at_vertex: dict[int, list[int]] = {}
+    for e in np.flatnonzero(cg.is_crease):
+        for v in mesh.E[e]:
+            at_vertex.setdefault(int(v), []).append(int(e))
+    corner_of = dict.fromkeys(cg.corners.tolist(), True)
+    for i in np.flatnonzero(~pinned & emb.layout.is_corner):
+        # a layout corner at a feature corner (carried from another level of a coarse-to-fine
+        # run lands beside it) is pinned there, written as a projected cage corner is
+        f = int(face[i])
+        near = [int(v) for v in mesh.F[f] if v in corner_of]
+        near = [v for v in near if np.linalg.norm(mesh.V[v] - X[i]) <= tolerance]
+        if near:
+            k = int(np.flatnonzero(mesh.F[f] == near[0])[0])
+            bary[i] = push_inside(np.eye(3)[[k]], NODE_MARGIN)[0]
+            snapped.append(int(i))
+            pinned[i] = True
     for i in np.flatnonzero((e_on < 0) & ~pinned):
         f = int(face[i])
         best = None
-        for lo in range(3):
-            e = int(mesh.FE[f, lo])
-            if not cg.is_crease[e]:
-                continue
+        # the crease edges at the face's vertices: a node beside a crease vertex sits in a face
+        # of that vertex, not always in a face of the crease edge itself
+        for e in {e for v in mesh.F[f] for e in at_vertex.get(int(v), ())}:
             A, B = mesh.V[mesh.E[e, 0]], mesh.V[mesh.E[e, 1]]
             D = B - A
             t = float(np.clip((X[i] - A) @ D / (D @ D), 0.0, 1.0))
@@ -49,12 +71,15 @@ def snap_to_creases(emb, tolerance: float):
             continue
         _, e, t = best
         t = float(np.clip(t, NODE_MARGIN, 1.0 - NODE_MARGIN))
-        p = cg.points(np.array([e]), np.array([t]), np.array([f]))
-        bary[i] = p.bary[0]
+        near = min(mesh.EF[e], key=lambda g, f=f: _walk_length(mesh, f, int(g)))
+        p = cg.points(np.array([e]), np.array([t]), np.array([int(near)]))
+        face[i], bary[i] = p.face[0], p.bary[0]
         snapped.append(int(i))
     if not snapped:
         return emb, np.zeros(0, np.int64), ""
-    out = type(emb)(mesh, emb.layout, SurfacePoints(face, bary), emb.sleeves, solver=emb.solver)
+    seg = emb.layout.segments
+    sleeves = [sleeve_between(mesh, sl, face[a], face[b]) for sl, (a, b) in zip(emb.sleeves, seg)]
+    out = type(emb)(mesh, emb.layout, SurfacePoints(face, bary), sleeves, solver=emb.solver)
     try:
         overlay = build_overlay(out)
     except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
@@ -69,6 +94,12 @@ def snap_to_creases(emb, tolerance: float):
             f"the snapped embedding would be invalid ({why})",
         )
     return out, np.asarray(snapped, np.int64), ""
+
+
+def _walk_length(mesh, f: int, g: int) -> float:
+    """Faces on the way from ``f`` to ``g`` around a shared vertex (infinite: none shared)."""
+    walk = mesh.fan_walk(f, g)
+    return np.inf if walk is None else len(walk)
 
 
 def crease_report(emb, snapped: np.ndarray) -> str:

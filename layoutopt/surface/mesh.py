@@ -406,6 +406,26 @@ class TriMesh:
             self.V[:n], self.split.F, self.name, validate=False, transform=self.transform
         )
 
+    def fan_walk(self, f: int, g: int) -> list[int] | None:
+        """Faces from ``f`` to ``g`` around a vertex they share, both included, the shorter of
+        the two ways round (``[f, g]`` for adjacent faces); ``None`` when they share no vertex.
+        A sleeve extended by such a walk keeps its homotopy class: no layout node lies on a
+        vertex."""
+        best = None
+        for v in np.intersect1d(self.F[f], self.F[g]):
+            for first in (e for e in self.FE[f] if v in self.E[e]):
+                walk, e = [int(f)], int(first)
+                while walk[-1] != g and len(walk) <= self.num_faces:
+                    a, b = self.EF[e]
+                    nxt = int(b if a == walk[-1] else a)
+                    if nxt < 0 or nxt == f:
+                        break
+                    walk.append(nxt)
+                    e = int(next(x for x in self.FE[nxt] if x != e and v in self.E[x]))
+                if walk[-1] == g and (best is None or len(walk) < len(best)):
+                    best = walk
+        return best
+
     def summary(self) -> dict:
         """Counts shown by ``layoutopt check`` (of this mesh; ``split`` says what a split added to
         the user's)."""
