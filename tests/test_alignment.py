@@ -130,3 +130,38 @@ def test_no_arc_edges_and_bad_shapes():
         )
     with pytest.raises(ValueError, match="z_star"):
         alignment_energy(X, none, np.zeros(0, np.int64), mesh.face_frames, field.z[:-1])
+
+
+def torch_alignment_energy(X, arcs, faces, frames, z):
+    """The module docstring's formula as a torch graph (the reference of the numba kernel)."""
+    d = X[arcs[:, 1]] - X[arcs[:, 0]]
+    R = torch.as_tensor(frames)[faces]
+    c, s = (d * R[:, 0]).sum(1), (d * R[:, 1]).sum(1)
+    r2 = torch.clamp_min(c * c + s * s, 1e-300)
+    c2, s2 = c * c, s * s
+    re = (c2 * c2 - 6.0 * c2 * s2 + s2 * s2) / (r2 * r2)
+    im = 4.0 * c * s * (c2 - s2) / (r2 * r2)
+    zf = torch.as_tensor(z)[faces]
+    err = (re - zf.real) ** 2 + (im - zf.imag) ** 2
+    length = torch.sqrt(torch.clamp_min((d * d).sum(1), 1e-300))
+    return (length * err).sum() / length.sum()
+
+
+def test_kernel_matches_the_torch_graph():
+    mesh = TriMesh(*shapes.icosphere(2))
+    rng = np.random.default_rng(5)
+    field = rosy4_field(mesh)
+    na = 200
+    faces = rng.choice(mesh.num_faces, na)
+    bary = rng.dirichlet([2, 2, 2], (na, 2))
+    P = np.einsum("kpi,kij->kpj", bary, mesh.V[mesh.F[faces]]) + rng.normal(0, 0.01, (na, 2, 3))
+    arcs = np.arange(2 * na).reshape(na, 2)
+    X1 = torch.tensor(P.reshape(-1, 3), requires_grad=True)
+    X2 = torch.tensor(P.reshape(-1, 3), requires_grad=True)
+    E1 = alignment_energy(X1, arcs, faces, mesh.face_frames, field.z)
+    E2 = torch_alignment_energy(X2, arcs, faces, mesh.face_frames, field.z)
+    E1.backward()
+    E2.backward()
+    assert E1.item() == pytest.approx(E2.item(), rel=1e-13)
+    scale = float(X2.grad.abs().max())
+    assert torch.allclose(X1.grad, X2.grad, rtol=0, atol=1e-11 * scale)

@@ -12,12 +12,18 @@ the term a real, non-negative penalty: ``0`` when the edge follows any of the fo
 directions and ``4`` (for unit ``z*``) when it is at 45 degrees to them, since then
 ``z = -z*``. The normalization by the total arc length ``sum_e |e|`` is the paper's
 ``1 / |E_O(A)|``; it makes the term a mean over the arcs, independent of their length.
+
+The value and its exact gradient w.r.t. the positions come from one numba pass
+(:mod:`layoutopt.energy._alignment_kernels`) instead of an autograd graph.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
+from torch.autograd.function import once_differentiable
+
+from layoutopt.energy import _alignment_kernels as alignment_kernels
 
 # Arc edges of (numerically) zero length have no direction: their squared in-plane length is
 # clamped so that they contribute ``|e| ~ 0`` times a finite value, and a zero gradient, instead
@@ -82,16 +88,29 @@ def alignment_energy(
         )
     if len(arc_edges) == 0:
         return X.new_zeros(())
-    d = X[arc_edges[:, 1]] - X[arc_edges[:, 0]]
-    R = frames[edge_face]
-    c = (d * R[:, 0]).sum(1)
-    s = (d * R[:, 1]).sum(1)
-    # (c + i s)^4 / |c + i s|^4 in real arithmetic: the 4th power of the unit edge direction.
-    r2 = torch.clamp_min(c * c + s * s, _MIN_SQ_LENGTH)
-    c2, s2 = c * c, s * s
-    re = (c2 * c2 - 6.0 * c2 * s2 + s2 * s2) / (r2 * r2)
-    im = 4.0 * c * s * (c2 - s2) / (r2 * r2)
-    zf = zs[edge_face]
-    err = (re - zf.real.to(X.dtype)) ** 2 + (im - zf.imag.to(X.dtype)) ** 2
-    length = torch.sqrt(torch.clamp_min((d * d).sum(1), _MIN_SQ_LENGTH))
-    return (length * err).sum() / length.sum()
+    Xn = np.ascontiguousarray(X.detach().numpy())
+    zn = zs.numpy()
+    value, grad = alignment_kernels.alignment(
+        Xn,
+        np.ascontiguousarray(arc_edges.numpy()),
+        np.ascontiguousarray(edge_face.numpy()),
+        np.ascontiguousarray(frames.detach().numpy()),
+        np.ascontiguousarray(zn.real),
+        np.ascontiguousarray(zn.imag),
+        _MIN_SQ_LENGTH,
+    )
+    return _AlignmentEnergy.apply(X, value, grad)
+
+
+class _AlignmentEnergy(torch.autograd.Function):
+    """``X -> E_align`` with the kernel's value and gradient (:func:`alignment_energy`)."""
+
+    @staticmethod
+    def forward(ctx, X, value, grad):
+        ctx.grad = grad
+        return torch.tensor(value, dtype=torch.float64)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, g):
+        return g * torch.from_numpy(ctx.grad), None, None
