@@ -360,7 +360,7 @@ def crossing_t_grad(paths):
     """(K, 3) derivatives of every ``t`` w.r.t. its segment's start and end barycentrics."""
     ba, bb = torch.as_tensor(paths.a.bary), torch.as_tensor(paths.b.bary)
     ja, jb = torch.autograd.functional.jacobian(
-        lambda x, y: crossing_parameters(paths, x, y), (ba, bb), vectorize=True
+        lambda x, y: crossing_parameters(paths, x, y), (ba, bb)
     )
     k = np.arange(len(paths.t))
     return ja[k, paths.segment].numpy(), jb[k, paths.segment].numpy()

@@ -3,8 +3,10 @@
 The chain: node tangent displacements ``d (N, 2)`` in each node's face frame -> barycentrics ->
 node positions and crossing parameters ``t`` -> overlay vertex positions. Everything
 combinatorial (sleeves, crossed edges, the overlay's connectivity) is fixed at ``d = 0``; the
-positions are exact functions of ``d`` for that combinatorics, so autograd through them gives the
-exact gradient of any energy of the overlay.
+positions are exact functions of ``d`` for that combinatorics, so their transpose (the backward
+pass, by hand: the chain is linear in ``d`` but for ``t``) gives the exact gradient of any energy
+of the overlay. Numpy runs the chain and its transpose: as a torch graph of a few dozen small
+operations it cost three times as much, most of it the autograd engine (``docs/measurements.md``).
 
 A crossing's ``t`` is a line-line intersection in the unfolded sleeve (paper Appendix A; the fields
 are described in ``docs/contracts.md``, "Paths"): ``t = cross(P - E0, Q - P) / cross(E1 - E0, Q - P)``
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from torch.autograd.function import once_differentiable
 
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.geodesic import PathSet
@@ -44,8 +47,76 @@ def bary_jacobians(mesh: TriMesh, faces: np.ndarray) -> np.ndarray:
     return np.concatenate([-Ainv.sum(axis=1, keepdims=True), Ainv], axis=1)
 
 
-def _cross(u: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+def _cross(u: np.ndarray, w: np.ndarray) -> np.ndarray:
     return u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+
+
+def _dcross(u: np.ndarray) -> np.ndarray:
+    """``(k, 2)`` gradient of ``cross(w, u)`` w.r.t. ``w``; ``-_dcross(w)`` is that of
+    ``cross(w, u)`` w.r.t. ``u``."""
+    return np.stack([u[:, 1], -u[:, 0]], axis=1)
+
+
+def _scatter(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """``(n, c)`` sums of the rows ``values (k, c)`` by ``index (k,)``."""
+    return np.stack([np.bincount(index, v, n) for v in values.T], axis=1)
+
+
+class _Crossings:
+    """Every crossing's ``t`` from its segment's end barycentrics, and the gradient of ``t``
+    (the module docstring's formula; the backward pass is its derivative by hand)."""
+
+    def __init__(self, paths: PathSet, bary_a: np.ndarray, bary_b: np.ndarray):
+        self.paths = paths
+        k_seg = paths.segment
+        a2 = np.einsum("si,sij->sj", bary_a, paths.A2)
+        b2 = np.einsum("si,sij->sj", bary_b, paths.B2)
+        P = np.where(paths.from_a[:, None], a2[k_seg], paths.P)
+        Q = np.where(paths.to_b[:, None], b2[k_seg], paths.Q)
+        E0, E1 = paths.E2[:, 0], paths.E2[:, 1]
+        self.D = Q - P
+        self.u = P - E0
+        self.e = E1 - E0
+        self.den = _cross(self.e, self.D)
+        self.free = paths.vertex < 0  # vertex passages keep their fixed t
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = _cross(self.u, self.D) / self.den
+        self._t = t
+        self.t = np.where(self.free, t, paths.t)
+
+    def backward(self, g_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gradients ``(S, 3)`` w.r.t. ``bary_a`` and ``bary_b`` from the gradient ``(K,)`` of
+        ``t``."""
+        paths, S = self.paths, len(self.paths.A2)
+        g = np.where(self.free, g_t, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = np.where(self.free, g / self.den, 0.0)[:, None]
+        # t = cross(u, D) / cross(e, D) with u = P - E0, D = Q - P
+        t = np.where(self.free, self._t, 0.0)[:, None]
+        g_D = g * (-_dcross(self.u) + t * _dcross(self.e))
+        g_P = g * _dcross(self.D) - g_D
+        fa, tb = paths.from_a, paths.to_b
+        g_a2 = _scatter(paths.segment[fa], g_P[fa], S)
+        g_b2 = _scatter(paths.segment[tb], g_D[tb], S)
+        return (
+            np.einsum("sj,sij->si", g_a2, paths.A2),
+            np.einsum("sj,sij->si", g_b2, paths.B2),
+        )
+
+
+class _CrossingParameters(torch.autograd.Function):
+    """``(bary_a, bary_b) -> t`` by :class:`_Crossings`."""
+
+    @staticmethod
+    def forward(ctx, bary_a, bary_b, paths):
+        ctx.crossings = _Crossings(paths, bary_a.detach().numpy(), bary_b.detach().numpy())
+        return torch.from_numpy(ctx.crossings.t)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, g):
+        g_a, g_b = ctx.crossings.backward(g.numpy())
+        return torch.from_numpy(g_a), torch.from_numpy(g_b), None
 
 
 def crossing_parameters(paths: PathSet, bary_a: torch.Tensor, bary_b: torch.Tensor) -> torch.Tensor:
@@ -67,36 +138,109 @@ def crossing_parameters(paths: PathSet, bary_a: torch.Tensor, bary_b: torch.Tens
     --------
     >>> t = crossing_parameters(paths, torch.as_tensor(paths.a.bary), torch.as_tensor(paths.b.bary))
     """
-    k_seg = torch.as_tensor(paths.segment)
-    a2 = torch.einsum("si,sij->sj", bary_a, torch.as_tensor(paths.A2))
-    b2 = torch.einsum("si,sij->sj", bary_b, torch.as_tensor(paths.B2))
-    P = torch.where(torch.as_tensor(paths.from_a)[:, None], a2[k_seg], torch.as_tensor(paths.P))
-    Q = torch.where(torch.as_tensor(paths.to_b)[:, None], b2[k_seg], torch.as_tensor(paths.Q))
-    E2 = torch.as_tensor(paths.E2)
-    E0, E1 = E2[:, 0], E2[:, 1]
-    D = Q - P
-    t = _cross(P - E0, D) / _cross(E1 - E0, D)
-    return torch.where(torch.as_tensor(paths.vertex >= 0), torch.as_tensor(paths.t), t)
+    return _CrossingParameters.apply(bary_a, bary_b, paths)
 
 
-def end_barycentrics(
-    mesh: TriMesh, bary: torch.Tensor, node_face: np.ndarray, ids: np.ndarray, faces: np.ndarray
-) -> torch.Tensor:
-    """Barycentrics of the nodes ``ids`` in ``faces``: their own (``bary[ids]``) where ``faces``
-    is the node's face, else the node written in ``faces``, a face across its crease edge (a
-    crease node whose path leaves on the other side; the coordinate opposite that edge is 0)."""
-    b = bary[torch.as_tensor(ids)]
-    other = np.flatnonzero(faces != node_face[ids])
-    if not len(other):
+class _EndBarycentrics:
+    """Barycentrics of the nodes ``ids`` in ``faces``: their own where ``faces`` is the node's
+    face, else the node written in ``faces``, a face across its crease edge (a crease node whose
+    path leaves on the other side; the coordinate opposite that edge is 0). A linear map of the
+    nodes' barycentrics."""
+
+    def __init__(self, mesh: TriMesh, node_face: np.ndarray, ids: np.ndarray, faces: np.ndarray):
+        self.ids, self.num_nodes = ids, len(node_face)
+        self.other = np.flatnonzero(faces != node_face[ids])
+        Fn = mesh.F[node_face[ids[self.other]]]
+        Fe = mesh.F[faces[self.other]]
+        match = Fe[:, :, None] == Fn[:, None, :]  # (k, 3 corners of faces, 3 of the own face)
+        self.col = np.argmax(match, axis=2)
+        self.has = match.any(axis=2).astype(np.float64)
+
+    def apply(self, bary: np.ndarray) -> np.ndarray:
+        """``(len(ids), 3)`` end barycentrics from the nodes' ``bary (N, 3)``."""
+        b = bary[self.ids]
+        if len(self.other):
+            b[self.other] = np.take_along_axis(b[self.other], self.col, 1) * self.has
         return b
-    Fn = mesh.F[node_face[ids[other]]]
-    Fe = mesh.F[faces[other]]
-    match = Fe[:, :, None] == Fn[:, None, :]  # (k, 3 corners of faces, 3 corners of own face)
-    col = torch.as_tensor(np.argmax(match, axis=2))
-    has = torch.as_tensor(match.any(axis=2), dtype=torch.float64)
-    rows = torch.as_tensor(other)
-    moved = torch.gather(b[rows], 1, col) * has
-    return b.index_copy(0, rows, moved)
+
+    def transpose(self, g: np.ndarray) -> np.ndarray:
+        """``(N, 3)`` gradient w.r.t. the nodes' barycentrics from that ``(len(ids), 3)`` of the
+        end barycentrics."""
+        g = g.copy()
+        if len(self.other):
+            moved = np.zeros((len(self.other), 3))
+            rows = np.repeat(np.arange(len(self.other)), 3)
+            np.add.at(moved, (rows, self.col.ravel()), (g[self.other] * self.has).ravel())
+            g[self.other] = moved
+        return _scatter(self.ids, g, self.num_nodes)
+
+
+class _Positions:
+    """The chain ``d -> X`` of :func:`overlay_positions` at one ``d``, with its transpose."""
+
+    def __init__(self, emb: Embedding, overlay: Overlay, d: np.ndarray):
+        mesh, paths, nodes = emb.mesh, emb.paths, emb.nodes
+        self.constraint = None
+        if len(emb.boundary_nodes) or emb.creases_attached:
+            self.constraint = emb.constraint_tangents()
+            d = self._project(d)
+        self.M = bary_jacobians(mesh, nodes.face)
+        bary = nodes.bary + np.einsum("nij,nj->ni", self.M, d)
+        self.corners = mesh.V[mesh.F[nodes.face]]  # (N, 3, 3)
+        node_pos = np.einsum("ni,nij->nj", bary, self.corners)
+        seg = emb.layout.segments
+        self.ends = (
+            _EndBarycentrics(mesh, nodes.face, seg[:, 0], paths.a.face),
+            _EndBarycentrics(mesh, nodes.face, seg[:, 1], paths.b.face),
+        )
+        self.crossings = _Crossings(paths, *(end.apply(bary) for end in self.ends))
+        t = self.crossings.t
+        e = mesh.E[paths.edges]
+        V0, V1 = mesh.V[e[:, 0]], mesh.V[e[:, 1]]
+        self.edge = V1 - V0
+        cross_pos = (1 - t)[:, None] * V0 + t[:, None] * V1
+        kind, ref = overlay.vkind, overlay.vref
+        self.rows = [np.flatnonzero(kind == k) for k in (1, 2)]
+        self.refs = [ref[r] for r in self.rows]
+        X = np.empty((len(kind), 3))
+        for r, src in zip(self.rows, (cross_pos, node_pos)):
+            X[r] = src[ref[r]]
+        sel = np.flatnonzero(kind == 0)
+        X[sel] = mesh.V[ref[sel]]
+        self.X = X
+
+    def _project(self, d: np.ndarray) -> np.ndarray:
+        """A boundary or crease node's component along its curve; a pinned node's zero (the
+        projection is symmetric, so the same map serves the gradient)."""
+        T, on, pinned = self.constraint
+        d = np.where(on[:, None], (d * T).sum(axis=1, keepdims=True) * T, d)
+        return np.where(pinned[:, None], 0.0, d)
+
+    def transpose(self, gX: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` gradient w.r.t. ``d`` from the gradient ``(nv, 3)`` w.r.t. ``X``."""
+        (r1, r2), (ref1, ref2) = self.rows, self.refs
+        K, N = len(self.edge), len(self.M)
+        g_t = np.bincount(ref1, np.einsum("kj,kj->k", gX[r1], self.edge[ref1]), K)
+        g_node = _scatter(ref2, gX[r2], N)
+        g_bary = np.einsum("nj,nij->ni", g_node, self.corners)
+        for end, g in zip(self.ends, self.crossings.backward(g_t)):
+            g_bary += end.transpose(g)
+        g_d = np.einsum("ni,nij->nj", g_bary, self.M)
+        return g_d if self.constraint is None else self._project(g_d)
+
+
+class _OverlayPositions(torch.autograd.Function):
+    """``d -> X`` by :class:`_Positions`."""
+
+    @staticmethod
+    def forward(ctx, d, emb, overlay):
+        ctx.chain = _Positions(emb, overlay, d.detach().numpy())
+        return torch.from_numpy(ctx.chain.X)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, g):
+        return torch.from_numpy(ctx.chain.transpose(g.numpy())), None, None
 
 
 def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torch.Tensor:
@@ -117,30 +261,4 @@ def overlay_positions(emb: Embedding, overlay: Overlay, d: torch.Tensor) -> torc
     -------
     (nv, 3) float64 tensor
     """
-    mesh, paths = emb.mesh, emb.paths
-    nodes = emb.nodes
-    if len(emb.boundary_nodes) or emb.creases_attached:
-        T, on, pinned = (torch.as_tensor(x) for x in emb.constraint_tangents())
-        d = torch.where(on[:, None], (d * T).sum(dim=1, keepdim=True) * T, d)
-        d = torch.where(pinned[:, None], torch.zeros_like(d), d)
-    V = torch.tensor(mesh.V)  # a copy: mesh arrays are read-only, torch wants writable memory
-    M = torch.as_tensor(bary_jacobians(mesh, nodes.face))
-    bary = torch.as_tensor(nodes.bary) + torch.einsum("nij,nj->ni", M, d)
-    corners = V[torch.as_tensor(mesh.F[nodes.face])]  # (N, 3, 3)
-    node_pos = torch.einsum("ni,nij->nj", bary, corners)
-
-    seg = emb.layout.segments
-    t = crossing_parameters(
-        paths,
-        end_barycentrics(mesh, bary, nodes.face, seg[:, 0], paths.a.face),
-        end_barycentrics(mesh, bary, nodes.face, seg[:, 1], paths.b.face),
-    )
-    e = mesh.E[paths.edges]
-    cross_pos = (1 - t)[:, None] * V[e[:, 0]] + t[:, None] * V[e[:, 1]]
-
-    kind, ref = overlay.vkind, overlay.vref
-    X = torch.empty((len(kind), 3), dtype=torch.float64)
-    for k, src in ((0, V), (1, cross_pos), (2, node_pos)):
-        sel = np.flatnonzero(kind == k)
-        X = X.index_copy(0, torch.as_tensor(sel), src[torch.as_tensor(ref[sel])])
-    return X
+    return _OverlayPositions.apply(d, emb, overlay)
