@@ -426,3 +426,59 @@ def boundary_rhs_backward(cot, uv_b, row, weight, bnd, g):
         guv[b, 0] += w * g[r, 0]
         guv[b, 1] += w * g[r, 1]
     return gcot, guv
+
+
+@njit(cache=True)
+def side_arclength(X, v_from, v_to, side, num_sides):
+    """Length ``(num_sides,)`` of every side and arc-length fraction ``(nb,)`` of every boundary
+    half-edge's start along its side, from the positions ``X (nv, 3)``.
+
+    The half-edges come side by side, in order along each side (``side (nb,)`` ascending). A side
+    of zero length has all its points at fraction 0. Also returns the half-edge lengths
+    ``(nb,)`` and the running sums ``(nb,)`` that :func:`side_arclength_backward` needs.
+    """
+    nb = len(v_from)
+    lb = np.empty(nb)
+    run = np.empty(nb)
+    side_len = np.zeros(num_sides)
+    for i in range(nb):
+        a, b, s = v_from[i], v_to[i], side[i]
+        d0, d1, d2 = X[b, 0] - X[a, 0], X[b, 1] - X[a, 1], X[b, 2] - X[a, 2]
+        sq = d0 * d0 + d1 * d1 + d2 * d2
+        lb[i] = np.sqrt(sq) if sq > 0 else 0.0
+        side_len[s] += lb[i]
+        run[i] = side_len[s]
+    t = np.empty(nb)
+    for i in range(nb):
+        L = side_len[side[i]]
+        t[i] = (run[i] - lb[i]) / (L if L > 0 else 1.0)
+    return side_len, t, lb, run
+
+
+@njit(cache=True)
+def side_arclength_backward(X, v_from, v_to, side, side_len, lb, run, g_len, g_t):
+    """Gradient ``(nv, 3)`` w.r.t. ``X`` from the gradients of :func:`side_arclength`'s side
+    lengths ``g_len (num_sides,)`` and fractions ``g_t (nb,)``."""
+    nb = len(v_from)
+    ns = len(side_len)
+    # t_i = (run_i - lb_i) / L: d t_i / d lb_r = 1 / L for the half-edges r < i of its side, and
+    # -t_i / L for all of them through L = sum_r lb_r (when L > 0).
+    g_side = g_len.copy()
+    for i in range(nb):
+        L = side_len[side[i]]
+        if L > 0:
+            g_side[side[i]] -= g_t[i] * (run[i] - lb[i]) / (L * L)
+    later = np.zeros(ns)  # sum of g_t / L over the half-edges after the current one, per side
+    gX = np.zeros(X.shape)
+    for i in range(nb - 1, -1, -1):
+        s = side[i]
+        L = side_len[s]
+        g = g_side[s] + later[s]
+        later[s] += g_t[i] / (L if L > 0 else 1.0)
+        if lb[i] > 0:
+            a, b = v_from[i], v_to[i]
+            for j in range(3):
+                gd = g * (X[b, j] - X[a, j]) / lb[i]
+                gX[b, j] += gd
+                gX[a, j] -= gd
+    return gX
