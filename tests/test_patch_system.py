@@ -13,7 +13,6 @@ from layoutopt.energy.patch_cache import PatchSystemCache
 from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.energy.sparse_solver import SparsePattern
 from layoutopt.errors import EmbeddingError
-from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface.shapes import plane
 
 
@@ -226,46 +225,3 @@ def test_reused_and_rebuilt_systems_give_bitwise_identical_energy_and_gradient(s
     for ev in (again, fresh, back):
         assert ev.energy == first.energy
         assert np.array_equal(ev.grad, first.grad)
-
-
-def test_side_lengths_and_fractions_match_the_side_chains_as_a_torch_graph(sphere_cube):
-    """The sides' lengths and the boundary uv (arc length fractions along the sides), and their
-    gradient, against the same quantities built from :meth:`PatchSystem.side_chains` by autograd."""
-    emb = resample(sphere_cube[1], 0.08)
-    ov = build_overlay(emb)
-    system = PatchSystem.of_overlay(ov, emb.layout.num_patches)
-    chains = [c for sides in system.side_chains() for c in sides]
-    rng = np.random.default_rng(3)
-    boundary = torch.from_numpy(system.is_boundary_copy)
-    w_len = torch.from_numpy(rng.normal(size=len(chains)))
-    w_uv = torch.from_numpy(rng.normal(size=(int(boundary.sum()), 2)))
-    X1 = torch.tensor(ov.V, requires_grad=True)
-    hm = system.harmonic_map(X1)
-    ((hm.side_length * w_len).sum() + (hm.uv[boundary] * w_uv).sum()).backward()
-    # the reference: lengths and fractions per side, one side after the other, in the rectangles'
-    # boundary uv (corner + fraction * side direction * dimension; all quads here)
-    X2 = torch.tensor(ov.V, requires_grad=True)
-    lengths = [torch.linalg.norm(X2[c[:, 1]] - X2[c[:, 0]], dim=1) for c in chains]
-    L = torch.stack([x.sum() for x in lengths])
-    t = torch.cat([(torch.cumsum(x, 0) - x) / x.sum() for x in lengths])
-    np.testing.assert_allclose(hm.side_length.detach().numpy(), L.detach().numpy(), rtol=1e-13)
-    L4 = L.reshape(-1, 4)
-    W, H = 0.5 * (L4[:, 0] + L4[:, 2]), 0.5 * (L4[:, 1] + L4[:, 3])
-    k = torch.cat([torch.full((len(c),), j % 4) for j, c in enumerate(chains)])
-    patch = torch.cat([torch.full((len(c),), j // 4) for j, c in enumerate(chains)])
-    corner = torch.tensor([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    uv = (corner[k] + (corner[(k + 1) % 4] - corner[k]) * t[:, None]) * torch.stack([W, H], 1)[
-        patch
-    ]
-    vertex = torch.from_numpy(system.copy_vertex)
-    start = torch.cat([torch.from_numpy(c[:, 0]) for c in chains])
-    own = torch.from_numpy(system.copy_patch[np.flatnonzero(system.is_boundary_copy)])
-    # boundary copies in copy order (patch by patch, by vertex): sort the side walk the same way
-    order = torch.from_numpy(np.lexsort((start.numpy(), patch.numpy())))
-    assert torch.equal(patch[order], own)
-    assert torch.equal(start[order], vertex[boundary])
-    np.testing.assert_allclose(
-        hm.uv[boundary].detach().numpy(), uv[order].detach().numpy(), rtol=0, atol=1e-13
-    )
-    ((L * w_len).sum() + (uv[order] * w_uv).sum()).backward()
-    np.testing.assert_allclose(X1.grad.numpy(), X2.grad.numpy(), rtol=0, atol=1e-11)

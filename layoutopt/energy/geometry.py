@@ -44,6 +44,15 @@ class FaceGeometry:
     degenerate: np.ndarray
 
 
+def safe_norm(v: torch.Tensor) -> torch.Tensor:
+    """Euclidean norm over the last axis with a zero (not NaN) gradient at the zero vector."""
+    sq = (v * v).sum(-1)
+    pos = sq > 0
+    return torch.where(
+        pos, torch.sqrt(torch.where(pos, sq, torch.ones_like(sq))), torch.zeros_like(sq)
+    )
+
+
 def face_geometry(X: torch.Tensor, F: np.ndarray | torch.Tensor) -> FaceGeometry:
     """Double areas, corner dot products and cotangents of the faces ``F (nf, 3)`` of ``X (nv, 3)``.
 

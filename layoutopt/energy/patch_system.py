@@ -65,7 +65,7 @@ from torch.autograd.function import once_differentiable
 
 from layoutopt.energy import _patch_kernels as patch_kernels
 from layoutopt.energy.domains import DomainIndex
-from layoutopt.energy.geometry import FaceGeometry, face_geometry
+from layoutopt.energy.geometry import FaceGeometry, face_geometry, safe_norm
 from layoutopt.energy.sparse_solver import SparsePattern, sparse_solve
 from layoutopt.errors import EmbeddingError, SingularMatrixError
 
@@ -303,13 +303,8 @@ class PatchSystem:
         self.side_faces = self._find_side_faces(bfrom, bto, side)
         # Boundary half-edges (and so boundary copies, one per half-edge start) in side order.
         self._bnd_from, self._bnd_to = bfrom[order], bto[order]
-        self._bnd_side = side[order]
-        self._side_walk = (
-            self.copy_vertex[self._bnd_from],
-            self.copy_vertex[self._bnd_to],
-            self._bnd_side,
-            self.num_sides,
-        )
+        self._bnd_side, self._bnd_rank = side[order], rank[order]
+        self._max_side_len = int(self._bnd_rank.max()) + 1
         self._domains = DomainIndex(ncorner, side_ptr, self._bnd_side)
 
     def _find_side_faces(self, bfrom: np.ndarray, bto: np.ndarray, side: np.ndarray) -> np.ndarray:
@@ -431,7 +426,20 @@ class PatchSystem:
             raise EmbeddingError("PatchSystem was built without corner_mask: no domain map")
         X = self.check_positions(X)
         geo = face_geometry(X, self._Fo_t) if geometry is None else geometry
-        side_len, t = _SideArclength.apply(X, self._side_walk)
+        v_from = torch.from_numpy(self.copy_vertex[self._bnd_from])
+        v_to = torch.from_numpy(self.copy_vertex[self._bnd_to])
+        side = torch.from_numpy(self._bnd_side)
+        rank = torch.from_numpy(self._bnd_rank)
+        lb = safe_norm(X[v_to] - X[v_from])
+        # Arc length before each half-edge within its side: a padded per-side cumulative sum.
+        grid = torch.zeros(self.num_sides, self._max_side_len, dtype=X.dtype).index_put(
+            (side, rank), lb
+        )
+        csum = torch.cumsum(grid, dim=1)
+        side_len = csum[:, -1]
+        # A side of zero length (coincident corners) has all its points at t = 0.
+        safe_len = torch.where(side_len > 0, side_len, torch.ones_like(side_len))
+        t = (csum[side, rank] - lb) / safe_len[side]
         uv_b, dom = self._domains.boundary_uv(side_len, t, min_side, fixed)
 
         if weights not in ("cotangent", "uniform"):
@@ -479,24 +487,3 @@ class _BoundaryRhs(torch.autograd.Function):
             *ctx.arrays, np.ascontiguousarray(g.numpy())
         )
         return torch.from_numpy(gcot), torch.from_numpy(guv), None, None
-
-
-class _SideArclength(torch.autograd.Function):
-    """``X (nv, 3) -> (side lengths (num_sides,), arc-length fraction of every boundary
-    half-edge's start along its side (nb,))``, :func:`~layoutopt.energy._patch_kernels.
-    side_arclength` (a side of zero length, at coincident corners, has all its points at 0)."""
-
-    @staticmethod
-    def forward(ctx, X, walk):
-        Xn = np.ascontiguousarray(X.detach().numpy())
-        side_len, t, lb, run = patch_kernels.side_arclength(Xn, *walk)
-        ctx.arrays = (Xn, *walk[:3], side_len, lb, run)
-        return torch.from_numpy(side_len), torch.from_numpy(t)
-
-    @staticmethod
-    @once_differentiable
-    def backward(ctx, g_len, g_t):
-        gX = patch_kernels.side_arclength_backward(
-            *ctx.arrays, np.ascontiguousarray(g_len.numpy()), np.ascontiguousarray(g_t.numpy())
-        )
-        return torch.from_numpy(gX), None
