@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from torch.autograd.function import once_differentiable
 
 from layoutopt.energy import _alignment_kernels as alignment_kernels
+from layoutopt.energy.precomputed import precomputed_term
 
 # Arc edges of (numerically) zero length have no direction: their squared in-plane length is
 # clamped so that they contribute ``|e| ~ 0`` times a finite value, and a zero gradient, instead
@@ -99,18 +99,4 @@ def alignment_energy(
         np.ascontiguousarray(zn.imag),
         _MIN_SQ_LENGTH,
     )
-    return _AlignmentEnergy.apply(X, value, grad)
-
-
-class _AlignmentEnergy(torch.autograd.Function):
-    """``X -> E_align`` with the kernel's value and gradient (:func:`alignment_energy`)."""
-
-    @staticmethod
-    def forward(ctx, X, value, grad):
-        ctx.grad = grad
-        return torch.tensor(value, dtype=torch.float64)
-
-    @staticmethod
-    @once_differentiable
-    def backward(ctx, g):
-        return g * torch.from_numpy(ctx.grad), None, None
+    return precomputed_term(X, value, grad)

@@ -35,9 +35,9 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from torch.autograd.function import once_differentiable
 
 from layoutopt.energy import _corner_kernels as corner_kernels
+from layoutopt.energy.precomputed import precomputed_term
 
 
 def corner_angle_pairs(
@@ -149,7 +149,7 @@ def corner_energy(
     value, theta, grad = corner_kernels.energy(
         Xn, Fo, label, face, local, pair, vertex, patch, tj, P, float(tolerance)
     )
-    energy = _CornerEnergy.apply(X, value, grad)
+    energy = precomputed_term(X, value, grad)
     deg = np.degrees(theta)
     stats = {
         "corner_angles": deg,
@@ -159,17 +159,3 @@ def corner_energy(
         "max_corner_angle": float(deg.max()),
     }
     return energy, stats
-
-
-class _CornerEnergy(torch.autograd.Function):
-    """``X -> E_corner`` with the kernel's value and gradient (computed by :func:`corner_energy`)."""
-
-    @staticmethod
-    def forward(ctx, X, value, grad):
-        ctx.grad = grad
-        return torch.tensor(value, dtype=torch.float64)
-
-    @staticmethod
-    @once_differentiable
-    def backward(ctx, g):
-        return g * torch.from_numpy(ctx.grad), None, None
