@@ -4,7 +4,7 @@ The methods are the library's (:func:`layoutopt.start.methods.make_layout`), the
 added in :func:`register`. The mesh is read in its file's own coordinates, so the cage comes and
 is written in them, as published layouts come, and its counts are printed. A ``.json``
 ``--out`` writes the cage JSON (:func:`layoutopt.io.write_cage_json`), the only form that holds
-T-junctions (``--method from_quads --motorcycle``).
+T-junctions (``--method from_quads --motorcycle``, ``--method auto --local-chords``).
 """
 
 from __future__ import annotations
@@ -35,6 +35,13 @@ def register(sub) -> None:
         type=number(float),
         help="auto: largest surface-to-cage distance relative to the bounding-box diagonal "
         "(default 0.05)",
+    )
+    p.add_argument(
+        "--local-chords",
+        action="store_true",
+        help="auto: merge pairs of quads into 2 x 1 patches with T-junctions where that splits "
+        "the layout's global chords into local ones (more freedom for quads --quads; needs a "
+        ".json --out)",
     )
     p.add_argument(
         "--k",
@@ -120,6 +127,13 @@ def run(args: argparse.Namespace) -> int:
         raise LayoutError(
             f"{args.out}: a motorcycle layout has T-junctions, which only a cage JSON holds; "
             "give --out a .json name"
+        )
+    if args.local_chords and args.method != "auto":
+        raise LayoutError("--local-chords applies to --method auto")
+    if args.local_chords and not as_json:
+        raise LayoutError(
+            f"{args.out}: a layout with local chords has T-junctions, which only a cage JSON "
+            "holds; give --out a .json name"
         )
     cage, loops = make_cage(args)
     Vc, polys, tjunctions = cage.vertices, cage.polygons, cage.tjunctions

@@ -42,10 +42,14 @@ def _quadriflow(mesh: TriMesh, patches: int | None = None, seed: int = 0) -> Cag
 
 
 def _auto(
-    mesh: TriMesh, patches: int | None = None, max_deviation: float | None = None, seed: int = 0
+    mesh: TriMesh,
+    patches: int | None = None,
+    max_deviation: float | None = None,
+    local_chords: bool = False,
+    seed: int = 0,
 ) -> Cage:
     """:func:`~layoutopt.layout.init.auto.auto_layout` with its ``check`` wired to
-    :func:`~layoutopt.start.validate.cage_conflicts`."""
+    :func:`~layoutopt.start.validate.cage_conflicts` (and ``local_chords``: T-junctions)."""
     from layoutopt.layout.init.auto import auto_layout
     from layoutopt.start.validate import cage_conflicts
 
@@ -59,6 +63,7 @@ def _auto(
         max_deviation=max_deviation,
         seed=seed,
         check=lambda Vc, polys: cage_conflicts(target, Vc, polys, transform=False),
+        local_chords=local_chords,
         name=mesh.name,
     )
     valences = ", ".join(f"{c} of valence {v}" for v, c in lay.irregular_valence.items())
@@ -69,8 +74,15 @@ def _auto(
         f"irregular corners: {valences or 'none'}"
         + ("" if lay.reached else "; the deviation bound stopped it above the patch target")
     )
+    if local_chords:
+        c = lay.counts
+        note += (
+            f"; local chords: {c['merged']} pairs of quads merged ({len(lay.tjunctions)} "
+            f"T-junctions), chords {c['chords'][0]} -> {c['chords'][1]}, largest chord "
+            f"{c['largest_chord'][0]} -> {c['largest_chord'][1]} arcs"
+        )
     V = mesh.transform.apply(target.transform.invert(lay.Vc))
-    return _cage(V, lay.polygons, mesh.transform, note=note)
+    return _cage(V, lay.polygons, mesh.transform, lay.tjunctions, note=note)
 
 
 def _cube(mesh: TriMesh, k: int = 1) -> Cage:
@@ -168,8 +180,9 @@ def make_layout(
     mesh : TriMesh
         In any frame (a file's coordinates, or normalized); the cage comes in the same one.
     method : str
-        One of :data:`METHODS`: ``auto`` (``patches``, ``max_deviation``: a fine QuadriFlow mesh
-        simplified under a deviation bound, checked to embed validly), ``quadriflow``
+        One of :data:`METHODS`: ``auto`` (``patches``, ``max_deviation``, ``local_chords``: a
+        fine QuadriFlow mesh simplified under a deviation bound, checked to embed validly, with
+        ``local_chords`` pairs of quads merged with T-junctions), ``quadriflow``
         (``patches``), ``cube`` and ``torus_grid`` (``k``), ``from_quads`` (``path`` of a quad
         mesh, ``spacing``, ``motorcycle``), ``file`` (``path`` of a cage OBJ or JSON).
     perturb : float

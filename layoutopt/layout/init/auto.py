@@ -39,7 +39,10 @@ the spirit of Daniels et al. 2008 ("Quadrilateral mesh simplification") and Tari
   around it grew longer than half its length, with them capped there.
 
 The result is a closed pure-quad cage with the surface's genus (collapses keep ``V - E + F``),
-each quad a patch and each vertex a corner (valence >= 3), in the coordinates of ``V``.
+each quad a patch and each vertex a corner (valence >= 3), in the coordinates of ``V``. With
+``local_chords``, pairs of its quads are then merged into 2 x 1 patches with T-junctions where
+that splits its global chords into local ones
+(:func:`~layoutopt.layout.init.auto_tjunctions.localize_chords`).
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ from layoutopt.errors import LayoutError
 from layoutopt.layout.cage import cage_deviation, check_cage
 from layoutopt.layout.init.auto_costs import CostWeights
 from layoutopt.layout.init.auto_simplify import Simplifier
+from layoutopt.layout.init.auto_tjunctions import localize_chords
 from layoutopt.layout.init.quadriflow import quadriflow_quads
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.surface.mesh import TriMesh
@@ -94,16 +98,17 @@ class AutoLayout:
     Attributes
     ----------
     Vc : (k, 3) float64
-        Corners, in the coordinates of the surface given.
+        Corners (and T-junctions), in the coordinates of the surface given.
     polygons : list of list of int
-        Quads (patches), counter-clockwise seen from outside like the surface's faces.
+        Quads (patches), counter-clockwise seen from outside like the surface's faces; with
+        ``local_chords`` also hexagons, pairs of quads merged.
     deviation : float
-        ``cage_deviation`` of the result: the largest surface-to-cage distance relative to the
-        bounding-box diagonal.
+        ``cage_deviation`` of the quads: the largest surface-to-cage distance relative to the
+        bounding-box diagonal (a merged patch covers its two quads).
     num_patches : int
         Number of patches.
     irregular_valence : dict
-        ``{valence: count}`` of the corners whose valence is not 4.
+        ``{valence: count}`` of the quads' vertices whose valence is not 4 (before merging).
     reached : bool
         Whether the patch count aimed at was reached.
     counts : dict
@@ -114,7 +119,11 @@ class AutoLayout:
         ``caps`` (edge-length caps they set), ``bound_gap`` (the most the tracked
         per-vertex bounds exceeded the exact deviation at a refresh, relative to the diagonal),
         ``max_deviation`` (the bound used), ``seconds`` (``quadriflow``, ``simplify``,
-        ``check``).
+        ``check``); with ``local_chords`` also ``merged`` (pairs merged), ``chords`` and
+        ``largest_chord`` (arcs of the largest), each as ``[before, after]``.
+    tjunctions : dict of int to int
+        ``{node: patch}``: the T-junctions of the merged patches (empty without
+        ``local_chords``).
     """
 
     Vc: np.ndarray
@@ -124,6 +133,7 @@ class AutoLayout:
     irregular_valence: dict[int, int]
     reached: bool
     counts: dict = field(default_factory=dict)
+    tjunctions: dict[int, int] = field(default_factory=dict)
 
 
 def auto_layout(
@@ -136,6 +146,7 @@ def auto_layout(
     weights: CostWeights | None = None,
     check: Callable[[np.ndarray, list[list[int]]], tuple[np.ndarray, str] | None] | None = None,
     exact_deviation: bool = False,
+    local_chords: bool = False,
     name: str = "mesh",
 ) -> AutoLayout:
     """A coarse pure-quad layout that keeps the surface's features (see the module docstring).
@@ -171,6 +182,11 @@ def auto_layout(
         Test every candidate with the exact :func:`~layoutopt.layout.cage.cage_deviation` of
         the whole cage instead of the local bound (several times slower; for measurements,
         ``benchmarks/bench_init.py``, ``docs/measurements.md``).
+    local_chords : bool
+        Merge pairs of quads into 2 x 1 patches with T-junctions where that makes the chords
+        local (:func:`~layoutopt.layout.init.auto_tjunctions.localize_chords`): the quad
+        extraction can then give a long and a short patch different resolutions. Each merge
+        leaves one patch fewer than the simplification's.
     name : str
         Shown in error messages.
 
@@ -211,8 +227,19 @@ def auto_layout(
     Vc, Qc, repair, t_check = _repair_until_checked(simp, check, target, name)
     t2 = time.perf_counter()
     polygons = Qc.tolist()
-    check_cage(Vc, polygons, genus=mesh.genus, name=f"{name}: auto layout")
+    deviation = cage_deviation(mesh.V, mesh.F, Vc, polygons)
     qm = QuadMesh(Vc, Qc, name=f"{name}: auto layout")
+    tjunctions: dict[int, int] = {}
+    local = {}
+    if local_chords:
+        merge = localize_chords(Vc, polygons)
+        polygons, tjunctions = merge.polygons, merge.tjunctions
+        local = {
+            "merged": len(merge.merged),
+            "chords": list(merge.chords),
+            "largest_chord": list(merge.largest),
+        }
+    check_cage(Vc, polygons, genus=mesh.genus, name=f"{name}: auto layout")
     counts = {
         "fine_quads": len(Q),
         **simp.counts,
@@ -220,15 +247,17 @@ def auto_layout(
         "caps": len(simp.caps),
         "max_deviation": bound,
         "seconds": {"quadriflow": t1 - t0, "simplify": t2 - t1 - t_check, "check": t_check},
+        **local,
     }
     return AutoLayout(
         Vc=Vc,
         polygons=polygons,
-        deviation=cage_deviation(mesh.V, mesh.F, Vc, polygons),
+        deviation=deviation,
         num_patches=len(polygons),
         irregular_valence=qm.valence_histogram(),
-        reached=len(polygons) <= target,
+        reached=len(Qc) <= target,
         counts=counts,
+        tjunctions=tjunctions,
     )
 
 
