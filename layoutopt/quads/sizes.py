@@ -73,6 +73,10 @@ MAX_CHORD_FACTOR = 1.5
 #: Most moves of that local search (each lowers the count's distance to its band, or the misfit).
 MAX_MOVES = 500
 
+#: Most refits at other target edge lengths when the local search of a layout with T-junctions
+#: stops outside the band (:func:`_edge_length_search`).
+EDGE_LENGTH_STEPS = 16
+
 
 class QuadCountError(LayoutError):
     """No chord integers near the best fit give a quad count within the tolerance.
@@ -378,10 +382,13 @@ def sizes_fitted_to_quad_count(
     chords = _Chords(layout)
     WH = patch_side_lengths(layout, arc_length)
     h = float(np.sqrt((WH[:, 0] * WH[:, 1]).sum() / quads))
-    R, x, weight = _fit_rows(chords.S, WH / h)
-    k = _solve(chords.A, R, x, weight)
-    k, below, above = _count_search(chords, k, R, x, weight, quads, tolerance * quads)
+    k, below, above = _fitted(chords, WH, h, quads, tolerance * quads)
     n = chords.quads(k)
+    if abs(n - quads) > tolerance * quads and len(chords.A):
+        h, k, below, above = _edge_length_search(
+            chords, WH, h, quads, tolerance * quads, (k, below, above)
+        )
+        n = chords.quads(k)
     if abs(n - quads) > tolerance * quads:
         near = [c for c in (below, above) if c is not None]
         nearest = min(near, key=lambda c: (abs(c[0] - quads), -c[0]))
@@ -549,6 +556,64 @@ def _fit_rows(S: sp.csr_matrix, wh: np.ndarray) -> tuple[sp.csr_matrix, np.ndarr
     x = np.concatenate([np.zeros(P), wh.ravel()])
     weight = np.concatenate([np.full(P, ASPECT_WEIGHT), SIZE_WEIGHT * wh[:, ::-1].ravel()])
     return R, x, weight
+
+
+def _fitted(
+    chords: _Chords, WH: np.ndarray, h: float, quads: int, band: float
+) -> tuple[np.ndarray, tuple | None, tuple | None]:
+    """The integer program of :func:`sizes_fitted_to_quad_count` at the edge length ``h`` for
+    the patch sides ``WH`` ((P, 2) float64), then its local search (:func:`_count_search`)."""
+    R, x, weight = _fit_rows(chords.S, WH / h)
+    k = _solve(chords.A, R, x, weight)
+    return _count_search(chords, k, R, x, weight, quads, band)
+
+
+def _edge_length_search(
+    chords: _Chords,
+    WH: np.ndarray,
+    h: float,
+    quads: int,
+    band: float,
+    first: tuple[np.ndarray, tuple | None, tuple | None],
+) -> tuple[float, np.ndarray, tuple | None, tuple | None]:
+    """:func:`_fitted` at other edge lengths, for layouts with T-junctions whose local search
+    stopped outside the band.
+
+    A move of the local search must keep every side equation, and each ties four chords, so
+    few of the one- and two-chord moves qualify (8 of about 2,700 on a 26-chord layout of the
+    generated finger cube, whose search then stopped at 320 quads for 400). The fit is redone at
+    target edge lengths ``h'`` bisected on ``log h'`` within ``[h / 2, 2 h]`` (the misfit's
+    size part pulls every cell towards ``h'``, so the count falls as ``h'`` grows), until a
+    count lands in the band or :data:`EDGE_LENGTH_STEPS` fits are done.
+
+    Parameters
+    ----------
+    first : tuple
+        :func:`_fitted` at ``h``.
+
+    Returns
+    -------
+    h : float
+        The edge length of the integers returned.
+    k : (C,) int64
+        The integers of the count in the band, or else of the first fit.
+    below, above : (int, (C,) int64) or None
+        The nearest counts seen under and over the band, over all fits.
+    """
+    k0, below, above = first
+    lo, hi = (h, 2.0 * h) if chords.quads(k0) > quads else (0.5 * h, h)
+    for _ in range(EDGE_LENGTH_STEPS):
+        mid = float(np.sqrt(lo * hi))
+        k, b, a = _fitted(chords, WH, mid, quads, band)
+        if b is not None and (below is None or b[0] > below[0]):
+            below = b
+        if a is not None and (above is None or a[0] < above[0]):
+            above = a
+        n = chords.quads(k)
+        if abs(n - quads) <= band:
+            return mid, k, below, above
+        lo, hi = (mid, hi) if n > quads else (lo, mid)
+    return h, k0, below, above
 
 
 def _count_search(
