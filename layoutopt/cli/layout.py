@@ -87,6 +87,14 @@ PATH_OPTIONS = {
 }
 
 
+#: Flags whose layouts have T-junctions: the ``args`` attribute, the method it applies to, and
+#: what the refusal of an OBJ ``--out`` calls the layout.
+TJUNCTION_FLAGS = (
+    ("motorcycle", "from_quads", "a motorcycle layout"),
+    ("local_chords", "auto", "a layout with local chords"),
+)
+
+
 def make_cage(args: argparse.Namespace):
     """The cage of ``args.method`` for ``args.mesh``, perturbed by ``args.perturb``, in the mesh
     file's coordinates, and the mesh's boundary loop count."""
@@ -121,20 +129,14 @@ def run(args: argparse.Namespace) -> int:
     # an unknown suffix is refused before any work
     fmt = polygon_mesh_format(args.out, "layout", also=(".json",))
     as_json = fmt == ".json"
-    if args.motorcycle and args.method != "from_quads":
-        raise LayoutError("--motorcycle applies to --method from_quads")
-    if args.motorcycle and not as_json:
-        raise LayoutError(
-            f"{args.out}: a motorcycle layout has T-junctions, which only a cage JSON holds; "
-            "give --out a .json name"
-        )
-    if args.local_chords and args.method != "auto":
-        raise LayoutError("--local-chords applies to --method auto")
-    if args.local_chords and not as_json:
-        raise LayoutError(
-            f"{args.out}: a layout with local chords has T-junctions, which only a cage JSON "
-            "holds; give --out a .json name"
-        )
+    for flag, method, what in TJUNCTION_FLAGS:
+        if getattr(args, flag) and args.method != method:
+            raise LayoutError(f"--{flag.replace('_', '-')} applies to --method {method}")
+        if getattr(args, flag) and not as_json:
+            raise LayoutError(
+                f"{args.out}: {what} has T-junctions, which only a cage JSON holds; give --out a "
+                ".json name"
+            )
     cage, loops = make_cage(args)
     Vc, polys, tjunctions = cage.vertices, cage.polygons, cage.tjunctions
     counts = check_cage(Vc, polys, name=args.out, boundary_loops=loops or None)
