@@ -13,6 +13,8 @@ from evaluation.cases import bunny_mesh
 from layoutopt import TriMesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage
+from layoutopt.energy.grid_maps import patch_grid_maps, patch_turns
+from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import LayoutError
 from layoutopt.io import read_cage_json, write_mesh, write_obj
 from layoutopt.layout.chords import arc_chords, chord_equations
@@ -21,8 +23,10 @@ from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.overlay.overlay import build_overlay
+from layoutopt.overlay.record import NODE
 from layoutopt.quads.baselines import same_sizes
-from layoutopt.quads.extract import extract_quads
+from layoutopt.quads.extract import extract_quads, tjunction_knots
 from layoutopt.quads.quality import patch_corner_angles
 from layoutopt.quads.sizes import (
     _solve,
@@ -94,6 +98,34 @@ def test_extraction_reproduces_the_quad_mesh_through_tjunctions(rounded_quads, r
     assert A.shape == (lay.num_patches, 4) and np.isfinite(A).all()
     with pytest.raises(LayoutError, match="cannot be carried to a layout with T-junctions"):
         same_sizes(sizes, lay)
+
+
+def test_tjunctions_map_onto_their_grid_index(rounded_quads, rounded_mesh):
+    """The extraction's harmonic map parametrizes a side with T-junctions arc by arc: each
+    T-junction's copy in its bar patch lands on the integer point of its grid index, where by
+    arc length as a whole (coarse integers from an edge length) it does not."""
+    V, Q = rounded_quads
+    ql = layout_from_motorcycle(V, Q)
+    lay, emb = embed_cage(
+        rounded_mesh, ql.Vc, ql.polygons, transform=True, tjunctions=ql.tjunctions
+    )
+    sizes = sizes_from_edge_length(lay, embedded_arc_lengths(emb), 0.08)
+    ov = build_overlay(emb)
+    system = PatchSystem.of_overlay(ov, lay.num_patches)
+    turn = patch_turns(lay, system, ov)
+    knots = tjunction_knots(lay, system, ov, sizes, turn)
+    assert sum(len(r) for r, _ in knots.values()) == lay.num_tjunctions
+    copies = []
+    for node, p in lay.tjunctions.items():
+        vertex = np.flatnonzero((ov.vkind == NODE) & (ov.vref == node))[0]
+        copies.append(np.flatnonzero((system.copy_vertex == vertex) & (system.copy_patch == p))[0])
+    off = []
+    for k in (knots, None):
+        uv = patch_grid_maps(system, ov, sizes.patch_size, turn, k)[0][copies]
+        off.append(np.abs(uv - np.round(uv)).max(axis=1))
+    assert off[0].max() < 1e-9 and off[1].max() > 0.05
+    qe = extract_quads(emb, sizes)
+    assert QuadMesh(qe.V, qe.Q).num_quads == sizes.num_quads
 
 
 def test_chord_integers_are_consistent_across_tjunctions(rounded_quads):

@@ -210,8 +210,8 @@ def test_patches_whose_cotangent_map_flips_fall_back_to_uniform_weights(cube_cas
     real = PatchSystem.harmonic_map
     broken = {}
 
-    def flipping(self, X, min_side=0.02, geometry=None, weights="cotangent"):
-        hm = real(self, X, min_side, geometry, weights)
+    def flipping(self, X, min_side=0.02, geometry=None, weights="cotangent", **options):
+        hm = real(self, X, min_side, geometry, weights, **options)
         if weights == "cotangent":
             # Mirror the interior of patch 2 across its middle: its triangles flip.
             uv = hm.uv.clone()

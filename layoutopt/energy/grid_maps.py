@@ -29,11 +29,15 @@ FLIP_TOL = 1e-12
 
 
 def patch_grid_maps(
-    system: PatchSystem, ov: Overlay, nm: np.ndarray, turn: np.ndarray
+    system: PatchSystem,
+    ov: Overlay,
+    nm: np.ndarray,
+    turn: np.ndarray,
+    side_knots: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """uv of every vertex copy on its patch's grid (:func:`_grid_uv`; the unit square when ``nm``
     is all ones): the cotangent map, or the uniform-weight one for the patches where the
-    cotangent map flips triangles.
+    cotangent map flips triangles; ``side_knots``: :meth:`PatchSystem.harmonic_map`'s.
 
     Returns
     -------
@@ -44,11 +48,12 @@ def patch_grid_maps(
         Patches mapped with uniform weights.
     """
     X = torch.from_numpy(np.ascontiguousarray(ov.V, dtype=np.float64))
-    uv = _grid_uv(system, system.harmonic_map(X), nm, turn)
+    uv = _grid_uv(system, system.harmonic_map(X, side_knots=side_knots), nm, turn)
     flipped = _flipped_faces(system, uv)
     fallback = np.unique(system.face_patch[flipped])
     if len(fallback):
-        uniform = _grid_uv(system, system.harmonic_map(X, weights="uniform"), nm, turn)
+        uniform = system.harmonic_map(X, weights="uniform", side_knots=side_knots)
+        uniform = _grid_uv(system, uniform, nm, turn)
         redo = np.isin(system.copy_patch, fallback)
         uv[redo] = uniform[redo]
         still = _flipped_faces(system, uv)

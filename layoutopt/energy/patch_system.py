@@ -359,6 +359,19 @@ class PatchSystem:
         ptr = self.side_ptr
         return [chains[ptr[p] : ptr[p + 1]] for p in range(self.num_patches)]
 
+    def _knotted(
+        self, t: torch.Tensor, side_knots: dict[int, tuple[np.ndarray, np.ndarray]]
+    ) -> torch.Tensor:
+        """``t`` (boundary half-edges in side order) mapped piecewise linearly on the sides of
+        ``side_knots`` (:meth:`harmonic_map`)."""
+        out = t.detach().numpy().copy()
+        start = np.searchsorted(self._bnd_side, np.arange(self.num_sides + 1))
+        for sd, (ranks, g) in side_knots.items():
+            idx = np.arange(start[sd], start[sd + 1])
+            tk = out[idx[np.asarray(ranks)]]
+            out[idx] = np.interp(out[idx], [0.0, *tk, 1.0], [0.0, *g, 1.0])
+        return torch.from_numpy(out)
+
     def laplacian_values(self, cot: torch.Tensor) -> torch.Tensor:
         """``(nnz,)`` values of the interior cotangent Laplacian ``L_II`` on :attr:`pattern`.
 
@@ -396,6 +409,7 @@ class PatchSystem:
         geometry: FaceGeometry | None = None,
         weights: str = "cotangent",
         fixed: tuple[torch.Tensor, float] | None = None,
+        side_knots: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
     ) -> HarmonicMap:
         """Domain polygons and harmonic uv of every vertex copy (Section 5.1, Appendix B).
 
@@ -415,6 +429,12 @@ class PatchSystem:
             Given rectangle dimensions in this system's corner order and the blend towards them
             (quad layouts only; :class:`~layoutopt.energy.grid_maps.GridDomains`); the free
             rectangles of Section 5.1 when omitted.
+        side_knots : dict, optional
+            ``{side: (ranks, g)}``: on these sides the boundary is parametrized piecewise
+            linearly instead of by arc length as a whole, the half-edge of rank ``ranks[j]``
+            starting at the fraction ``g[j]`` (increasing) of the side and arc length in
+            between (the quad extraction's T-junctions at their grid places,
+            :func:`~layoutopt.energy.grid_maps.patch_grid_maps`). Not differentiable there.
 
         Returns
         -------
@@ -440,6 +460,8 @@ class PatchSystem:
         # A side of zero length (coincident corners) has all its points at t = 0.
         safe_len = torch.where(side_len > 0, side_len, torch.ones_like(side_len))
         t = (csum[side, rank] - lb) / safe_len[side]
+        if side_knots:
+            t = self._knotted(t, side_knots)
         uv_b, dom = self._domains.boundary_uv(side_len, t, min_side, fixed)
 
         if weights not in ("cotangent", "uniform"):
