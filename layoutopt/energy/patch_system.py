@@ -46,7 +46,8 @@ Per patch (Section 5.1), evaluated for all patches at once:
 1. The boundary loop splits at the ``k`` corners into ``k`` *sides*, which map counter-clockwise
    onto the edges of the patch's convex domain (:mod:`layoutopt.energy.domains`: a rectangle
    for ``k = 4``, a triangle for ``k = 3``, a regular ``k``-gon for ``k >= 5``).
-2. Boundary uv by arc length along each side; interior uv by the harmonic map with the cotangent
+2. Boundary uv by arc length along each side (the quad extraction can ask for it arc by arc on
+   sides with T-junctions, ``side_knots``); interior uv by the harmonic map with the cotangent
    Laplacian of the patch's 3D submesh, boundary values moved to the right-hand side. All patches
    form one block-diagonal system, factored once per evaluation; u and v share the factorization
    (:func:`~layoutopt.energy.sparse_solver.sparse_solve`).
