@@ -4,7 +4,7 @@ The methods are the library's (:func:`layoutopt.start.methods.make_layout`), the
 added in :func:`register`. The mesh is read in its file's own coordinates, so the cage comes and
 is written in them, as published layouts come, and its counts are printed. A ``.json``
 ``--out`` writes the cage JSON (:func:`layoutopt.io.write_cage_json`), the only form that holds
-T-junctions (``--method from_quads --motorcycle``).
+T-junctions (``--method from_quads --motorcycle``, ``--method auto --local-chords``).
 """
 
 from __future__ import annotations
@@ -35,6 +35,13 @@ def register(sub) -> None:
         type=number(float),
         help="auto: largest surface-to-cage distance relative to the bounding-box diagonal "
         "(default 0.05)",
+    )
+    p.add_argument(
+        "--local-chords",
+        action="store_true",
+        help="auto: merge pairs of quads into 2 x 1 patches with T-junctions where that splits "
+        "the layout's global chords into local ones (more freedom for quads --quads; needs a "
+        ".json --out)",
     )
     p.add_argument(
         "--k",
@@ -80,6 +87,14 @@ PATH_OPTIONS = {
 }
 
 
+#: Flags whose layouts have T-junctions: the ``args`` attribute, the method it applies to, and
+#: what the refusal of an OBJ ``--out`` calls the layout.
+TJUNCTION_FLAGS = (
+    ("motorcycle", "from_quads", "a motorcycle layout"),
+    ("local_chords", "auto", "a layout with local chords"),
+)
+
+
 def make_cage(args: argparse.Namespace):
     """The cage of ``args.method`` for ``args.mesh``, perturbed by ``args.perturb``, in the mesh
     file's coordinates, and the mesh's boundary loop count."""
@@ -114,13 +129,14 @@ def run(args: argparse.Namespace) -> int:
     # an unknown suffix is refused before any work
     fmt = polygon_mesh_format(args.out, "layout", also=(".json",))
     as_json = fmt == ".json"
-    if args.motorcycle and args.method != "from_quads":
-        raise LayoutError("--motorcycle applies to --method from_quads")
-    if args.motorcycle and not as_json:
-        raise LayoutError(
-            f"{args.out}: a motorcycle layout has T-junctions, which only a cage JSON holds; "
-            "give --out a .json name"
-        )
+    for flag, method, what in TJUNCTION_FLAGS:
+        if getattr(args, flag) and args.method != method:
+            raise LayoutError(f"--{flag.replace('_', '-')} applies to --method {method}")
+        if getattr(args, flag) and not as_json:
+            raise LayoutError(
+                f"{args.out}: {what} has T-junctions, which only a cage JSON holds; give --out a "
+                ".json name"
+            )
     cage, loops = make_cage(args)
     Vc, polys, tjunctions = cage.vertices, cage.polygons, cage.tjunctions
     counts = check_cage(Vc, polys, name=args.out, boundary_loops=loops or None)

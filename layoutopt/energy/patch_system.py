@@ -46,7 +46,8 @@ Per patch (Section 5.1), evaluated for all patches at once:
 1. The boundary loop splits at the ``k`` corners into ``k`` *sides*, which map counter-clockwise
    onto the edges of the patch's convex domain (:mod:`layoutopt.energy.domains`: a rectangle
    for ``k = 4``, a triangle for ``k = 3``, a regular ``k``-gon for ``k >= 5``).
-2. Boundary uv by arc length along each side; interior uv by the harmonic map with the cotangent
+2. Boundary uv by arc length along each side (the quad extraction can ask for it arc by arc on
+   sides with T-junctions, ``side_knots``); interior uv by the harmonic map with the cotangent
    Laplacian of the patch's 3D submesh, boundary values moved to the right-hand side. All patches
    form one block-diagonal system, factored once per evaluation; u and v share the factorization
    (:func:`~layoutopt.energy.sparse_solver.sparse_solve`).
@@ -359,6 +360,19 @@ class PatchSystem:
         ptr = self.side_ptr
         return [chains[ptr[p] : ptr[p + 1]] for p in range(self.num_patches)]
 
+    def _knotted(
+        self, t: torch.Tensor, side_knots: dict[int, tuple[np.ndarray, np.ndarray]]
+    ) -> torch.Tensor:
+        """``t`` (boundary half-edges in side order) mapped piecewise linearly on the sides of
+        ``side_knots`` (:meth:`harmonic_map`)."""
+        out = t.detach().numpy().copy()
+        start = np.searchsorted(self._bnd_side, np.arange(self.num_sides + 1))
+        for sd, (ranks, g) in side_knots.items():
+            idx = np.arange(start[sd], start[sd + 1])
+            tk = out[idx[np.asarray(ranks)]]
+            out[idx] = np.interp(out[idx], [0.0, *tk, 1.0], [0.0, *g, 1.0])
+        return torch.from_numpy(out)
+
     def laplacian_values(self, cot: torch.Tensor) -> torch.Tensor:
         """``(nnz,)`` values of the interior cotangent Laplacian ``L_II`` on :attr:`pattern`.
 
@@ -396,6 +410,7 @@ class PatchSystem:
         geometry: FaceGeometry | None = None,
         weights: str = "cotangent",
         fixed: tuple[torch.Tensor, float] | None = None,
+        side_knots: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
     ) -> HarmonicMap:
         """Domain polygons and harmonic uv of every vertex copy (Section 5.1, Appendix B).
 
@@ -415,6 +430,12 @@ class PatchSystem:
             Given rectangle dimensions in this system's corner order and the blend towards them
             (quad layouts only; :class:`~layoutopt.energy.grid_maps.GridDomains`); the free
             rectangles of Section 5.1 when omitted.
+        side_knots : dict, optional
+            ``{side: (ranks, g)}``: on these sides the boundary is parametrized piecewise
+            linearly instead of by arc length as a whole, the half-edge of rank ``ranks[j]``
+            starting at the fraction ``g[j]`` (increasing) of the side and arc length in
+            between (the quad extraction's T-junctions at their grid places,
+            :func:`~layoutopt.energy.grid_maps.patch_grid_maps`). Not differentiable there.
 
         Returns
         -------
@@ -440,6 +461,8 @@ class PatchSystem:
         # A side of zero length (coincident corners) has all its points at t = 0.
         safe_len = torch.where(side_len > 0, side_len, torch.ones_like(side_len))
         t = (csum[side, rank] - lb) / safe_len[side]
+        if side_knots:
+            t = self._knotted(t, side_knots)
         uv_b, dom = self._domains.boundary_uv(side_len, t, min_side, fixed)
 
         if weights not in ("cotangent", "uniform"):
