@@ -37,6 +37,19 @@ def register(sub) -> None:
         "(default 0.05)",
     )
     p.add_argument(
+        "--creases",
+        action="store_true",
+        help="auto: the cage follows the surface's creases: its edges lie on them and every "
+        "feature corner is a corner (opt-in; for optimize --crease-constraints)",
+    )
+    p.add_argument(
+        "--feature-angle",
+        type=number(float, 0, high=180),
+        metavar="DEG",
+        help="auto, with --creases: dihedral angle in degrees above which a mesh edge is a "
+        "crease (default: layoutopt.surface.features.FEATURE_ANGLE, 35)",
+    )
+    p.add_argument(
         "--k",
         type=BOUNDS["k"].parser(),
         default=1,

@@ -42,16 +42,28 @@ def _quadriflow(mesh: TriMesh, patches: int | None = None, seed: int = 0) -> Cag
 
 
 def _auto(
-    mesh: TriMesh, patches: int | None = None, max_deviation: float | None = None, seed: int = 0
+    mesh: TriMesh,
+    patches: int | None = None,
+    max_deviation: float | None = None,
+    seed: int = 0,
+    creases: bool = False,
+    feature_angle: float | None = None,
 ) -> Cage:
     """:func:`~layoutopt.layout.init.auto.auto_layout` with its ``check`` wired to
-    :func:`~layoutopt.start.validate.cage_conflicts`."""
+    :func:`~layoutopt.start.validate.cage_conflicts`; with ``creases`` its cage follows the
+    creases detected above ``feature_angle`` degrees (default
+    :data:`~layoutopt.surface.features.FEATURE_ANGLE`)."""
     from layoutopt.layout.init.auto import auto_layout
     from layoutopt.start.validate import cage_conflicts
+    from layoutopt.surface.features import FEATURE_ANGLE, detect_features
 
+    if feature_angle is not None and not creases:
+        raise LayoutError("feature_angle (--feature-angle) applies with creases (--creases)")
     # On the unit-area, centred surface, as the library's callers run it: the layout of a mesh
     # then does not depend on the units or the placement of its file.
     target = mesh.normalized()
+    angle = FEATURE_ANGLE if feature_angle is None else feature_angle
+    features = detect_features(target, angle) if creases else None
     lay = auto_layout(
         target.V,
         target.F,
@@ -60,6 +72,7 @@ def _auto(
         seed=seed,
         check=lambda Vc, polys: cage_conflicts(target, Vc, polys, transform=False),
         name=mesh.name,
+        features=features,
     )
     valences = ", ".join(f"{c} of valence {v}" for v, c in lay.irregular_valence.items())
     note = (
@@ -68,9 +81,20 @@ def _auto(
         f"deviation {lay.deviation:.4f} of the diagonal (bound {lay.counts['max_deviation']:g}), "
         f"irregular corners: {valences or 'none'}"
         + ("" if lay.reached else "; the deviation bound stopped it above the patch target")
+        + _crease_note(lay.counts)
     )
     V = mesh.transform.apply(target.transform.invert(lay.Vc))
     return _cage(V, lay.polygons, mesh.transform, note=note)
+
+
+def _crease_note(counts: dict) -> str:
+    """The feature-curve part of the auto layout's note (empty without feature curves)."""
+    if "corners_kept" not in counts:
+        return ""
+    return (
+        f"; feature corners kept {counts['corners_kept']} of {counts['feature_corners']}, "
+        f"{counts['crease_removals']} removals along creases"
+    )
 
 
 def _cube(mesh: TriMesh, k: int = 1) -> Cage:
@@ -168,8 +192,9 @@ def make_layout(
     mesh : TriMesh
         In any frame (a file's coordinates, or normalized); the cage comes in the same one.
     method : str
-        One of :data:`METHODS`: ``auto`` (``patches``, ``max_deviation``: a fine QuadriFlow mesh
-        simplified under a deviation bound, checked to embed validly), ``quadriflow``
+        One of :data:`METHODS`: ``auto`` (``patches``, ``max_deviation``, ``creases``,
+        ``feature_angle``: a fine QuadriFlow mesh simplified under a deviation bound, checked to
+        embed validly, with ``creases`` following the surface's creases), ``quadriflow``
         (``patches``), ``cube`` and ``torus_grid`` (``k``), ``from_quads`` (``path`` of a quad
         mesh, ``spacing``, ``motorcycle``), ``file`` (``path`` of a cage OBJ or JSON).
     perturb : float

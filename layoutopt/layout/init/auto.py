@@ -38,6 +38,12 @@ the spirit of Daniels et al. 2008 ("Quadrilateral mesh simplification") and Tari
   blame where arcs cross, and the simplification resumes from the last round before the edges
   around it grew longer than half its length, with them capped there.
 
+With feature curves (``features``, issue 22) QuadriFlow preserves sharp edges and the
+simplification keeps the cage's edges on the curves and a corner at each feature corner
+(:mod:`~layoutopt.layout.init.auto_creases`), so the layout's arcs there are crease polylines
+for the embedding's crease constraints. Without them, or on a surface without creases, nothing
+changes.
+
 The result is a closed pure-quad cage with the surface's genus (collapses keep ``V - E + F``),
 each quad a patch and each vertex a corner (valence >= 3), in the coordinates of ``V``.
 """
@@ -53,9 +59,11 @@ import numpy as np
 from layoutopt.errors import LayoutError
 from layoutopt.layout.cage import cage_deviation, check_cage
 from layoutopt.layout.init.auto_costs import CostWeights
+from layoutopt.layout.init.auto_creases import CreaseRules
 from layoutopt.layout.init.auto_simplify import Simplifier
 from layoutopt.layout.init.quadriflow import quadriflow_quads
 from layoutopt.layout.quadmesh import QuadMesh
+from layoutopt.surface.features import FeatureCurves
 from layoutopt.surface.mesh import TriMesh
 
 #: Bound on the surface-to-cage distance, relative to the bounding-box diagonal, when the
@@ -114,7 +122,9 @@ class AutoLayout:
         ``caps`` (edge-length caps they set), ``bound_gap`` (the most the tracked
         per-vertex bounds exceeded the exact deviation at a refresh, relative to the diagonal),
         ``max_deviation`` (the bound used), ``seconds`` (``quadriflow``, ``simplify``,
-        ``check``).
+        ``check``); with feature curves also ``crease_removals``, ``refused["crease"]``,
+        ``feature_corners`` (of the surface), ``corners_found`` (by the fine mesh) and
+        ``corners_kept`` (by the result).
     """
 
     Vc: np.ndarray
@@ -137,6 +147,7 @@ def auto_layout(
     check: Callable[[np.ndarray, list[list[int]]], tuple[np.ndarray, str] | None] | None = None,
     exact_deviation: bool = False,
     name: str = "mesh",
+    features: FeatureCurves | None = None,
 ) -> AutoLayout:
     """A coarse pure-quad layout that keeps the surface's features (see the module docstring).
 
@@ -173,6 +184,9 @@ def auto_layout(
         ``benchmarks/bench_init.py``, ``docs/measurements.md``).
     name : str
         Shown in error messages.
+    features : FeatureCurves, optional
+        Feature curves of the surface (:func:`~layoutopt.surface.features.detect_features`)
+        for the cage to follow (module docstring); ``None`` or none found: the plain layout.
 
     Returns
     -------
@@ -203,10 +217,12 @@ def auto_layout(
         raise LayoutError(f"{name}: auto_layout needs a closed surface, this one has boundary")
     target = DEFAULT_PATCHES if patches is None else int(patches)
     fine = fine_quads if fine_quads is not None else max(1500, 6 * target)
+    sharp = features is not None and features.num_edges > 0
     t0 = time.perf_counter()
-    Xq, Q = _fine_mesh(mesh, fine, bound, seed, name)
+    Xq, Q = _fine_mesh(mesh, fine, bound, seed, name, sharp)
     t1 = time.perf_counter()
-    simp = Simplifier(mesh, Xq, Q, bound, weights or CostWeights(), exact_deviation, name)
+    rules = CreaseRules(mesh, features, Xq, Q) if sharp else None
+    simp = Simplifier(mesh, Xq, Q, bound, weights or CostWeights(), exact_deviation, name, rules)
     simp.run(target)
     Vc, Qc, repair, t_check = _repair_until_checked(simp, check, target, name)
     t2 = time.perf_counter()
@@ -221,6 +237,10 @@ def auto_layout(
         "max_deviation": bound,
         "seconds": {"quadriflow": t1 - t0, "simplify": t2 - t1 - t_check, "check": t_check},
     }
+    if rules is not None:
+        counts["feature_corners"] = len(features.corners)
+        counts["corners_found"] = rules.corners_found
+        counts["corners_kept"] = rules.corners_kept(simp.em)
     return AutoLayout(
         Vc=Vc,
         polygons=polygons,
@@ -233,9 +253,10 @@ def auto_layout(
 
 
 def _fine_mesh(
-    mesh: TriMesh, quads: int, bound: float, seed: int, name: str
+    mesh: TriMesh, quads: int, bound: float, seed: int, name: str, sharp: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A fine QuadriFlow mesh within the deviation bound.
+    """A fine QuadriFlow mesh within the deviation bound (with ``sharp``, its preserve-sharp
+    flag on).
 
     Other seeds are tried when a run fails or deviates more than :data:`FINE_DEVIATION` of the
     bound (QuadriFlow sometimes cuts a thin feature even at fine resolutions); the closest run
@@ -250,7 +271,7 @@ def _fine_mesh(
         count = quads * 2**doubling
         for run in range(MAX_QUADRIFLOW_RUNS):
             try:
-                Xq, polygons = quadriflow_quads(mesh, count, seed + run, name)
+                Xq, polygons = quadriflow_quads(mesh, count, seed + run, name, sharp)
             except LayoutError as exc:
                 reason = str(exc)
                 continue

@@ -6,7 +6,9 @@
 shape tests (:mod:`~layoutopt.layout.init.auto_shape`) and the surface stays within the deviation
 bound (:mod:`~layoutopt.layout.init.auto_deviation`). Edge rotations and tangential smoothing
 follow each round; a snapshot before each round lets a repair rerun from where its edge-length
-caps first apply.
+caps first apply. With feature curves (:class:`~layoutopt.layout.init.auto_creases.CreaseRules`)
+merges keep to the curves, curve vertices go in pairs along them, crease edges are not rotated
+and curve vertices not smoothed; without them nothing here changes.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from layoutopt.errors import LayoutError
 from layoutopt.layout.init.auto_costs import CostWeights, chord_cost, diagonal_costs
+from layoutopt.layout.init.auto_creases import CreaseRules
 from layoutopt.layout.init.auto_deviation import DeviationBounds
 from layoutopt.layout.init.auto_shape import ShapeTests, over_caps
 from layoutopt.layout.init.quadops import EditableQuadMesh
@@ -51,6 +54,8 @@ class Simplifier:
         Test candidates with the exact deviation (:class:`DeviationBounds`).
     name : str
         Shown in error messages.
+    creases : CreaseRules, optional
+        Feature-curve rules, their tagged fine vertices replacing ``Xq``.
     """
 
     def __init__(
@@ -62,6 +67,7 @@ class Simplifier:
         weights: CostWeights,
         exact: bool,
         name: str,
+        creases: CreaseRules | None = None,
     ):
         self.name, self.w = name, weights
         diag = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
@@ -69,7 +75,11 @@ class Simplifier:
         self.shape = ShapeTests(mesh)
         self.project = self.shape.project
         self.dev = DeviationBounds(mesh, diag, self.bound, exact)
-        self.em = EditableQuadMesh(Xq, Q, self.project(Xq)[1])
+        self.creases = creases
+        if creases is None:
+            self.em = EditableQuadMesh(Xq, Q, self.project(Xq)[1])
+        else:
+            self.em = EditableQuadMesh(creases.X, Q, self.project(creases.X)[1], creases.T)
         self.caps = np.zeros((0, 5))  # rows: centre (3), reach, largest edge length
         self.snapshots: list[tuple] = []
         self.vver = [0] * len(self.em.X)
@@ -81,6 +91,9 @@ class Simplifier:
             "refused": {"topology": 0, "capped": 0, "shape": 0, "deviation": 0},
             "bound_gap": 0.0,
         }
+        if creases is not None:
+            self.counts["crease_removals"] = 0
+            self.counts["refused"]["crease"] = 0
         n_before = self.em.num_quads
         self.em.begin()
         if not self.em.remove_doublets(set(range(len(self.em.X)))):
@@ -136,27 +149,77 @@ class Simplifier:
             self.vver[v] += 1
 
     # ------------------------------------------------------------------ operations
-    def _placements(self, op: tuple) -> list[dict[int, np.ndarray]]:
+    def _placements(self, op: tuple) -> list:
         """Candidate positions of the vertices an operation merges, best first: for a diagonal
         collapse the centroid of the merged vertex's new neighbours, then the diagonal's
-        midpoint; for a polychord the midpoints of its edges. Projected onto the surface."""
-        em = self.em
+        midpoint; for a polychord the midpoints of its edges. Projected onto the surface.
+        Merges with a curve vertex take its place (:meth:`CreaseRules.merge`, none when
+        refused); a removal along a curve has its retilings instead, each as it is and then
+        with the outline vertices whose valence it changed relaxed (:meth:`_retile`)."""
+        em, cr = self.em, self.creases
+        if op[0] == "crease":
+            return [(*tiling, relax) for tiling in cr.removal_tilings(em, op) for relax in (0, 1)]
         if op[0] == "diag":
             _, f, k = op
             q = em.quads[f]
             a, c = q[k], q[(k + 2) % 4]
+            held = None if cr is None else cr.merge(em, a, c)
+            if held is not None:
+                return [{a: held}] if held is not False else []
             ring = sorted((em.neighbours(a) | em.neighbours(c)) - {a, c})
             C, N = self.project(np.stack([em.X[ring].mean(axis=0), 0.5 * (em.X[a] + em.X[c])]))
             return [{a: (C[0], N[0])}, {a: (C[1], N[1])}]
         ends = em.chord_positions(op[1])
         C, N = self.project(np.array(list(ends.values())))
-        return [{v: (x, n) for v, x, n in zip(ends, C, N)}]
+        place = {v: (x, n) for v, x, n in zip(ends, C, N)}
+        for g, e in op[1] if cr is not None else ():
+            keep, gone = em.quads[g][e], em.quads[g][(e + 1) % 4]
+            held = cr.merge(em, keep, gone)
+            if held is False:
+                return []
+            if held is not None:
+                place[keep] = held
+        return [place]
 
-    def _apply(self, op: tuple, place: dict[int, np.ndarray]) -> bool:
+    def _gone(self, op: tuple) -> set[int]:
+        """The vertices an operation removes by merging (or, along a curve, by retiling)."""
+        if op[0] == "crease":
+            return {op[1], op[2]}
+        if op[0] == "diag":
+            return {self.em.quads[op[1]][(op[2] + 2) % 4]}
+        return {self.em.quads[g][(e + 1) % 4] for g, e in op[1]}
+
+    def _apply(self, op: tuple, place) -> bool:
+        if op[0] == "crease":
+            return self._retile(*place)
         if op[0] == "diag":
             _, f, k = op
             return self.em.collapse_diagonal(f, k, *next(iter(place.values())))
         return self.em.collapse_chord(op[1], place)
+
+    def _retile(self, old: list[int], new: list[list[int]], relax: bool) -> bool:
+        """Replace the quads ``old`` by ``new``; with ``relax``, move the untagged vertices of
+        ``new`` whose valence changed to the mean of their neighbours on the surface (on a
+        regular grid beside a curve the row of vertices next to it is straight, and every
+        tiling leaves a corner of 180 degrees there); ``False`` when nothing would move."""
+        em = self.em
+        verts = sorted({v for q in new for v in q})
+        before = [len(em.vf[v]) for v in verts]
+        if not em.replace_quads(old, new):
+            return False
+        if not relax:
+            return True
+        moved = [
+            v
+            for v, b in zip(verts, before)
+            if em.vf[v] and not self.creases.tagged(em, v) and len(em.vf[v]) != b
+        ]
+        if not moved:
+            return False
+        C, N = self.project(np.array([em.X[sorted(em.neighbours(v))].mean(axis=0) for v in moved]))
+        for v, x, n in zip(moved, C, N):
+            em.move(v, x, n)
+        return True
 
     def attempt(self, op: tuple) -> tuple[float, tuple] | None:
         """Apply ``op`` at the first of its placements that is valid, well shaped and within
@@ -165,10 +228,15 @@ class Simplifier:
         The cheap tests go first, the edge projections (:meth:`misshapen`) last."""
         em = self.em
         why = "topology"
+        gone = self._gone(op) if self.creases is not None else set()
         for place in self._placements(op):
             em.begin()
             if not self._apply(op, place):
                 em.rollback()
+                continue
+            if self.creases is not None and not self.creases.intact(em, gone):
+                em.rollback()
+                why = "crease"
                 continue
             live = [g for g in em.touched if em.quads[g] is not None]
             if self.over_caps(live).any():
@@ -180,7 +248,9 @@ class Simplifier:
                 em.rollback()
                 why = "deviation" if why != "shape" else why
                 continue
-            if self.misshapen(live, em.moved).any():
+            # a retiling moves no vertex but makes new edges between those of its quads
+            changed = {v for g in live for v in em.quads[g]} if op[0] == "crease" else em.moved
+            if self.misshapen(live, changed).any():
                 em.rollback()
                 why = "shape"
                 continue
@@ -193,12 +263,18 @@ class Simplifier:
         em = self.em
         em.commit()
         self.adopt(update)
-        key = "diagonal_collapses" if op[0] == "diag" else "polychord_collapses"
+        if op[0] == "chord":
+            key, quads = "polychord_collapses", len(op[1])
+        else:
+            key, quads = {"diag": ("diagonal_collapses", 1), "crease": ("crease_removals", 2)}[
+                op[0]
+            ]
         self.counts[key] += 1
-        removed = before - em.num_quads
-        self.counts["doublets"] += removed - (1 if op[0] == "diag" else len(op[1]))
+        self.counts["doublets"] += before - em.num_quads - quads
 
     def stamp(self, op: tuple) -> tuple:
+        if op[0] == "crease":
+            return (self.vver[op[1]], self.vver[op[2]])
         if op[0] == "diag":
             _, f, k = op
             q = self.em.quads[f]
@@ -206,6 +282,8 @@ class Simplifier:
         return tuple(self.vver[self.em.quads[g][e]] for g, e in op[1])
 
     def alive(self, op: tuple) -> bool:
+        if op[0] == "crease":
+            return bool(self.em.vf[op[1]] and self.em.vf[op[2]])
         if op[0] == "diag":
             return self.em.quads[op[1]] is not None
         return all(self.em.quads[g] is not None for g, _ in op[1])
@@ -232,7 +310,12 @@ class Simplifier:
         return out
 
     def _candidates(self, quads) -> list[tuple]:
-        return [("diag", f, k) for f in quads if self.em.quads[f] is not None for k in (0, 1)]
+        em = self.em
+        out = [("diag", f, k) for f in quads if em.quads[f] is not None for k in (0, 1)]
+        if self.creases is not None:
+            verts = {v for f in quads if em.quads[f] is not None for v in em.quads[f]}
+            out += self.creases.removals(em, verts)
+        return out
 
     def run(self, goal: int) -> None:
         """Rounds of collapses, each removing a fraction of the quads, then rotations and
@@ -289,6 +372,8 @@ class Simplifier:
             for op in ops:
                 if op[0] == "chord":
                     push(op, chord_cost(em, op[1], self.w))
+                elif op[0] == "crease":
+                    push(op, self.creases.removal_cost(em, op))
 
         push_all(self._candidates(em.alive_quads()) + self._chords())
         refused: dict[int, set] = {}  # quad -> refused diagonal collapses of it
@@ -298,7 +383,7 @@ class Simplifier:
             if latest.get(op) != (st, full) or not self.alive(op):
                 continue
             if st != self.stamp(op):
-                if op[0] == "diag":
+                if op[0] != "chord":
                     push_all([op])
                 continue
             before = em.num_quads
@@ -375,6 +460,8 @@ class Simplifier:
         val = {w: len(em.vf[w]) for w in (u, v, a, b, c, d)}
         if len(val) != 6 or val[u] < 4 or val[v] < 4:
             return None
+        if self.creases is not None and self.creases.crease_edge(em, u, v):
+            return None
         old = float(np.linalg.norm(em.X[u] - em.X[v]))
 
         def energy(p, s):
@@ -406,6 +493,9 @@ class Simplifier:
         delta -= np.einsum("ij,ij->i", delta, N)[:, None] * N
         Y, NY = self.project(X + step * delta)
         old, old_n = em.X[used].copy(), em.N[used].copy()
+        if self.creases is not None:
+            fix = self.creases.fixed(em)[used]
+            Y[fix], NY[fix] = old[fix], old_n[fix]
         shape_before, caps_before = self.misshapen(ids, used), self.over_caps(ids)
         em.X[used], em.N[used] = Y, NY
         for v in used.tolist():

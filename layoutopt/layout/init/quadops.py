@@ -13,6 +13,9 @@ Tarini et al. 2010 ("Practical quad mesh simplification"):
   two opposite corners merge;
 * **edge rotation** (:meth:`~EditableQuadMesh.rotate_edge`): the edge between two quads is
   replaced by another diagonal of the hexagon they form;
+* **retiling** (:meth:`~EditableQuadMesh.replace_quads`): quads of a region give way to others
+  over the same vertices minus some (the feature-curve operations of
+  :mod:`~layoutopt.layout.init.auto_creases` remove two curve vertices this way);
 * **doublet removal**: a vertex of valence 2 (which would be an arc sample, not a corner, and
   leave its two quads with three corners each) is dissolved and its two quads become one. Every
   operation removes the doublets it creates, so the mesh never keeps a vertex of valence 2.
@@ -47,6 +50,10 @@ class EditableQuadMesh:
     N : (n, 3) array of float, optional
         Unit normals of the surface the mesh lies on, at the vertices (copied; zeros if not
         given). They move with the vertices (:meth:`move`).
+    T : (n, k) array of float, optional
+        Tags of the vertices (copied; none if not given), e.g. where a vertex lies on a feature
+        curve: they move with the vertices like the normals, and a merged vertex takes the tag
+        its operation gives it.
 
     Attributes
     ----------
@@ -54,14 +61,23 @@ class EditableQuadMesh:
         Positions.
     N : (n, 3) float64
         Surface normals at the vertices.
+    T : (n, k) float64
+        Vertex tags.
     quads : list of (list of 4 int or None)
     vf : list of set of int
         Quads at each vertex.
     """
 
-    def __init__(self, X: np.ndarray, Q: np.ndarray, N: np.ndarray | None = None):
+    def __init__(
+        self,
+        X: np.ndarray,
+        Q: np.ndarray,
+        N: np.ndarray | None = None,
+        T: np.ndarray | None = None,
+    ):
         self.X = np.array(X, dtype=np.float64)
         self.N = np.zeros_like(self.X) if N is None else np.array(N, dtype=np.float64)
+        self.T = np.zeros((len(self.X), 0)) if T is None else np.array(T, dtype=np.float64)
         self.quads: list[list[int] | None] = [list(map(int, q)) for q in np.asarray(Q)]
         self.vf: list[set[int]] = [set() for _ in range(len(self.X))]
         for f, q in enumerate(self.quads):
@@ -114,15 +130,16 @@ class EditableQuadMesh:
             [set(s) for s in self.vf],
             self.X.copy(),
             self.N.copy(),
+            self.T.copy(),
             self.num_quads,
         )
 
     def restore(self, state: tuple) -> None:
         """Go back to a :meth:`state` (which stays usable)."""
-        quads, vf, X, N, self.num_quads = state
+        quads, vf, X, N, T, self.num_quads = state
         self.quads = [None if q is None else list(q) for q in quads]
         self.vf = [set(s) for s in vf]
-        self.X, self.N = X.copy(), N.copy()
+        self.X, self.N, self.T = X.copy(), N.copy(), T.copy()
         self._log = None
 
     def begin(self) -> None:
@@ -143,7 +160,7 @@ class EditableQuadMesh:
             elif kind == "v":
                 self.vf[key] = old
             else:
-                self.X[key], self.N[key] = old
+                self.X[key], self.N[key], self.T[key] = old
         self.num_quads = self._num_quads_before
         self._log = None
 
@@ -161,11 +178,14 @@ class EditableQuadMesh:
         self.touched_vertices.add(v)
         self.vf[v] = s
 
-    def move(self, v: int, x: np.ndarray, n: np.ndarray) -> None:
-        """Set the position and surface normal of vertex ``v`` (recorded in the transaction)."""
+    def move(self, v: int, x: np.ndarray, n: np.ndarray, t: np.ndarray | None = None) -> None:
+        """Set the position, surface normal and (when given) tag of vertex ``v`` (recorded in
+        the transaction)."""
         if self._log is not None:
-            self._log.append(("x", v, (self.X[v].copy(), self.N[v].copy())))
+            self._log.append(("x", v, (self.X[v].copy(), self.N[v].copy(), self.T[v].copy())))
         self.X[v], self.N[v] = x, n
+        if t is not None:
+            self.T[v] = t
         self.touched.update(self.vf[v])
         self.touched_vertices.add(v)
         self.moved.add(v)
@@ -271,9 +291,11 @@ class EditableQuadMesh:
         return ok
 
     # ------------------------------------------------------------------ operations
-    def collapse_diagonal(self, f: int, k: int, x: np.ndarray, n: np.ndarray) -> bool:
+    def collapse_diagonal(
+        self, f: int, k: int, x: np.ndarray, n: np.ndarray, t: np.ndarray | None = None
+    ) -> bool:
         """Remove quad ``f`` by merging its corners ``k`` and ``k + 2`` at position ``x``
-        (surface normal ``n``).
+        (surface normal ``n``, tag ``t`` when given).
 
         The merged vertex keeps the id of corner ``k``. Refused (``False``, nothing changed)
         when the two corners share another quad or another neighbour (the result would repeat
@@ -289,7 +311,7 @@ class EditableQuadMesh:
             self._set_vf(b, self.vf[b] - {f})
             self._set_vf(d, self.vf[d] - {f})
             self._merge(a, c, {f})
-            self.move(a, x, n)
+            self.move(a, x, n, t)
             return self._finish({a, b, d})
 
         return self._transaction(apply)
@@ -317,7 +339,8 @@ class EditableQuadMesh:
         self, ring: list[tuple[int, int]], positions: dict[int, tuple[np.ndarray, np.ndarray]]
     ) -> bool:
         """Collapse a polychord (:meth:`chord`): its quads go, each edge it enters by shrinks to
-        its first vertex, placed at ``positions[vertex]`` (a position and a surface normal).
+        its first vertex, placed at ``positions[vertex]`` (a position and a surface normal,
+        optionally a tag).
 
         Refused for a self-intersecting ring, a ring touching itself at a vertex (a vertex on two
         of its edges), or a non-manifold result.
@@ -348,6 +371,29 @@ class EditableQuadMesh:
             q = self.quads[g]
             out[q[e]] = 0.5 * (self.X[q[e]] + self.X[q[(e + 1) % 4]])
         return out
+
+    def replace_quads(self, old: list[int], new: list[list[int]]) -> bool:
+        """Replace the quads ``old`` by the quads ``new`` (counter-clockwise; no more of them
+        than of ``old``, whose ids they take in order), e.g. a region's quads by a coarser
+        tiling of its outline. A vertex of ``old`` in none of ``new`` loses its quads.
+
+        Refused (``False``, nothing changed) for more new quads than old ones or a result that
+        is not manifold (:meth:`star_ok` around every vertex involved).
+        """
+
+        def apply() -> bool:
+            if len(new) > len(old) or any(self.quads[f] is None for f in old):
+                return False
+            verts = {v for f in old for v in self.quads[f]} | {v for q in new for v in q}
+            ids = list(old)
+            for i, f in enumerate(ids):
+                self._set_quad(f, list(new[i]) if i < len(new) else None)
+            for v in verts:
+                kept = {f for f, q in zip(ids, new) if v in q}
+                self._set_vf(v, (self.vf[v] - set(ids)) | kept)
+            return self._finish(verts)
+
+        return self._transaction(apply)
 
     def rotate_edge(self, u: int, v: int, turn: int) -> bool:
         """Replace the edge ``u - v`` by another diagonal of the hexagon of its two quads.

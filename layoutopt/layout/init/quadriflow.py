@@ -125,7 +125,7 @@ def quadriflow_cage(
 
 
 def quadriflow_quads(
-    mesh: TriMesh, quads: int, seed: int, name: str = "mesh"
+    mesh: TriMesh, quads: int, seed: int, name: str = "mesh", sharp: bool = False
 ) -> tuple[np.ndarray, list[list[int]]]:
     """One QuadriFlow run: a pure-quad mesh of about ``quads`` quads, checked and oriented.
 
@@ -141,6 +141,8 @@ def quadriflow_quads(
         QuadriFlow seed.
     name : str
         Shown in error messages.
+    sharp : bool
+        QuadriFlow's preserve-sharp flag: its edges follow the surface's creases.
 
     Returns
     -------
@@ -161,9 +163,9 @@ def quadriflow_quads(
 
     Vq, Fq = capped(mesh) if mesh.boundary_loops else (mesh.V, mesh.F)
     try:
-        # Flags off: preserve sharp, preserve boundary, adaptive scale, aggressive SAT,
-        # minimum-cost flow.
-        flags = (False,) * 5
+        # Flags: preserve sharp (on request), then off: preserve boundary, adaptive scale,
+        # aggressive SAT, minimum-cost flow.
+        flags = (bool(sharp),) + (False,) * 4
         out = pyQuadriFlow.pyquadriflow(int(quads), int(seed), Vq.tolist(), Fq.tolist(), *flags)
     except Exception as exc:  # the binding raises a bare Exception on internal errors
         raise LayoutError(f"{name}: QuadriFlow failed ({exc})") from None
