@@ -52,8 +52,8 @@ from layoutopt.optimize.start import optimizer_start
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import Overlay
 from layoutopt.render import render_embedding
-from layoutopt.start.creases import snap_to_creases
-from layoutopt.start.initial import initial_embedding
+from layoutopt.start.creases import CREASE_SNAP, snap_to_creases
+from layoutopt.start.initial import initial_embedding, projected_start
 from layoutopt.surface.creases import attach_creases
 from layoutopt.surface.features import detect_features
 from layoutopt.surface.mesh import load_mesh
@@ -82,11 +82,6 @@ RESULT_FILES = (
 START_FILES = ("initial.json", "initial.obj", "before.png")
 #: Largest ``perturb`` (unit-area units): a node moved further wraps around a small surface.
 MAX_PERTURB = 1.0
-
-
-#: With crease constraints, nodes this close to a crease (unit-area units: a projected cage
-#: corner sits ``NODE_MARGIN`` of its face inside it) snap onto it.
-CREASE_SNAP = 2e-3
 
 
 class RunInterrupted(Interrupted):
@@ -281,10 +276,12 @@ def optimize_run(
         opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
         if opt is None:
             _, projected = load_layout(layout_path, mesh, tjunctions)
-            start = initial_embedding(mesh, projected, cfg.sample_spacing, cfg.segments_per_arc)
-            if start.repaired:
-                print(f"layoutopt: {start.note()}", file=sys.stderr)
-            emb = start.valid_embedding()
+            emb = _snapped_projection(mesh, projected) if creases else None
+            if emb is None:
+                start = initial_embedding(mesh, projected, cfg.sample_spacing, cfg.segments_per_arc)
+                if start.repaired:
+                    print(f"layoutopt: {start.note()}", file=sys.stderr)
+                emb = start.valid_embedding()
             if creases:
                 emb, _, notice = snap_to_creases(emb, CREASE_SNAP)
                 if notice:
@@ -318,6 +315,14 @@ def optimize_run(
     finally:
         lock.release()
     return opt
+
+
+def _snapped_projection(mesh, projected) -> Embedding | None:
+    """The projected layout snapped onto the creases when that is valid (a layout made to follow
+    them, ``layout --method auto --creases``: its arcs on a crease become the crease's polyline,
+    while unsnapped they run along the crease edges and may touch), else ``None``."""
+    emb, ids, notice = snap_to_creases(projected_start(mesh, projected).embedding, CREASE_SNAP)
+    return emb if len(ids) and not notice else None
 
 
 def _resumed(

@@ -12,6 +12,10 @@ from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface.creases import creases_of
 from layoutopt.surface.points import NODE_MARGIN, SurfacePoints
 
+#: With crease constraints, nodes this close to a crease (unit-area units: a projected cage
+#: corner sits ``NODE_MARGIN`` of its face inside it) snap onto it.
+CREASE_SNAP = 2e-3
+
 
 def snap_to_creases(emb, tolerance: float):
     """Nodes within ``tolerance`` of a crease edge (and not at a feature corner) moved onto it,
@@ -23,9 +27,32 @@ def snap_to_creases(emb, tolerance: float):
         The snapped embedding (``emb`` itself when nothing snapped or the result is invalid), the
         ids of the snapped nodes, and a one-line notice (empty when all went well).
     """
+    out, snapped = snapped_embedding(emb, tolerance)
+    if out is None:
+        return emb, np.zeros(0, np.int64), ""
+    try:
+        ok = build_overlay(out).is_valid
+    except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
+        ok, why = False, str(exc)
+    else:
+        why = "" if ok else build_overlay(out).reason
+    if not ok:
+        return (
+            emb,
+            np.zeros(0, np.int64),
+            f"layout not snapped onto the feature curves ({len(snapped)} node(s) near them): "
+            f"the snapped embedding would be invalid ({why})",
+        )
+    return out, snapped, ""
+
+
+def snapped_embedding(emb, tolerance: float):
+    """The embedding with its nodes within ``tolerance`` of a crease edge (and not at a feature
+    corner) moved onto it, valid or not, and the ids of those nodes: ``(None, ids)`` when the
+    mesh has no creases attached or no node is near one."""
     cg = creases_of(emb.mesh)
     if cg is None:
-        return emb, np.zeros(0, np.int64), ""
+        return None, np.zeros(0, np.int64)
     mesh = emb.mesh
     X = emb.node_positions()
     face, bary = emb.nodes.face.copy(), emb.nodes.bary.copy()
@@ -53,19 +80,6 @@ def snap_to_creases(emb, tolerance: float):
         bary[i] = p.bary[0]
         snapped.append(int(i))
     if not snapped:
-        return emb, np.zeros(0, np.int64), ""
+        return None, np.zeros(0, np.int64)
     out = type(emb)(mesh, emb.layout, SurfacePoints(face, bary), emb.sleeves, solver=emb.solver)
-    try:
-        ok = build_overlay(out).is_valid
-    except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
-        ok, why = False, str(exc)
-    else:
-        why = "" if ok else build_overlay(out).reason
-    if not ok:
-        return (
-            emb,
-            np.zeros(0, np.int64),
-            f"layout not snapped onto the feature curves ({len(snapped)} node(s) near them): "
-            f"the snapped embedding would be invalid ({why})",
-        )
-    return out, np.asarray(snapped, np.int64), ""
+    return out, np.asarray(snapped, np.int64)

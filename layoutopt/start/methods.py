@@ -54,7 +54,9 @@ def _auto(
     creases detected above ``feature_angle`` degrees (default
     :data:`~layoutopt.surface.features.FEATURE_ANGLE`)."""
     from layoutopt.layout.init.auto import auto_layout
+    from layoutopt.start.creases import CREASE_SNAP
     from layoutopt.start.validate import cage_conflicts
+    from layoutopt.surface.creases import attach_creases
     from layoutopt.surface.features import FEATURE_ANGLE, detect_features
 
     if feature_angle is not None and not creases:
@@ -64,13 +66,16 @@ def _auto(
     target = mesh.normalized()
     angle = FEATURE_ANGLE if feature_angle is None else feature_angle
     features = detect_features(target, angle) if creases else None
+    # with creases the check is of the start a crease-constrained run gets (snapped onto them)
+    attach_creases(target, features)
+    snap = CREASE_SNAP if creases else 0.0
     lay = auto_layout(
         target.V,
         target.F,
         patches=patches,
         max_deviation=max_deviation,
         seed=seed,
-        check=lambda Vc, polys: cage_conflicts(target, Vc, polys, transform=False),
+        check=lambda Vc, polys: cage_conflicts(target, Vc, polys, transform=False, snap=snap),
         name=mesh.name,
         features=features,
     )

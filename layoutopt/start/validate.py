@@ -12,11 +12,16 @@ import numpy as np
 from layoutopt.embedding.embedding import embed_cage
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.creases import snapped_embedding
 from layoutopt.surface.mesh import TriMesh
 
 
 def cage_conflicts(
-    mesh: TriMesh, Vc: np.ndarray, polygons: list[list[int]], transform: bool
+    mesh: TriMesh,
+    Vc: np.ndarray,
+    polygons: list[list[int]],
+    transform: bool,
+    snap: float = 0.0,
 ) -> tuple[np.ndarray, str] | None:
     """Embed a cage (:func:`~layoutopt.embedding.embedding.embed_cage`) and check its overlay.
 
@@ -31,6 +36,11 @@ def cage_conflicts(
     transform : bool
         Apply ``mesh.transform`` to the cage first (no default, as in
         :func:`~layoutopt.embedding.embedding.embed_cage`).
+    snap : float
+        With crease curves attached to ``mesh`` (:func:`~layoutopt.surface.creases.attach_creases`),
+        test the embedding with the nodes within ``snap`` of a crease snapped onto it
+        (:func:`~layoutopt.start.creases.snapped_embedding`): the start of a crease-constrained
+        run. 0: the projection as it is.
 
     Returns
     -------
@@ -51,6 +61,8 @@ def cage_conflicts(
         layout, emb = embed_cage(mesh, Vc, polygons, transform)
     except EmbeddingError as exc:
         return np.zeros(0, np.int64), str(exc)
+    if snap > 0:
+        emb = snapped_embedding(emb, snap)[0] or emb
     ov = build_overlay(emb)
     if ov.is_valid:
         return None
