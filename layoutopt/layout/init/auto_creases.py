@@ -10,6 +10,11 @@ keeps them there while the mesh is simplified:
   constraints recognize, ``docs/contracts.md``). The fine vertex closest to a feature corner
   (within :data:`CORNER_REACH` mean fine edges) moves onto the corner. The tags ride with the
   vertices (:attr:`~layoutopt.layout.init.quadops.EditableQuadMesh.T`: curve, corner).
+* **Chains.** A crease edge joins two vertices of one curve, so no tagged vertex but a corner
+  may have more than two crease neighbours (else an edge skips a vertex of its curve, and the
+  embedding's crease paths of the two arcs overlap): where QuadriFlow's edges zigzag across a
+  crease, the fine vertex hanging off the chain there is untagged (and put back), and no
+  operation may break it. A chain may stop short of a gap; the arc across is no feature arc.
 * **Merges.** Vertices that merge (a diagonal collapse, a polychord's edge) take the position
   and tag of their tagged member; two tagged ones merge only along a crease edge (the curve
   loses a vertex) and never two corners; a tagged vertex never disappears otherwise (a doublet
@@ -20,7 +25,8 @@ keeps them there while the mesh is simplified:
   ``p`` and ``n`` go at once (:meth:`CreaseRules.removal_tilings`): the quads around them give
   way, on either side, to a tiling of the outline between ``p`` and ``n`` with the new crease
   edge ``p n`` (one quad for a quadrilateral, two for a hexagon, and so on).
-* **Rotations and smoothing.** Crease edges are not rotated; tagged vertices do not move.
+* **Rotations and smoothing.** Crease edges are not rotated; smoothing slides curve vertices
+  along their curve (to the closest point of its edges) and leaves corners in place.
 """
 
 from __future__ import annotations
@@ -79,7 +85,7 @@ class CreaseRules:
     """
 
     def __init__(self, mesh: TriMesh, curves: FeatureCurves, X: np.ndarray, Q: np.ndarray):
-        X = np.array(X, dtype=np.float64)
+        X0, X = X, np.array(X, dtype=np.float64)
         edge_curve = {}
         for c, ch in enumerate(curves.chains):
             for a, b in zip(ch[:-1].tolist(), ch[1:].tolist()):
@@ -91,6 +97,10 @@ class CreaseRules:
             if not curves.closed[c]:
                 for k in (int(ch[0]), int(ch[-1])):
                     self.corner_curves[k] = self.corner_curves.get(k, frozenset()) | {c}
+        self.segments = [
+            (mesh.V[E[ecurve == c, 0]], mesh.V[E[ecurve == c, 1]])
+            for c in range(len(curves.chains))
+        ]
         T = -np.ones((len(X), 2))
         Q = np.asarray(Q, dtype=np.int64)
         reach = float(np.linalg.norm(X[Q] - X[np.roll(Q, -1, axis=1)], axis=2).mean())
@@ -101,14 +111,21 @@ class CreaseRules:
             X[rows[on]] = P[on]
             T[rows[on], 0] = ecurve[e[on]]
         self.corners_found = 0
+        corners = []
         for k in curves.corners.tolist():
             dist = np.linalg.norm(X - mesh.V[k], axis=1)
             dist[T[:, 1] >= 0] = np.inf
             j = int(np.argmin(dist))
             if dist[j] <= CORNER_REACH * reach:
                 X[j], T[j] = mesh.V[k], (-1.0, float(k))
-                self.corners_found += 1
-        self.X, self.T = X, T
+                corners.append(j)
+        self.corners_found = len(corners)
+        self.T = _chained(self, EditableQuadMesh(X, Q, T=T))
+        # a vertex untagged again goes back where QuadriFlow put it: on a crease, its edges
+        # would run along the curve beside the crease edges
+        off = (self.T < 0).all(axis=1)
+        X[off] = np.asarray(X0, dtype=np.float64)[off]
+        self.X = X
 
     # ------------------------------------------------------------------ tags
     def tagged(self, em: EditableQuadMesh, v: int) -> bool:
@@ -117,9 +134,20 @@ class CreaseRules:
     def is_corner(self, em: EditableQuadMesh, v: int) -> bool:
         return bool(em.T[v, 1] >= 0)
 
-    def fixed(self, em: EditableQuadMesh) -> np.ndarray:
-        """(n,) bool: the tagged vertices (smoothing leaves them where they are)."""
-        return (em.T >= 0).any(axis=1)
+    def slide(
+        self, em: EditableQuadMesh, verts: np.ndarray, Y: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Smoothing targets ``Y`` (k, 3) of the vertices ``verts`` (k,) kept to the curves: a
+        curve vertex's moved to the closest point of its curve's edges, a corner's left where
+        it is. Returns (k, 3) float64 and the rows changed, (k,) bool."""
+        Y = np.array(Y, dtype=np.float64)
+        T = em.T[verts]
+        corner = T[:, 1] >= 0
+        Y[corner] = em.X[verts[corner]]
+        for c in np.unique(T[T[:, 0] >= 0, 0]).astype(np.int64).tolist():
+            rows = np.flatnonzero(T[:, 0] == c)
+            Y[rows] = _closest_on_edges(*self.segments[c], Y[rows])[0]
+        return Y, corner | (T[:, 0] >= 0)
 
     def curves_of(self, em: EditableQuadMesh, v: int) -> frozenset:
         """The curves vertex ``v`` lies on: its own, or those ending at its corner."""
@@ -158,12 +186,23 @@ class CreaseRules:
             src = keep if tk else gone
         return em.X[src].copy(), em.N[src].copy(), em.T[src].copy()
 
+    def chained(self, em: EditableQuadMesh, v: int) -> bool:
+        """A live vertex off the curves, at a corner, or with at most two crease neighbours."""
+        if not self.tagged(em, v) or self.is_corner(em, v):
+            return True
+        return len(self.crease_neighbours(em, v)) <= 2
+
     def intact(self, em: EditableQuadMesh, gone: set[int]) -> bool:
         """After an operation (open transaction) whose merges removed ``gone``: no other tagged
-        vertex disappeared (a doublet dissolved on a curve)."""
-        return not any(
-            not em.vf[v] and self.tagged(em, v) and v not in gone for v in em.touched_vertices
-        )
+        vertex disappeared (a doublet dissolved on a curve), and the tagged vertices around
+        the change are :meth:`chained`."""
+        if any(not em.vf[v] and self.tagged(em, v) and v not in gone for v in em.touched_vertices):
+            return False
+        around = set(em.touched_vertices)
+        for g in em.touched:
+            if em.quads[g] is not None:
+                around.update(em.quads[g])
+        return all(self.chained(em, v) for v in around if em.vf[v])
 
     # ------------------------------------------------------------------ removal along a curve
     def removals(self, em: EditableQuadMesh, verts) -> list[tuple]:
@@ -244,6 +283,18 @@ class CreaseRules:
             if all({x, y} == {p, n} or self.crease_edge(em, x, y) for x, y in ((a, b), (b, c))):
                 return True
         return False
+
+
+def _chained(rules: CreaseRules, em: EditableQuadMesh) -> np.ndarray:
+    """The tags of ``em`` with every vertex :meth:`~CreaseRules.chained`: at a vertex with too
+    many crease neighbours the one with the fewest of its own (the vertex hanging off the
+    chain) is untagged, or the vertex itself when they are all corners."""
+    for v in range(len(em.X)):
+        while em.vf[v] and not rules.chained(em, v):
+            nb = [w for w in rules.crease_neighbours(em, v) if not rules.is_corner(em, w)]
+            count = {w: len(rules.crease_neighbours(em, w)) for w in nb}
+            em.T[min(sorted(nb), key=count.get) if nb else v, 0] = -1.0
+    return em.T
 
 
 def _tilings(poly: list[int]) -> list[list[list[int]]]:
