@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from layoutopt.cli.options import add_threads, number
+from layoutopt.cli.options import add_feature_angle, add_threads
 
 
 def register(sub) -> None:
@@ -24,13 +24,7 @@ def register(sub) -> None:
     )
     e.add_argument("--json", action="store_true", help="print the summary as JSON")
     f = e.add_mutually_exclusive_group()
-    f.add_argument(
-        "--feature-angle",
-        type=number(float, 0, high=180),
-        metavar="DEG",
-        help="dihedral angle in degrees above which a mesh edge is a crease (default: "
-        "layoutopt.surface.features.FEATURE_ANGLE, 35)",
-    )
+    add_feature_angle(f)
     f.add_argument(
         "--features",
         metavar="EDGES",

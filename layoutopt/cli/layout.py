@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import BOUNDS, add_threads, number
+from layoutopt.cli.options import BOUNDS, add_feature_angle, add_threads, number
 from layoutopt.start.methods import METHODS, method_options
 
 
@@ -42,13 +42,7 @@ def register(sub) -> None:
         help="auto: the cage follows the surface's creases: its edges lie on them and every "
         "feature corner is a corner (opt-in; for optimize --crease-constraints)",
     )
-    p.add_argument(
-        "--feature-angle",
-        type=number(float, 0, high=180),
-        metavar="DEG",
-        help="auto, with --creases: dihedral angle in degrees above which a mesh edge is a "
-        "crease (default: layoutopt.surface.features.FEATURE_ANGLE, 35)",
-    )
+    add_feature_angle(p, "auto, with --creases: ")
     p.add_argument(
         "--k",
         type=BOUNDS["k"].parser(),

@@ -121,6 +121,18 @@ def add_threads(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_feature_angle(p, when: str = "") -> None:
+    """``--feature-angle DEG`` on parser or group ``p``; ``when`` starts its help (e.g. the
+    method it applies to)."""
+    p.add_argument(
+        "--feature-angle",
+        type=number(float, 0, high=180),
+        metavar="DEG",
+        help=f"{when}dihedral angle in degrees above which a mesh edge is a crease (default: "
+        "layoutopt.surface.features.FEATURE_ANGLE, 35)",
+    )
+
+
 def add_mesh_layout(p: argparse.ArgumentParser) -> None:
     """``--mesh``, ``--layout`` and ``--tjunctions`` (and ``--threads``)."""
     p.add_argument("--mesh", required=True, help="triangle mesh (OBJ, OFF, PLY)")
