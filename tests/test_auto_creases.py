@@ -11,14 +11,18 @@ from quad_cases import cube_quads
 from test_features import closed_cylinder, triangulated, voxel_quads
 
 from layoutopt.cli import main
+from layoutopt.embedding.creases import feature_arcs
+from layoutopt.embedding.embedding import embed_cage
 from layoutopt.io import write_mesh
 from layoutopt.layout.cage import check_cage, load_cage
 from layoutopt.layout.init.auto import auto_layout
 from layoutopt.layout.init.auto_creases import EDGE_MARGIN, CreaseRules, _tilings
 from layoutopt.layout.init.quadops import EditableQuadMesh
 from layoutopt.quads.features import distance_to_segments, feature_summary
+from layoutopt.start.creases import CREASE_SNAP, snap_to_creases
 from layoutopt.start.validate import cage_conflicts
 from layoutopt.surface import shapes
+from layoutopt.surface.creases import attach_creases, creases_of
 from layoutopt.surface.features import detect_features
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
@@ -141,6 +145,12 @@ def box_mesh() -> TriMesh:
     return triangulated(V, Q).normalized()
 
 
+def on_cube_edge(mesh: TriMesh, X: np.ndarray) -> np.ndarray:
+    """Points on an edge of the (normalized) box ``mesh``: two coordinates at its extremes."""
+    lo, hi = mesh.V.min(axis=0), mesh.V.max(axis=0)
+    return (np.isclose(X, lo, atol=1e-9) | np.isclose(X, hi, atol=1e-9)).sum(axis=1) >= 2
+
+
 def test_auto_layout_of_the_box_lies_on_its_edges():
     mesh = box_mesh()
     lay, s, curves = crease_layout(mesh, 24)
@@ -149,6 +159,15 @@ def test_auto_layout_of_the_box_lies_on_its_edges():
     # every feature corner is a cage corner
     d = np.linalg.norm(lay.Vc[:, None] - mesh.V[curves.corners][None], axis=2).min(axis=0)
     assert d.max() < 1e-12
+    # snapped, the cage's arcs along the edges are feature arcs covering all 12 curves
+    attach_creases(mesh, curves)
+    assert cage_conflicts(mesh, lay.Vc, lay.polygons, transform=False, snap=CREASE_SNAP) is None
+    _, emb = embed_cage(mesh, lay.Vc, lay.polygons, transform=False)
+    snapped, ids, notice = snap_to_creases(emb, CREASE_SNAP)
+    assert notice == "" and len(ids) == len(lay.Vc) - 8 - (~on_cube_edge(mesh, lay.Vc)).sum()
+    arcs, _, curve = feature_arcs(creases_of(mesh), snapped.layout, snapped.nodes)
+    assert set(curve[arcs].tolist()) == set(range(12))
+    attach_creases(mesh, None)
     # without the curves the same request covers far less of them
     _, plain, _ = crease_layout(mesh, 24, features=False)
     assert plain["feature_coverage"] < 0.5

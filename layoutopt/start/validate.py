@@ -38,9 +38,10 @@ def cage_conflicts(
         :func:`~layoutopt.embedding.embedding.embed_cage`).
     snap : float
         With crease curves attached to ``mesh`` (:func:`~layoutopt.surface.creases.attach_creases`),
-        test the embedding with the nodes within ``snap`` of a crease snapped onto it
-        (:func:`~layoutopt.start.creases.snapped_embedding`): the start of a crease-constrained
-        run. 0: the projection as it is.
+        the cage passes when its embedding with the nodes within ``snap`` of a crease snapped
+        onto it (:func:`~layoutopt.start.creases.snapped_embedding`, the start of a
+        crease-constrained run) is valid, else the projection as it is is tested (a
+        crease-constrained run then starts from it). 0: the projection only.
 
     Returns
     -------
@@ -61,8 +62,9 @@ def cage_conflicts(
         layout, emb = embed_cage(mesh, Vc, polygons, transform)
     except EmbeddingError as exc:
         return np.zeros(0, np.int64), str(exc)
-    if snap > 0:
-        emb = snapped_embedding(emb, snap)[0] or emb
+    snapped = snapped_embedding(emb, snap)[0] if snap > 0 else None
+    if snapped is not None and _valid(snapped):
+        return None
     ov = build_overlay(emb)
     if ov.is_valid:
         return None
@@ -74,3 +76,11 @@ def cage_conflicts(
     chord = np.linalg.norm(P[ends[:, 0]] - P[ends[:, 1]], axis=1)
     detour = emb.paths.lengths[segs] / np.maximum(chord, 1e-300)
     return ends[int(np.argmax(detour))], ov.reason
+
+
+def _valid(emb) -> bool:
+    """Whether the overlay of ``emb`` is valid; a failure to build it counts as invalid."""
+    try:
+        return build_overlay(emb).is_valid
+    except Exception:  # noqa: BLE001  (any failure: not a valid start)
+        return False
