@@ -25,8 +25,9 @@ keeps them there while the mesh is simplified:
   ``p`` and ``n`` go at once (:meth:`CreaseRules.removal_tilings`): the quads around them give
   way, on either side, to a tiling of the outline between ``p`` and ``n`` with the new crease
   edge ``p n`` (one quad for a quadrilateral, two for a hexagon, and so on).
-* **Rotations and smoothing.** Crease edges are not rotated; smoothing slides curve vertices
-  along their curve (to the closest point of its edges) and leaves corners in place.
+* **Rotations and smoothing.** Crease edges are not rotated; tagged vertices do not move
+  (sliding them along their curves let more collapses pass, to 150 patches on fandisk, but the
+  projected cage's arcs then crossed beyond what the repairs mend, ``docs/measurements.md``).
 """
 
 from __future__ import annotations
@@ -97,10 +98,6 @@ class CreaseRules:
             if not curves.closed[c]:
                 for k in (int(ch[0]), int(ch[-1])):
                     self.corner_curves[k] = self.corner_curves.get(k, frozenset()) | {c}
-        self.segments = [
-            (mesh.V[E[ecurve == c, 0]], mesh.V[E[ecurve == c, 1]])
-            for c in range(len(curves.chains))
-        ]
         T = -np.ones((len(X), 2))
         Q = np.asarray(Q, dtype=np.int64)
         reach = float(np.linalg.norm(X[Q] - X[np.roll(Q, -1, axis=1)], axis=2).mean())
@@ -134,20 +131,9 @@ class CreaseRules:
     def is_corner(self, em: EditableQuadMesh, v: int) -> bool:
         return bool(em.T[v, 1] >= 0)
 
-    def slide(
-        self, em: EditableQuadMesh, verts: np.ndarray, Y: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Smoothing targets ``Y`` (k, 3) of the vertices ``verts`` (k,) kept to the curves: a
-        curve vertex's moved to the closest point of its curve's edges, a corner's left where
-        it is. Returns (k, 3) float64 and the rows changed, (k,) bool."""
-        Y = np.array(Y, dtype=np.float64)
-        T = em.T[verts]
-        corner = T[:, 1] >= 0
-        Y[corner] = em.X[verts[corner]]
-        for c in np.unique(T[T[:, 0] >= 0, 0]).astype(np.int64).tolist():
-            rows = np.flatnonzero(T[:, 0] == c)
-            Y[rows] = _closest_on_edges(*self.segments[c], Y[rows])[0]
-        return Y, corner | (T[:, 0] >= 0)
+    def fixed(self, em: EditableQuadMesh) -> np.ndarray:
+        """(n,) bool: the tagged vertices (smoothing leaves them where they are)."""
+        return (em.T >= 0).any(axis=1)
 
     def curves_of(self, em: EditableQuadMesh, v: int) -> frozenset:
         """The curves vertex ``v`` lies on: its own, or those ending at its corner."""

@@ -8,7 +8,7 @@ bound (:mod:`~layoutopt.layout.init.auto_deviation`). Edge rotations and tangent
 follow each round; a snapshot before each round lets a repair rerun from where its edge-length
 caps first apply. With feature curves (:class:`~layoutopt.layout.init.auto_creases.CreaseRules`)
 merges keep to the curves, curve vertices go in pairs along them, crease edges are not rotated
-and smoothing keeps curve vertices on their curves; without them nothing here changes.
+and curve vertices not smoothed; without them nothing here changes.
 """
 
 from __future__ import annotations
@@ -494,9 +494,8 @@ class Simplifier:
         Y, NY = self.project(X + step * delta)
         old, old_n = em.X[used].copy(), em.N[used].copy()
         if self.creases is not None:
-            Y, on = self.creases.slide(em, used, Y)
-            if on.any():
-                NY[on] = self.project(Y[on])[1]
+            fix = self.creases.fixed(em)[used]
+            Y[fix], NY[fix] = old[fix], old_n[fix]
         shape_before, caps_before = self.misshapen(ids, used), self.over_caps(ids)
         em.X[used], em.N[used] = Y, NY
         for v in used.tolist():
