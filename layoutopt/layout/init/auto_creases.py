@@ -26,8 +26,8 @@ keeps them there while the mesh is simplified:
   way, on either side, to a tiling of the outline between ``p`` and ``n`` with the new crease
   edge ``p n`` (one quad for a quadrilateral, two for a hexagon, and so on).
 * **Rotations and smoothing.** Crease edges are not rotated; tagged vertices do not move
-  (sliding them along their curves let more collapses pass, to 150 patches on fandisk, but the
-  projected cage's arcs then crossed beyond what the repairs mend, ``docs/measurements.md``).
+  (sliding them along their curves was tried: 161 instead of 185 patches on fandisk, the same
+  coverage, and neither cage embeds validly there yet, ``docs/measurements.md``).
 """
 
 from __future__ import annotations
