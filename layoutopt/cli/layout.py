@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import BOUNDS, add_threads, number
+from layoutopt.cli.options import BOUNDS, add_feature_angle, add_threads, number
 from layoutopt.start.methods import METHODS, method_options
 
 
@@ -43,6 +43,13 @@ def register(sub) -> None:
         "the layout's global chords into local ones (more freedom for quads --quads; needs a "
         ".json --out)",
     )
+    p.add_argument(
+        "--creases",
+        action="store_true",
+        help="auto: the cage follows the surface's creases: its edges lie on them and every "
+        "feature corner is a corner (opt-in; for optimize --crease-constraints)",
+    )
+    add_feature_angle(p, "auto, with --creases: ")
     p.add_argument(
         "--k",
         type=BOUNDS["k"].parser(),

@@ -54,7 +54,7 @@ from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import Overlay
 from layoutopt.render import render_embedding
 from layoutopt.start.creases import crease_report, snap_to_creases
-from layoutopt.start.initial import initial_embedding
+from layoutopt.start.initial import initial_embedding, projected_start
 from layoutopt.surface.creases import attach_creases
 from layoutopt.surface.features import detect_features
 from layoutopt.surface.mesh import load_mesh
@@ -229,10 +229,11 @@ def optimize_run(
     creases : bool
         Constrain the layout to the surface's sharp features (issue 22, opt-in): the detected
         creases are attached to the mesh (:func:`~layoutopt.surface.creases.attach_creases`),
-        the layout's nodes within :data:`CREASE_SNAP` of a crease snap onto it
-        (:func:`~layoutopt.start.creases.snap_to_creases`), crease nodes slide along their
-        curves, nodes at feature corners stay put and arcs on a curve follow it. Not with
-        coarse levels; recorded in the checkpoint (only when on).
+        the layout's nodes within :data:`~layoutopt.start.creases.CREASE_SNAP` of a crease
+        snap onto it (:func:`~layoutopt.start.creases.snap_to_creases`; the projection snapped
+        when that is valid, before any repair), crease nodes slide along their
+        curves, nodes at feature corners stay put and arcs on a curve follow it, on every
+        level of a coarse-to-fine run; recorded in the checkpoint (only when on).
 
     Raises
     ------
@@ -273,14 +274,19 @@ def optimize_run(
         opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
         if opt is None:
             _, projected = load_layout(layout_path, mesh, tjunctions)
-            start = initial_embedding(mesh, projected, cfg.sample_spacing, cfg.segments_per_arc)
-            if start.repaired:
-                _notify(start.note())
-            emb = start.valid_embedding()
+            snapped = _snapped_projection(mesh, projected) if creases else None
+            if snapped is not None:
+                emb, ids = snapped
+            else:
+                start = initial_embedding(mesh, projected, cfg.sample_spacing, cfg.segments_per_arc)
+                if start.repaired:
+                    _notify(start.note())
+                emb = start.valid_embedding()
+                if creases:
+                    emb, ids, notice = snap_to_creases(emb)
+                    _notify(notice)
             if creases:
-                emb, snapped, notice = snap_to_creases(emb)
-                _notify(notice)
-                _notify(crease_report(emb, snapped))
+                _notify(crease_report(emb, ids))
             if perturb > 0:
                 emb = perturbed(emb, perturb, seed)
             if cfg.levels:  # the start is checked on the coarsest level, where it runs
@@ -314,6 +320,15 @@ def optimize_run(
     finally:
         lock.release()
     return opt
+
+
+def _snapped_projection(mesh, projected) -> tuple[Embedding, np.ndarray] | None:
+    """The projected layout snapped onto the creases and the snapped nodes, when that is valid
+    (a layout made to follow them, ``layout --method auto --creases``: its arcs on a crease
+    become the crease's polyline, while unsnapped they run along the crease edges and may
+    touch), else ``None``."""
+    emb, ids, notice = snap_to_creases(projected_start(mesh, projected).embedding)
+    return (emb, ids) if len(ids) and not notice else None
 
 
 def _resumed(

@@ -13,16 +13,17 @@ from layoutopt.overlay.overlay import build_overlay
 from layoutopt.surface.creases import creases_of
 from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, push_inside
 
-#: Nodes this close to a crease (unit-area units: a projected cage corner sits ``NODE_MARGIN`` of
-#: its face inside it, and a node moved to another level of a coarse-to-fine run lands within
-#: the remeshing's deviation) snap onto it.
-SNAP_TOLERANCE = 2e-3
+#: With crease constraints, nodes this close to a crease (unit-area units: a projected cage
+#: corner sits ``NODE_MARGIN`` of its face inside it, and a node moved to another level of a
+#: coarse-to-fine run lands within the remeshing's deviation) snap onto it.
+CREASE_SNAP = 2e-3
 
 
-def snap_to_creases(emb, tolerance: float = SNAP_TOLERANCE):
+def snap_to_creases(emb, tolerance: float = CREASE_SNAP):
     """Layout corners within ``tolerance`` of a feature corner at their face pinned there, and
-    the other nodes within ``tolerance`` of a crease edge at a vertex of their face moved onto it, in the face of the edge nearest theirs (their sleeves
-    extended around the vertex between), when the result is valid.
+    the other nodes within ``tolerance`` of a crease edge at a vertex of their face moved onto
+    it, in the face of the edge nearest theirs (their sleeves extended around the vertex
+    between), when the result is valid.
 
     Returns
     -------
@@ -30,9 +31,31 @@ def snap_to_creases(emb, tolerance: float = SNAP_TOLERANCE):
         The snapped embedding (``emb`` itself when nothing snapped or the result is invalid), the
         ids of the snapped nodes, and a one-line notice (empty when all went well).
     """
+    out, snapped = snapped_embedding(emb, tolerance)
+    if out is None:
+        return emb, snapped, ""
+    try:
+        overlay = build_overlay(out)
+    except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
+        ok, why = False, str(exc)
+    else:
+        ok, why = overlay.is_valid, overlay.reason
+    if not ok:
+        return (
+            emb,
+            np.zeros(0, np.int64),
+            f"layout not snapped onto the feature curves ({len(snapped)} node(s) near them): "
+            f"the snapped embedding would be invalid ({why})",
+        )
+    return out, snapped, ""
+
+
+def snapped_embedding(emb, tolerance: float = CREASE_SNAP):
+    """:func:`snap_to_creases`'s moves, valid or not, and the ids of the moved nodes:
+    ``(None, ids)`` when the mesh has no creases attached or no node is near one."""
     cg = creases_of(emb.mesh)
     if cg is None:
-        return emb, np.zeros(0, np.int64), ""
+        return None, np.zeros(0, np.int64)
     mesh = emb.mesh
     X = emb.node_positions()
     face, bary = emb.nodes.face.copy(), emb.nodes.bary.copy()
@@ -76,24 +99,11 @@ def snap_to_creases(emb, tolerance: float = SNAP_TOLERANCE):
         face[i], bary[i] = p.face[0], p.bary[0]
         snapped.append(int(i))
     if not snapped:
-        return emb, np.zeros(0, np.int64), ""
+        return None, np.zeros(0, np.int64)
     seg = emb.layout.segments
     sleeves = [sleeve_between(mesh, sl, face[a], face[b]) for sl, (a, b) in zip(emb.sleeves, seg)]
     out = type(emb)(mesh, emb.layout, SurfacePoints(face, bary), sleeves, solver=emb.solver)
-    try:
-        overlay = build_overlay(out)
-    except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
-        ok, why = False, str(exc)
-    else:
-        ok, why = overlay.is_valid, overlay.reason
-    if not ok:
-        return (
-            emb,
-            np.zeros(0, np.int64),
-            f"layout not snapped onto the feature curves ({len(snapped)} node(s) near them): "
-            f"the snapped embedding would be invalid ({why})",
-        )
-    return out, np.asarray(snapped, np.int64), ""
+    return out, np.asarray(snapped, np.int64)
 
 
 def _walk_length(mesh, f: int, g: int) -> float:

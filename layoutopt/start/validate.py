@@ -12,11 +12,16 @@ import numpy as np
 from layoutopt.embedding.embedding import embed_cage
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.creases import snapped_embedding
 from layoutopt.surface.mesh import TriMesh
 
 
 def cage_conflicts(
-    mesh: TriMesh, Vc: np.ndarray, polygons: list[list[int]], transform: bool
+    mesh: TriMesh,
+    Vc: np.ndarray,
+    polygons: list[list[int]],
+    transform: bool,
+    snap: float = 0.0,
 ) -> tuple[np.ndarray, str] | None:
     """Embed a cage (:func:`~layoutopt.embedding.embedding.embed_cage`) and check its overlay.
 
@@ -31,6 +36,12 @@ def cage_conflicts(
     transform : bool
         Apply ``mesh.transform`` to the cage first (no default, as in
         :func:`~layoutopt.embedding.embedding.embed_cage`).
+    snap : float
+        With crease curves attached to ``mesh`` (:func:`~layoutopt.surface.creases.attach_creases`),
+        the cage passes when its embedding with the nodes within ``snap`` of a crease snapped
+        onto it (:func:`~layoutopt.start.creases.snapped_embedding`, the start of a
+        crease-constrained run) is valid, else the projection as it is is tested (a
+        crease-constrained run then starts from it). 0: the projection only.
 
     Returns
     -------
@@ -51,6 +62,9 @@ def cage_conflicts(
         layout, emb = embed_cage(mesh, Vc, polygons, transform)
     except EmbeddingError as exc:
         return np.zeros(0, np.int64), str(exc)
+    snapped = snapped_embedding(emb, snap)[0] if snap > 0 else None
+    if snapped is not None and _valid(snapped):
+        return None
     ov = build_overlay(emb)
     if ov.is_valid:
         return None
@@ -62,3 +76,11 @@ def cage_conflicts(
     chord = np.linalg.norm(P[ends[:, 0]] - P[ends[:, 1]], axis=1)
     detour = emb.paths.lengths[segs] / np.maximum(chord, 1e-300)
     return ends[int(np.argmax(detour))], ov.reason
+
+
+def _valid(emb) -> bool:
+    """Whether the overlay of ``emb`` is valid; a failure to build it counts as invalid."""
+    try:
+        return build_overlay(emb).is_valid
+    except Exception:  # noqa: BLE001  (any failure: not a valid start)
+        return False
