@@ -50,6 +50,7 @@ import numpy as np
 
 from evaluation.compatible_quads import twisted
 from evaluation.correspondence import make_layout
+from layoutopt.correspond.align import align_surfaces
 from layoutopt.correspond.common import common_layout
 from layoutopt.correspond.map import map_pair
 from layoutopt.correspond.quads import error_stats
@@ -76,11 +77,48 @@ def blob(subdivisions: int = 4) -> tuple[np.ndarray, np.ndarray]:
     return V * r[:, None], F
 
 
+#: Bumps that break a shape's symmetries: centres (the vertices nearest these points of the
+#: unit frame), heights and width. A symmetric shape (the rounded cube, the torus about its axis,
+#: the blob nearly) has several correspondences with B as good as the known one, and neither
+#: the alignment nor the layout can tell them apart.
+RELIEF = (
+    np.array([[0.5, 0.25, 0.3], [-0.3, 0.5, -0.2], [0.1, -0.45, 0.4]]),
+    np.array([0.08, 0.06, 0.05]),
+    0.15,
+)
+
+
+def normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``(n, 3)`` area-weighted unit vertex normals."""
+    mesh = TriMesh(V, F, name="normals")
+    N = np.zeros_like(mesh.V)
+    for k in range(3):
+        np.add.at(N, mesh.F[:, k], mesh.face_normals_unnormalized)
+    return N / np.linalg.norm(N, axis=1, keepdims=True)
+
+
+def bumped(V, F, centres: np.ndarray, heights: np.ndarray, width: float) -> np.ndarray:
+    """``V`` moved along its normals by Gaussian bumps (standard deviation ``width``) of
+    ``heights`` at the vertices ``centres``."""
+    h = np.zeros(len(V))
+    for c, height in zip(centres, heights):
+        h += height * np.exp(-(np.linalg.norm(V - V[c], axis=1) ** 2) / (2 * width**2))
+    return V + h[:, None] * normals(V, F)
+
+
+def asymmetric(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(V, F)`` in :func:`unit_frame` with the :data:`RELIEF` bumps."""
+    V = unit_frame(V)
+    points, heights, width = RELIEF
+    centres = [int(np.argmin(np.linalg.norm(V - p, axis=1))) for p in points]
+    return bumped(V, F, np.array(centres), heights, width), F
+
+
 SHAPES: dict[str, Callable[[], tuple[np.ndarray, np.ndarray]]] = {
-    "blob": blob,
+    "blob": lambda: asymmetric(*blob()),
     "bunny": lambda: shapes.builtin("bunny", faces=6000),
-    "cube": lambda: shapes.rounded_cube(20),
-    "torus": lambda: shapes.torus(64, 32),
+    "cube": lambda: asymmetric(*shapes.rounded_cube(20)),
+    "torus": lambda: asymmetric(*shapes.torus(64, 32)),
 }
 
 
@@ -113,20 +151,12 @@ def twist(V: np.ndarray) -> np.ndarray:
 def bulges(V: np.ndarray, F: np.ndarray, count: int = 3) -> np.ndarray:
     """``count`` Gaussian bumps along the area-weighted vertex normals, height 0.12 and width
     (standard deviation) 0.25, centred at farthest-point vertices (from vertex 0)."""
-    mesh = TriMesh(V, F, name="bulges")
-    N = np.zeros_like(mesh.V)
-    for k in range(3):
-        np.add.at(N, mesh.F[:, k], mesh.face_normals_unnormalized)
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
     centres = [0]
     d = np.linalg.norm(V - V[0], axis=1)
     for _ in range(count):
         centres.append(int(np.argmax(d)))
         d = np.minimum(d, np.linalg.norm(V - V[centres[-1]], axis=1))
-    h = np.zeros(len(V))
-    for c in centres[1:]:
-        h += 0.12 * np.exp(-(np.linalg.norm(V - V[c], axis=1) ** 2) / (2 * 0.25**2))
-    return V + h[:, None] * N
+    return bumped(V, F, np.array(centres[1:]), np.full(count, 0.12), 0.25)
 
 
 def remeshed(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -154,13 +184,18 @@ def deformed(name: str, V: np.ndarray, F: np.ndarray):
     return Vb, F, Vb
 
 
-def run_pair(mesh_a: TriMesh, emb_a, path_b: Path, truth: np.ndarray, cfg) -> dict:
-    """``common_layout`` and ``map_pair`` of one pair, and its measurements."""
+def run_pair(
+    mesh_a: TriMesh, emb_a, path_b: Path, truth: np.ndarray, cfg, principal_axes: bool = False
+) -> dict:
+    """``common_layout`` and ``map_pair`` of one pair, and its measurements. B is aligned by ICP
+    from the identity (``correspond --keep-orientation``: every B is a deformation of A in
+    place) unless ``principal_axes``."""
     mesh_b = load_mesh(path_b)
     t0 = time.process_time()
     row: dict = {"faces_b": mesh_b.num_faces}
+    al = None if principal_axes else align_surfaces(mesh_a, mesh_b, rotation=np.eye(3))
     try:
-        pair = common_layout(emb_a, mesh_b, config_a=cfg, config_b=cfg)
+        pair = common_layout(emb_a, mesh_b, config_a=cfg, config_b=cfg, alignment=al)
     except LayoutoptError as exc:
         row.update(started=False, error=str(exc), cpu_seconds=time.process_time() - t0)
         return row
@@ -186,7 +221,12 @@ def run_family(args) -> dict:
     out = Path(args.out)
     result_file = out / "deformed_pairs.json"
     result = json.loads(result_file.read_text()) if result_file.exists() else {}
-    result.update(threads=args.threads, iterations=args.iterations, patches=args.patches)
+    result.update(
+        threads=args.threads,
+        iterations=args.iterations,
+        patches=args.patches,
+        alignment="principal axes + ICP" if args.principal_axes else "ICP from the identity",
+    )
     result.setdefault("pairs", {})
     cfg = OptimizerConfig(iterations=args.iterations)
     for shape in args.shapes.split(","):
@@ -205,7 +245,7 @@ def run_family(args) -> dict:
             Vb, Fb, truth = deformed(d, V, F)
             path_b = out / f"{shape}_{d}.obj"
             write_mesh(path_b, Vb, Fb)
-            row = run_pair(mesh_a, emb_a, path_b, truth, cfg)
+            row = run_pair(mesh_a, emb_a, path_b, truth, cfg, args.principal_axes)
             row.update(faces_a=mesh_a.num_faces, patches=layout.num_patches)
             row["layout_cpu_seconds"] = t_layout
             row["loadavg"] = os.getloadavg()
@@ -227,7 +267,8 @@ def run_issue(args) -> dict:
     write_mesh(path_b, bend(V), F)
     mesh_a = load_mesh(path_a)
     layout, emb_a = make_layout(mesh_a, "auto", args.issue_patches, seed=0)
-    row = run_pair(mesh_a, emb_a, path_b, bend(V), OptimizerConfig(iterations=args.iterations))
+    cfg = OptimizerConfig(iterations=args.iterations)
+    row = run_pair(mesh_a, emb_a, path_b, bend(V), cfg, args.principal_axes)
     row.update(faces_a=mesh_a.num_faces, patches=layout.num_patches, loadavg=os.getloadavg())
     atomic_write_json(out / "issue_pair.json", row)
     print("issue pair", json.dumps(row, indent=1))
@@ -269,6 +310,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--issue", action="store_true", help="only the issue's 17k-face bent pair")
     p.add_argument("--issue-patches", type=int, default=206)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument(
+        "--principal-axes",
+        action="store_true",
+        help="align by principal axes + ICP (correspond's default) instead of ICP from the identity",
+    )
     args = p.parse_args(argv)
     set_threads(args.threads)
     Path(args.out).mkdir(parents=True, exist_ok=True)

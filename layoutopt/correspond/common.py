@@ -5,10 +5,12 @@ automatic layout). Surface B gets its embeddings from A's:
 
 1. B is brought into A's frame (:func:`~layoutopt.correspond.align.align_surfaces`: principal
    axes and ICP, or landmarks);
-2. A's nodes, moved into B's frame, go to their closest points on B, and every segment's sleeve
-   follows A's path moved the same way (the construction of
+2. A is warped onto B by a smooth non-rigid ICP (:func:`~layoutopt.correspond.warp.fit_warp`):
+   the similarity alone leaves B's stretch, bend or bulges in the closest points;
+3. A's nodes, warped into B's frame, go to their closest points on B, and every segment's sleeve
+   follows A's path warped the same way (the construction of
    :func:`~layoutopt.embedding.transfer.transfer`, for a surface that is near but not equal);
-3. where that projection is not a valid embedding (arcs that cross after shortening on B, a
+4. where that projection is not a valid embedding (arcs that cross after shortening on B, a
    broken cyclic order), the repair of :func:`~layoutopt.start.initial.initial_embedding` routes
    the arcs anew between the projected corners (Appendix C).
 
@@ -26,11 +28,13 @@ between the two starts is the "initial" map.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from layoutopt.correspond.align import Alignment, align_surfaces
+from layoutopt.correspond.warp import fit_warp
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.geodesic import sleeves_from_polylines
 from layoutopt.embedding.transfer import segment_polylines
@@ -85,24 +89,28 @@ def check_pair(mesh_a: TriMesh, mesh_b: TriMesh) -> None:
         )
 
 
-def project_embedding(emb_a: Embedding, mesh_b: TriMesh, alignment: Alignment) -> Embedding:
+def project_embedding(
+    emb_a: Embedding, mesh_b: TriMesh, to_b: Callable[[np.ndarray], np.ndarray]
+) -> Embedding:
     """A's embedding moved onto B: nodes at their closest points, sleeves along A's paths.
 
     Parameters
     ----------
     emb_a : Embedding
     mesh_b : TriMesh
-    alignment : Alignment
-        B's frame to A's (its inverse moves A's geometry into B's frame).
+    to_b : callable
+        ``(k, 3)`` points of A's frame to B's: :meth:`Alignment.invert
+        <layoutopt.correspond.align.Alignment.invert>` or :meth:`Warp.apply
+        <layoutopt.correspond.warp.Warp.apply>`.
 
     Returns
     -------
     Embedding
         Not checked for validity (:func:`initial_embedding` does that).
     """
-    nodes, _ = locate(mesh_b, alignment.invert(emb_a.node_positions()), eps=NODE_MARGIN)
+    nodes, _ = locate(mesh_b, to_b(emb_a.node_positions()), eps=NODE_MARGIN)
     seg = emb_a.layout.segments
-    lines = [alignment.invert(P) for P in segment_polylines(emb_a)]
+    lines = [to_b(P) for P in segment_polylines(emb_a)]
     sleeves = sleeves_from_polylines(
         mesh_b,
         lines,
@@ -119,6 +127,7 @@ def common_layout(
     config_a: OptimizerConfig | None = None,
     config_b: OptimizerConfig | None = None,
     alignment: Alignment | None = None,
+    rigid: bool = False,
 ) -> CommonLayout:
     """Embed ``emb_a``'s layout on ``mesh_b`` too and optimize both (see the module docstring).
 
@@ -135,6 +144,8 @@ def common_layout(
         omitted. ``iterations=0`` keeps the starts.
     alignment : Alignment, optional
         B's frame to A's when the caller has it (``landmarks`` is then ignored).
+    rigid : bool
+        Project through the alignment alone, without the non-rigid warp.
 
     Returns
     -------
@@ -167,12 +178,19 @@ def common_layout(
         f"{mesh_b.name} aligned to {mesh_a.name} ({al.method}): scale {al.scale:.4g}, residual "
         f"{al.error:.4g} of the surface size"
     )
-    initial_b = _projected(emb_a, mesh_b, al, cfg_b, notes)
+    to_b = al.invert
+    if not rigid:
+        warp = fit_warp(mesh_a, mesh_b, al)
+        to_b = warp.apply
+        notes.append(
+            f"{mesh_a.name} warped onto {mesh_b.name}: residual {warp.error:.4g} of the surface size"
+        )
+    initial_b = _projected(emb_a, mesh_b, to_b, cfg_b, notes)
     out_a, hist_a = _optimized(emb_a, cfg_a)
     start_b = initial_b
     if out_a is not emb_a:
         try:
-            start_b = _projected(out_a, mesh_b, al, cfg_b, notes)
+            start_b = _projected(out_a, mesh_b, to_b, cfg_b, notes)
         except EmbeddingError as exc:
             notes.append(f"{exc}; B starts from the projection of A's initial embedding")
     try:
@@ -231,11 +249,15 @@ def common_collection(
 
 
 def _projected(
-    emb_a: Embedding, mesh_b: TriMesh, al: Alignment, cfg: OptimizerConfig, notes: list[str]
+    emb_a: Embedding,
+    mesh_b: TriMesh,
+    to_b: Callable[[np.ndarray], np.ndarray],
+    cfg: OptimizerConfig,
+    notes: list[str],
 ) -> Embedding:
     """:func:`project_embedding`, repaired when invalid; one note on what happened."""
     try:
-        projected = project_embedding(emb_a, mesh_b, al)
+        projected = project_embedding(emb_a, mesh_b, to_b)
         projected.paths  # noqa: B018  (shorten now: a failure here is the projection's)
     except EmbeddingError as exc:
         raise EmbeddingError(f"{mesh_b.name}: the projection of the layout fails: {exc}") from None

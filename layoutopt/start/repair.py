@@ -72,6 +72,9 @@ OFF_GUIDE_PENALTY = 2.0
 #: a vertex apart where they can, instead of hugging each other through ever finer splits.
 CROWD_PENALTY = 2.0
 
+#: Barycentric distance below which two corners in one face are one point for the router.
+SAME_POINT = 1e-9
+
 #: Barycentric coordinate below which a corner is inserted on a routing-mesh edge, not inside
 #: a triangle.
 ON_EDGE_EPS = 1e-9
@@ -143,6 +146,11 @@ def routable_corners(points: SurfacePoints) -> SurfacePoints:
     (:data:`~layoutopt.surface.points.NODE_MARGIN`), so only corners from elsewhere (a loaded or
     transferred embedding) move, by at most that margin.
 
+    Corners that coincide (a projection far off sends several nodes to the closest point of one
+    mesh vertex, which the push then maps to one point) would become one routing vertex with a
+    zero-length edge to the other, and the arcs leaving them would cross: every further corner
+    on one point moves towards its face's centroid by another ``NODE_MARGIN`` of the way.
+
     Parameters
     ----------
     points : SurfacePoints
@@ -151,12 +159,23 @@ def routable_corners(points: SurfacePoints) -> SurfacePoints:
     Returns
     -------
     SurfacePoints
-        ``(k,)``: the same faces; barycentrics at least ``NODE_MARGIN`` where they were less.
+        ``(k,)``: the same faces; barycentrics at least ``NODE_MARGIN`` where they were less,
+        no two corners on one point.
     """
     bary = points.bary.copy()
     low = bary.min(axis=1) < NODE_MARGIN
     if low.any():
         bary[low] = push_inside(bary[low], NODE_MARGIN)
+    key = np.column_stack([points.face, np.round(bary / SAME_POINT)])
+    _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    group = group.ravel()
+    for g in np.flatnonzero(np.bincount(group) > 1):
+        members = np.flatnonzero(group == g)
+        b = bary[first[g]]
+        # towards the centroid, or towards a corner of the face for a corner at its centroid
+        target = np.full(3, 1 / 3) if np.abs(b - 1 / 3).max() > NODE_MARGIN else np.eye(3)[0]
+        for j, i in enumerate(members[1:], start=1):
+            bary[i] = (1 - j * NODE_MARGIN) * b + j * NODE_MARGIN * target
     return SurfacePoints(points.face.copy(), bary)
 
 
