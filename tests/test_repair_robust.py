@@ -10,9 +10,11 @@ import pytest
 
 from evaluation.repair_sweep import SHAPES, checked_start, perturbed_start
 from layoutopt import TriMesh
+from layoutopt.correspond.common import project_embedding
 from layoutopt.embedding.embedding import Embedding, embed_cage
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.overlay.overlay import build_overlay
+from layoutopt.start.initial import initial_embedding
 from layoutopt.start.repair import routable_corners, route_arcs
 from layoutopt.surface import shapes
 from layoutopt.surface.points import NODE_MARGIN, SurfacePoints
@@ -80,6 +82,41 @@ def test_routable_corners_moves_only_corners_off_their_face():
     # pushed towards the centroid: the order of the coordinates stays
     for b, p in zip(B[1:3], pts.bary[1:3]):
         assert np.array_equal(np.argsort(b, kind="stable"), np.argsort(p, kind="stable"))
+
+
+def test_routable_corners_separates_corners_on_one_point():
+    B = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.2, 0.3, 0.5]])
+    pts = routable_corners(SurfacePoints(np.array([4, 4, 4, 4]), B))
+    assert np.array_equal(pts.face, [4, 4, 4, 4])
+    assert np.array_equal(pts.bary[3], B[3])
+    assert len(np.unique(pts.bary, axis=0)) == 4  # three corners on one point, now apart
+    assert pts.bary.min() >= NODE_MARGIN - 1e-15
+    np.testing.assert_allclose(pts.bary.sum(axis=1), 1.0, atol=1e-15)
+    # apart by little: a few margins
+    assert np.abs(pts.bary[:3] - pts.bary[0]).max() <= 3 * NODE_MARGIN
+
+
+def test_two_corners_projected_onto_one_mesh_vertex_are_repaired(sphere_cube):
+    # A projection far off (issue 23: a bent pair) sends two of A's corners to the closest point
+    # of one mesh vertex of B; their routing vertices coincided and the routed arcs failed the
+    # overlay ("degenerate arrangement").
+    emb = sphere_cube
+    mesh, P = emb.mesh, emb.node_positions()
+    v = mesh.F[emb.nodes.face[0], 0]
+
+    def onto_v(X):
+        X = X.copy()
+        for c in (0, 1):
+            X[np.linalg.norm(X - P[c], axis=1) < 1e-12] = mesh.V[v]
+        return X
+
+    projected = project_embedding(emb, mesh, onto_v)
+    same = projected.nodes[np.array([0, 1])]
+    assert same.face[0] == same.face[1] and np.array_equal(same.bary[0], same.bary[1])
+    with np.errstate(all="raise"):
+        start = initial_embedding(mesh, projected)
+    assert not start.projected_valid and start.repaired, start.note()
+    assert build_overlay(start.embedding).is_valid
 
 
 def perturbed_counts(per_shape: int, seed: int) -> tuple[int, int, list[str]]:
