@@ -50,7 +50,7 @@ import numpy as np
 
 from evaluation.compatible_quads import twisted
 from evaluation.correspondence import make_layout
-from layoutopt.correspond.align import align_surfaces
+from layoutopt.correspond.align import Alignment
 from layoutopt.correspond.common import common_layout
 from layoutopt.correspond.map import map_pair
 from layoutopt.correspond.quads import error_stats
@@ -187,13 +187,16 @@ def deformed(name: str, V: np.ndarray, F: np.ndarray):
 def run_pair(
     mesh_a: TriMesh, emb_a, path_b: Path, truth: np.ndarray, cfg, principal_axes: bool = False
 ) -> dict:
-    """``common_layout`` and ``map_pair`` of one pair, and its measurements. B is aligned by ICP
-    from the identity (``correspond --keep-orientation``: every B is a deformation of A in
-    place) unless ``principal_axes``."""
+    """``common_layout`` and ``map_pair`` of one pair, and its measurements. Every B is a
+    deformation of A in place, so B's alignment is the identity of the two normalized frames
+    and the warp (:func:`~layoutopt.correspond.warp.fit_warp`, affine first) fits the rest;
+    ``principal_axes``: ``correspond``'s default alignment instead. A similarity ICP from the
+    identity (``--keep-orientation``) turns a near-symmetric A stretched 1.5x by about 19
+    degrees to spread the stretch, which the warp cannot take back."""
     mesh_b = load_mesh(path_b)
     t0 = time.process_time()
     row: dict = {"faces_b": mesh_b.num_faces}
-    al = None if principal_axes else align_surfaces(mesh_a, mesh_b, rotation=np.eye(3))
+    al = None if principal_axes else Alignment(np.eye(3), 1.0, np.zeros(3), 0.0, "identity")
     try:
         pair = common_layout(emb_a, mesh_b, config_a=cfg, config_b=cfg, alignment=al)
     except LayoutoptError as exc:
@@ -225,7 +228,7 @@ def run_family(args) -> dict:
         threads=args.threads,
         iterations=args.iterations,
         patches=args.patches,
-        alignment="principal axes + ICP" if args.principal_axes else "ICP from the identity",
+        alignment="principal axes + ICP" if args.principal_axes else "identity",
     )
     result.setdefault("pairs", {})
     cfg = OptimizerConfig(iterations=args.iterations)
@@ -313,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--principal-axes",
         action="store_true",
-        help="align by principal axes + ICP (correspond's default) instead of ICP from the identity",
+        help="align by principal axes + ICP (correspond's default) instead of the identity",
     )
     args = p.parse_args(argv)
     set_threads(args.threads)

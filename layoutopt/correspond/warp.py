@@ -52,6 +52,8 @@ class Warp:
     ----------
     alignment : Alignment
         B's frame to A's.
+    affine : ((3, 3), (3,)) float64
+        The affine map ``y -> M y + t`` after the alignment's inverse, in B's frame.
     levels : list of (centres (k, 3), sigma, weights (k, 3))
         Displacement levels, in B's frame.
     error : float
@@ -60,12 +62,14 @@ class Warp:
     """
 
     alignment: Alignment
+    affine: tuple[np.ndarray, np.ndarray] = (np.eye(3), np.zeros(3))
     levels: list[tuple[np.ndarray, float, np.ndarray]] = field(default_factory=list)
     error: float = 0.0
 
     def apply(self, X: np.ndarray) -> np.ndarray:
         """``(k, 3)`` points of A's frame, warped into B's frame."""
-        Y = self.alignment.invert(X)
+        M, t = self.affine
+        Y = self.alignment.invert(X) @ M.T + t
         return Y + _displacement(Y, self.levels)
 
 
@@ -94,9 +98,17 @@ def fit_warp(mesh_a: TriMesh, mesh_b: TriMesh, alignment: Alignment, seed: int =
     fa, ba = _sample(mesh_a, rng)
     fb, bb = _sample(mesh_b, rng)
     Va = alignment.invert(mesh_a.V)  # A in B's frame, not yet warped
-    Pa = _points(Va, mesh_a.F, fa, ba)
     Pb = _points(mesh_b.V, mesh_b.F, fb, bb)
     nb = mesh_b.face_normals
+    M, t = np.eye(3), np.zeros(3)
+    for _ in range(STEPS):
+        src, res, keep, _ = _pairs(mesh_a, mesh_b, Va @ M.T + t, Va, nb, fa, ba, fb, bb, Pb)
+        Y = src[keep] @ M.T + t
+        S = np.column_stack([src[keep], np.ones(int(keep.sum()))])
+        sol = np.linalg.lstsq(S, Y + res[keep], rcond=None)[0]
+        M, t = sol[:3].T, sol[3]
+    Va = Va @ M.T + t
+    Pa = _points(Va, mesh_a.F, fa, ba)
     levels: list[tuple[np.ndarray, float, np.ndarray]] = []
     err = 0.0
     for sigma in SIGMAS:
@@ -104,29 +116,35 @@ def fit_warp(mesh_a: TriMesh, mesh_b: TriMesh, alignment: Alignment, seed: int =
         weights = np.zeros_like(centres)
         for _ in range(STEPS):
             current = levels + [(centres, sigma, weights)]
-            warped = TriMesh(
-                Va + _displacement(Va, current), mesh_a.F, name="warped", validate=False
-            )
-            na = warped.face_normals
-            Xa = _points(warped.V, mesh_a.F, fa, ba)
-            qa, da = locate(mesh_b, Xa)
-            qb, db = locate(warped, Pb)
-            ub = _points(Va, mesh_a.F, qb.face, qb.bary)  # where B's partners sit on A, unwarped
-            src = np.concatenate([Pa, ub])
-            res = np.concatenate([qa.positions(mesh_b) - Xa, Pb - qb.positions(warped)])
-            keep = np.concatenate(
-                [
-                    np.einsum("ij,ij->i", na[fa], nb[qa.face]) >= NORMAL_DOT,
-                    np.einsum("ij,ij->i", na[qb.face], nb[fb]) >= NORMAL_DOT,
-                ]
-            )
-            err = float(np.sqrt(np.mean(np.concatenate([da, db]) ** 2)))
+            warped = Va + _displacement(Va, current)
+            src, res, keep, err = _pairs(mesh_a, mesh_b, warped, Va, nb, fa, ba, fb, bb, Pb)
             Phi = _basis(src[keep], centres, sigma)
             G = Phi.T @ Phi
             G[np.diag_indices_from(G)] += RIDGE * max(np.trace(G) / len(G), 1e-300)
             weights = weights + np.linalg.solve(G, Phi.T @ res[keep])
         levels.append((centres, sigma, weights))
-    return Warp(alignment, levels, err / np.sqrt(mesh_b.total_area))
+    return Warp(alignment, (M, t), levels, err / np.sqrt(mesh_b.total_area))
+
+
+def _pairs(mesh_a, mesh_b, warped_V, Va, nb, fa, ba, fb, bb, Pb):
+    """The symmetric closest-point pairs of warped A and B: the points of unwarped A ``Va`` they
+    sit at, ``(2 * SAMPLES, 3)``, their residuals (where the warp should take them, less where
+    it does), the pairs whose normals agree, and the root-mean-square distance."""
+    warped = TriMesh(warped_V, mesh_a.F, name="warped", validate=False)
+    na = warped.face_normals
+    Xa = _points(warped.V, mesh_a.F, fa, ba)
+    qa, da = locate(mesh_b, Xa)
+    qb, db = locate(warped, Pb)
+    ub = _points(Va, mesh_a.F, qb.face, qb.bary)  # where B's partners sit on A, unwarped
+    src = np.concatenate([_points(Va, mesh_a.F, fa, ba), ub])
+    res = np.concatenate([qa.positions(mesh_b) - Xa, Pb - qb.positions(warped)])
+    keep = np.concatenate(
+        [
+            np.einsum("ij,ij->i", na[fa], nb[qa.face]) >= NORMAL_DOT,
+            np.einsum("ij,ij->i", na[qb.face], nb[fb]) >= NORMAL_DOT,
+        ]
+    )
+    return src, res, keep, float(np.sqrt(np.mean(np.concatenate([da, db]) ** 2)))
 
 
 def _sample(mesh: TriMesh, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
