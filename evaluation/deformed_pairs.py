@@ -12,19 +12,21 @@ genus 1: a torus), each with five smooth deformations B:
   then 1.2x along y.
 
 All deformations act on A in a frame of its own (centre of the bounding box at the origin, the
-largest extent 1), so they mean the same on every shape. The known correspondence of A's vertex
-``i``: B's vertex ``i`` (the first four share A's faces); for ``remeshed`` the closest point of
-A's vertex on the remeshed surface (it lies on A: pymeshlab reprojects), its face and
-barycentrics carried to the stretched copy.
+largest extent 1), so they mean the same on every shape. The blob, the cube and the torus carry
+three small bumps of different heights (:data:`RELIEF`): without them they have symmetries
+(the torus about its axis) that give correspondences as good as the known one. The known
+correspondence of A's vertex ``i``: B's vertex ``i`` (the first four share A's faces); for
+``remeshed`` the closest point of A's vertex on the remeshed surface (it lies on A: pymeshlab
+reprojects), its face and barycentrics carried to the stretched copy.
 
 Each A gets an automatic layout (``--method auto`` with ``--patches``, seed 0; 100 to 250
-patches), each pair :func:`~layoutopt.correspond.common.common_layout` at ``correspond``'s
-defaults (principal axes + ICP, 200 iterations each) and :func:`~layoutopt.correspond.map.map_pair`
-(what ``layoutopt correspond`` runs). Measured per pair: whether B started (the notes), whether
-both were optimized, whether both embeddings are valid overlays and every image of A's vertices
-finite, and the map's error: ``|image of A's vertex i on B - its true image|`` relative to the
-square root of B's area (Euclidean, both in B's normalized frame, as ``correspond``'s
-``summary.json`` ``truth``), mean, p95 and max.
+patches), each pair :func:`~layoutopt.correspond.common.common_layout` (B aligned by the
+identity of the normalized frames, see :func:`run_pair`; then the warp and the projection) and
+:func:`~layoutopt.correspond.map.map_pair` (what ``layoutopt correspond`` runs). Measured per
+pair: whether B started (the notes), whether both were optimized, whether both embeddings are
+valid overlays and every image of A's vertices finite, and the map's error: ``|image of A's
+vertex i on B - its true image|`` relative to the square root of B's area (Euclidean, both in
+B's normalized frame, as ``correspond``'s ``summary.json`` ``truth``), mean, p95 and max.
 
 Usage::
 

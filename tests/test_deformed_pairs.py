@@ -45,6 +45,11 @@ def test_small_family_pair_starts_and_maps_near_the_truth(layouts, shape, deform
     assert np.isfinite(row["error"]["max"])
 
 
-#: p95 of the map error measured at these settings, with a margin of about 1.5x (filled in
-#: from a run, see the module docstring).
-P95 = {}
+#: p95 of the map error, about 1.45x what these settings measured (blob 0.027 / 0.048, cube
+#: 0.022 / 0.034 for stretch / bend; 40 patches, 20 iterations, one thread).
+P95 = {
+    ("blob", "stretch"): 0.04,
+    ("blob", "bend"): 0.07,
+    ("cube", "stretch"): 0.035,
+    ("cube", "bend"): 0.05,
+}
