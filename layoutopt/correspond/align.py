@@ -127,14 +127,23 @@ def align_surfaces(
     return Alignment(R, s, t, err / size, method)
 
 
-def _samples(mesh: TriMesh, rng: np.random.Generator) -> np.ndarray:
-    """``(ICP_SAMPLES, 3)`` points spread over the surface by area."""
-    f = rng.choice(mesh.num_faces, ICP_SAMPLES, p=mesh.face_areas / mesh.total_area)
-    r = rng.random((ICP_SAMPLES, 2))
+def area_samples(
+    mesh: TriMesh, count: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` points spread over the surface by area: ``(count,)`` faces and ``(count, 3)``
+    barycentric coordinates, uniform in each face."""
+    f = rng.choice(mesh.num_faces, count, p=mesh.face_areas / mesh.total_area)
+    r = rng.random((count, 2))
     flip = r.sum(1) > 1
     r[flip] = 1 - r[flip]
+    return f, np.column_stack([1 - r.sum(1), r])
+
+
+def _samples(mesh: TriMesh, rng: np.random.Generator) -> np.ndarray:
+    """``(ICP_SAMPLES, 3)`` points spread over the surface by area."""
+    f, b = area_samples(mesh, ICP_SAMPLES, rng)
     T = mesh.V[mesh.F[f]]
-    return T[:, 0] + r[:, :1] * (T[:, 1] - T[:, 0]) + r[:, 1:] * (T[:, 2] - T[:, 0])
+    return T[:, 0] + b[:, 1:2] * (T[:, 1] - T[:, 0]) + b[:, 2:] * (T[:, 2] - T[:, 0])
 
 
 def _principal_axes(mesh: TriMesh) -> np.ndarray:

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from layoutopt.correspond.align import Alignment
+from layoutopt.correspond.align import Alignment, area_samples
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import locate
 
@@ -95,8 +95,8 @@ def fit_warp(mesh_a: TriMesh, mesh_b: TriMesh, alignment: Alignment, seed: int =
     >>> on_b, _ = locate(b, warp.apply(a.V))
     """
     rng = np.random.default_rng(seed)
-    fa, ba = _sample(mesh_a, rng)
-    fb, bb = _sample(mesh_b, rng)
+    fa, ba = area_samples(mesh_a, SAMPLES, rng)
+    fb, bb = area_samples(mesh_b, SAMPLES, rng)
     Va = alignment.invert(mesh_a.V)  # A in B's frame, not yet warped
     Pb = _points(mesh_b.V, mesh_b.F, fb, bb)
     nb = mesh_b.face_normals
@@ -145,15 +145,6 @@ def _pairs(mesh_a, mesh_b, warped_V, Va, nb, fa, ba, fb, bb, Pb):
         ]
     )
     return src, res, keep, float(np.sqrt(np.mean(np.concatenate([da, db]) ** 2)))
-
-
-def _sample(mesh: TriMesh, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """``SAMPLES`` faces (by area) and barycentric coordinates in them."""
-    f = rng.choice(mesh.num_faces, SAMPLES, p=mesh.face_areas / mesh.total_area)
-    r = rng.random((SAMPLES, 2))
-    flip = r.sum(1) > 1
-    r[flip] = 1 - r[flip]
-    return f, np.column_stack([1 - r.sum(1), r])
 
 
 def _points(V: np.ndarray, F: np.ndarray, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
