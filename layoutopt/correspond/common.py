@@ -40,6 +40,7 @@ from layoutopt.embedding.geodesic import sleeves_from_polylines
 from layoutopt.embedding.transfer import segment_polylines
 from layoutopt.errors import EmbeddingError, MeshError
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.start import optimizer_start
 from layoutopt.start.initial import initial_embedding
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import NODE_MARGIN, locate
@@ -186,7 +187,7 @@ def common_layout(
             f"{mesh_a.name} warped onto {mesh_b.name}: residual {warp.error:.4g} of the surface size"
         )
     initial_b = _projected(emb_a, mesh_b, to_b, cfg_b, notes)
-    out_a, hist_a = _optimized(emb_a, cfg_a)
+    out_a, hist_a = _optimized(emb_a, cfg_a, notes)
     start_b = initial_b
     if out_a is not emb_a:
         try:
@@ -194,7 +195,7 @@ def common_layout(
         except EmbeddingError as exc:
             notes.append(f"{exc}; B starts from the projection of A's initial embedding")
     try:
-        out_b, hist_b = _optimized(start_b, cfg_b)
+        out_b, hist_b = _optimized(start_b, cfg_b, notes)
     except EmbeddingError as exc:
         # A repaired projection can be a valid overlay whose energy is not finite (a patch
         # whose cotangent map collapses a triangle); its map (uniform weights where the
@@ -266,9 +267,16 @@ def _projected(
     return start.valid_embedding()
 
 
-def _optimized(emb: Embedding, cfg: OptimizerConfig) -> tuple[Embedding, list[dict]]:
+def _optimized(
+    emb: Embedding, cfg: OptimizerConfig, notes: list[str]
+) -> tuple[Embedding, list[dict]]:
+    """``emb`` optimized, begun as ``optimize`` begins (:func:`optimizer_start`: a start whose
+    map folds too hard, such as a repaired projection on B, is begun on a smoothed copy)."""
     if cfg.iterations <= 0:
         return emb, []
-    opt = Optimizer(emb, cfg)
+    begun = optimizer_start(emb, cfg)
+    if begun.note:
+        notes.append(f"{emb.mesh.name}: {begun.note}")
+    opt = begun.optimizer or Optimizer(begun.embedding, cfg)
     history = opt.run()
     return opt.result.embedding, history
