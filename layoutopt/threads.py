@@ -45,9 +45,9 @@ def pin_threads(n: int) -> None:
         sys.modules["torch"].set_num_threads(n)
     if "numba" in sys.modules:
         numba = sys.modules["numba"]
-        # The kernels are serial; numba's pool only needs a layer that is always there (its
-        # default search probes TBB first and warns about an old one). Without effect once the
-        # pool runs.
+        # The solver's kernels run their patches in parallel (energy/_solver_kernels.py); the
+        # pool only needs a layer that is always there (numba's default search probes TBB first
+        # and warns about an old one). Without effect once the pool runs.
         numba.config.THREADING_LAYER = "workqueue"
         numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
     else:

@@ -5,6 +5,7 @@ import pytest
 import scipy.sparse as sp
 import torch
 
+from layoutopt.energy import sparse_solver
 from layoutopt.energy.sparse_solver import EnvelopeCholesky, SparsePattern, sparse_solve
 from layoutopt.errors import SingularMatrixError
 
@@ -135,3 +136,50 @@ def test_solves_with_the_envelope_cholesky_are_bitwise_reproducible():
     b = rng.normal(size=(n, 2))
     x = [SparsePattern(rows, cols, n, symmetric=True).solver(values).solve(b) for _ in range(2)]
     assert np.array_equal(x[0], x[1])
+
+
+def interleaved_blocks(sizes, rng):
+    """Pattern of grid Laplacians of the given sizes on one matrix, their unknowns interleaved."""
+    blocks = [grid_laplacian_pattern(k) for k in sizes]
+    offsets = np.cumsum([0] + [n for _, _, n in blocks])
+    rows = np.concatenate([r + o for (r, _, _), o in zip(blocks, offsets)])
+    cols = np.concatenate([c + o for (_, c, _), o in zip(blocks, offsets)])
+    n = int(offsets[-1])
+    shuffle = rng.permutation(n)
+    rows, cols = shuffle[rows], shuffle[cols]
+    order = np.lexsort((cols, rows))
+    return rows[order], cols[order], n
+
+
+def test_block_diagonal_systems_factor_block_by_block_whatever_the_thread_count():
+    import numba
+
+    rng = np.random.default_rng(5)
+    rows, cols, n = interleaved_blocks((6, 4, 9), rng)
+    values = spd_values(rows, cols, n, rng)
+    b = rng.normal(size=(n, 2))
+    A = dense(torch.as_tensor(values), rows, cols, n).numpy()
+    x = {}
+    for threads in (1, 2):
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        lu = SparsePattern(rows, cols, n, symmetric=True).solver(values)
+        assert isinstance(lu, EnvelopeCholesky)
+        assert len(lu.envelope.block_lo) == 3 and not lu.large  # one block per component
+        x[threads] = lu.solve(b)
+    numba.set_num_threads(1)
+    assert np.allclose(x[1], np.linalg.solve(A, b), rtol=0, atol=1e-12)
+    assert np.array_equal(x[1], x[2])
+
+
+def test_blocks_over_the_work_limit_go_to_superlu(monkeypatch):
+    rng = np.random.default_rng(6)
+    rows, cols, n = interleaved_blocks((3, 12, 5), rng)
+    values = spd_values(rows, cols, n, rng)
+    b = rng.normal(size=(n, 2))
+    A = dense(torch.as_tensor(values), rows, cols, n).numpy()
+    monkeypatch.setattr(sparse_solver, "ENVELOPE_MAX_WORK", 3000.0)  # the 12 x 12 grid's is more
+    lu = SparsePattern(rows, cols, n, symmetric=True).solver(values)
+    assert isinstance(lu, EnvelopeCholesky)
+    assert len(lu.envelope.block_lo) == 2 and [len(u) for u, _, _ in lu.envelope.large] == [144]
+    assert np.allclose(lu.solve(b), np.linalg.solve(A, b), rtol=0, atol=1e-12)
+    assert np.allclose(lu.solve(b[:, 1], trans="T"), np.linalg.solve(A, b[:, 1]), atol=1e-12)

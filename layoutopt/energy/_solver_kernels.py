@@ -8,38 +8,28 @@ reducing ordering (reverse Cuthill-McKee) the envelope of the patch Laplacians i
 entries per row, and the factorization costs a few hundred thousand multiply-adds, far less than
 the ordering and bookkeeping of a general sparse LU.
 
-Every loop runs in a fixed order, so results are bitwise reproducible.
+A block-diagonal matrix (one block per patch: the patches' systems are independent, paper
+Section 5.1) keeps its blocks apart under the ordering, and the blocks are factored and solved in
+parallel (numba's ``prange``, as many threads as ``--threads``). Inside a block every loop runs in
+a fixed order, and no sum crosses blocks, so results are bitwise reproducible and do not depend on
+the thread count.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True)
-def envelope(r, c, n):
-    """Envelope of the lower triangle of a pattern given by its (permuted) entry rows ``r`` and
-    columns ``c``.
-
-    Returns
-    -------
-    first : (n,) int64
-        Leftmost column of each row's lower triangle (``n`` when row ``i`` has no diagonal entry:
-        the caller checks ``first <= arange(n)``).
-    ptr : (n + 1,) int64
-        Start of each row in the envelope storage.
-    lower, pos : (m,) int64
-        Entries on or below the diagonal and their place in the storage.
-    work : float
-        Multiply-adds of the factorization (``sum_i (i - first[i])^2 / 2``, about).
-    """
+def profile(r, c, n):
+    """Leftmost column of each row's lower triangle of a pattern given by its (permuted) entry
+    rows ``r`` and columns ``c`` (``(n,)``; ``n`` for a row without a diagonal entry: the caller
+    checks ``first <= arange(n)``)."""
     first = np.full(n, n, np.int64)
     has_diag = np.zeros(n, np.bool_)
-    m = 0
     for k in range(len(r)):
         if c[k] <= r[k]:
-            m += 1
             if c[k] < first[r[k]]:
                 first[r[k]] = c[k]
             if c[k] == r[k]:
@@ -47,77 +37,136 @@ def envelope(r, c, n):
     for i in range(n):
         if not has_diag[i]:
             first[i] = n
+    return first
+
+
+@njit(cache=True)
+def envelope(r, c, first, keep):
+    """Envelope storage of the rows ``keep`` (``(n,)`` bool) of the lower triangle.
+
+    Returns
+    -------
+    ptr : (n + 1,) int64
+        Start of each row in the storage (rows not kept take none).
+    lower, pos : (m,) int64
+        The kept rows' entries on or below the diagonal and their place in the storage.
+    """
+    n = len(first)
     ptr = np.zeros(n + 1, np.int64)
-    work = 0.0
     for i in range(n):
-        w = i - first[i] + 1 if first[i] <= i else 0
-        ptr[i + 1] = ptr[i] + w
-        work += 0.5 * w * w
+        ptr[i + 1] = ptr[i] + (i - first[i] + 1 if keep[i] else 0)
+    m = 0
+    for k in range(len(r)):
+        if c[k] <= r[k] and keep[r[k]]:
+            m += 1
     lower = np.empty(m, np.int64)
     pos = np.empty(m, np.int64)
     t = 0
     for k in range(len(r)):
-        if c[k] <= r[k]:
+        if c[k] <= r[k] and keep[r[k]]:
             lower[t] = k
             pos[t] = ptr[r[k]] + c[k] - first[r[k]]
             t += 1
-    return first, ptr, lower, pos, work
+    return ptr, lower, pos
 
 
 @njit(cache=True)
-def cholesky(values, lower, pos, first, ptr):
+def blocks(first):
+    """Starts of the diagonal blocks of an envelope: row ``i`` starts a block when no row from
+    ``i`` on reaches left of it (``(b + 1,)``, the last entry ``n``)."""
+    n = len(first)
+    starts = [n]
+    reach = n
+    for i in range(n - 1, -1, -1):
+        if first[i] < reach:
+            reach = first[i]
+        if reach >= i:
+            starts.append(i)
+    out = np.empty(len(starts), np.int64)
+    for t in range(len(starts)):
+        out[t] = starts[len(starts) - 1 - t]
+    return out
+
+
+@njit(cache=True)
+def block_work(first, start):
+    """Factorization work (multiply-adds, about) of each block between ``start[b]`` and
+    ``start[b + 1]``."""
+    work = np.zeros(len(start) - 1)
+    for b in range(len(start) - 1):
+        for i in range(start[b], start[b + 1]):
+            w = i - first[i] + 1
+            work[b] += 0.5 * w * w
+    return work
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def cholesky(values, lower, pos, first, ptr, block_lo, block_hi):
     """``L`` in envelope storage from the pattern's values; the row of the first pivot that is not
-    positive (or not finite), ``-1`` when the factorization succeeded."""
+    positive (or not finite), ``-1`` when the factorization succeeded.
+
+    The blocks of rows ``block_lo[b] .. block_hi[b] - 1`` (:func:`blocks`) are independent and factored in
+    parallel; inside a block the order is fixed, so ``L`` is the same bit for bit whatever the
+    thread count."""
     n = len(first)
     L = np.zeros(ptr[n])
     for t in range(len(lower)):
         L[pos[t]] = values[lower[t]]
-    for i in range(n):
-        fi = first[i]
-        oi = ptr[i] - fi
-        for j in range(fi, i):
-            fj = first[j]
-            oj = ptr[j] - fj
-            s = L[oi + j]
-            for k in range(max(fi, fj), j):
-                s -= L[oi + k] * L[oj + k]
-            L[oi + j] = s / L[oj + j]
-        s = L[oi + i]
-        for k in range(fi, i):
-            s -= L[oi + k] * L[oi + k]
-        if not (s > 0.0) or not np.isfinite(s):
-            return L, i
-        L[oi + i] = np.sqrt(s)
-    return L, -1
+    nb = len(block_lo)
+    bad = np.full(nb, n, np.int64)
+    for b in prange(nb):
+        for i in range(block_lo[b], block_hi[b]):
+            fi = first[i]
+            oi = ptr[i] - fi
+            for j in range(fi, i):
+                fj = first[j]
+                oj = ptr[j] - fj
+                s = L[oi + j]
+                for k in range(max(fi, fj), j):
+                    s -= L[oi + k] * L[oj + k]
+                L[oi + j] = s / L[oj + j]
+            s = L[oi + i]
+            for k in range(fi, i):
+                s -= L[oi + k] * L[oi + k]
+            if not (s > 0.0) or not np.isfinite(s):
+                bad[b] = i
+                break
+            L[oi + i] = np.sqrt(s)
+    worst = bad.min() if nb > 0 else n
+    return L, (worst if worst < n else -1)
 
 
-@njit(cache=True)
-def solve(L, first, ptr, perm, b):
-    """``x`` with ``A x = b`` for ``A = P^T L L^T P`` (``b`` (n, c), original order)."""
+@njit(cache=True, parallel=True, nogil=True)
+def solve(L, first, ptr, perm, block_lo, block_hi, b):
+    """``x`` with ``A x = b`` for ``A = P^T L L^T P`` (``b`` (n, c), original order) on the blocks
+    ``block_lo .. block_hi`` of :func:`cholesky`, block by block in parallel (each block's order fixed); the
+    rows of other blocks are left undefined."""
     n, nc = b.shape
-    y = np.empty((n, nc))
-    for i in range(n):
-        for q in range(nc):
-            y[i, q] = b[perm[i], q]
-    for i in range(n):  # L y' = y
-        fi = first[i]
-        oi = ptr[i] - fi
-        for q in range(nc):
-            s = y[i, q]
-            for k in range(fi, i):
-                s -= L[oi + k] * y[k, q]
-            y[i, q] = s / L[oi + i]
-    for i in range(n - 1, -1, -1):  # L^T x' = y'
-        fi = first[i]
-        oi = ptr[i] - fi
-        d = L[oi + i]
-        for q in range(nc):
-            xi = y[i, q] / d
-            y[i, q] = xi
-            for k in range(fi, i):
-                y[k, q] -= L[oi + k] * xi
     x = np.empty((n, nc))
-    for i in range(n):
-        for q in range(nc):
-            x[perm[i], q] = y[i, q]
+    for blk in prange(len(block_lo)):
+        lo, hi = block_lo[blk], block_hi[blk]
+        y = np.empty((hi - lo, nc))
+        for i in range(lo, hi):
+            for q in range(nc):
+                y[i - lo, q] = b[perm[i], q]
+        for i in range(lo, hi):  # L y' = y
+            fi = first[i]
+            oi = ptr[i] - fi
+            for q in range(nc):
+                s = y[i - lo, q]
+                for k in range(fi, i):
+                    s -= L[oi + k] * y[k - lo, q]
+                y[i - lo, q] = s / L[oi + i]
+        for i in range(hi - 1, lo - 1, -1):  # L^T x' = y'
+            fi = first[i]
+            oi = ptr[i] - fi
+            d = L[oi + i]
+            for q in range(nc):
+                xi = y[i - lo, q] / d
+                y[i - lo, q] = xi
+                for k in range(fi, i):
+                    y[k - lo, q] -= L[oi + k] * xi
+        for i in range(lo, hi):
+            for q in range(nc):
+                x[perm[i], q] = y[i - lo, q]
     return x

@@ -18,12 +18,16 @@ Laplacians of the energies produce.
 A pattern declared ``symmetric`` (the interior cotangent Laplacians, which are symmetric positive
 definite: each face adds a Gram matrix of its edge vectors over its positive double area) is
 factored by :class:`EnvelopeCholesky` instead: a reverse Cuthill-McKee ordering computed once per
-pattern and a Cholesky factorization in the envelope of the reordered matrix. On the
-block-diagonal patch systems (a few dozen unknowns per patch) it needs a fraction of SuperLU's
-time, most of which goes to the ordering and bookkeeping rather than to arithmetic. SuperLU
-remains the fallback, used whenever the values are not exactly symmetric, a pivot is not positive
-(a matrix that round-off or degenerate faces made indefinite, or a singular one, which SuperLU
-then reports), or the envelope would be too large (a patch of many thousands of unknowns).
+pattern and a Cholesky factorization in the envelope of the reordered matrix, block by block.
+The patch systems are block-diagonal (one block per patch), and the blocks are factored and
+solved in parallel with ``--threads`` threads; on the 6k and 17k bunnies (a few hundred unknowns
+per patch) this needs a fraction of SuperLU's time, most of which goes to the ordering and
+bookkeeping rather than to arithmetic. A block whose envelope would be too large (a patch of many
+thousands of unknowns: :data:`ENVELOPE_MAX_WORK`) is factored by SuperLU on its own, with the
+COLAMD ordering (on a 9,600-unknown patch 36 ms against 540 ms with ``MMD_AT_PLUS_A``, whose
+ordering dominates). SuperLU of the whole matrix remains the fallback, used whenever the values
+are not exactly symmetric or a pivot is not positive (a matrix that round-off or degenerate faces
+made indefinite, or a singular one, which SuperLU then reports).
 """
 
 from __future__ import annotations
@@ -37,9 +41,11 @@ from torch.autograd.function import once_differentiable
 from layoutopt.energy import _solver_kernels as solver_kernels
 from layoutopt.errors import SingularMatrixError
 
-#: Largest factorization work (multiply-adds) of an :class:`EnvelopeCholesky`; a larger envelope
-#: (patches of many thousands of unknowns, whose bandwidth grows with their diameter) is left to
-#: SuperLU, whose fill-reducing ordering wins there.
+#: Largest factorization work (multiply-adds) of one diagonal block (a patch) of an
+#: :class:`EnvelopeCholesky`; a larger envelope (a patch of many thousands of unknowns, whose
+#: bandwidth grows with its diameter) is left to SuperLU, whose fill-reducing ordering wins there.
+#: The blocks are independent, so the work of the whole system does not matter: a 300k-face
+#: surface with 150 patches has about 1,000 unknowns and 1e6 multiply-adds per patch.
 ENVELOPE_MAX_WORK = 2e7
 
 
@@ -128,10 +134,11 @@ class SparsePattern:
         data = np.asarray(values, dtype=np.float64)[self._order]
         return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.n, self.n))
 
-    def factorize(self, values: np.ndarray) -> sla.SuperLU:
-        """SuperLU factorization of the matrix; raises :class:`SingularMatrixError` if singular."""
+    def factorize(self, values: np.ndarray, permc_spec: str = "MMD_AT_PLUS_A") -> sla.SuperLU:
+        """SuperLU factorization of the matrix (column ordering ``permc_spec``); raises
+        :class:`SingularMatrixError` if singular."""
         try:
-            return sla.splu(self.to_scipy(values), permc_spec="MMD_AT_PLUS_A")
+            return sla.splu(self.to_scipy(values), permc_spec=permc_spec)
         except RuntimeError as exc:  # SuperLU reports "Factor is exactly singular"
             raise SingularMatrixError(f"sparse {self.n} x {self.n} system: {exc}") from None
 
@@ -143,15 +150,18 @@ class SparsePattern:
         if self.symmetric and self.n > 0:
             env = self._symbolic()
             if env is not None and np.array_equal(values, values[self._transpose]):
-                first, ptr, lower, pos, perm = env
-                L, bad = solver_kernels.cholesky(values, lower, pos, first, ptr)
+                L, bad = solver_kernels.cholesky(
+                    values, env.lower, env.pos, env.first, env.ptr, env.block_lo, env.block_hi
+                )
                 if bad < 0:
-                    return EnvelopeCholesky(L, first, ptr, perm)
+                    # the large blocks are SPD as well; SuperLU reports a singular one
+                    large = [sub.factorize(values[k], "COLAMD") for _, k, sub in env.large]
+                    return EnvelopeCholesky(env, L, large)
         return self.factorize(values)
 
-    def _symbolic(self):
-        """``(first, ptr, lower, pos, perm)`` of the envelope of the reverse Cuthill-McKee
-        reordered pattern, or ``None`` when the envelope is too large (computed once)."""
+    def _symbolic(self) -> Envelope | None:
+        """The :class:`Envelope` of the pattern, ``None`` when a row has no diagonal entry
+        (computed once)."""
         if self._envelope is None:
             from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -162,28 +172,74 @@ class SparsePattern:
             perm = np.asarray(reverse_cuthill_mckee(A, symmetric_mode=True), dtype=np.int64)
             iperm = np.empty(self.n, np.int64)
             iperm[perm] = np.arange(self.n)
-            first, ptr, lower, pos, work = solver_kernels.envelope(
-                iperm[self.rows], iperm[self.cols], self.n
-            )
-            ok = work <= ENVELOPE_MAX_WORK and bool((first <= np.arange(self.n)).all())
-            self._envelope = (first, ptr, lower, pos, perm) if ok else False
+            r, c = iperm[self.rows], iperm[self.cols]
+            first = solver_kernels.profile(r, c, self.n)
+            self._envelope = False
+            if (first <= np.arange(self.n)).all():
+                self._envelope = Envelope.of(r, c, first, perm)
         return self._envelope or None
+
+
+class Envelope:
+    """Symbolic part of an :class:`EnvelopeCholesky`: a reverse Cuthill-McKee ordering and the
+    envelope of the reordered lower triangle, split into its diagonal blocks.
+
+    Reverse Cuthill-McKee numbers each connected component (a patch's interior) in one run, so a
+    block-diagonal matrix keeps its blocks apart. A block whose envelope work exceeds
+    :data:`ENVELOPE_MAX_WORK` is left out of the envelope and factored by SuperLU on its own
+    (``large``).
+
+    Attributes
+    ----------
+    first, ptr, lower, pos : int64 arrays
+        :func:`~layoutopt.energy._solver_kernels.envelope` of the small blocks.
+    perm : (n,) int64 array
+        Unknown of each reordered row.
+    block_lo, block_hi : (b,) int64 arrays
+        Reordered rows of the small blocks.
+    large : list of ((m,) int64 array, (k,) int64 array, SparsePattern)
+        Per large block: its unknowns, the pattern entries among them and their pattern.
+    """
+
+    def __init__(self, first, ptr, lower, pos, perm, block_lo, block_hi, large):
+        self.first, self.ptr, self.lower, self.pos = first, ptr, lower, pos
+        self.perm, self.block_lo, self.block_hi, self.large = perm, block_lo, block_hi, large
+
+    @classmethod
+    def of(cls, r: np.ndarray, c: np.ndarray, first: np.ndarray, perm: np.ndarray) -> Envelope:
+        """The envelope of the pattern with reordered entry rows ``r`` and columns ``c``, row
+        profile ``first`` (:func:`~layoutopt.energy._solver_kernels.profile`) and ordering
+        ``perm``."""
+        start = solver_kernels.blocks(first)
+        small = solver_kernels.block_work(first, start) <= ENVELOPE_MAX_WORK
+        lo, hi = start[:-1], start[1:]
+        block_of_row = np.repeat(np.arange(len(lo)), hi - lo)
+        ptr, lower, pos = solver_kernels.envelope(r, c, first, small[block_of_row])
+        large = []
+        for b in np.flatnonzero(~small):
+            entries = np.flatnonzero(block_of_row[r] == b)
+            sub = SparsePattern(r[entries] - lo[b], c[entries] - lo[b], int(hi[b] - lo[b]))
+            large.append((perm[lo[b] : hi[b]], entries, sub))
+        return cls(first, ptr, lower, pos, perm, lo[small], hi[small], large)
 
 
 class EnvelopeCholesky:
     """``A = P^T L L^T P`` of a symmetric positive definite matrix, ``L`` in envelope storage
-    (:mod:`layoutopt.energy._solver_kernels`); :meth:`solve` mirrors ``SuperLU.solve``."""
+    (:mod:`layoutopt.energy._solver_kernels`) on the small blocks of ``envelope`` and SuperLU
+    factorizations ``large`` of the others; :meth:`solve` mirrors ``SuperLU.solve``."""
 
-    def __init__(self, L: np.ndarray, first: np.ndarray, ptr: np.ndarray, perm: np.ndarray):
-        self.L, self.first, self.ptr, self.perm = L, first, ptr, perm
+    def __init__(self, envelope: Envelope, L: np.ndarray, large: list[sla.SuperLU]):
+        self.envelope, self.L, self.large = envelope, L, large
 
     def solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
         """``A^{-1} rhs`` for ``(n,)`` or ``(n, c)`` right-hand sides (``trans`` is accepted
         and ignored: ``A`` is symmetric)."""
         b = np.asarray(rhs, dtype=np.float64)
-        x = solver_kernels.solve(
-            self.L, self.first, self.ptr, self.perm, np.ascontiguousarray(b.reshape(len(b), -1))
-        )
+        b2 = np.ascontiguousarray(b.reshape(len(b), -1))
+        e = self.envelope
+        x = solver_kernels.solve(self.L, e.first, e.ptr, e.perm, e.block_lo, e.block_hi, b2)
+        for (unknowns, _, _), lu in zip(e.large, self.large):
+            x[unknowns] = lu.solve(np.ascontiguousarray(b2[unknowns]))
         return x.reshape(b.shape)
 
 
