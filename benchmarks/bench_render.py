@@ -44,19 +44,6 @@ from layoutopt.render import render_embedding, screen_face_count
 from layoutopt.surface.shapes import bundled_bunny_path
 
 
-def dense_bunny(faces: int) -> tuple[np.ndarray, np.ndarray]:
-    """The bundled bunny subdivided twice and decimated to about ``faces`` faces."""
-    ms = pymeshlab.MeshSet()
-    ms.load_new_mesh(bundled_bunny_path())
-    # every edge split (the default splits only edges over 1% of the diagonal)
-    ms.meshing_surface_subdivision_midpoint(iterations=2, threshold=pymeshlab.PercentageValue(0.0))
-    ms.meshing_decimation_quadric_edge_collapse(
-        targetfacenum=faces, preservetopology=True, qualitythr=0.5
-    )
-    m = ms.current_mesh()
-    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
-
-
 def cpu_timed(fn, repeats: int) -> tuple[dict, object]:
     """:func:`common.timed` with the process's CPU seconds too (``cpu_median``): on a shared,
     loaded machine the CPU time is what the wall time is on a quiet one (one thread)."""
@@ -83,7 +70,7 @@ def main() -> None:
     common.set_threads(1)
 
     t = time.perf_counter()
-    V, F = dense_bunny(a.faces)
+    V, F = common.dense_bunny(a.faces)
     mesh = TriMesh(V, F, name="dense bunny").normalized()
     src = pymeshlab.MeshSet()
     src.load_new_mesh(bundled_bunny_path())

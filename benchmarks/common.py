@@ -120,6 +120,31 @@ def bunny_case(
     return BunnyCase(mesh, initial, emb, spacing, sec)
 
 
+def dense_bunny(faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """The bundled bunny (56k faces) subdivided twice (midpoints) and decimated to about
+    ``faces`` faces, in the bundled file's coordinates: the large surfaces of
+    ``bench_render.py`` and ``bench_scale.py``.
+
+    Returns
+    -------
+    V : (n, 3) float64 array
+    F : (m, 3) int64 array
+    """
+    import pymeshlab
+
+    from layoutopt.surface.shapes import bundled_bunny_path
+
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(bundled_bunny_path())
+    # every edge split (the default splits only edges over 1% of the diagonal)
+    ms.meshing_surface_subdivision_midpoint(iterations=2, threshold=pymeshlab.PercentageValue(0.0))
+    ms.meshing_decimation_quadric_edge_collapse(
+        targetfacenum=faces, preservetopology=True, qualitythr=0.5
+    )
+    m = ms.current_mesh()
+    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+
 def time_factorization(emb: Embedding, ov, repeats: int) -> tuple[dict, dict]:
     """The floor: SuperLU of the interior Laplacian the energy factors, and solves with it.
 
