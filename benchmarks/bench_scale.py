@@ -140,7 +140,9 @@ def worker(a: argparse.Namespace) -> dict:
     last = opt.last
     with tempfile.TemporaryDirectory() as tmp:
         pictures = {
-            "patches": timed_cpu(lambda: render(last.embedding, Path(tmp) / "a.png", last.overlay)),
+            "patches": timed_cpu(
+                lambda: render(last.embedding, Path(tmp) / "a.png", last.evaluation.overlay)
+            ),
             "layout": timed_cpu(lambda: render(last.embedding, Path(tmp) / "i.png")),
         }
     return {
@@ -148,7 +150,7 @@ def worker(a: argparse.Namespace) -> dict:
         "setup_s": setup_s,
         "setup_rss_mb": setup_rss,
         "size": common.describe(last.embedding),
-        "overlay_faces": int(last.overlay.num_faces),
+        "overlay_faces": int(last.evaluation.overlay.num_faces),
         "wall": common.summarize(list(np.diff(wall)[a.warmup :])),
         "cpu": common.summarize(list(np.diff(cpu)[a.warmup :])),
         "parts_median": summary["parts_median"],
@@ -157,6 +159,7 @@ def worker(a: argparse.Namespace) -> dict:
         "resampled_at": summary["resampled_at"],
         "energies": [rec["energy"] for rec in opt.history],
         "pictures": pictures,
+        "rss_mb": rss_mb(),
         "load_average": list(os.getloadavg()),
     }
 
@@ -194,13 +197,13 @@ def iterations(a: argparse.Namespace, counts: list[int]) -> dict:
     runs = {t: [] for t in counts}
     for r in range(a.rounds):
         for t in counts:
-            out = a.workdir / f"worker_{t}_{r}.json"
+            out, log = a.workdir / f"worker_{t}_{r}.json", a.workdir / f"worker_{t}_{r}.log"
             cmd = [sys.executable, __file__, "--worker", "--threads", str(t)]
             cmd += ["--workdir", str(a.workdir), "--iterations", str(a.iterations)]
             cmd += ["--warmup", str(a.warmup), "--out", str(out)]
-            proc = run_measured(cmd, child_env(t), a.workdir / f"worker_{t}_{r}.log")
+            proc = run_measured(cmd, child_env(t), log)
             if proc["returncode"]:
-                raise SystemExit(f"worker ({t} threads, round {r}) failed: see {out}.log")
+                raise SystemExit(f"worker ({t} threads, round {r}) failed: see {log}")
             res = json.loads(out.read_text())
             res.update(peak_mb=proc["peak_mb"], process_wall_s=proc["wall_s"])
             runs[t].append(res)
@@ -284,7 +287,7 @@ def main() -> None:
     ap.add_argument("--patches", type=int, default=150)
     ap.add_argument("--iterations", type=int, default=8, help="measured iterations per run")
     ap.add_argument("--warmup", type=int, default=3)
-    ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated")
+    ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated ('' for none)")
     ap.add_argument("--rounds", type=int, default=2, help="runs per thread count, alternated")
     ap.add_argument("--workdir", type=Path, default=None, help="case files (default: temporary)")
     ap.add_argument("--pipeline", action="store_true", help="also run layout ... evaluate")
@@ -309,7 +312,8 @@ def main() -> None:
             flush=True,
         )
         out = {"case": case, "targets": TARGETS, "machine": common.machine()}
-        out["iterations"] = iterations(a, counts)
+        if counts:
+            out["iterations"] = iterations(a, counts)
         if a.pipeline:
             out["pipeline"] = pipeline(a)
     common.write_json(a.out, out)
@@ -319,7 +323,7 @@ def main() -> None:
 
 def report(out: dict) -> None:
     """Each target with its figure."""
-    it = out["iterations"]
+    it = out.get("iterations", {})
     lines = []
     if 1 in it:
         s = it[1]["s_per_iteration"]
@@ -333,14 +337,15 @@ def report(out: dict) -> None:
             f"{TARGETS['speedup_2_threads']})"
         )
     counts = [t for t in it if t != "speedup"]
-    peak = max(it[t]["peak_mb"] for t in counts)
-    pic = max(it[t]["picture_s"] for t in counts)
-    lines.append(f"peak memory: {peak:.0f} MB (target <= {TARGETS['peak_mb']:.0f})")
-    lines.append(f"slowest picture: {pic:.1f} s (target <= {TARGETS['s_per_picture']})")
-    lines.append(
-        "reproducible per thread count: "
-        + ", ".join(f"{t}: {it[t]['reproducible']}" for t in counts)
-    )
+    if counts:
+        peak = max(it[t]["peak_mb"] for t in counts)
+        pic = max(it[t]["picture_s"] for t in counts)
+        lines.append(f"peak memory: {peak:.0f} MB (target <= {TARGETS['peak_mb']:.0f})")
+        lines.append(f"slowest picture: {pic:.1f} s (target <= {TARGETS['s_per_picture']})")
+        lines.append(
+            "reproducible per thread count: "
+            + ", ".join(f"{t}: {it[t]['reproducible']}" for t in counts)
+        )
     if "pipeline" in out:
         lines.append(
             f"layout -> evaluate: {out['pipeline']['total_s']:.0f} s (target <= "
