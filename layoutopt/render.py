@@ -143,15 +143,20 @@ def render_layout(
     # points closer than half a pixel along an arc are not drawn (a 300k-face arc has thousands)
     lift_by = lift * diag + shown.deviation
     step = diag / (2 * max(window_size))
-    lifted = [_lift(V, F, screen_polyline(p, step), lift_by) for p in polylines]
-    lines = [p for p in lifted if len(p) >= 2]
+    groups = [screen_polyline(p, step) for p in polylines]
+    groups += [
+        np.asarray(p, np.float64).reshape(-1, 3) for p in (samples, corners) if p is not None
+    ]
+    lifted = _lift_all(V, F, groups, lift_by)
+    lines = [p for p in lifted[: len(polylines)] if len(p) >= 2]
     if lines:
         plotter.add_mesh(
             _lines(pv, lines).tube(radius=tube_radius * diag, n_sides=10), color=arc_color
         )
+    nodes = iter(lifted[len(polylines) :])
     for pts, scale, color in ((samples, 1.8, SAMPLE_COLOR), (corners, 3.5, CORNER_COLOR)):
-        if pts is not None and len(pts):
-            P = _lift(V, F, np.asarray(pts, dtype=np.float64).reshape(-1, 3), lift_by)
+        P = next(nodes) if pts is not None else None
+        if P is not None and len(P):
             ball = pv.Sphere(
                 radius=scale * tube_radius * diag, theta_resolution=16, phi_resolution=12
             )
@@ -417,6 +422,18 @@ def _lines(pv, polylines: list[np.ndarray]) -> object:
         cells.append(np.concatenate([[len(p)], start + np.arange(len(p))]))
         start += len(p)
     return pv.PolyData(pts, lines=np.concatenate(cells).astype(np.int64))
+
+
+def _lift_all(
+    V: np.ndarray, F: np.ndarray, groups: list[np.ndarray], amount: float
+) -> list[np.ndarray]:
+    """:func:`_lift` of several point arrays ``(k_i, 3)`` in one closest-point query: each query
+    builds a tree over the whole surface, which on a 300k-face surface costs more than the
+    hundreds of arcs' points together."""
+    if not groups:
+        return []
+    lifted = _lift(V, F, np.concatenate(groups), amount)
+    return np.split(lifted, np.cumsum([len(g) for g in groups])[:-1])
 
 
 def _lift(V: np.ndarray, F: np.ndarray, P: np.ndarray, amount: float) -> np.ndarray:
