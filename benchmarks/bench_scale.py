@@ -229,7 +229,10 @@ def iterations(a: argparse.Namespace, counts: list[int]) -> dict:
             "peak_mb": float(max(x["peak_mb"] for x in rs)),
             "setup_rss_mb": float(max(x["setup_rss_mb"] for x in rs)),
             "picture_s": float(max(x["pictures"][k]["wall"] for x in rs for k in x["pictures"])),
-            "reproducible": all(x["energies"] == rs[0]["energies"] for x in rs),
+            # None with one round: nothing to compare with
+            "reproducible": all(x["energies"] == rs[0]["energies"] for x in rs)
+            if len(rs) > 1
+            else None,
             "runs": rs,
         }
     if len(counts) > 1:
