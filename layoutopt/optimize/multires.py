@@ -111,9 +111,10 @@ def coarse_to_fine(
         Reports the remeshing of each level, the transfers between levels and each level's
         iterations (silent by default).
     notice : callable, optional
-        Called with the one-line notice of the start's check on the coarsest level
+        Called with each one-line notice: the start's check on the coarsest level
         (:func:`~layoutopt.optimize.start.optimizer_start`: the optimizer starts there, so a
-        start that folds is begun on a smoothed copy of that level) when there is one.
+        start that folds is begun on a smoothed copy of that level) and, with crease
+        constraints, a level whose snapped embedding would be invalid.
 
     Returns
     -------
@@ -143,8 +144,8 @@ def coarse_to_fine(
     creased = creases_of(fine) is not None
     say = notice or (lambda line: None)
 
-    def moved_to(mesh: TriMesh) -> Embedding:
-        moved = transfer_valid(current, mesh)
+    def moved_to(emb: Embedding, mesh: TriMesh) -> Embedding:
+        moved = transfer_valid(emb, mesh)
         if not creased:
             return moved
         snapped, _, why = snap_to_creases(moved)
@@ -164,7 +165,7 @@ def coarse_to_fine(
         if on_level is not None:
             on_level(k, mesh)
         progress.stage(f"level {k}: {mesh.num_faces} faces; moving the embedding there")
-        moved = moved_to(mesh)
+        moved = moved_to(current, mesh)
         if k == 0:
             begun = optimizer_start(moved, coarse)
             if begun.note:
@@ -179,7 +180,7 @@ def coarse_to_fine(
         current = opt.result.embedding
     n = len(levels)
     progress.stage(f"level {n}: moving the embedding to the input mesh ({fine.num_faces} faces)")
-    out = Optimizer(moved_to(fine), fine_config(config), level=n)
+    out = Optimizer(moved_to(current, fine), fine_config(config), level=n)
     out.history = history
     return out
 
