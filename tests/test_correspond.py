@@ -37,12 +37,14 @@ from layoutopt.surface import shapes
 from layoutopt.surface.points import SurfacePoints
 
 STRETCH = np.array([1.6, 1.0, 0.7])
-#: Bounds on the map error (distance to the true image, unit area), measured 0.117 / 0.070 for
-#: the initial embeddings and 0.084 / 0.042 (max / mean) after 60 iterations on each surface:
-#: the layout's patches on the ellipsoid are the ones of least distortion, not the stretched
-#: sphere's, so the harmonic maps do not reproduce the stretch exactly.
-INITIAL_MAX, INITIAL_MEAN = 0.14, 0.085
-OPTIMIZED_MAX, OPTIMIZED_MEAN = 0.11, 0.05
+#: Bounds on the map error (distance to the true image, unit area, max / mean), measured 0.037 /
+#: 0.017 for the initial embeddings (A warped onto B, then projected) and 0.060 / 0.022 after 60
+#: iterations on each surface: the layout's patches on the ellipsoid are the ones of least
+#: distortion, not the stretched sphere's, so optimizing each surface for itself moves the map
+#: away from the stretch (docs/evaluation.md, "Non-isometric pairs"). The rigid projection
+#: measured 0.117 / 0.070 at the start and 0.089 / 0.042 after the same iterations.
+INITIAL_MAX, INITIAL_MEAN = 0.05, 0.025
+OPTIMIZED_MAX, OPTIMIZED_MEAN = 0.08, 0.03
 
 
 @pytest.fixture(scope="module")
@@ -72,11 +74,20 @@ def errors(pair, ellipsoid) -> np.ndarray:
 
 @pytest.mark.slow
 def test_map_error_against_the_known_stretch(pairs, surfaces):
+    """The warp of A onto B places B's start close to the truth and keeps the optimized map
+    closer than the rigid projection's, at the start and after optimizing."""
+    sphere, ellipsoid = surfaces
     start, optimized = pairs
-    e0, e1 = errors(start, surfaces[1]), errors(optimized, surfaces[1])
+    e0, e1 = errors(start, ellipsoid), errors(optimized, ellipsoid)
     assert e0.max() < INITIAL_MAX and e0.mean() < INITIAL_MEAN
     assert e1.max() < OPTIMIZED_MAX and e1.mean() < OPTIMIZED_MEAN
-    assert e1.mean() < e0.mean()
+    _, emb = embed_cage(sphere, *cube_cage(k=1, samples_per_arc=1, fit_to=sphere.V), False)
+    cfg, none = OptimizerConfig(iterations=60), OptimizerConfig(iterations=0)
+    rigid = [
+        errors(common_layout(emb, ellipsoid, poles(sphere), c, c, rigid=True), ellipsoid)
+        for c in (none, cfg)
+    ]
+    assert e0.mean() < 0.5 * rigid[0].mean() and e1.mean() < rigid[1].mean()
 
 
 def test_images_lie_on_the_other_surface(pairs, surfaces):
