@@ -21,6 +21,7 @@ from layoutopt import interrupt
 interrupt.install()  # first: a Ctrl-C during the imports below is one line, not a traceback
 
 import argparse  # noqa: E402
+import os  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
 
@@ -76,6 +77,22 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
+def entry() -> None:
+    """The ``layoutopt`` process: :func:`main`, then exit with its status.
+
+    A command that failed or was interrupted has cleaned up already (its ``finally`` blocks
+    ran; its outputs are whole or absent), so it exits at once, without the interpreter's
+    teardown: there, objects the unwound frames still hold (libigl's AABB trees of the meshes)
+    made nanobind print a "leaked instances" report after the command's one line.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if code != 0:
+        os._exit(code)
+    sys.exit(code)
+
+
 def one_line(text: str) -> str:
     """``text`` with its line breaks and runs of spaces collapsed: an error is one line."""
     return " ".join(text.split())
@@ -120,4 +137,4 @@ def _failure(exc: BaseException) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

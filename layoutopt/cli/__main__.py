@@ -1,7 +1,5 @@
 """``python -m layoutopt.cli``: the ``layoutopt`` command."""
 
-import sys
+from layoutopt.cli import entry
 
-from layoutopt.cli import main
-
-sys.exit(main())
+entry()
