@@ -37,12 +37,12 @@ from layoutopt.surface import shapes
 from layoutopt.surface.points import SurfacePoints
 
 STRETCH = np.array([1.6, 1.0, 0.7])
-#: Bounds on the map error (distance to the true image, unit area, max / mean), measured 0.037 /
-#: 0.017 for the initial embeddings (A warped onto B, then projected) and 0.060 / 0.022 after 60
-#: iterations on each surface: the layout's patches on the ellipsoid are the ones of least
-#: distortion, not the stretched sphere's, so optimizing each surface for itself moves the map
-#: away from the stretch (docs/evaluation.md, "Non-isometric pairs"). The rigid projection
-#: measured 0.117 / 0.070 at the start and 0.089 / 0.042 after the same iterations.
+#: Bounds on the map error (distance to the true image, unit area, max / mean), measured 0.036 /
+#: 0.017 for the initial embeddings (A warped onto B, then projected) and 0.053 / 0.020 after 60
+#: iterations on each surface with B's corners held (0.055 / 0.020 without the hold): the six
+#: patches are large, and inside them the harmonic maps of the sphere and the ellipsoid differ
+#: from the stretch (docs/evaluation.md, "Non-isometric pairs"). The rigid projection measured
+#: 0.117 / 0.070 at the start and 0.094 / 0.049 after the same iterations.
 INITIAL_MAX, INITIAL_MEAN = 0.05, 0.025
 OPTIMIZED_MAX, OPTIMIZED_MEAN = 0.08, 0.03
 

@@ -43,12 +43,12 @@ def axis_difference(obj, emb, i, j, h):
     )
 
 
-def check_gradient(emb, weights, nodes, min_checked):
+def check_gradient(emb, weights, nodes, min_checked, hold=None):
     """Exact gradient vs central differences at h = 1e-6, Richardson-extrapolated with h / 2:
     nodes near slivers make the energy strongly curved, and the O(h^2) term of a plain central
     difference would dominate the comparison there. The gate is 1e-5 relative, plus the round-off
     floor of a difference quotient (ten ulps of the energy over the step)."""
-    obj = Objective(emb.mesh, weights)
+    obj = Objective(emb.mesh, weights, hold=hold)
     ev = obj.evaluate(emb)
     assert ev.valid, ev.reason
     floor = 10 * np.finfo(float).eps * abs(ev.energy) / (H / 2)

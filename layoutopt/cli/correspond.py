@@ -43,6 +43,19 @@ RESULT_FILES = (
 )
 
 
+def add_hold(p) -> None:
+    """``--hold``: the weight of the hold of B's corners (:mod:`layoutopt.energy.hold`)."""
+    from layoutopt.correspond.common import HOLD
+
+    p.add_argument(
+        "--hold",
+        type=number(float, 0),
+        default=HOLD,
+        help="weight of the hold of each B's corners near the warped images of A's optimized "
+        f"corners (0: B optimized for its own distortion alone; default {HOLD:g})",
+    )
+
+
 def register(sub) -> None:
     c = sub.add_parser(
         "correspond", help="embed one layout on two surfaces; write the map between them"
@@ -70,6 +83,7 @@ def register(sub) -> None:
         help="optimizer iterations on each surface (0: map the initial embeddings; default 200)",
     )
     add_w_align(c)
+    add_hold(c)
     c.add_argument(
         "--segments",
         type=BOUNDS["segments"].parser(),
@@ -108,6 +122,7 @@ def register(sub) -> None:
         help="optimizer iterations on each surface (0: the initial embeddings; default 200)",
     )
     add_w_align(k)
+    add_hold(k)
     add_size_options(k, required=True)
     add_max_memory(k)
     add_threads(k)
@@ -176,7 +191,7 @@ def run_correspond(args: argparse.Namespace) -> int:
             from layoutopt.correspond.align import align_surfaces
 
             alignment = align_surfaces(mesh_a, mesh_b, rotation=np.eye(3))
-        pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg, alignment)
+        pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg, alignment, hold=args.hold)
         for line in pair.notes:
             print(line)
         maps = map_pair(pair.a, pair.b)
@@ -381,7 +396,7 @@ def run_collection(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
     with FolderLock(out, "collection"):
-        pairs = common_collection(emb_a, meshes_b, cfg, cfg, args.keep_orientation)
+        pairs = common_collection(emb_a, meshes_b, cfg, cfg, args.keep_orientation, args.hold)
         for p in pairs:
             for line in p.notes:
                 print(line)

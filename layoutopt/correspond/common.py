@@ -17,7 +17,10 @@ automatic layout). Surface B gets its embeddings from A's:
 A is optimized first, for its own distortion (Section 5), and B starts from the projection of
 A's *optimized* embedding, then is optimized for its own: the correspondence is fixed only at the
 level of the layout (the same patch on both surfaces), and each surface gets the patch shapes that
-suit it. Optimizing both from the projection of A's initial embedding instead lets each run
+suit it. B's corners are held near the warped images of A's optimized corners
+(:mod:`layoutopt.energy.hold`, weight :data:`HOLD`): without the hold nothing in B's objective
+knows the correspondence, and on a non-isometric pair B's corners drift away from it the longer
+both run. Optimizing both from the projection of A's initial embedding instead lets each run
 drift to its own nearby minimum: on the SMPL man/woman pair (160 patches, 150 iterations each)
 that doubled the mean geodesic distance of the map's images to the true ones (0.0156 for the
 initial map -> 0.030, relative to the square root of the area), where this order lowered it to
@@ -38,12 +41,18 @@ from layoutopt.correspond.warp import fit_warp
 from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.geodesic import sleeves_from_polylines
 from layoutopt.embedding.transfer import segment_polylines
+from layoutopt.energy.hold import CornerHold
+from layoutopt.energy.objective import Objective
 from layoutopt.errors import EmbeddingError, MeshError
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.start import optimizer_start
 from layoutopt.start.initial import initial_embedding
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.points import NODE_MARGIN, locate
+
+#: Default weight of the hold of B's corners (:func:`common_layout`); measured on the generated
+#: family of deformed pairs (``docs/evaluation.md``, "Non-isometric pairs").
+HOLD = 10.0
 
 
 @dataclass
@@ -129,6 +138,7 @@ def common_layout(
     config_b: OptimizerConfig | None = None,
     alignment: Alignment | None = None,
     rigid: bool = False,
+    hold: float = HOLD,
 ) -> CommonLayout:
     """Embed ``emb_a``'s layout on ``mesh_b`` too and optimize both (see the module docstring).
 
@@ -147,6 +157,9 @@ def common_layout(
         B's frame to A's when the caller has it (``landmarks`` is then ignored).
     rigid : bool
         Project through the alignment alone, without the non-rigid warp.
+    hold : float
+        Weight of the hold of B's corners at the warped images of A's optimized corners
+        (:mod:`layoutopt.energy.hold`); 0 optimizes B for its own distortion alone.
 
     Returns
     -------
@@ -194,8 +207,13 @@ def common_layout(
             start_b = _projected(out_a, mesh_b, to_b, cfg_b, notes)
         except EmbeddingError as exc:
             notes.append(f"{exc}; B starts from the projection of A's initial embedding")
+    anchors = None
+    if hold > 0:
+        corners = np.flatnonzero(out_a.layout.is_corner)
+        points, _ = locate(mesh_b, to_b(out_a.nodes[corners].positions(mesh_a)))
+        anchors = CornerHold(points.positions(mesh_b), hold)
     try:
-        out_b, hist_b = _optimized(start_b, cfg_b, notes)
+        out_b, hist_b = _optimized(start_b, cfg_b, notes, anchors)
     except EmbeddingError as exc:
         # A repaired projection can be a valid overlay whose energy is not finite (a patch
         # whose cotangent map collapses a triangle); its map (uniform weights where the
@@ -211,6 +229,7 @@ def common_collection(
     config_a: OptimizerConfig | None = None,
     config_b: OptimizerConfig | None = None,
     keep_orientation: bool = False,
+    hold: float = HOLD,
 ) -> list[CommonLayout]:
     """:func:`common_layout` of ``emb_a``'s layout with every surface of ``meshes_b``: A (the
     reference) optimized once, in the first pair, and every B optimized from the projection of
@@ -226,6 +245,8 @@ def common_collection(
     keep_orientation : bool
         Align each B by ICP from the identity (``correspond --keep-orientation``) rather than by
         the best principal-axes rotation.
+    hold : float
+        Weight of the hold of each B's corners (:func:`common_layout`).
 
     Returns
     -------
@@ -239,10 +260,12 @@ def common_collection(
     for k, mesh_b in enumerate(meshes_b):
         al = align_surfaces(emb_a.mesh, mesh_b, rotation=np.eye(3)) if keep_orientation else None
         if k == 0:
-            out.append(common_layout(emb_a, mesh_b, None, cfg_a, config_b, al))
+            out.append(common_layout(emb_a, mesh_b, None, cfg_a, config_b, al, hold=hold))
             continue
         ref = out[0].a
-        pair = common_layout(ref, mesh_b, None, replace(cfg_a, iterations=0), config_b, al)
+        pair = common_layout(
+            ref, mesh_b, None, replace(cfg_a, iterations=0), config_b, al, hold=hold
+        )
         # The reference is the first pair's result whatever the validity check did to it here.
         pair.a, pair.notes = ref, pair.notes[1:]
         out.append(pair)
@@ -268,15 +291,17 @@ def _projected(
 
 
 def _optimized(
-    emb: Embedding, cfg: OptimizerConfig, notes: list[str]
+    emb: Embedding, cfg: OptimizerConfig, notes: list[str], hold: CornerHold | None = None
 ) -> tuple[Embedding, list[dict]]:
     """``emb`` optimized, begun as ``optimize`` begins (:func:`optimizer_start`: a start whose
-    map folds too hard, such as a repaired projection on B, is begun on a smoothed copy)."""
+    map folds too hard, such as a repaired projection on B, is begun on a smoothed copy), its
+    corners held at ``hold``'s anchors when given."""
     if cfg.iterations <= 0:
         return emb, []
-    begun = optimizer_start(emb, cfg)
+    objective = None if hold is None else Objective(emb.mesh, cfg.weights, hold=hold)
+    begun = optimizer_start(emb, cfg, objective=objective)
     if begun.note:
         notes.append(f"{emb.mesh.name}: {begun.note}")
-    opt = begun.optimizer or Optimizer(begun.embedding, cfg)
+    opt = begun.optimizer or Optimizer(begun.embedding, cfg, objective)
     history = opt.run()
     return opt.result.embedding, history

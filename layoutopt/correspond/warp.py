@@ -9,8 +9,15 @@ embedding that far off, and B's own optimization does not bring it back: it know
 the correspondence beyond the layout.
 
 The warp is a coarse-to-fine non-rigid ICP, in the spirit of Amberg et al. 2007 ("Optimal Step
-Nonrigid ICP Algorithms for Surface Registration") with a radial-basis displacement field in
-place of their per-vertex affine maps: after the similarity, A is moved by
+Nonrigid ICP Algorithms for Surface Registration") with global polynomial maps and then a
+radial-basis displacement field in place of their per-vertex affine maps. After the similarity,
+A is mapped by a polynomial of its coordinates fitted by ICP, of degree 1 (an affine map: a
+stretch), then 2 and 3 (a bend, a twist: ``x cos(kz) - y sin(kz)`` is ``x - kzy`` to second
+order). A global map with few coefficients is what recovers a twist: the closest points see a
+twist only in the small normal offsets of the twisted sides, which a local field fits as well by
+sliding along the surface (the radial-basis levels alone left the rounded cube and the bunny,
+twisted by 29 degrees at their ends, 0.065 and 0.061 of the square root of the area (p95) from
+their true images; with the cubic stage 0.030 and 0.033). Then A is moved by
 ``d(x) = sum_k phi_k(x) w_k``, Gaussians ``phi_k`` of width ``sigma`` centred on a farthest-point
 sample of A (spacing ``sigma / 2``), one set per level with ``sigma`` halving from level to
 level. Each step pairs A's samples (warped) with their closest points on B and B's samples with
@@ -33,6 +40,8 @@ from layoutopt.surface.points import locate
 #: Gaussian widths of the levels, relative to the square root of A's area (the normalized
 #: surfaces have unit area): from the size of a limb down to that of a bulge.
 SIGMAS = (0.4, 0.2, 0.1)
+#: Degrees of the polynomial maps fitted before the displacement levels, in turn.
+POLY_DEGREES = (1, 2, 3)
 #: ICP steps per level.
 STEPS = 8
 #: Samples per surface (area-weighted, fixed seed).
@@ -52,8 +61,9 @@ class Warp:
     ----------
     alignment : Alignment
         B's frame to A's.
-    affine : ((3, 3), (3,)) float64
-        The affine map ``y -> M y + t`` after the alignment's inverse, in B's frame.
+    polynomial : (20, 3) float64
+        The cubic map ``y -> monomials(y) @ polynomial`` after the alignment's inverse, in B's
+        frame (monomials ``1, x, y, z, x^2, xy, ...``).
     levels : list of (centres (k, 3), sigma, weights (k, 3))
         Displacement levels, in B's frame.
     error : float
@@ -62,14 +72,13 @@ class Warp:
     """
 
     alignment: Alignment
-    affine: tuple[np.ndarray, np.ndarray] = (np.eye(3), np.zeros(3))
+    polynomial: np.ndarray = field(default_factory=lambda: _identity_polynomial())
     levels: list[tuple[np.ndarray, float, np.ndarray]] = field(default_factory=list)
     error: float = 0.0
 
     def apply(self, X: np.ndarray) -> np.ndarray:
         """``(k, 3)`` points of A's frame, warped into B's frame."""
-        M, t = self.affine
-        Y = self.alignment.invert(X) @ M.T + t
+        Y = _monomials(self.alignment.invert(X), POLY_DEGREES[-1]) @ self.polynomial
         return Y + _displacement(Y, self.levels)
 
 
@@ -100,14 +109,15 @@ def fit_warp(mesh_a: TriMesh, mesh_b: TriMesh, alignment: Alignment, seed: int =
     Va = alignment.invert(mesh_a.V)  # A in B's frame, not yet warped
     Pb = _points(mesh_b.V, mesh_b.F, fb, bb)
     nb = mesh_b.face_normals
-    M, t = np.eye(3), np.zeros(3)
-    for _ in range(STEPS):
-        src, res, keep, _ = _pairs(mesh_a, mesh_b, Va @ M.T + t, Va, nb, fa, ba, fb, bb, Pb)
-        Y = src[keep] @ M.T + t
-        S = np.column_stack([src[keep], np.ones(int(keep.sum()))])
-        sol = np.linalg.lstsq(S, Y + res[keep], rcond=None)[0]
-        M, t = sol[:3].T, sol[3]
-    Va = Va @ M.T + t
+    C = _identity_polynomial()
+    for degree in POLY_DEGREES:
+        n = _monomials(np.zeros((0, 3)), degree).shape[1]  # the columns of this degree's map
+        for _ in range(STEPS):
+            now = _monomials(Va, degree) @ C[:n]
+            src, res, keep, _ = _pairs(mesh_a, mesh_b, now, Va, nb, fa, ba, fb, bb, Pb)
+            S = _monomials(src[keep], degree)
+            C[:n] = np.linalg.lstsq(S, S @ C[:n] + res[keep], rcond=None)[0]
+    Va = _monomials(Va, POLY_DEGREES[-1]) @ C
     Pa = _points(Va, mesh_a.F, fa, ba)
     levels: list[tuple[np.ndarray, float, np.ndarray]] = []
     err = 0.0
@@ -123,7 +133,7 @@ def fit_warp(mesh_a: TriMesh, mesh_b: TriMesh, alignment: Alignment, seed: int =
             G[np.diag_indices_from(G)] += RIDGE * max(np.trace(G) / len(G), 1e-300)
             weights = weights + np.linalg.solve(G, Phi.T @ res[keep])
         levels.append((centres, sigma, weights))
-    return Warp(alignment, (M, t), levels, err / np.sqrt(mesh_b.total_area))
+    return Warp(alignment, C, levels, err / np.sqrt(mesh_b.total_area))
 
 
 def _pairs(mesh_a, mesh_b, warped_V, Va, nb, fa, ba, fb, bb, Pb):
@@ -176,3 +186,22 @@ def _displacement(X: np.ndarray, levels) -> np.ndarray:
         for i in range(0, len(X), 20000):
             out[i : i + 20000] += _basis(X[i : i + 20000], centres, sigma) @ weights
     return out
+
+
+def _identity_polynomial() -> np.ndarray:
+    """The coefficients of the identity map of degree ``POLY_DEGREES[-1]``."""
+    C = np.zeros((_monomials(np.zeros((0, 3)), POLY_DEGREES[-1]).shape[1], 3))
+    C[1:4] = np.eye(3)
+    return C
+
+
+def _monomials(Y: np.ndarray, degree: int) -> np.ndarray:
+    """``(k, n)`` monomials of the coordinates up to ``degree``: 1, x, y, z, x^2, xy, ..."""
+    cols = [np.ones(len(Y))]
+    terms = [()]
+    for d in range(1, degree + 1):
+        terms = [
+            t + (i,) for t in terms if len(t) == d - 1 for i in range(3) if not t or i >= t[-1]
+        ]
+        cols += [np.prod(Y[:, list(t)], axis=1) for t in terms]
+    return np.column_stack(cols)

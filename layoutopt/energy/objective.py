@@ -21,6 +21,7 @@ from layoutopt.energy.corners import corner_energy
 from layoutopt.energy.distortion import patch_distortion
 from layoutopt.energy.grid_maps import GridDomains
 from layoutopt.energy.hencky import patch_hencky
+from layoutopt.energy.hold import CornerHold
 from layoutopt.energy.patch_cache import PatchSystemCache
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
@@ -81,6 +82,9 @@ class Objective:
     domains : GridDomains, optional
         Fixed rectangles for the distortion term (the quantized stage of quad extraction); the
         free rectangles of Section 5.1 when omitted.
+    hold : CornerHold, optional
+        Corners held near anchor points (:mod:`layoutopt.energy.hold`: surface B of a pair held
+        to the warped images of A's corners); no such term when omitted.
 
     Attributes
     ----------
@@ -100,11 +104,13 @@ class Objective:
         weights: ObjectiveWeights | None = None,
         field=None,
         domains: GridDomains | None = None,
+        hold: CornerHold | None = None,
     ):
         self.mesh = mesh
         self.weights = weights or ObjectiveWeights()
         self._field = field
         self.domains = domains
+        self.hold = hold
         self.systems = PatchSystemCache()
 
     @property
@@ -177,6 +183,11 @@ class Objective:
                 stats = {**stats, **corner_stats}
                 terms["corner"] = e_corner.item()
                 total = total + w.w_corner * e_corner
+            hold_grad = None
+            if self.hold is not None and self.hold.weight > 0:
+                # closed form on the nodes (not the overlay): added after the backward pass
+                e_hold, hold_grad = self.hold.energy(emb)
+                terms["hold"] = e_hold
         except EmbeddingError as exc:
             return Evaluation(False, str(exc), seconds=seconds, overlay=overlay)
         t2 = time.perf_counter()
@@ -185,8 +196,10 @@ class Objective:
         if grad:
             total.backward()
             g = d.grad.numpy().copy()
+            if hold_grad is not None:
+                g += hold_grad
             seconds["backprop"] = time.perf_counter() - t2
-        energy = total.item()
+        energy = total.item() + terms.get("hold", 0.0)
         if not np.isfinite(energy):
             return Evaluation(False, "energy is not finite", seconds=seconds, overlay=overlay)
         return Evaluation(True, "", energy, terms, g, stats, seconds, overlay)

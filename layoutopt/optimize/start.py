@@ -115,7 +115,10 @@ class OptimizerStart:
 
 
 def fails(
-    embedding: Embedding, evaluation: Evaluation, config: OptimizerConfig
+    embedding: Embedding,
+    evaluation: Evaluation,
+    config: OptimizerConfig,
+    objective: Objective | None = None,
 ) -> tuple[str, float, Optimizer | None]:
     """Why the optimizer cannot work from an evaluated valid start (empty: it can), the
     energy it reaches in the probe (``inf`` without one) and the probe's optimizer (``None``
@@ -123,7 +126,8 @@ def fails(
 
     Its energy is not finite; or it has flipped faces and the probe (module docstring) does not
     lower its energy or stalls. The probe runs with ``config`` as given (the optimizer's steps
-    do not read ``config.levels``), so a probe that passes is the run's first iterations.
+    do not read ``config.levels``) and ``objective`` (``config.weights``' when omitted), so a
+    probe that passes is the run's first iterations.
     """
     if not evaluation.valid:
         why = "its energy is not finite" if evaluation.reason == "energy is not finite" else ""
@@ -131,7 +135,7 @@ def fails(
     flipped = int(evaluation.stats.get("flipped_faces", 0))
     if not flipped:
         return "", np.inf, None
-    probe = Optimizer(embedding, config)
+    probe = Optimizer(embedding, config, objective)
     # run() stops where the run would (its cap, its convergence test), so a probe that passes
     # is exactly the run's first iterations.
     probe.run(iterations=min(PROBE_ITERATIONS, config.iterations))
@@ -151,6 +155,7 @@ def optimizer_start(
     embedding: Embedding,
     config: OptimizerConfig | None = None,
     layout: Cage | Embedding | str | Path | None = None,
+    objective: Objective | None = None,
 ) -> OptimizerStart:
     """``embedding``, or when its map folds, a start made on a smoothed copy (module docstring).
 
@@ -166,6 +171,9 @@ def optimizer_start(
         that crosses); an embedding (the projection ``embedding`` was repaired from) is carried
         there when ``embedding`` itself crosses there. Without one, or when neither works,
         ``embedding``'s arcs are re-routed on the smoothed copy.
+    objective : Objective, optional
+        The run's objective on ``embedding``'s mesh (one with a corner hold, say); built from
+        ``config.weights`` when omitted. The smoothed copy gets the plain weights' objective.
 
     Returns
     -------
@@ -175,12 +183,12 @@ def optimizer_start(
         so) or when ``embedding`` is invalid (the optimizer's own check reports it).
     """
     cfg = config or OptimizerConfig()
-    objective = Objective(embedding.mesh, cfg.weights)
+    objective = objective or Objective(embedding.mesh, cfg.weights)
     ev = objective.evaluate(embedding, grad=False)
     given = OptimizerStart(embedding, energy_given=ev.energy if ev.valid else np.inf)
     given.energy = given.energy_given
     given.evaluation = ev if ev.valid else None
-    what, probed, given.optimizer = fails(embedding, ev, cfg)
+    what, probed, given.optimizer = fails(embedding, ev, cfg, objective)
     if not what:
         return given
     given.folded = True
