@@ -13,7 +13,7 @@ from evaluation.cases import bunny_mesh
 from layoutopt import TriMesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage
-from layoutopt.energy.grid_maps import patch_grid_maps, patch_turns
+from layoutopt.energy.grid_maps import patch_grid_maps, patch_turns, tjunction_knots
 from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import LayoutError
 from layoutopt.io import read_cage_json, write_mesh, write_obj
@@ -26,12 +26,13 @@ from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import NODE
 from layoutopt.quads.baselines import same_sizes
-from layoutopt.quads.extract import extract_quads, tjunction_knots
+from layoutopt.quads.extract import extract_quads
 from layoutopt.quads.quality import patch_corner_angles
 from layoutopt.quads.sizes import (
     _solve,
     chord_sizes,
     embedded_arc_lengths,
+    side_arc_counts,
     sizes_for_quad_count,
     sizes_from_edge_length,
     sizes_from_quad_layout,
@@ -113,7 +114,7 @@ def test_tjunctions_map_onto_their_grid_index(rounded_quads, rounded_mesh):
     ov = build_overlay(emb)
     system = PatchSystem.of_overlay(ov, lay.num_patches)
     turn = patch_turns(lay, system, ov)
-    knots = tjunction_knots(lay, system, ov, sizes, turn)
+    knots = tjunction_knots(lay, system, ov, side_arc_counts(sizes), turn)
     assert sum(len(r) for r, _ in knots.values()) == lay.num_tjunctions
     copies = []
     for node, p in lay.tjunctions.items():

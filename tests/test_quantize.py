@@ -1,6 +1,7 @@
 """The quantized second stage: fixed grid domains in the energy, and the re-optimization."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import torch
 
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import Embedding, embed_cage
-from layoutopt.energy.grid_maps import GridDomains, patch_turns
+from layoutopt.energy.grid_maps import GridDomains, patch_turns, tjunction_knots
 from layoutopt.energy.objective import Objective, ObjectiveWeights
 from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import LayoutError
@@ -16,12 +17,18 @@ from layoutopt.files import MANIFEST_FILES, file_sha256
 from layoutopt.io import write_mesh
 from layoutopt.layout.chords import arc_chords
 from layoutopt.layout.init.procedural import cube_cage
-from layoutopt.optimize.optimizer import OptimizerConfig
+from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.quads.extract import extract_quads, sidecar_path
 from layoutopt.quads.quality import quad_quality
 from layoutopt.quads.quantize import grid_domains, quantized_path, quantized_stage
-from layoutopt.quads.sizes import chord_sizes, embedded_arc_lengths, patch_side_lengths
+from layoutopt.quads.sizes import (
+    chord_sizes,
+    embedded_arc_lengths,
+    patch_side_lengths,
+    side_arc_counts,
+    sizes_from_side_counts,
+)
 from layoutopt.surface.mesh import load_mesh
 from layoutopt.surface.shapes import rounded_cube
 
@@ -43,6 +50,102 @@ def neighbours(layout) -> list:
         [[q for a, _ in side for q in across[a] if q != p] for side in sides]
         for p, sides in enumerate(layout.patch_sides)
     ]
+
+
+@pytest.fixture(scope="module")
+def merged_cube(sphere_mesh):
+    """The 24-patch cube layout of the sphere with two quads of one cube face merged into a
+    2 x 1 patch: the two ends of the arc they shared are its T-junctions, each in the middle of
+    a long side, between arcs of two chords."""
+    Vc, polys = cube_cage(k=2, fit_to=sphere_mesh.V)
+    valence = np.bincount(np.concatenate(polys))
+    # Quads i = [u, v, a1, a2] and j = [v, u, b1, b2] share the arc u - v between valence-4 nodes.
+    i, u, v = next(
+        (i, p[k], p[(k + 1) % 4])
+        for i, p in enumerate(polys)
+        for k in range(4)
+        if valence[p[k]] == valence[p[(k + 1) % 4]] == 4
+    )
+    j = next(j for j, q in enumerate(polys) if j != i and u in q and v in q)
+    a, b = polys[i], polys[j]
+    a, b = a[a.index(u) :] + a[: a.index(u)], b[b.index(v) :] + b[: b.index(v)]
+    merged = [q for k, q in enumerate(polys) if k not in (i, j)] + [[v, *a[2:], u, *b[2:]]]
+    bar = len(merged) - 1
+    return embed_cage(sphere_mesh, Vc, merged, transform=False, tjunctions={u: bar, v: bar})
+
+
+def tjunction_offsets(emb, sizes) -> np.ndarray:
+    """Per T-junction, the distance in cells between its place on its bar side by arc length
+    and its grid index (the quads of the arcs before it)."""
+    L = embedded_arc_lengths(emb)
+    out = []
+    for side in (s for sides in emb.layout.patch_sides for s in sides if len(s) > 1):
+        arcs = [a for a, _ in side]
+        k = sizes.arc_size[arcs]
+        at = np.cumsum(L[arcs])[:-1] / L[arcs].sum() * k.sum()
+        out += list(np.abs(at - np.cumsum(k)[:-1]))
+    return np.array(out)
+
+
+def test_quantized_stage_moves_tjunctions_to_their_grid_index(merged_cube):
+    # Chord integers 2 and 4 on the two arcs of each long side put its T-junction at a third
+    # of the side, one cell from where it sits (the middle). The stage parametrizes those sides
+    # arc by arc, so the energy pulls the T-junctions there; the control holds them mid-side
+    # in the same fixed rectangles and leaves them far off.
+    lay, emb = merged_cube
+    chord, C = arc_chords(lay)
+    bar = lay.tjunctions[next(iter(lay.tjunctions))]
+    k = np.full(C, 3)
+    long_sides = [s for s in lay.patch_sides[bar] if len(s) == 2]
+    k[chord[long_sides[0][0][0]]], k[chord[long_sides[0][1][0]]] = 2, 4
+    sizes = chord_sizes(lay, k)
+    before = tjunction_offsets(emb, sizes)
+    assert len(before) == 2 and (before > 0.9).all()
+    cfg = OptimizerConfig(weights=ObjectiveWeights(w_align=0.0), iterations=30)
+    stage = quantized_stage(emb, sizes, iterations=30, config=cfg)
+    assert side_arc_counts(stage.sizes) == side_arc_counts(sizes)
+    after = tjunction_offsets(stage.embedding, stage.sizes)
+    domains = grid_domains(emb, sizes)
+    mid = replace(domains, side_counts=[[[1] * len(s) for s in p] for p in domains.side_counts])
+    opt = Optimizer(emb, cfg, objective=Objective(emb.mesh, cfg.weights, domains=mid))
+    opt.run()
+    held = opt.result.embedding
+    control = tjunction_offsets(held, sizes_from_side_counts(held.layout, side_arc_counts(sizes)))
+    assert after.max() < 0.4 and control.min() > 0.6
+    assert extract_quads(stage.embedding, stage.sizes).num_quads == sizes.num_quads
+
+
+def test_arc_by_arc_sides_are_differentiable(merged_cube):
+    # The T-junction knots of the energy's boundary map against central differences.
+    lay, emb = merged_cube
+    ov, system = system_of(emb)
+    sizes = chord_sizes(lay, np.arange(2, 2 + arc_chords(lay)[1]))
+    knots = tjunction_knots(lay, system, ov, side_arc_counts(sizes), patch_turns(lay, system, ov))
+    assert len(knots) == 2
+    rng = np.random.default_rng(0)
+    X0 = ov.V.copy()
+    dX = rng.normal(size=X0.shape)
+    W = torch.from_numpy(rng.normal(size=(len(system.copy_vertex), 2)))
+
+    def f(X):
+        return (system.harmonic_map(X, side_knots=knots).uv * W).sum()
+
+    X = torch.from_numpy(X0).requires_grad_(True)
+    f(X).backward()
+    # The overlay's slivers make the map strongly curved: the difference converges below 1e-7.
+    h = 1e-8
+    fd = (f(torch.from_numpy(X0 + h * dX)) - f(torch.from_numpy(X0 - h * dX))).item() / (2 * h)
+    assert (X.grad.numpy() * dX).sum() == pytest.approx(fd, rel=1e-5)
+
+
+def test_side_counts_of_another_layout_are_refused(merged_cube):
+    lay, emb = merged_cube
+    counts = side_arc_counts(chord_sizes(lay, np.full(arc_chords(lay)[1], 2)))
+    counts[-1][1][0] = 3
+    with pytest.raises(LayoutError, match="grid size differs along chord .*not the same layout"):
+        sizes_from_side_counts(lay, counts)
+    with pytest.raises(LayoutError, match="other numbers of arcs: not the same layout"):
+        sizes_from_side_counts(lay, [*counts[:-1], [[4], [4], [4], [4]]])
 
 
 def test_fixed_domains_are_the_grids_in_the_systems_corner_order(sphere_cube):

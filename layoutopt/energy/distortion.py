@@ -35,6 +35,7 @@ def patch_distortion(
     w_area: float = 0.5,
     min_side: float = 0.02,
     fixed: tuple[torch.Tensor, float] | None = None,
+    side_knots: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> tuple[torch.Tensor, dict]:
     """Distortion energy of Section 5.1 (Eq. 2, summed over patches) of the overlay positions ``X``
     on ``system``'s connectivity, and a report.
@@ -51,6 +52,9 @@ def patch_distortion(
         Lower clamp of the rectangle dimensions (unit-area surface units).
     fixed : ((P, 2) tensor, float), optional
         Given rectangles and the blend towards them
+        (:meth:`~layoutopt.energy.patch_system.PatchSystem.harmonic_map`).
+    side_knots : dict, optional
+        Sides parametrized piecewise, T-junctions at their grid places
         (:meth:`~layoutopt.energy.patch_system.PatchSystem.harmonic_map`).
 
     Returns
@@ -70,7 +74,7 @@ def patch_distortion(
     """
     X = system.check_positions(X)
     geo = face_geometry(X, system.Fo)
-    hm = system.harmonic_map(X, min_side, geo, fixed=fixed)
+    hm = system.harmonic_map(X, min_side, geo, fixed=fixed, side_knots=side_knots)
     face_energy, s_max, s_min = face_distortion(
         X, system.Fo, hm.uv, system.face_copies, geo.double_area, system.energy_faces, w_iso, w_area
     )

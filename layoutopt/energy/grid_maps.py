@@ -22,7 +22,7 @@ import torch
 
 from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import EmbeddingError
-from layoutopt.overlay.record import Overlay
+from layoutopt.overlay.record import NODE, Overlay
 
 #: A uv triangle is flipped when twice its signed area (in grid units) is below ``-FLIP_TOL``.
 FLIP_TOL = 1e-12
@@ -91,6 +91,46 @@ def patch_turns(layout, system: PatchSystem, ov: Overlay) -> np.ndarray:
     return turn
 
 
+def tjunction_knots(
+    layout,
+    system: PatchSystem,
+    ov: Overlay,
+    side_counts: list[list[list[int]]],
+    turn: np.ndarray,
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """``{system side: (ranks, g)}`` for :meth:`PatchSystem.harmonic_map`: on every side with
+    T-junctions, the ranks of the boundary half-edges that start at them and their grid
+    fractions (quads of the arcs before them over the side's quads).
+
+    Parameters
+    ----------
+    layout : Layout
+    system : PatchSystem
+    ov : Overlay
+    side_counts : list of list of list of int
+        Per patch and layout side the quads of each arc along it
+        (:func:`~layoutopt.quads.sizes.side_arc_counts`).
+    turn : (P,) int64
+        :func:`patch_turns`: system side ``k`` of patch ``p`` is layout side
+        ``(k + turn[p]) % 4``; both run counter-clockwise from their first corner, so the
+        T-junctions come in the same order.
+    """
+    patch_of = np.full(len(ov.V), -1, dtype=np.int64)  # per overlay vertex: bar patch
+    nodes = np.flatnonzero(ov.vkind == NODE)
+    tj = nodes[layout.tjunction_patch[ov.vref[nodes]] >= 0]
+    patch_of[tj] = layout.tjunction_patch[ov.vref[tj]]
+    chains = system.side_chains()
+    out = {}
+    for p in np.unique(patch_of[tj]).tolist():
+        for s, chain in enumerate(chains[p]):
+            ranks = np.flatnonzero(patch_of[chain[:, 0]] == p)
+            if not len(ranks):
+                continue
+            counts = np.asarray(side_counts[p][(s + int(turn[p])) % 4], dtype=np.float64)
+            out[int(system.side_ptr[p]) + s] = (ranks, np.cumsum(counts)[:-1] / counts.sum())
+    return out
+
+
 def _grid_uv(system: PatchSystem, hm, nm: np.ndarray, turn: np.ndarray) -> np.ndarray:
     """(nc, 2) uv of every vertex copy in its patch's ``[0, n] x [0, m]``, layout corner 0 at the
     origin and side 0 along the u axis."""
@@ -144,11 +184,16 @@ class GridDomains:
     blend : float
         The rectangles are ``blend`` of these plus ``1 - blend`` of the free ones of Section 5.1
         (averaged opposite sides), in ``[0, 1]``.
+    side_counts : list of list of list of int, optional
+        For a layout with T-junctions, per patch and side the quads of each arc along it
+        (:func:`~layoutopt.quads.sizes.side_arc_counts`): each side is then parametrized arc by
+        arc, every T-junction at its grid index (:meth:`knots`), so the energy pulls it there.
     """
 
     patch_size: np.ndarray
     cell: np.ndarray
     blend: float = 1.0
+    side_counts: list | None = None
 
     def __post_init__(self):
         if not 0.0 <= self.blend <= 1.0:
@@ -163,3 +208,21 @@ class GridDomains:
         odd = turn % 2 == 1
         wh[odd] = wh[odd][:, ::-1]
         return torch.from_numpy(np.ascontiguousarray(wh, dtype=np.float64)), self.blend
+
+    def knots(self, layout, system: PatchSystem, ov: Overlay) -> dict | None:
+        """:func:`tjunction_knots` of :attr:`side_counts` for
+        :meth:`~layoutopt.energy.patch_system.PatchSystem.harmonic_map`; ``None`` without
+        T-junctions.
+
+        Raises
+        ------
+        EmbeddingError
+            ``layout`` has T-junctions and :attr:`side_counts` is not given.
+        """
+        if not layout.tjunctions:
+            return None
+        if self.side_counts is None:
+            raise EmbeddingError("grid domains of a layout with T-junctions need side_counts")
+        return tjunction_knots(
+            layout, system, ov, self.side_counts, patch_turns(layout, system, ov)
+        )

@@ -146,11 +146,12 @@ class Objective:
                 if w.kind == "hencky":
                     e_dist, stats = patch_hencky(system, X)
                 else:
-                    fixed = None
+                    fixed = knots = None
                     if self.domains is not None:
                         fixed = self.domains.dims(emb.layout, system, overlay)
+                        knots = self.domains.knots(emb.layout, system, overlay)
                     e_dist, stats = patch_distortion(
-                        system, X, w.w_iso, w.w_area, w.min_side, fixed
+                        system, X, w.w_iso, w.w_area, w.min_side, fixed, knots
                     )
                 terms["dist"] = e_dist.item()
                 total = total + w.w_dist * e_dist

@@ -364,14 +364,33 @@ class PatchSystem:
         self, t: torch.Tensor, side_knots: dict[int, tuple[np.ndarray, np.ndarray]]
     ) -> torch.Tensor:
         """``t`` (boundary half-edges in side order) mapped piecewise linearly on the sides of
-        ``side_knots`` (:meth:`harmonic_map`)."""
-        out = t.detach().numpy().copy()
+        ``side_knots`` (:meth:`harmonic_map`), differentiably: between two knots (the side's
+        ends or the half-edges of ``ranks``) by the arc length of the piece."""
         start = np.searchsorted(self._bnd_side, np.arange(self.num_sides + 1))
+        nb = len(t)
+        idx, lo, hi, g_lo, g_hi = [], [], [], [], []
         for sd, (ranks, g) in side_knots.items():
-            idx = np.arange(start[sd], start[sd + 1])
-            tk = out[idx[np.asarray(ranks)]]
-            out[idx] = np.interp(out[idx], [0.0, *tk, 1.0], [0.0, *g, 1.0])
-        return torch.from_numpy(out)
+            ids = np.arange(start[sd], start[sd + 1])
+            r = np.asarray(ranks, dtype=np.int64)
+            # Knot slots: the side's start (t = 0, slot nb), its knots, its end (t = 1, nb + 1).
+            knot = np.concatenate([[nb], ids[r], [nb + 1]])
+            gk = np.concatenate([[0.0], np.asarray(g, dtype=np.float64), [1.0]])
+            piece = np.searchsorted(r, np.arange(len(ids)), side="right")
+            idx.append(ids)
+            lo.append(knot[piece])
+            hi.append(knot[piece + 1])
+            g_lo.append(gk[piece])
+            g_hi.append(gk[piece + 1])
+        if not idx:
+            return t
+        idx_t = torch.from_numpy(np.concatenate(idx))
+        tt = torch.cat([t, t.new_tensor([0.0, 1.0])])
+        a = tt[torch.from_numpy(np.concatenate(lo))]
+        span = tt[torch.from_numpy(np.concatenate(hi))] - a
+        frac = (t[idx_t] - a) / torch.where(span > 0, span, torch.ones_like(span))
+        g0 = torch.from_numpy(np.concatenate(g_lo))
+        g1 = torch.from_numpy(np.concatenate(g_hi))
+        return t.index_put((idx_t,), g0 + (g1 - g0) * frac)
 
     def laplacian_values(self, cot: torch.Tensor) -> torch.Tensor:
         """``(nnz,)`` values of the interior cotangent Laplacian ``L_II`` on :attr:`pattern`.
@@ -434,8 +453,9 @@ class PatchSystem:
             ``{side: (ranks, g)}``: on these sides the boundary is parametrized piecewise
             linearly instead of by arc length as a whole, the half-edge of rank ``ranks[j]``
             starting at the fraction ``g[j]`` (increasing) of the side and arc length in
-            between (the quad extraction's T-junctions at their grid places,
-            :func:`~layoutopt.energy.grid_maps.patch_grid_maps`). Not differentiable there.
+            between (T-junctions at their grid places,
+            :func:`~layoutopt.energy.grid_maps.tjunction_knots`: the quad extraction's map and
+            the quantized stage's energy). Differentiable in ``X``.
 
         Returns
         -------

@@ -30,7 +30,7 @@ of the patches across it; its grid points are those of its arcs one after the ot
 integers make opposite sides equal, :mod:`layoutopt.quads.sizes`), so a T-junction is a grid
 vertex of the patch over its bar, on its side, and a corner of the two others: a regular vertex
 of the quad mesh (valence 4). The harmonic map parametrizes such a side
-(:func:`tjunction_knots`): piecewise by arc length, each arc of a side onto its own stretch of
+(:func:`~layoutopt.energy.grid_maps.tjunction_knots`): piecewise by arc length, each arc of a side onto its own stretch of
 ``[0, n]``, so that a T-junction maps onto its grid index (the quads of the arcs before it) and
 the cells next to it are not sheared when its place on the side and its index disagree.
 """
@@ -45,7 +45,12 @@ from pathlib import Path
 import numpy as np
 
 from layoutopt.embedding.embedding import Embedding, mesh_fingerprint
-from layoutopt.energy.grid_maps import double_areas, patch_grid_maps, patch_turns
+from layoutopt.energy.grid_maps import (
+    double_areas,
+    patch_grid_maps,
+    patch_turns,
+    tjunction_knots,
+)
 from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import EmbeddingError, LayoutError
 from layoutopt.files import StagedResult
@@ -54,7 +59,7 @@ from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import NODE, Overlay
 from layoutopt.quads.quality import MEASURES, quad_quality
-from layoutopt.quads.sizes import ChordSizes
+from layoutopt.quads.sizes import ChordSizes, side_arc_counts
 from layoutopt.surface.mesh import Similarity
 
 FORMAT = "layoutopt-quads"
@@ -67,34 +72,6 @@ BARY_TOL = 1e-9
 
 #: uv triangles with twice their area below this (grid units) hold no grid point of their own.
 AREA_TOL = 1e-15
-
-
-def tjunction_knots(
-    layout, system: PatchSystem, ov: Overlay, sizes: ChordSizes, turn: np.ndarray
-) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """``{system side: (ranks, g)}`` for :meth:`PatchSystem.harmonic_map`: on every side with
-    T-junctions, the ranks of the boundary half-edges that start at them and their grid
-    fractions (quads of the arcs before them over the side's quads).
-
-    System side ``k`` of patch ``p`` is layout side ``(k + turn[p]) % 4``
-    (:func:`~layoutopt.energy.grid_maps.patch_turns`); both run counter-clockwise from their
-    first corner, so the T-junctions come in the same order.
-    """
-    patch_of = np.full(len(ov.V), -1, dtype=np.int64)  # per overlay vertex: bar patch
-    nodes = np.flatnonzero(ov.vkind == NODE)
-    tj = nodes[layout.tjunction_patch[ov.vref[nodes]] >= 0]
-    patch_of[tj] = layout.tjunction_patch[ov.vref[tj]]
-    chains = system.side_chains()
-    k = sizes.arc_size
-    out = {}
-    for p in np.unique(patch_of[tj]).tolist():
-        for s, chain in enumerate(chains[p]):
-            ranks = np.flatnonzero(patch_of[chain[:, 0]] == p)
-            if not len(ranks):
-                continue
-            counts = k[[a for a, _ in layout.patch_sides[p][(s + int(turn[p])) % 4]]]
-            out[int(system.side_ptr[p]) + s] = (ranks, np.cumsum(counts)[:-1] / counts.sum())
-    return out
 
 
 @dataclass
@@ -296,7 +273,11 @@ def extract_quads(
     system = PatchSystem.of_overlay(ov, layout.num_patches)
     turn = patch_turns(layout, system, ov)
     nm = sizes.patch_size
-    knots = tjunction_knots(layout, system, ov, sizes, turn) if layout.tjunctions else None
+    knots = (
+        tjunction_knots(layout, system, ov, side_arc_counts(sizes), turn)
+        if layout.tjunctions
+        else None
+    )
     uv, flipped, fallback = patch_grid_maps(system, ov, nm, turn, knots)
     t2 = time.perf_counter()
 

@@ -16,6 +16,14 @@ The cells are square of side
 * ``"common"``: ``sqrt(sum_p W_p H_p / sum_p n_p m_p)``, one quad size everywhere;
 
 and ``blend`` mixes the fixed rectangles with the free ones (1: fixed only).
+
+*T-junctions* (paper, Appendix B). The energy of Section 5.1 parametrizes a side by arc length
+as a whole, so nothing holds a T-junction on its bar: the free stage slides it to wherever the
+patches like it, and the chord integers then put the grid's vertex elsewhere. Here a side with
+T-junctions is parametrized arc by arc, each arc onto the stretch of the side its quads take
+(:func:`~layoutopt.energy.grid_maps.tjunction_knots`, as the extraction does): a T-junction off
+its grid index stretches the cells on one side of it and squeezes those on the other, and the
+gradient moves it back.
 """
 
 from __future__ import annotations
@@ -35,7 +43,8 @@ from layoutopt.quads.sizes import (
     ChordSizes,
     embedded_arc_lengths,
     patch_side_lengths,
-    sizes_from_patch_grids,
+    side_arc_counts,
+    sizes_from_side_counts,
 )
 
 #: Iterations of the stage by default.
@@ -59,8 +68,9 @@ class QuantizedStage:
     embedding : Embedding
         The re-optimized embedding (the lowest quantized energy accepted), same layout.
     sizes : ChordSizes
-        The same patch grids for :attr:`embedding`'s layout (resampling renumbers its nodes and
-        arcs), for :func:`~layoutopt.quads.extract.extract_quads`.
+        The same integers, arc by arc along every patch side, for :attr:`embedding`'s layout
+        (resampling renumbers its nodes and arcs), for
+        :func:`~layoutopt.quads.extract.extract_quads`.
     energy_before, energy_after : float
         The quantized objective at the start and at :attr:`embedding`.
     free_before, free_after : float
@@ -111,11 +121,8 @@ def grid_domains(
     Raises
     ------
     LayoutError
-        ``sizes`` is for another layout, the layout has T-junctions (its grids do not carry to
-        the resampled layouts of the run), or ``cell`` is unknown.
+        ``sizes`` is for another layout, or ``cell`` is unknown.
     """
-    if emb.layout.tjunctions:
-        raise LayoutError("the quantized stage needs a quad layout without T-junctions")
     if not sizes.is_for(emb.layout):
         raise LayoutError("chord sizes were made for another layout")
     if cell not in CELLS:
@@ -126,7 +133,7 @@ def grid_domains(
         side = np.sqrt(WH.prod(axis=1) / nm.prod(axis=1))
     else:
         side = np.full(len(nm), np.sqrt(WH.prod(axis=1).sum() / nm.prod(axis=1).sum()))
-    return GridDomains(sizes.patch_size.copy(), side, float(blend))
+    return GridDomains(sizes.patch_size.copy(), side, float(blend), side_arc_counts(sizes))
 
 
 def quantized_stage(
@@ -173,8 +180,8 @@ def quantized_stage(
     result = opt.result.embedding
     return QuantizedStage(
         embedding=result,
-        sizes=sizes_from_patch_grids(
-            result.layout, sizes.patch_size, sizes.edge_length, sizes.source
+        sizes=sizes_from_side_counts(
+            result.layout, side_arc_counts(sizes), sizes.edge_length, sizes.source
         ),
         energy_before=before,
         energy_after=opt.result.evaluation.energy,

@@ -775,6 +775,71 @@ def _rounded(mean: np.ndarray, h: float) -> np.ndarray:
     return np.maximum(1, np.floor(mean / h + 0.5)).astype(np.int64)
 
 
+def side_arc_counts(sizes: ChordSizes) -> list[list[list[int]]]:
+    """Per patch and side (:attr:`Layout.patch_sides` order) the quads of each arc along it.
+
+    What carries chord integers to another embedding of the same layout with T-junctions
+    (:func:`sizes_from_side_counts`), where the patch grids alone do not fix the arcs of a side.
+    """
+    k = sizes.arc_size
+    return [[[int(k[a]) for a, _ in side] for side in sides] for sides in sizes.layout.patch_sides]
+
+
+def sizes_from_side_counts(
+    layout: Layout,
+    side_counts: list[list[list[int]]],
+    edge_length: float | None = None,
+    source: str = "side counts",
+) -> ChordSizes:
+    """Chord integers that give the arcs of every patch side the quads of ``side_counts``.
+
+    Embeddings of one layout may number their nodes and arcs differently (resampling adds and
+    removes samples), but keep its patches, each patch's first side and the corners and
+    T-junctions along each side (:func:`~layoutopt.embedding.resample.resample`), so the
+    counts per side, arc by arc, name the same arcs in both.
+
+    Parameters
+    ----------
+    layout : Layout
+    side_counts : list of list of list of int
+        Per patch and side the quads of each of its arcs, in order (:func:`side_arc_counts`).
+    edge_length : float, optional
+    source : str
+
+    Raises
+    ------
+    LayoutError
+        The patches, the sides or their arcs differ in number, or two counts of one chord of
+        ``layout`` disagree (not the same layout).
+    """
+    chords = _Chords(layout)
+    sides = layout.patch_sides
+    if len(side_counts) != len(sides):
+        raise LayoutError(
+            f"patch grids are for {len(side_counts)} patches, the layout has {len(sides)}: "
+            "not the same layout"
+        )
+    arcs, counts = [], []
+    for p, (mine, theirs) in enumerate(zip(sides, side_counts)):
+        if [len(s) for s in mine] != [len(s) for s in theirs]:
+            raise LayoutError(
+                f"patch {p}: its sides have other numbers of arcs: not the same layout"
+            )
+        for side, k in zip(mine, theirs):
+            arcs += [a for a, _ in side]
+            counts += list(k)
+    arc, k = np.array(arcs, dtype=np.int64), np.array(counts, dtype=np.int64)
+    per_chord = np.zeros(chords.num, dtype=np.int64)
+    per_chord[chords.chord[arc]] = k
+    if (per_chord[chords.chord[arc]] != k).any():
+        a = int(arc[np.flatnonzero(per_chord[chords.chord[arc]] != k)[0]])
+        raise LayoutError(
+            f"arc {a}: its grid size differs along chord {chords.chord[a]} of the layout: "
+            "not the same layout"
+        )
+    return chords.sizes(per_chord, edge_length=edge_length, source=source)
+
+
 def sizes_from_patch_grids(
     layout: Layout,
     patch_size: np.ndarray,
@@ -783,10 +848,8 @@ def sizes_from_patch_grids(
 ) -> ChordSizes:
     """Chord integers that give every patch the grid ``patch_size[p] = (n, m)``.
 
-    What carries one extraction's integers to another embedding of the same layout: embeddings
-    of one layout may number their nodes and arcs differently (resampling adds and removes
-    samples), but keep its patches and each patch's first side
-    (:func:`~layoutopt.embedding.resample.resample`).
+    What carries one extraction's integers to another embedding of the same layout
+    (:func:`sizes_from_side_counts`, every side one arc).
 
     Parameters
     ----------
@@ -808,23 +871,11 @@ def sizes_from_patch_grids(
             "patch grids cannot be carried to a layout with T-junctions: they do not fix the "
             "integer of every arc on a side"
         )
-    chords = _Chords(layout)
-    chord, C = chords.chord, chords.num
     nm = np.asarray(patch_size, dtype=np.int64)
-    P = layout.num_patches
-    if nm.shape != (P, 2):
+    if nm.shape != (layout.num_patches, 2):
         raise LayoutError(
-            f"patch grids are for {len(nm)} patches, the layout has {P}: not the same layout"
+            f"patch grids are for {len(nm)} patches, the layout has {layout.num_patches}: "
+            "not the same layout"
         )
-    sides = np.array([[arc for arc, _ in cyc] for cyc in layout.patches], dtype=np.int64)
-    arc = sides.ravel()
-    k = np.stack([nm[:, 0], nm[:, 1], nm[:, 0], nm[:, 1]], axis=1).ravel()
-    per_chord = np.zeros(C, dtype=np.int64)
-    per_chord[chord[arc]] = k
-    if (per_chord[chord[arc]] != k).any():
-        i = int(np.flatnonzero(per_chord[chord[arc]] != k)[0])
-        raise LayoutError(
-            f"patch {i // 4} side {i % 4}: its grid size differs along chord {chord[arc[i]]} of "
-            f"the layout: not the same layout"
-        )
-    return chords.sizes(per_chord, edge_length=edge_length, source=source)
+    counts = [[[int(n)], [int(m)], [int(n)], [int(m)]] for n, m in nm]
+    return sizes_from_side_counts(layout, counts, edge_length, source)
