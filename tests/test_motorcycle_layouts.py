@@ -35,6 +35,7 @@ from layoutopt.quads.sizes import (
     side_arc_counts,
     sizes_for_quad_count,
     sizes_from_edge_length,
+    sizes_from_patch_grids,
     sizes_from_quad_layout,
 )
 from layoutopt.surface.shapes import builtin
@@ -97,8 +98,10 @@ def test_extraction_reproduces_the_quad_mesh_through_tjunctions(rounded_quads, r
     # Patch corner angles list the four corners of each patch, not its T-junctions.
     A = patch_corner_angles(emb)
     assert A.shape == (lay.num_patches, 4) and np.isfinite(A).all()
+    # Carried to another embedding arc by arc along the sides, not by the patch grids alone.
+    np.testing.assert_array_equal(same_sizes(sizes, lay).arc_size, sizes.arc_size)
     with pytest.raises(LayoutError, match="cannot be carried to a layout with T-junctions"):
-        same_sizes(sizes, lay)
+        sizes_from_patch_grids(lay, sizes.patch_size)
 
 
 def test_tjunctions_map_onto_their_grid_index(rounded_quads, rounded_mesh):
@@ -216,6 +219,13 @@ def test_cli_motorcycle_layout_to_quads(tmp_path, capsys, rounded_quads):
     assert main([str(a) for a in quads]) == 0
     side = json.loads((tmp_path / "out.quads.json").read_text())
     assert side["quads"] == len(Q) and side["euler"] == 2
+    # The quantized stage at the same integers, read back arc by arc from the sidecar.
+    qq = [*quads[:5], "--out", tmp_path / "qq.obj", "--same-grids-as", tmp_path / "out.obj"]
+    qq += ["--quantize", "--quantize-iterations", "2", "--quiet"]
+    assert main([str(a) for a in qq]) == 0
+    again = json.loads((tmp_path / "qq.quads.json").read_text())
+    assert again["chords"]["side_counts"] == side["chords"]["side_counts"]
+    assert again["quads"] == len(Q) and again["quantized_stage"]["iterations"] == 2
 
 
 @pytest.mark.slow

@@ -215,7 +215,6 @@ def sizes_from_args(args: argparse.Namespace, emb, lengths, prog: str = "quads")
         QuadCountError,
         sizes_fitted_to_quad_count,
         sizes_from_edge_length,
-        sizes_from_patch_grids,
         sizes_from_quad_layout,
     )
 
@@ -231,10 +230,9 @@ def sizes_from_args(args: argparse.Namespace, emb, lengths, prog: str = "quads")
             return exc.nearest
     if args.same_grids_as is not None:
         from layoutopt.embedding.embedding import mesh_fingerprint
-        from layoutopt.quads.sidecar import sidecar_grids
+        from layoutopt.quads.sidecar import sidecar_sizes
 
-        grids = sidecar_grids(args.same_grids_as, mesh_fingerprint(emb.mesh), layout)
-        return sizes_from_patch_grids(layout, grids, source=f"same grids as {args.same_grids_as}")
+        return sidecar_sizes(args.same_grids_as, layout, mesh_fingerprint(emb.mesh))
     from layoutopt.errors import MeshError
     from layoutopt.io import read_obj_polygons
     from layoutopt.layout.init import layout_from_motorcycle, layout_from_quad_mesh

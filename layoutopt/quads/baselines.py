@@ -24,7 +24,7 @@ from layoutopt.layout.init.quadriflow import quadriflow_cage
 from layoutopt.layout.layout import Layout
 from layoutopt.layout.quadmesh import QuadMesh
 from layoutopt.overlay.overlay import build_overlay
-from layoutopt.quads.sizes import ChordSizes, sizes_from_patch_grids
+from layoutopt.quads.sizes import ChordSizes, side_arc_counts, sizes_from_side_counts
 from layoutopt.surface.mesh import TriMesh
 
 #: Smoothing rounds of :func:`laplacian_smoothed`.
@@ -229,11 +229,13 @@ def laplacian_smoothed(
 
 def same_sizes(sizes: ChordSizes, layout: Layout) -> ChordSizes:
     """The chord integers ``sizes`` (made for one embedding) for another embedding of the same
-    layout: the same patches with the same ``n x m`` grids.
+    layout: the same patches with the same ``n x m`` grids, and with T-junctions the same
+    integers on the arcs of every side.
 
     Embeddings of one layout may number their nodes and arcs differently (resampling adds and
     removes samples), but keep its patches and each patch's first side
-    (:func:`~layoutopt.embedding.resample.resample`); the grids are carried over patch by patch.
+    (:func:`~layoutopt.embedding.resample.resample`); the integers are carried over patch by
+    patch, arc by arc along each side (:func:`~layoutopt.quads.sizes.sizes_from_side_counts`).
 
     Parameters
     ----------
@@ -258,9 +260,7 @@ def same_sizes(sizes: ChordSizes, layout: Layout) -> ChordSizes:
     >>> s1 = sizes_for_quad_count(optimized.layout, embedded_arc_lengths(optimized), 3500)
     >>> s0 = same_sizes(s1, initial.layout)
     """
-    return sizes_from_patch_grids(
-        layout, sizes.patch_size, edge_length=sizes.edge_length, source=sizes.source
-    )
+    return sizes_from_side_counts(layout, side_arc_counts(sizes), sizes.edge_length, sizes.source)
 
 
 def quadriflow_at_count(

@@ -15,6 +15,7 @@ from layoutopt.errors import LayoutError
 from layoutopt.files import verify_result
 from layoutopt.io import read_json
 from layoutopt.quads.extract import FORMAT, LAYOUT_KEY, layout_signature, sidecar_path
+from layoutopt.quads.sizes import ChordSizes, sizes_from_patch_grids, sizes_from_side_counts
 
 
 def read_sidecar(obj: str | Path, fingerprint: str | None = None, layout=None) -> dict:
@@ -71,19 +72,25 @@ def check_fingerprint(path: str | Path, data: dict, fingerprint: str) -> None:
         )
 
 
-def sidecar_grids(obj: str | Path, fingerprint: str | None = None, layout=None) -> list:
-    """The patch grids ``(n, m)`` recorded in the checked sidecar of ``obj``
-    (:func:`read_sidecar`), for :func:`~layoutopt.quads.sizes.sizes_from_patch_grids`.
+def sidecar_sizes(obj: str | Path, layout, fingerprint: str | None = None) -> ChordSizes:
+    """The chord integers recorded in the checked sidecar of ``obj`` (:func:`read_sidecar`),
+    carried to ``layout``: by the patch grids, or with T-junctions by the arcs of every side
+    (:func:`~layoutopt.quads.sizes.sizes_from_side_counts`).
 
     Raises
     ------
     LayoutError
-        :func:`read_sidecar`'s, or a sidecar without patch grids.
+        :func:`read_sidecar`'s, or a sidecar without the grids ``layout`` needs.
     """
     data = read_sidecar(obj, fingerprint, layout)
+    key = "side_counts" if layout.tjunctions else "patch_size"
     try:
-        return data["chords"]["patch_size"]
+        counts = data["chords"][key]
     except (KeyError, TypeError):
         raise LayoutError(
-            f"{sidecar_path(obj)}: no patch grids (not written by layoutopt quads)"
+            f"{sidecar_path(obj)}: no {key.replace('_', ' ')} (not written by layoutopt quads)"
         ) from None
+    source = f"same grids as {obj}"
+    if layout.tjunctions:
+        return sizes_from_side_counts(layout, counts, source=source)
+    return sizes_from_patch_grids(layout, counts, source=source)

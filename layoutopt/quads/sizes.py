@@ -158,7 +158,9 @@ class ChordSizes:
         dict
             ``source``, ``edge_length``, ``num_chords``, ``num_quads``, ``chords`` (one entry
             per chord with its ``size``, ``arcs`` (ids) and ``mean_length``) and ``patch_size``
-            (each patch's ``n x m``, which :func:`sizes_from_patch_grids` reads back).
+            (each patch's ``n x m``, which :func:`sizes_from_patch_grids` reads back); with
+            T-junctions also ``side_counts`` (:func:`side_arc_counts`, which
+            :func:`sizes_from_side_counts` reads back).
         """
         chords = [
             {
@@ -169,7 +171,7 @@ class ChordSizes:
             }
             for c, x in enumerate(self.mean_length)
         ]
-        return {
+        out = {
             "source": self.source,
             "edge_length": self.edge_length,
             "num_chords": self.num_chords,
@@ -177,6 +179,9 @@ class ChordSizes:
             "chords": chords,
             "patch_size": self.patch_size.tolist(),
         }
+        if self.layout.tjunctions:
+            out["side_counts"] = side_arc_counts(self)
+        return out
 
     def summary(self) -> str:
         """One line: chord count, range of the integers, quad count, and where they came from."""
