@@ -146,6 +146,8 @@ def test_side_counts_of_another_layout_are_refused(merged_cube):
         sizes_from_side_counts(lay, counts)
     with pytest.raises(LayoutError, match="other numbers of arcs: not the same layout"):
         sizes_from_side_counts(lay, [*counts[:-1], [[4], [4], [4], [4]]])
+    with pytest.raises(LayoutError, match="side counts must be integers per arc"):
+        sizes_from_side_counts(lay, [*counts[:-1], 4])
 
 
 def test_fixed_domains_are_the_grids_in_the_systems_corner_order(sphere_cube):

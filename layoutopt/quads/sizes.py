@@ -817,6 +817,10 @@ def sizes_from_side_counts(
         The patches, the sides or their arcs differ in number, or two counts of one chord of
         ``layout`` disagree (not the same layout).
     """
+    try:
+        side_counts = [[[int(k) for k in side] for side in sides] for sides in side_counts]
+    except (TypeError, ValueError):
+        raise LayoutError("side counts must be integers per arc, per side, per patch") from None
     chords = _Chords(layout)
     sides = layout.patch_sides
     if len(side_counts) != len(sides):
