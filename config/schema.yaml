@@ -125,6 +125,7 @@ properties:
         k: {type: integer, minimum: 1, maximum: 64, default: 8, description: number of normal clusters}
         iterations: {type: integer, minimum: 1, maximum: 100000}
         w_align: {type: number, minimum: 0, maximum: 1000, description: alignment weight of both optimizations}
+        hold: {type: number, minimum: 0, maximum: 1000000, description: "weight of the hold of b's corners near the warped images of a's (correspond --hold; default 10)"}
         quads: {type: integer, minimum: 6, description: "compatible quad meshes on a and b at about this count (default: shape a's quads setting)"}
   collections:
     type: object
@@ -149,3 +150,4 @@ properties:
         quads: {type: integer, minimum: 6, description: "about this many quads (default: the reference's quads setting)"}
         iterations: {type: integer, minimum: 1, maximum: 100000}
         w_align: {type: number, minimum: 0, maximum: 1000, description: alignment weight of every optimization}
+        hold: {type: number, minimum: 0, maximum: 1000000, description: "weight of the hold of each shape's corners near the warped images of the reference's (collection --hold; default 10)"}

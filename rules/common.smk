@@ -167,7 +167,7 @@ def correspond_args(wildcards):
     return [
         "--segments",
         str(p["k"]),
-        *options(p, ("iterations", "w_align")),
+        *options(p, ("iterations", "w_align", "hold")),
         *compatible_quads_args(p, p["a"]),
     ]
 
@@ -183,7 +183,10 @@ def collection_meshes(wildcards):
 
 def collection_args(wildcards):
     c = COLLECTIONS[wildcards.collection]
-    return [*options(c, ("iterations", "w_align")), *compatible_quads_args(c, c["reference"])]
+    return [
+        *options(c, ("iterations", "w_align", "hold")),
+        *compatible_quads_args(c, c["reference"]),
+    ]
 
 
 def run_spec(wildcards):

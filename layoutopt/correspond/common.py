@@ -171,8 +171,9 @@ def common_layout(
         The surfaces differ in genus or have boundary.
     EmbeddingError
         Neither the projection onto B nor its repair is valid (one line with both reasons).
-        When B's optimization cannot start from a valid projection (energy not finite), B
-        keeps the projection and :attr:`CommonLayout.notes` says so.
+        When B's optimization cannot start from the projection of A's result (energy not
+        finite), it starts from the projection of A's initial embedding; when neither works, B
+        keeps the first projection. :attr:`CommonLayout.notes` says which.
 
     Examples
     --------
@@ -212,14 +213,22 @@ def common_layout(
         corners = np.flatnonzero(out_a.layout.is_corner)
         points, _ = locate(mesh_b, to_b(out_a.nodes[corners].positions(mesh_a)))
         anchors = CornerHold(points.positions(mesh_b), hold)
-    try:
-        out_b, hist_b = _optimized(start_b, cfg_b, notes, anchors)
-    except EmbeddingError as exc:
-        # A repaired projection can be a valid overlay whose energy is not finite (a patch
-        # whose cotangent map collapses a triangle); its map (uniform weights where the
-        # cotangent one flips) is still the layout's correspondence.
-        notes.append(f"{mesh_b.name}: not optimized ({exc}); B is the projection of A's result")
-        out_b, hist_b = start_b, []
+    out_b, hist_b = start_b, []
+    # The projection of A's result first; when B cannot be optimized from there (a repaired
+    # projection can be a valid overlay whose energy is not finite: a patch whose cotangent map
+    # collapses a triangle), the projection of A's initial embedding, which the hold then pulls
+    # towards the images of A's result.
+    for start in (start_b, initial_b) if start_b is not initial_b else (start_b,):
+        try:
+            out_b, hist_b = _optimized(start, cfg_b, notes, anchors)
+            break
+        except EmbeddingError as exc:
+            which = "A's result" if start is start_b else "A's initial embedding"
+            notes.append(f"{mesh_b.name}: not optimized from the projection of {which} ({exc})")
+    else:
+        # the map of a start (uniform weights where the cotangent one flips) is still the
+        # layout's correspondence
+        notes.append(f"{mesh_b.name}: B is the projection of A's result")
     return CommonLayout(emb_a, initial_b, out_a, out_b, al, notes, hist_a, hist_b)
 
 
