@@ -9,7 +9,9 @@ each resampling, paper Section 7: iterations 5, 25, 60, 110, ...), which resets 
 state. Between resamplings, samples that come too close to a neighbour or double back are
 collapsed. An update that makes the embedding invalid, or raises the energy by more than
 ``max_energy_increase``, is undone and retried with half the step (backtracking, which the paper
-leaves to future work), so no accepted iterate is ever invalid. Momentum lets accepted steps
+leaves to future work), so no accepted iterate is ever invalid; when the failure names the nodes
+behind it (two arcs that cross, the patch of one face that makes most of an energy jump) those
+are held in place for the retry instead. Momentum lets accepted steps
 climb (by up to that bound each), and near convergence they can drift upwards for dozens of
 iterations (measured: spot with an automatic layout, 1.373 -> 1.425 over its last 30), so the
 optimizer keeps two iterates: :attr:`~Optimizer.result`, the lowest-energy accepted one (what a
@@ -242,8 +244,9 @@ class Optimizer:
         retries = -1
         t_eval = t_back = 0.0
         # Nodes held in place for this iteration: the ends of segments that crossed or touched
-        # another arc in a rejected candidate. Holding them, rather than shrinking every node's
-        # step, keeps one stuck sample from freezing the whole layout.
+        # another arc in a rejected candidate, and the nodes of the patch whose face made a
+        # candidate's energy jump (_jump_nodes). Holding them, rather than shrinking every
+        # node's step, keeps one stuck sample from freezing the whole layout.
         hold = np.zeros(len(direction), bool)
         rejections: list[str] = []
         while not accepted and retries < cfg.max_backtracks:
@@ -280,7 +283,11 @@ class Optimizer:
                     if not cand_ev.valid
                     else f"energy jump {ev.energy:.6g} -> {cand_ev.energy:.6g}"
                 )
-                culprits = self._conflict_nodes(cand_ev)
+                culprits = (
+                    self._conflict_nodes(cand_ev)
+                    if not cand_ev.valid
+                    else self._jump_nodes(cand_ev, ev.energy)
+                )
                 if len(culprits) and not hold[culprits].all():
                     hold[culprits] = True
                 else:
@@ -342,6 +349,27 @@ class Optimizer:
         """Ends of the segments named by a crossing or touching failure (empty otherwise)."""
         segs = getattr(ev.overlay, "conflict_segments", np.zeros(0, np.int64))
         return np.unique(self.last.embedding.layout.segments[segs]) if len(segs) else segs
+
+    def _jump_nodes(self, cand_ev: Evaluation, energy: float) -> np.ndarray:
+        """Nodes on the arcs of the patch whose face makes an energy jump, when one face makes
+        most of it (empty otherwise).
+
+        A tiny overlay face (a node or crossing next to a target vertex) makes the energy so
+        stiff that any move of the layout, however small, changes its patch's harmonic map
+        enough to nearly fold the face: the candidate's energy jumps by orders of magnitude in
+        that one face whatever the step (measured: 45.6 -> 1.8e8 at steps of 1e-8 to 1e-14 on
+        the 17k bunny, ``docs/measurements.md``), and halving the step stalls the whole layout.
+        A patch's energy depends only on the nodes of its own arcs (their segments carry its
+        boundary and crossings, Section 5.1), so holding those leaves it as it is and lets the
+        others move.
+        """
+        worst = cand_ev.stats.get("worst_face")
+        jump = cand_ev.energy - energy
+        if worst is None or not cand_ev.stats.get("worst_face_energy", 0.0) > 0.5 * jump:
+            return np.zeros(0, np.int64)
+        lay = self.last.embedding.layout
+        patch = int(cand_ev.overlay.patch_of_face[worst])
+        return np.unique(np.concatenate([lay.arcs[a] for a, _ in lay.patches[patch]]))
 
     def _update_convergence(self) -> None:
         """Count iterations without a relative improvement of the best energy by ``tolerance``."""
