@@ -114,6 +114,53 @@ def test_step_rejected_when_every_retry_fails(sphere_cube):
     assert opt.last.embedding is before and opt.last.evaluation.energy == e_before
 
 
+class JumpInPatch(Objective):
+    """Once armed, adds ``jump`` to the energy of every candidate that moved a node of patch 0's
+    arcs, reported on one face of that patch whose term is ``face_share`` of the jump."""
+
+    def __init__(self, mesh, jump, face_share):
+        super().__init__(mesh)
+        self.jump, self.face_share, self.start = jump, face_share, None
+
+    def watched(self, emb):
+        lay = emb.layout
+        return np.unique(np.concatenate([lay.arcs[a] for a, _ in lay.patches[0]]))
+
+    def evaluate(self, emb, grad=True):
+        ev = super().evaluate(emb, grad)
+        if self.start is None or not ev.valid:
+            return ev
+        w = self.watched(emb)
+        if np.array_equal(emb.nodes.bary[w], self.start.nodes.bary[w]):
+            return ev
+        face = int(np.flatnonzero(ev.overlay.patch_of_face == 0)[0])
+        stats = {**ev.stats, "worst_face": face, "worst_face_energy": self.face_share * self.jump}
+        return dataclasses.replace(ev, energy=ev.energy + self.jump, stats=stats)
+
+
+def test_an_energy_jump_in_one_face_holds_its_patch(sphere_cube):
+    _, emb = sphere_cube
+    obj = JumpInPatch(emb.mesh, jump=1e6, face_share=0.9)
+    opt = Optimizer(emb, OptimizerConfig(iterations=3), objective=obj)
+    obj.start = emb
+    rec = opt.step()
+    w = obj.watched(emb)
+    assert rec["accepted"] and rec["retries"] == 1 and rec["held_nodes"] == len(w)
+    assert rec["step"] == OptimizerConfig().step_start  # not halved
+    moved = (opt.last.embedding.nodes.bary != emb.nodes.bary).any(axis=1)
+    assert not moved[w].any() and moved.sum() > 0
+
+
+def test_an_energy_jump_spread_over_faces_halves_the_step(sphere_cube):
+    _, emb = sphere_cube
+    obj = JumpInPatch(emb.mesh, jump=1e6, face_share=0.1)
+    opt = Optimizer(emb, OptimizerConfig(iterations=3, max_backtracks=3), objective=obj)
+    obj.start = emb
+    rec = opt.step()
+    assert not rec["accepted"] and rec["held_nodes"] == 0
+    assert rec["step"] == pytest.approx(OptimizerConfig().step_start / 2**4)
+
+
 def test_invalid_initial_embedding_is_refused(sphere_cube):
     _, emb = sphere_cube
     obj = RejectFirst(emb.mesh, 1)
