@@ -275,6 +275,38 @@ def sides(bfrom, succ, is_corner_copy, copy_patch, P):
 
 
 @njit(cache=True)
+def side_faces(face_copies, bfrom, bto, side, nc):
+    """Ids of the faces whose three copies lie on one side of their patch, ascending.
+
+    A boundary copy lies on the side of its outgoing boundary half-edge and on that of its
+    incoming one (two different sides only at corners); interior copies lie on none.
+    """
+    s_out = np.full(nc, -1, np.int64)
+    s_in = np.full(nc, -1, np.int64)
+    for i in range(len(bfrom)):
+        s_out[bfrom[i]] = side[i]
+        s_in[bto[i]] = side[i]
+    nf = face_copies.shape[0]
+    bad = np.zeros(nf, np.bool_)
+    count = 0
+    for f in range(nf):
+        a, b, c = face_copies[f, 0], face_copies[f, 1], face_copies[f, 2]
+        if s_out[a] < 0 or s_out[b] < 0 or s_out[c] < 0:
+            continue
+        for s in (s_out[a], s_in[a]):
+            if (s == s_out[b] or s == s_in[b]) and (s == s_out[c] or s == s_in[c]):
+                bad[f] = True
+        count += bad[f]
+    out = np.empty(count, np.int64)
+    k = 0
+    for f in range(nf):
+        if bad[f]:
+            out[k] = f
+            k += 1
+    return out
+
+
+@njit(cache=True)
 def laplacian(face_copies, slot, n_int):
     """Sparsity of the interior cotangent Laplacian and of its boundary right-hand side.
 
@@ -338,22 +370,31 @@ def laplacian(face_copies, slot, n_int):
     rows = np.empty(k, np.int64)
     cols = np.empty(k, np.int64)
     row_start = np.zeros(n_int + 1, np.int64)
+    # Per row: its distinct columns (a row's two dozen contributions have about seven), sorted,
+    # then each contribution's entry by its column's place among them.
+    seen = np.full(n_int, -1, np.int64)
+    place = np.empty(n_int, np.int64)
+    distinct = np.empty(n_int, np.int64)
     nnz = 0
     for r in range(n_int):
-        seg = members[ptr[r] : ptr[r + 1]]
-        for a in range(1, len(seg)):  # insertion sort by column (rows have a dozen entries)
-            x = seg[a]
-            b = a - 1
-            while b >= 0 and ccol[seg[b]] > ccol[x]:
-                seg[b + 1] = seg[b]
-                b -= 1
-            seg[b + 1] = x
+        m = 0
+        for a in range(ptr[r], ptr[r + 1]):
+            c = ccol[members[a]]
+            if seen[c] != r:
+                seen[c] = r
+                b = m - 1  # insertion sort of the distinct columns
+                while b >= 0 and distinct[b] > c:
+                    distinct[b + 1] = distinct[b]
+                    b -= 1
+                distinct[b + 1] = c
+                m += 1
         row_start[r] = nnz
-        for a in range(len(seg)):
-            if a == 0 or ccol[seg[a]] != ccol[seg[a - 1]]:
-                rows[nnz], cols[nnz] = r, ccol[seg[a]]
-                nnz += 1
-            entry[seg[a]] = nnz - 1
+        for b in range(m):
+            rows[nnz + b], cols[nnz + b] = r, distinct[b]
+            place[distinct[b]] = nnz + b
+        for a in range(ptr[r], ptr[r + 1]):
+            entry[members[a]] = place[ccol[members[a]]]
+        nnz += m
     row_start[n_int] = nnz
     rows, cols = rows[:nnz], cols[:nnz]
     csc = np.empty(nnz, np.int64)

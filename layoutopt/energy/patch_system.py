@@ -301,29 +301,15 @@ class PatchSystem:
         self.corners = corners
         self.num_corners = ncorner
         self.side_ptr = side_ptr
-        self.side_faces = self._find_side_faces(bfrom, bto, side)
+        # faces with all three vertices on one side (see the module docstring)
+        self.side_faces = patch_kernels.side_faces(
+            self.face_copies, bfrom, bto, side, len(self.copy_vertex)
+        )
         # Boundary half-edges (and so boundary copies, one per half-edge start) in side order.
         self._bnd_from, self._bnd_to = bfrom[order], bto[order]
         self._bnd_side, self._bnd_rank = side[order], rank[order]
         self._max_side_len = int(self._bnd_rank.max()) + 1
         self._domains = DomainIndex(ncorner, side_ptr, self._bnd_side)
-
-    def _find_side_faces(self, bfrom: np.ndarray, bto: np.ndarray, side: np.ndarray) -> np.ndarray:
-        """Ids of the faces whose three vertices lie on one side (see the module docstring)."""
-        nc = len(self.copy_vertex)
-        # A copy lies on the side its outgoing boundary half-edge belongs to and on the side its
-        # incoming one belongs to (two different sides only at corners); -1 for interior copies.
-        s_out = -np.ones(nc, np.int64)
-        s_in = -np.ones(nc, np.int64)
-        s_out[bfrom] = side
-        s_in[bto] = side
-        fc = self.face_copies
-        on_b = self.is_boundary_copy[fc].all(axis=1)
-        o, i = s_out[fc], s_in[fc]
-        bad = np.zeros(len(fc), bool)
-        for s in (o[:, 0], i[:, 0]):
-            bad |= ((s == o[:, 1]) | (s == i[:, 1])) & ((s == o[:, 2]) | (s == i[:, 2]))
-        return np.flatnonzero(bad & on_b)
 
     def _build_laplacian(self) -> None:
         """Sparsity of the interior cotangent Laplacian and of its boundary right-hand side."""
