@@ -111,6 +111,10 @@ def topology(face_copies, label, copy_patch, P):
         for k in range(3):
             hto[3 * f + k] = face_copies[f, (k + 1) % 3]
     ptr, out = _csr(hfrom, nc)
+    # The end of each half-edge in from-copy order: the searches below read it contiguously.
+    out_to = np.empty(nh, np.int64)
+    for a in range(nh):
+        out_to[a] = hto[out[a]]
     info = np.zeros(3, np.int64)
     empty = np.zeros(0, np.int64)
     # A (from, to) pair used twice: inconsistent orientation or a non-manifold edge.
@@ -118,7 +122,7 @@ def topology(face_copies, label, copy_patch, P):
     for u in range(nc):
         for a in range(ptr[u], ptr[u + 1]):
             for b in range(a + 1, ptr[u + 1]):
-                if hto[out[a]] == hto[out[b]]:
+                if out_to[a] == out_to[b]:
                     h = min(out[a], out[b])
                     if dup < 0 or hto[h] < hto[dup] or (hto[h] == hto[dup] and h < dup):
                         dup = h
@@ -129,7 +133,7 @@ def topology(face_copies, label, copy_patch, P):
     for h in range(nh):
         v = hto[h]
         for a in range(ptr[v], ptr[v + 1]):
-            if hto[out[a]] == hfrom[h]:
+            if out_to[a] == hfrom[h]:
                 twin[h] = out[a]
                 break
     parent = np.arange(nf)
