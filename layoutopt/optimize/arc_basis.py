@@ -72,9 +72,10 @@ class ArcBasis:
         sample = seg[inner, 1]
         corner = np.stack([seg[first[a], 0], seg[last[a], 1]], axis=1)
         frames = emb.mesh.face_frames[emb.nodes.face]
-        T = np.stack(
-            [frame_transport(frames[corner[:, j]], frames[sample]) for j in (0, 1)], axis=1
-        )
+        # both corners' transports in one call: (2k, 2, 2), first corners then last corners
+        k = len(sample)
+        T = frame_transport(frames[corner.T.ravel()], frames[np.tile(sample, 2)])
+        T = T.reshape(2, k, 2, 2).transpose(1, 0, 2, 3)
         T *= np.stack([1.0 - t, t], axis=1)[:, :, None, None]
         return cls(sample, corner, T)
 
