@@ -365,7 +365,8 @@ class Optimizer:
         """
         worst = cand_ev.stats.get("worst_face")
         jump = cand_ev.energy - energy
-        if worst is None or not cand_ev.stats.get("worst_face_energy", 0.0) > 0.5 * jump:
+        share = self.objective.weights.w_dist * cand_ev.stats.get("worst_face_energy", 0.0)
+        if worst is None or not share > 0.5 * jump:
             return np.zeros(0, np.int64)
         lay = self.last.embedding.layout
         patch = int(cand_ev.overlay.patch_of_face[worst])
