@@ -114,13 +114,18 @@ class Simplifier:
 
     def misshapen(self, quads, changed) -> np.ndarray:
         """Per quad of ``quads``: :meth:`ShapeTests.misshapen`, with the edges at the vertices
-        ``changed`` tested for following the surface."""
+        ``changed`` tested for following the surface, and with feature curves
+        :meth:`~layoutopt.layout.init.auto_creases.CreaseRules.wide_corners`."""
         quads = list(quads)
         if not quads:
             return np.zeros(0, bool)
         mask = np.zeros(len(self.em.X), bool)
         mask[list(changed)] = True
-        return self.shape.misshapen(self.em.X, self.em.N, self._quad_array(quads), mask)
+        Q = self._quad_array(quads)
+        bad = self.shape.misshapen(self.em.X, self.em.N, Q, mask)
+        if self.creases is not None:
+            bad |= self.creases.wide_corners(self.em, Q)
+        return bad
 
     def over_caps(self, quads) -> np.ndarray:
         """Per quad of ``quads``: :func:`over_caps` of the repairs' caps."""
