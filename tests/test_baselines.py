@@ -143,3 +143,21 @@ def test_quadriflow_at_count_lands_within_tolerance():
     assert info["quads"] == len(Q) and len(info["runs"]) >= 1
     qm = QuadMesh(V, Q)
     assert qm.genus == 0
+
+
+def test_quadriflow_at_count_with_sharp_follows_the_rims():
+    # the peer of a crease-constrained run (issue 22): QuadriFlow's preserve-sharp flag puts
+    # quad edges on the closed cylinder's two rims, which it cuts across without it
+    from test_features import closed_cylinder
+
+    from layoutopt.quads.features import feature_summary
+    from layoutopt.surface.features import detect_features
+
+    mesh = closed_cylinder(segments=32, rings=8)[0]
+    curves = detect_features(mesh)
+    cover = {}
+    for sharp in (False, True):
+        V, Q, info = quadriflow_at_count(mesh, 300, sharp=sharp)
+        assert info["within_tolerance"]
+        cover[sharp] = feature_summary(V, Q, mesh.V, curves)["feature_coverage"]
+    assert cover[True] > 0.99 and cover[False] < 0.8

@@ -45,6 +45,12 @@ def register(sub) -> None:
     count.add_argument("--like", help="a quad mesh OBJ whose quad count to match")
     qf.add_argument("--out", required=True, help="output quad mesh OBJ")
     qf.add_argument("--seed", type=number(int, 0), default=0)
+    qf.add_argument(
+        "--sharp",
+        action="store_true",
+        help="QuadriFlow's preserve-sharp flag: its edges follow the surface's creases (the "
+        "peer of optimize --crease-constraints)",
+    )
     add_max_memory(qf)
     add_threads(qf)
     qf.set_defaults(func=run_quadriflow)
@@ -96,7 +102,7 @@ def run_quadriflow(args: argparse.Namespace) -> int:
     from layoutopt.surface.mesh import load_mesh
 
     mesh = load_mesh(args.mesh)
-    Vq, Q, info = quadriflow_at_count(mesh, quads, seed=args.seed)
+    Vq, Q, info = quadriflow_at_count(mesh, quads, seed=args.seed, sharp=args.sharp)
     # The report, written last, is the manifest: evaluate checks the mesh fingerprint with it.
     with StagedResult(out.parent, report.name, owned=(out.name,)) as result:
         write_mesh(result.path(out.name), mesh.transform.invert(Vq), Q)

@@ -269,6 +269,7 @@ def quadriflow_at_count(
     tolerance: float = COUNT_TOLERANCE,
     max_runs: int = 12,
     seed: int = 0,
+    sharp: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """A QuadriFlow quad mesh of ``mesh`` with ``quads`` quads within ``tolerance``.
 
@@ -289,6 +290,9 @@ def quadriflow_at_count(
         QuadriFlow runs at most.
     seed : int
         Seed of the first run; run ``i`` uses ``seed + i``.
+    sharp : bool
+        QuadriFlow's preserve-sharp flag: its edges follow the surface's creases (the peer of
+        a crease-constrained run, issue 22).
 
     Returns
     -------
@@ -314,7 +318,7 @@ def quadriflow_at_count(
     for run in range(max_runs):
         s = int(seed) + run
         try:
-            Vc, polys = quadriflow_cage(mesh.V, mesh.F, request, seed=s, max_runs=1)
+            Vc, polys = quadriflow_cage(mesh.V, mesh.F, request, seed=s, max_runs=1, sharp=sharp)
         except LayoutError as exc:
             runs.append({"seed": s, "request": request, "error": str(exc)})
             continue

@@ -49,6 +49,7 @@ def quadriflow_cage(
     max_runs: int = 8,
     name: str = "mesh",
     cap: bool = False,
+    sharp: bool = False,
 ) -> tuple[np.ndarray, list[list[int]]]:
     """Quad layout from a coarse QuadriFlow remesh of a closed surface (or, with ``cap``, of an
     open one with its holes capped; see the module docstring).
@@ -72,6 +73,8 @@ def quadriflow_cage(
     cap : bool
         Accept a surface with boundary: cap its holes, drop the quads over the caps; the cage is
         open, with the surface's boundary loops. Without it such a surface is rejected.
+    sharp : bool
+        QuadriFlow's preserve-sharp flag (:func:`quadriflow_quads`).
 
     Returns
     -------
@@ -104,7 +107,7 @@ def quadriflow_cage(
     request, best, reason, gains = int(target_patches), None, "no run", []
     for run in range(max_runs):
         try:
-            Vc, polygons = quadriflow_quads(mesh, request, int(seed) + run, name)
+            Vc, polygons = quadriflow_quads(mesh, request, int(seed) + run, name, sharp)
             _refuse_samples(Vc, polygons, name, mesh.boundary_loops)
         except LayoutError as exc:
             reason = str(exc)
