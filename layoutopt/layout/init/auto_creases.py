@@ -25,11 +25,13 @@ keeps them there while the mesh is simplified:
   ``p`` and ``n`` go at once (:meth:`CreaseRules.removal_tilings`): the quads around them give
   way, on either side, to a tiling of the outline between ``p`` and ``n`` with the new crease
   edge ``p n`` (one quad for a quadrilateral, two for a hexagon, and so on).
-* **Corners on the surface.** A quad corner at a tagged vertex is at most
+* **Corners on the surface.** A quad corner at a feature corner is at most
   :data:`~layoutopt.layout.init.auto_shape.MAX_CORNER_ANGLE` wide measured in the surface's
   triangles around it (:mod:`~layoutopt.layout.init.auto_fans`,
   :meth:`CreaseRules.wide_corners`): the 3D angle misses a corner spanning more than half of a
-  saddle's 440 degrees at a feature corner, or one reaching across the crease at a curve vertex.
+  saddle's 440 degrees. (The same test at curve vertices, against the two faces of the crease
+  edge, gave fandisk 261 patches instead of 238 and a start that no longer snapped at the fine
+  level, ``docs/measurements.md``.)
 * **Rotations and smoothing.** Crease edges are not rotated; tagged vertices do not move
   (sliding them along their curves was tried: 161 instead of 185 patches on fandisk, the same
   coverage, and neither cage embeds validly there yet, ``docs/measurements.md``).
@@ -41,7 +43,7 @@ import itertools
 
 import numpy as np
 
-from layoutopt.layout.init.auto_fans import Fan, edge_fan, vertex_fan
+from layoutopt.layout.init.auto_fans import Fan, vertex_fan
 from layoutopt.layout.init.auto_shape import MAX_CORNER_ANGLE
 from layoutopt.layout.init.quadops import EditableQuadMesh
 from layoutopt.surface.features import FeatureCurves
@@ -102,13 +104,7 @@ class CreaseRules:
         ecurve = np.array([edge_curve[(int(a), int(b))] for a, b in E], np.int64)
         self.corner_curves: dict[int, frozenset] = {}
         self.mesh = mesh
-        index = {(min(a, b), max(a, b)): i for i, (a, b) in enumerate(mesh.E.tolist())}
-        #: per curve its mesh edges
-        self.curve_edges = [
-            np.array([index[(min(a, b), max(a, b))] for a, b in zip(ch[:-1], ch[1:])])
-            for ch in (c.tolist() for c in curves.chains)
-        ]
-        self._fans: dict[tuple, Fan] = {}
+        self._fans: dict[int, Fan] = {}
         for c, ch in enumerate(curves.chains):
             if not curves.closed[c]:
                 for k in (int(ch[0]), int(ch[-1])):
@@ -170,35 +166,24 @@ class CreaseRules:
         return sum(1 for v in np.flatnonzero(em.T[:, 1] >= 0).tolist() if em.vf[v])
 
     def wide_corners(self, em: EditableQuadMesh, Q: np.ndarray) -> np.ndarray:
-        """Per quad of ``Q`` (q, 4): a corner at a tagged vertex wider than
+        """Per quad of ``Q`` (q, 4): a corner at a feature corner wider than
         :data:`~layoutopt.layout.init.auto_shape.MAX_CORNER_ANGLE` in the surface's triangles
         around it (a folded corner counts as nearly all of them)."""
-        tagged = (em.T[Q] >= 0).any(axis=2)
+        at = em.T[Q, 1]
         out = np.zeros(len(Q), bool)
         limit = np.radians(MAX_CORNER_ANGLE)
-        for r, i in zip(*np.nonzero(tagged)):
+        for r, i in zip(*np.nonzero(at >= 0)):
             q = Q[r]
-            fan = self._fan(em, int(q[i]))
+            fan = self._fan(int(at[r, i]))
             out[r] |= fan.corner_angle(em.X[q[i - 1]], em.X[q[(i + 1) % 4]]) > limit
         return out
 
-    def _fan(self, em: EditableQuadMesh, v: int) -> Fan:
-        """The surface's triangles around tagged vertex ``v``: its feature corner's faces, or
-        the two faces of the crease edge it lies on (tagged vertices do not move: cached)."""
-        mesh = self.mesh
-        if self.is_corner(em, v):
-            key = ("corner", int(em.T[v, 1]))
-            if key not in self._fans:
-                k = key[1]
-                self._fans[key] = vertex_fan(mesh, k, np.flatnonzero((mesh.F == k).any(axis=1)))
-            return self._fans[key]
-        key = ("curve", int(em.T[v, 0]), em.X[v].tobytes())
-        if key not in self._fans:
-            ids = self.curve_edges[key[1]]
-            A, B = mesh.V[mesh.E[ids, 0]], mesh.V[mesh.E[ids, 1]]
-            _, j = _closest_on_edges(A, B, em.X[v][None])
-            self._fans[key] = edge_fan(mesh, int(ids[j[0]]), em.X[v])
-        return self._fans[key]
+    def _fan(self, k: int) -> Fan:
+        """The surface's triangles around feature corner ``k`` (cached)."""
+        if k not in self._fans:
+            mesh = self.mesh
+            self._fans[k] = vertex_fan(mesh, k, np.flatnonzero((mesh.F == k).any(axis=1)))
+        return self._fans[k]
 
     # ------------------------------------------------------------------ merges
     def merge(self, em: EditableQuadMesh, keep: int, gone: int) -> tuple | None | bool:

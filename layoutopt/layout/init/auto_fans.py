@@ -1,15 +1,13 @@
-"""Corner angles of the automatic layout's quads measured on the surface, at crease points.
+"""Corner angles of the automatic layout's quads measured on the surface, at feature corners.
 
 The shape tests (:mod:`~layoutopt.layout.init.auto_shape`) measure a quad's corner in 3D, seen
-along its normal. On a crease that is not enough. At a feature corner the surface around the
-vertex is a cone whose angle sum can be far from 360 degrees (fandisk has saddles of 440 degrees
-between three creases), and a quad corner there that looks 136 degrees wide in 3D spans more
-than 180 degrees of the surface; beside a crease a quad corner at a curve vertex can reach
-across the crease, more than the 180 degrees of its side. Either way a projected edge of the
-quad then runs along the crease, on top of the arc there (an invalid start, "arcs cross";
-``docs/measurements.md``). A :class:`Fan` measures the corner in the surface's triangles around
-the point instead: a mesh vertex's faces (:func:`vertex_fan`) or, for a point inside an edge,
-the two faces of the edge split at the point (:func:`edge_fan`).
+along its normal. At a feature corner that is not enough: the surface around the vertex is a
+cone whose angle sum can be far from 360 degrees (fandisk has saddles of 440 degrees between
+three creases), and a quad corner there that looks 136 degrees wide in 3D spans 216 degrees of
+the surface. The projected edge opposite it then wraps around the corner vertex, along the
+crease and on top of the arc there (an invalid start, "arcs cross"; ``docs/measurements.md``).
+A :class:`Fan` measures the corner in the surface's triangles around the vertex instead
+(:func:`vertex_fan`).
 """
 
 from __future__ import annotations
@@ -103,15 +101,3 @@ def vertex_fan(mesh: TriMesh, v: int, faces: list[int]) -> Fan:
         wedges.append((p, q, f))
         p = q
     return _fan(mesh, mesh.V[v], wedges)
-
-
-def edge_fan(mesh: TriMesh, e: int, x: np.ndarray) -> Fan:
-    """The fan of the point ``x`` (3,) inside edge ``e`` of a closed surface: in each face of
-    the edge, from the edge's end ahead round the opposite vertex to the end behind."""
-    wedges = []
-    for f in mesh.EF[e]:
-        tri = mesh.F[int(f)].tolist()
-        k = next(i for i in range(3) if {tri[i], tri[(i + 1) % 3]} == set(mesh.E[e].tolist()))
-        a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
-        wedges += [(b, c, int(f)), (c, a, int(f))]
-    return _fan(mesh, x, wedges)
