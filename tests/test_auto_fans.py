@@ -10,6 +10,7 @@ from layoutopt.layout.init.auto_creases import CreaseRules
 from layoutopt.layout.init.auto_fans import vertex_fan
 from layoutopt.layout.init.quadops import EditableQuadMesh
 from layoutopt.surface.features import detect_features
+from layoutopt.surface.mesh import TriMesh
 
 N = 4
 
@@ -58,3 +59,22 @@ def test_wide_corners_flags_folded_quads_only(box):
     at_corner = (rules.T[Q, 1] >= 0).any(axis=1)
     assert at_corner.sum() == 24
     assert np.array_equal(rules.wide_corners(em, Q[:, ::-1]), at_corner)
+
+
+def test_a_saddle_corner_narrow_in_3d_is_wide_on_the_surface():
+    # a three-fold saddle (z = cos 3 theta on the unit ring, as at fandisk's feature corners
+    # between three creases): angle sum above 360 degrees, in three equal parts between crests
+    k = 48
+    t = 2 * np.pi * np.arange(k) / k
+    ring = np.stack([np.cos(t), np.sin(t), np.cos(3 * t)], axis=1)
+    V = np.vstack([[0.0, 0.0, 0.0], ring])
+    F = np.array([[0, 1 + i, 1 + (i + 1) % k] for i in range(k)])
+    mesh = TriMesh(V, F)
+    fan = vertex_fan(mesh, 0, np.arange(k))
+    assert fan.total == pytest.approx(mesh.angle_sums[0]) and fan.total > 2.2 * np.pi
+    crest0, crest1, crest2 = ring[0], ring[k // 3], ring[2 * k // 3]
+    in_3d = np.degrees(np.arccos(crest0 @ crest2 / np.linalg.norm(crest0) / np.linalg.norm(crest2)))
+    assert in_3d < 90
+    # from the crest at 0 round past the one at 120 to the one at 240 degrees: two thirds
+    assert fan.corner_angle(crest2, crest0) == pytest.approx(2 * fan.total / 3)
+    assert fan.corner_angle(crest1, crest0) == pytest.approx(fan.total / 3)
