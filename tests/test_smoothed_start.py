@@ -98,7 +98,10 @@ def test_a_coarse_to_fine_run_checks_its_start_on_the_coarsest_level(monkeypatch
 
 
 def test_a_failing_start_begins_on_a_smoothed_copy():
-    start, emb = noisy_sphere_start(2.0, 1)  # its energy stalls within 20 iterations
+    # Its probe falls from 3.5e4 to 937 and stalls. (At 2.0, seed 1, the probe used to stall
+    # too; since the optimizer holds the patch of a one-face energy jump instead of halving
+    # every step, that start optimizes as it is: 102 -> 44.5.)
+    start, emb = noisy_sphere_start(2.5, 1)
     begun = optimizer_start(start, OptimizerConfig(), emb)
     assert begun.folded and begun.smoothed and "started on a smoothed copy" in begun.note
     moved = begun.embedding

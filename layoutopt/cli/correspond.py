@@ -19,7 +19,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from layoutopt.cli.options import BOUNDS, add_max_memory, add_threads, add_w_align, number
+from layoutopt.cli.options import (
+    BOUNDS,
+    ConfigDefault,
+    add_max_memory,
+    add_threads,
+    add_w_align,
+    number,
+)
 from layoutopt.cli.quads import add_size_options
 
 #: File names in a ``correspond`` folder; the summary, written last, is its manifest
@@ -44,15 +51,17 @@ RESULT_FILES = (
 
 
 def add_hold(p) -> None:
-    """``--hold``: the weight of the hold of B's corners (:mod:`layoutopt.energy.hold`)."""
-    from layoutopt.correspond.common import HOLD
-
+    """``--hold``: the weight of the hold of B's corners (:mod:`layoutopt.energy.hold`); the
+    default, :data:`layoutopt.correspond.common.HOLD`, is read when the command runs."""
     p.add_argument(
         "--hold",
         type=number(float, 0),
-        default=HOLD,
-        help="weight of the hold of each B's corners near the warped images of A's optimized "
-        f"corners (0: B optimized for its own distortion alone; default {HOLD:g})",
+        help=ConfigDefault(
+            "weight of the hold of each B's corners near the warped images of A's optimized "
+            "corners (0: B optimized for its own distortion alone)",
+            "correspond.common.HOLD",
+            "",
+        ),
     )
 
 
@@ -165,7 +174,7 @@ def run_correspond(args: argparse.Namespace) -> int:
     k = _check_segments(args.segments, len(mesh_a.F), args.max_memory)
 
     from layoutopt.cli.options import config_from
-    from layoutopt.correspond.common import check_pair, common_layout
+    from layoutopt.correspond.common import HOLD, check_pair, common_layout
     from layoutopt.correspond.map import map_pair, save_map_pair
     from layoutopt.correspond.transfer import co_segmentation, label_colors, write_labeled_ply
     from layoutopt.embedding.embedding import load_layout
@@ -191,7 +200,8 @@ def run_correspond(args: argparse.Namespace) -> int:
             from layoutopt.correspond.align import align_surfaces
 
             alignment = align_surfaces(mesh_a, mesh_b, rotation=np.eye(3))
-        pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg, alignment, hold=args.hold)
+        hold = HOLD if args.hold is None else args.hold
+        pair = common_layout(emb_a, mesh_b, landmarks, cfg, cfg, alignment, hold=hold)
         for line in pair.notes:
             print(line)
         maps = map_pair(pair.a, pair.b)
@@ -371,7 +381,7 @@ def run_collection(args: argparse.Namespace) -> int:
     A's optimized embedding, as ``correspond`` does), and their compatible quad meshes."""
     from layoutopt.cli.options import config_from
     from layoutopt.cli.quads import check_requested_quads
-    from layoutopt.correspond.common import check_pair, common_collection
+    from layoutopt.correspond.common import HOLD, check_pair, common_collection
     from layoutopt.correspond.quads import error_stats, same_connectivity, truth_errors
     from layoutopt.embedding.embedding import load_layout
     from layoutopt.errors import LayoutoptError
@@ -396,7 +406,8 @@ def run_collection(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
     with FolderLock(out, "collection"):
-        pairs = common_collection(emb_a, meshes_b, cfg, cfg, args.keep_orientation, args.hold)
+        hold = HOLD if args.hold is None else args.hold
+        pairs = common_collection(emb_a, meshes_b, cfg, cfg, args.keep_orientation, hold)
         for p in pairs:
             for line in p.notes:
                 print(line)

@@ -84,8 +84,9 @@ BOUNDS = {
 
 
 class ConfigDefault(str):
-    """A help string that ends in the default of a configuration dataclass field, looked up only
-    when the help is printed: building the parser must not load the library (torch).
+    """A help string that ends in the default of a configuration dataclass field (or of a module
+    constant, with ``name`` empty), looked up only when the help is printed: building the parser
+    must not load the library (torch).
 
     ``ConfigDefault("iteration cap, at least 1", "optimize.optimizer.OptimizerConfig",
     "iterations")`` prints ``iteration cap, at least 1 (default 200)``.
@@ -98,9 +99,11 @@ class ConfigDefault(str):
 
     def __mod__(self, params):
         # argparse expands a help string with ``help % params`` when it prints it
-        module, _, cls = self.dataclass_path.rpartition(".")
-        value = getattr(importlib.import_module(f"layoutopt.{module}"), cls)()
-        for part in self.name.split("."):
+        module, _, attr = self.dataclass_path.rpartition(".")
+        value = getattr(importlib.import_module(f"layoutopt.{module}"), attr)
+        if isinstance(value, type):  # a dataclass: the default of its field ``name``
+            value = value()
+        for part in self.name.split(".") if self.name else ():
             value = getattr(value, part)
         return f"{self} (default {value:g})" % params
 
