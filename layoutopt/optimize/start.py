@@ -25,9 +25,9 @@ flipped faces too (on the bunny: 3 on the clean surface, 10 to 176 at 1x) and op
 while the energy and the flipped counts of the failing starts overlap theirs. So a start with
 flipped faces gets a probe: :data:`PROBE_ITERATIONS` iterations of the optimizer with the run's
 configuration. The start *fails* when the probe does not lower its energy, or its last
-:data:`PROBE_TAIL` iterations lower it by less than :data:`PROBE_STALL` (measured on the
-bunny: the working starts' tails drop 19% to 53%, the failing ones' 0% to 2.4%). Only then is
-the smoothed start made. A start without flipped faces and a finite energy is returned as it is
+:data:`PROBE_TAIL` iterations lower it by less than :data:`PROBE_STALL` while its map still
+folds (measured on the bunny: the working starts' tails drop 19% to 53%, the failing ones' 0%
+to 2.4%). Only then is the smoothed start made. A start without flipped faces and a finite energy is returned as it is
 without a probe; one with flipped faces that passes the probe is returned with the probe's
 optimizer (:attr:`OptimizerStart.optimizer`), whose iterations are the run's first ones: the run
 is then the one it was without this module, to the bit (the optimizer is deterministic).
@@ -144,8 +144,12 @@ def fails(
         return "", np.inf, probe
     n, e0, end = len(energies), evaluation.energy, min(energies)
     tail = energies[max(n - PROBE_TAIL - 1, 0)]
-    # a run that stopped before the probe's length is judged on its descent alone
-    if energies[-1] < e0 and (n < PROBE_ITERATIONS or energies[-1] <= (1 - PROBE_STALL) * tail):
+    # A run that stopped before the probe's length is judged on its descent alone, and so is
+    # one whose map no longer folds: a run that converges fast (B of a pair, its corners held
+    # near their anchors) stalls because it is near its optimum, not because it is stuck.
+    unfolded = probe.history[-1]["flipped_faces"] == 0
+    stalled = n >= PROBE_ITERATIONS and energies[-1] > (1 - PROBE_STALL) * tail
+    if energies[-1] < e0 and (unfolded or not stalled):
         return "", end, probe
     why = f"{flipped} flipped faces; energy {e0:.4g}, {energies[-1]:.4g} after {n} iterations"
     return why, end, None
