@@ -38,7 +38,7 @@ from pathlib import Path
 from layoutopt.embedding.embedding import Embedding, embed_cage
 from layoutopt.errors import LayoutoptError
 from layoutopt.files import atomic_write_json
-from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.optimizer import OptimizerConfig
 from layoutopt.optimize.run import render
 from layoutopt.optimize.start import optimizer_start
 from layoutopt.overlay.overlay import build_overlay
@@ -65,7 +65,7 @@ def optimized(emb: Embedding, config: OptimizerConfig, folder: Path | None, layo
     info["start_note"] = begun.note
     emb = begun.embedding
     try:  # the start's probe, when it passed, is the run's first iterations
-        opt = begun.optimizer or Optimizer(emb, config)
+        opt = begun.begin(config)
     except LayoutoptError as exc:
         return {"refused": str(exc), "nodes_before": emb.layout.num_nodes, **info}
     except ArithmeticError as exc:  # the energy kernels divide by zero on degenerate faces

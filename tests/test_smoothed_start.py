@@ -7,6 +7,7 @@ import numpy as np
 from layoutopt import TriMesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage
+from layoutopt.energy import objective as objective_module
 from layoutopt.io import write_mesh
 from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage
@@ -16,6 +17,7 @@ from layoutopt.optimize.start import PROBE_ITERATIONS, optimizer_start
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.start.initial import initial_embedding
 from layoutopt.surface import shapes
+from layoutopt.surface.directions import rosy4_field
 from layoutopt.surface.smooth import taubin_smoothed
 
 
@@ -71,6 +73,38 @@ def test_a_start_with_flipped_faces_that_optimizes_is_returned_with_its_probe_as
     # the probe's iterations are the run's first ones: the same run, to the bit
     assert [r["energy"] for r in probe.history] == [r["energy"] for r in fresh.history]
     assert np.array_equal(probe.result.embedding.nodes.bary, fresh.result.embedding.nodes.bary)
+
+
+def test_the_start_the_probe_and_the_run_solve_the_field_once(monkeypatch):
+    # a second solve of the same field costs 10 s and 0.4 GB at 300,000 faces (issue 25)
+    solves = []
+
+    def counting(mesh, **kwargs):
+        solves.append(mesh.num_faces)
+        return rosy4_field(mesh, **kwargs)
+
+    monkeypatch.setattr(objective_module, "rosy4_field", counting)
+    start, emb = noisy_sphere_start(3.0, 0)
+    cfg = OptimizerConfig(iterations=25)
+    begun = optimizer_start(start, cfg, emb)
+    assert begun.optimizer is not None and begun.begin(cfg) is begun.optimizer
+    assert begun.optimizer.objective is begun.objective
+    assert solves == [start.mesh.num_faces]
+
+
+def test_a_start_without_a_probe_begins_on_its_objective_as_a_fresh_run():
+    V, F = shapes.icosphere(3)
+    mesh = TriMesh(V, F, name="sphere").normalized()
+    _, emb = embed_cage(mesh, *cube_cage(k=1, fit_to=mesh.V), transform=False)
+    cfg = OptimizerConfig(iterations=8)
+    begun = optimizer_start(emb, cfg, emb)
+    assert begun.optimizer is None
+    opt = begun.begin(cfg, level=2)
+    assert opt.objective is begun.objective and opt.level == 2
+    opt.run()
+    fresh = Optimizer(emb, cfg, level=2)
+    fresh.run()
+    assert [r["energy"] for r in opt.history] == [r["energy"] for r in fresh.history]
 
 
 def test_the_probe_stops_at_the_runs_own_cap():

@@ -39,7 +39,7 @@ from layoutopt.embedding.embedding import Embedding
 from layoutopt.embedding.geodesic import sleeves_from_polylines
 from layoutopt.embedding.transfer import segment_polylines
 from layoutopt.errors import EmbeddingError, MeshError
-from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.optimizer import OptimizerConfig
 from layoutopt.optimize.start import optimizer_start
 from layoutopt.start.initial import initial_embedding
 from layoutopt.surface.mesh import TriMesh
@@ -277,6 +277,6 @@ def _optimized(
     begun = optimizer_start(emb, cfg)
     if begun.note:
         notes.append(f"{emb.mesh.name}: {begun.note}")
-    opt = begun.optimizer or Optimizer(begun.embedding, cfg)
+    opt = begun.begin(cfg)
     history = opt.run()
     return opt.result.embedding, history

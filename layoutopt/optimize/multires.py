@@ -170,7 +170,7 @@ def coarse_to_fine(
             begun = optimizer_start(moved, coarse)
             if begun.note:
                 say(begun.note)
-            opt = begun.optimizer or Optimizer(begun.embedding, coarse, level=k)
+            opt = begun.begin(coarse, level=k)
         else:
             opt = Optimizer(moved, coarse, level=k)
         history.extend(opt.history)  # a probe's iterations are the level's first ones

@@ -34,7 +34,6 @@ import numpy as np
 
 from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
-from layoutopt.energy.objective import Evaluation
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutError, LayoutoptError
 from layoutopt.files import atomic_write_json
 from layoutopt.interrupt import Interrupted, interruption, signal_of
@@ -289,15 +288,17 @@ def optimize_run(
                 _notify(crease_report(emb, ids))
             if perturb > 0:
                 emb = perturbed(emb, perturb, seed)
-            if cfg.levels:  # the start is checked on the coarsest level, where it runs
-                opt = Optimizer(emb, cfg)
-                start, start_ev = emb, opt.last.evaluation
+            if cfg.levels:
+                # The start is checked on the coarsest level, where it runs; here it is only
+                # drawn (an optimizer on the input mesh would solve its field for nothing).
+                opt, start, start_overlay = None, emb, build_overlay(emb)
             else:
                 begun = optimizer_start(emb, cfg, layout_path if tjunctions is None else projected)
                 _notify(begun.note)
-                opt = begun.optimizer or Optimizer(begun.embedding, cfg)
-                start, start_ev = begun.embedding, begun.evaluation
-            opt = _new_run(opt, start, start_ev, out, pictures, status, report)
+                opt = begun.begin(cfg)
+                start = begun.embedding
+                start_overlay = begun.evaluation.overlay if begun.evaluation else None
+            opt = _new_run(opt, cfg, start, start_overlay, out, pictures, status, report)
         else:
             _continued_run(opt, out, mesh, pictures, status)
         opt.run_info = run_info
@@ -425,27 +426,27 @@ class RunStatus:
 
 
 def _new_run(
-    opt: Optimizer,
+    opt: Optimizer | None,
+    cfg: OptimizerConfig,
     start: Embedding,
-    evaluation: Evaluation | None,
+    overlay: Overlay | None,
     out: Path,
     pictures: bool,
     status: RunStatus,
     progress: Progress,
 ) -> Optimizer:
-    """Start a new run in ``out`` from ``opt`` (begun at ``start``, whose ``evaluation`` draws the
-    patches; ``opt`` may be some iterations in, see
-    :attr:`~layoutopt.optimize.start.OptimizerStart.optimizer`): remove an earlier run's files,
-    write the start (``initial.*``, ``before.png``) and run the coarse levels, if any; returns
-    the input mesh's optimizer."""
+    """Start a new run of ``cfg`` in ``out`` from ``start`` (``overlay`` draws its patches):
+    remove an earlier run's files, write the start (``initial.*``, ``before.png``) and, with
+    coarse levels, run them; returns the input mesh's optimizer (``opt`` without levels, begun
+    at ``start``; it may be some iterations in, see
+    :attr:`~layoutopt.optimize.start.OptimizerStart.optimizer`)."""
     _remove(out, RESULT_FILES)
     _remove_temporaries(out)
     status.started = True
     status.write("running")
     write_results(start, out, "initial")
     if pictures:
-        render(start, out / "before.png", evaluation.overlay if evaluation else None)
-    cfg = opt.config
+        render(start, out / "before.png", overlay)
     if not cfg.levels:
         return opt
     return coarse_to_fine(

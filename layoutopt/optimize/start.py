@@ -102,6 +102,9 @@ class OptimizerStart:
         When the start passed its probe: the probe's optimizer, :data:`PROBE_ITERATIONS`
         iterations into the run from :attr:`embedding` with the given configuration; the caller
         continues it instead of starting a new one (``None``: no probe ran, or it failed).
+    objective : Objective or None
+        The input mesh's objective that judged the start (its alignment field solved once), for
+        the run's optimizer (:meth:`begin`).
     """
 
     embedding: Embedding
@@ -112,10 +115,22 @@ class OptimizerStart:
     note: str = ""
     evaluation: Evaluation | None = None
     optimizer: Optimizer | None = None
+    objective: Objective | None = None
+
+    def begin(self, config: OptimizerConfig, level: int = 0) -> Optimizer:
+        """The run's optimizer: the probe's when it passed, else a new one from
+        :attr:`embedding` on :attr:`objective` (a new objective's field is a second solve of
+        the same system: 10 s and 0.4 GB more at 300,000 faces)."""
+        if self.optimizer is not None:
+            return self.optimizer
+        return Optimizer(self.embedding, config, objective=self.objective, level=level)
 
 
 def fails(
-    embedding: Embedding, evaluation: Evaluation, config: OptimizerConfig
+    embedding: Embedding,
+    evaluation: Evaluation,
+    config: OptimizerConfig,
+    objective: Objective | None = None,
 ) -> tuple[str, float, Optimizer | None]:
     """Why the optimizer cannot work from an evaluated valid start (empty: it can), the
     energy it reaches in the probe (``inf`` without one) and the probe's optimizer (``None``
@@ -123,7 +138,9 @@ def fails(
 
     Its energy is not finite; or it has flipped faces and the probe (module docstring) does not
     lower its energy or stalls. The probe runs with ``config`` as given (the optimizer's steps
-    do not read ``config.levels``), so a probe that passes is the run's first iterations.
+    do not read ``config.levels``), so a probe that passes is the run's first iterations; on
+    ``objective`` when given (the one ``evaluation`` came from), so that the field is not
+    solved again.
     """
     if not evaluation.valid:
         why = "its energy is not finite" if evaluation.reason == "energy is not finite" else ""
@@ -131,7 +148,7 @@ def fails(
     flipped = int(evaluation.stats.get("flipped_faces", 0))
     if not flipped:
         return "", np.inf, None
-    probe = Optimizer(embedding, config)
+    probe = Optimizer(embedding, config, objective=objective)
     # run() stops where the run would (its cap, its convergence test), so a probe that passes
     # is exactly the run's first iterations.
     probe.run(iterations=min(PROBE_ITERATIONS, config.iterations))
@@ -180,7 +197,8 @@ def optimizer_start(
     given = OptimizerStart(embedding, energy_given=ev.energy if ev.valid else np.inf)
     given.energy = given.energy_given
     given.evaluation = ev if ev.valid else None
-    what, probed, given.optimizer = fails(embedding, ev, cfg)
+    given.objective = objective
+    what, probed, given.optimizer = fails(embedding, ev, cfg, objective)
     if not what:
         return given
     given.folded = True
@@ -204,6 +222,7 @@ def optimizer_start(
         f"({SMOOTHING_ROUNDS} Taubin rounds, {SMOOTHED_ITERATIONS} iterations): energy "
         f"{back.energy:.4g}",
         back,
+        objective=objective,
     )
 
 
