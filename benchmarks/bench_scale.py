@@ -8,7 +8,9 @@ coordinates, as ``cage.obj``. Nothing is read from outside the repository.
 
 Iterations: for each round and each thread count of ``--threads`` (alternated: 1, 2, 1, 2, ...),
 a fresh process (``--worker``) pins its threads (:func:`layoutopt.threads.set_threads`), loads the
-two files, embeds the cage (:func:`layoutopt.initial_embedding`), resamples it once at the
+two files, solves the alignment field first as ``optimize`` does
+(:func:`layoutopt.energy.objective.mesh_field`), embeds the cage
+(:func:`layoutopt.initial_embedding`), resamples it once at the
 optimizer's spacing (as ``bench_optimize.py`` does, so that every measured iteration works on
 sampled arcs), runs ``--warmup`` iterations and measures ``--iterations`` more with the default
 :class:`~layoutopt.OptimizerConfig`: wall and CPU seconds per iteration, the split of the history
@@ -115,6 +117,7 @@ def worker(a: argparse.Namespace) -> dict:
     """One measurement in this process (see the module docstring)."""
     from layoutopt import OptimizerConfig, initial_embedding, load_mesh
     from layoutopt.embedding.resample import layout_spacing, resample
+    from layoutopt.energy.objective import mesh_field
     from layoutopt.optimize.history import summarize_history
     from layoutopt.optimize.optimizer import Optimizer
     from layoutopt.optimize.run import render
@@ -123,9 +126,10 @@ def worker(a: argparse.Namespace) -> dict:
     threads = set_threads(a.threads)
     t0 = time.perf_counter()
     mesh = load_mesh(a.workdir / "mesh.obj")
+    config = OptimizerConfig(iterations=a.warmup + a.iterations)
+    mesh_field(mesh)  # first, as optimize solves it (layoutopt.optimize.run)
     start = initial_embedding(mesh, a.workdir / "cage.obj").valid_embedding()
     emb = resample(start, layout_spacing(start))
-    config = OptimizerConfig(iterations=a.warmup + a.iterations)
     opt = Optimizer(emb, config)
     setup_s = time.perf_counter() - t0
     setup_rss = rss_mb()

@@ -1,5 +1,8 @@
 """4-RoSy fields: connection Laplacian, Poincare-Hopf, alignment with principal directions."""
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -227,3 +230,41 @@ def test_the_alignment_field_runs_along_attached_creases():
     assert len(faces) == 12 * 3 * 2  # two faces beside each of the 36 crease edges
     np.testing.assert_allclose(field.z[faces], z, atol=1e-15)
     assert np.isfinite(field.z).all() and np.allclose(np.abs(field.z), 1.0)
+
+
+def test_a_meshs_field_is_solved_once_and_again_when_its_creases_change(monkeypatch):
+    """Every objective on one mesh shares its field (``mesh_field``): one solve, until creases
+    are attached, which change the field (issue 25: a solve is 0.4 GB at 300,000 faces)."""
+    from quad_cases import cube_quads
+
+    from layoutopt.energy import objective
+    from layoutopt.quads.quality import quad_triangles
+    from layoutopt.surface.creases import attach_creases
+    from layoutopt.surface.features import detect_features
+
+    solves = []
+
+    def counting(mesh, **kwargs):
+        solves.append(kwargs.get("constraints") is not None)
+        return rosy4_field(mesh, **kwargs)
+
+    monkeypatch.setattr(objective, "rosy4_field", counting)
+    V, Q = cube_quads(3)
+    mesh = TriMesh(*quad_triangles(V, Q))
+    first = objective.Objective(mesh).field
+    again = objective.Objective(mesh).field
+    assert solves == [False] and again.mesh is mesh
+    np.testing.assert_array_equal(again.z, first.z)
+    np.testing.assert_array_equal(again.z, rosy4_field(mesh).z)
+    attach_creases(mesh, detect_features(mesh))
+    creased = objective.Objective(mesh).field
+    assert solves == [False, True] and not np.array_equal(creased.z, first.z)
+    np.testing.assert_array_equal(objective.Objective(mesh).field.z, creased.z)
+    assert solves == [False, True]
+    # the cache does not keep a mesh alive (a crease graph does: a plain mesh here)
+    plain = TriMesh(*quad_triangles(V, Q))
+    assert objective.mesh_field(plain).z.shape == (plain.num_faces,)
+    gone = weakref.ref(plain)
+    del plain
+    gc.collect()
+    assert gone() is None

@@ -10,6 +10,7 @@ exact derivative of the energy for that combinatorics.
 from __future__ import annotations
 
 import time
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,7 +27,7 @@ from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.positions import overlay_positions
 from layoutopt.surface.creases import creases_of
-from layoutopt.surface.directions import edge_directions, rosy4_field
+from layoutopt.surface.directions import Rosy4Field, edge_directions, rosy4_field
 from layoutopt.surface.mesh import TriMesh
 
 
@@ -113,20 +114,21 @@ class Objective:
         it runs along the creases (:func:`~layoutopt.surface.directions.edge_directions`), so
         arcs leaving a crease are pulled square to it."""
         if self._field is None:
-            cg = creases_of(self.mesh)
-            along = None if cg is None else edge_directions(self.mesh, np.flatnonzero(cg.is_crease))
-            self._field = rosy4_field(self.mesh, constraints=along)
+            self._field = mesh_field(self.mesh)
         return self._field
 
     def evaluate(self, emb: Embedding, grad: bool = True) -> Evaluation:
         """Build the overlay, check validity, evaluate the energy and (optionally) its gradient."""
+        w = self.weights
+        # The field's one solve (at the first evaluation) comes before the overlay is built, so
+        # that its factorization's working memory does not add to the overlay's (issue 25).
+        field = self.field.z if w.w_align > 0 else None
         t0 = time.perf_counter()
         overlay = build_overlay(emb)
         t1 = time.perf_counter()
         seconds = {"embed": t1 - t0, "eval": 0.0, "backprop": 0.0}
         if not overlay.is_valid:
             return Evaluation(False, overlay.reason, seconds=seconds, overlay=overlay)
-        w = self.weights
         d = torch.zeros((emb.layout.num_nodes, 2), dtype=torch.float64, requires_grad=grad)
         try:
             X = overlay_positions(emb, overlay, d)
@@ -160,7 +162,7 @@ class Objective:
                     overlay.arc_edges,
                     overlay.arc_edge_face,
                     self.mesh.face_frames,
-                    self.field.z,
+                    field,
                 )
                 terms["align"] = e_align.item()
                 total = total + w.w_align * e_align
@@ -190,6 +192,37 @@ class Objective:
         if not np.isfinite(energy):
             return Evaluation(False, "energy is not finite", seconds=seconds, overlay=overlay)
         return Evaluation(True, "", energy, terms, g, stats, seconds, overlay)
+
+
+#: The field of each live mesh, with the crease graph it was solved with (:func:`mesh_field`).
+_FIELDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def mesh_field(mesh: TriMesh) -> Rosy4Field:
+    """The alignment term's 4-RoSy field of ``mesh`` (:attr:`Objective.field`), solved once per
+    mesh and crease graph (:func:`~layoutopt.surface.creases.attach_creases`).
+
+    Every objective of a run on one mesh (the start's check, its probe, the optimizer, a
+    resumed one) shares it: the solve is a sparse LU factorization whose working memory, about
+    0.4 GB at 300,000 faces, would otherwise come back with each, and ``optimize`` solves it
+    first, while the process holds the least (issue 25).
+
+    Returns
+    -------
+    Rosy4Field
+        ``z`` and ``magnitude`` of shape (num_faces,); along the creases when the mesh has
+        them (:func:`~layoutopt.surface.directions.edge_directions`).
+    """
+    cg = creases_of(mesh)
+    cached = _FIELDS.get(mesh)
+    # only arrays and a weak reference are kept: an entry that referred to its mesh would keep
+    # it alive for ever
+    if cached is not None and (cg is None if cached[0] is None else cached[0]() is cg is not None):
+        return Rosy4Field(mesh, *cached[1:])
+    along = None if cg is None else edge_directions(mesh, np.flatnonzero(cg.is_crease))
+    field = rosy4_field(mesh, constraints=along)
+    _FIELDS[mesh] = (None if cg is None else weakref.ref(cg), field.z, field.magnitude)
+    return field
 
 
 def embedding_distortion(

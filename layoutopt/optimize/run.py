@@ -34,6 +34,7 @@ import numpy as np
 
 from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
+from layoutopt.energy.objective import mesh_field
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutError, LayoutoptError
 from layoutopt.files import atomic_write_json
 from layoutopt.interrupt import Interrupted, interruption, signal_of
@@ -273,6 +274,10 @@ def optimize_run(
         opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
         if opt is None:
             _, projected = load_layout(layout_path, mesh, tjunctions)
+            if cfg.weights.w_align > 0:
+                # first, while the process holds the least: the solve's working memory (0.4 GB
+                # at 300,000 faces) would add to the embedding's and its overlay's (issue 25)
+                mesh_field(mesh)
             snapped = _snapped_projection(mesh, projected) if creases else None
             if snapped is not None:
                 emb, ids = snapped
