@@ -208,8 +208,10 @@ def test_cache_reuses_only_for_equal_inputs():
     assert c is not b
     with pytest.raises(EmbeddingError, match="patch 1 has no overlay faces"):
         cache.get(F2, label, moved, len(V), 2)
-    assert cache.get(F2, label, moved, len(V), 1) is c  # a failed build leaves the cache alone
-    assert (cache.hits, cache.builds) == (2, 3)
+    # a miss drops the last system before building (a failed build leaves the cache empty)
+    again = cache.get(F2, label, moved, len(V), 1)
+    assert again is not c and np.array_equal(again.corners, c.corners)
+    assert (cache.hits, cache.builds) == (1, 4)
 
 
 def test_reused_and_rebuilt_systems_give_bitwise_identical_energy_and_gradient(sphere_cube):

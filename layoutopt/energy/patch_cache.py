@@ -14,8 +14,8 @@ class PatchSystemCache:
     Everything a :class:`PatchSystem` holds is a function of its inputs ``Fo``, ``patch_of_face``,
     ``corner_mask``, ``num_vertices``, ``num_patches`` and ``tjunction_patch`` alone (never of positions), so an
     evaluation whose inputs are equal to the last build's, entry for entry, gets that system back;
-    any difference builds a new one. A build that fails (an invalid patch) raises and leaves the
-    cache as it was.
+    any difference builds a new one, after dropping the last. A build that fails (an invalid
+    patch) raises and leaves the cache empty.
 
     In an optimization run the combinatorics of the overlay change at almost every iteration
     (most patches gain or lose an overlay vertex from one iteration to the next:
@@ -62,6 +62,9 @@ class PatchSystemCache:
         if self._key is not None and _same_key(self._key, key):
             self.hits += 1
             return self._system
+        # The last system goes before the next is built: at 300,000 faces one holds 150 MB,
+        # and the two together made the peak of an iteration (issue 25).
+        self._key = self._system = None
         system = PatchSystem(*key)
         self._key, self._system = key, system
         self.builds += 1
