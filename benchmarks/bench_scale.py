@@ -17,7 +17,8 @@ sampled arcs), runs ``--warmup`` iterations and measures ``--iterations`` more w
 (embedding / evaluation / backpropagation), then the two pictures ``optimize`` draws (patches
 tinted: ``after.png``; the layout alone: ``initial.png``), each timed once. Its peak resident
 memory is the kernel's (``os.wait4``'s ``ru_maxrss`` of that process), also taken after the set-up
-(``setup_rss_mb``) to tell the set-up's peak from the iterations'. The energies of two rounds of
+(``setup_rss_mb``) and after the iterations (``iterations_rss_mb``) to tell the set-up's peak
+from the iterations' and the pictures'. The energies of two rounds of
 one thread count must be equal bit for bit (``reproducible``).
 
 The machine is shared: the figures carry the load average, CPU seconds beside wall seconds
@@ -140,6 +141,7 @@ def worker(a: argparse.Namespace) -> dict:
         cpu.append(time.process_time())
 
     opt.run(until_converged=False, callback=tick)
+    iterations_rss = rss_mb()
     summary = summarize_history(opt.history, skip=a.warmup)
     last = opt.last
     with tempfile.TemporaryDirectory() as tmp:
@@ -153,6 +155,7 @@ def worker(a: argparse.Namespace) -> dict:
         "threads": threads,
         "setup_s": setup_s,
         "setup_rss_mb": setup_rss,
+        "iterations_rss_mb": iterations_rss,
         "size": common.describe(last.embedding),
         "overlay_faces": int(last.evaluation.overlay.num_faces),
         "wall": common.summarize(list(np.diff(wall)[a.warmup :])),
@@ -216,7 +219,8 @@ def iterations(a: argparse.Namespace, counts: list[int]) -> dict:
             print(
                 f"round {r}, {t} thread(s): {w:.3f} s per iteration (CPU {c:.3f}; embed "
                 f"{p['embed']:.3f} / eval {p['eval']:.3f} / backprop {p['backprop']:.3f}), peak "
-                f"{res['peak_mb']:.0f} MB (after set-up {res['setup_rss_mb']:.0f}), pictures "
+                f"{res['peak_mb']:.0f} MB (after set-up {res['setup_rss_mb']:.0f}, after the "
+                f"iterations {res['iterations_rss_mb']:.0f}), pictures "
                 f"{res['pictures']['patches']['wall']:.1f} / {res['pictures']['layout']['wall']:.1f}"
                 f" s; load {res['load_average'][0]:.1f}",
                 flush=True,
@@ -232,6 +236,7 @@ def iterations(a: argparse.Namespace, counts: list[int]) -> dict:
             },
             "peak_mb": float(max(x["peak_mb"] for x in rs)),
             "setup_rss_mb": float(max(x["setup_rss_mb"] for x in rs)),
+            "iterations_rss_mb": float(max(x["iterations_rss_mb"] for x in rs)),
             "picture_s": float(max(x["pictures"][k]["wall"] for x in rs for k in x["pictures"])),
             # None with one round: nothing to compare with
             "reproducible": all(x["energies"] == rs[0]["energies"] for x in rs)
