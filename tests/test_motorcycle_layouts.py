@@ -13,7 +13,7 @@ from evaluation.cases import bunny_mesh
 from layoutopt import TriMesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage
-from layoutopt.energy.grid_maps import patch_grid_maps, patch_turns
+from layoutopt.energy.grid_maps import patch_grid_maps, patch_turns, tjunction_knots
 from layoutopt.energy.patch_system import PatchSystem
 from layoutopt.errors import LayoutError
 from layoutopt.io import read_cage_json, write_mesh, write_obj
@@ -26,14 +26,16 @@ from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import NODE
 from layoutopt.quads.baselines import same_sizes
-from layoutopt.quads.extract import extract_quads, tjunction_knots
+from layoutopt.quads.extract import extract_quads
 from layoutopt.quads.quality import patch_corner_angles
 from layoutopt.quads.sizes import (
     _solve,
     chord_sizes,
     embedded_arc_lengths,
+    side_arc_counts,
     sizes_for_quad_count,
     sizes_from_edge_length,
+    sizes_from_patch_grids,
     sizes_from_quad_layout,
 )
 from layoutopt.surface.shapes import builtin
@@ -96,8 +98,10 @@ def test_extraction_reproduces_the_quad_mesh_through_tjunctions(rounded_quads, r
     # Patch corner angles list the four corners of each patch, not its T-junctions.
     A = patch_corner_angles(emb)
     assert A.shape == (lay.num_patches, 4) and np.isfinite(A).all()
+    # Carried to another embedding arc by arc along the sides, not by the patch grids alone.
+    np.testing.assert_array_equal(same_sizes(sizes, lay).arc_size, sizes.arc_size)
     with pytest.raises(LayoutError, match="cannot be carried to a layout with T-junctions"):
-        same_sizes(sizes, lay)
+        sizes_from_patch_grids(lay, sizes.patch_size)
 
 
 def test_tjunctions_map_onto_their_grid_index(rounded_quads, rounded_mesh):
@@ -113,7 +117,7 @@ def test_tjunctions_map_onto_their_grid_index(rounded_quads, rounded_mesh):
     ov = build_overlay(emb)
     system = PatchSystem.of_overlay(ov, lay.num_patches)
     turn = patch_turns(lay, system, ov)
-    knots = tjunction_knots(lay, system, ov, sizes, turn)
+    knots = tjunction_knots(lay, system, ov, side_arc_counts(sizes), turn)
     assert sum(len(r) for r, _ in knots.values()) == lay.num_tjunctions
     copies = []
     for node, p in lay.tjunctions.items():
@@ -215,6 +219,13 @@ def test_cli_motorcycle_layout_to_quads(tmp_path, capsys, rounded_quads):
     assert main([str(a) for a in quads]) == 0
     side = json.loads((tmp_path / "out.quads.json").read_text())
     assert side["quads"] == len(Q) and side["euler"] == 2
+    # The quantized stage at the same integers, read back arc by arc from the sidecar.
+    qq = [*quads[:5], "--out", tmp_path / "qq.obj", "--same-grids-as", tmp_path / "out.obj"]
+    qq += ["--quantize", "--quantize-iterations", "2", "--quiet"]
+    assert main([str(a) for a in qq]) == 0
+    again = json.loads((tmp_path / "qq.quads.json").read_text())
+    assert again["chords"]["side_counts"] == side["chords"]["side_counts"]
+    assert again["quads"] == len(Q) and again["quantized_stage"]["iterations"] == 2
 
 
 @pytest.mark.slow

@@ -22,6 +22,7 @@ from layoutopt.energy.corners import corner_energy
 from layoutopt.energy.distortion import patch_distortion
 from layoutopt.energy.grid_maps import GridDomains
 from layoutopt.energy.hencky import patch_hencky
+from layoutopt.energy.hold import CornerHold
 from layoutopt.energy.patch_cache import PatchSystemCache
 from layoutopt.errors import EmbeddingError
 from layoutopt.overlay.overlay import build_overlay
@@ -82,6 +83,9 @@ class Objective:
     domains : GridDomains, optional
         Fixed rectangles for the distortion term (the quantized stage of quad extraction); the
         free rectangles of Section 5.1 when omitted.
+    hold : CornerHold, optional
+        Corners held near anchor points (:mod:`layoutopt.energy.hold`: surface B of a pair held
+        to the warped images of A's corners); no such term when omitted.
 
     Attributes
     ----------
@@ -101,11 +105,13 @@ class Objective:
         weights: ObjectiveWeights | None = None,
         field=None,
         domains: GridDomains | None = None,
+        hold: CornerHold | None = None,
     ):
         self.mesh = mesh
         self.weights = weights or ObjectiveWeights()
         self._field = field
         self.domains = domains
+        self.hold = hold
         self.systems = PatchSystemCache()
 
     @property
@@ -148,11 +154,12 @@ class Objective:
                 if w.kind == "hencky":
                     e_dist, stats = patch_hencky(system, X)
                 else:
-                    fixed = None
+                    fixed = knots = None
                     if self.domains is not None:
                         fixed = self.domains.dims(emb.layout, system, overlay)
+                        knots = self.domains.knots(emb.layout, system, overlay)
                     e_dist, stats = patch_distortion(
-                        system, X, w.w_iso, w.w_area, w.min_side, fixed
+                        system, X, w.w_iso, w.w_area, w.min_side, fixed, knots
                     )
                 terms["dist"] = e_dist.item()
                 total = total + w.w_dist * e_dist
@@ -179,6 +186,11 @@ class Objective:
                 stats = {**stats, **corner_stats}
                 terms["corner"] = e_corner.item()
                 total = total + w.w_corner * e_corner
+            hold_grad = None
+            if self.hold is not None and self.hold.weight > 0:
+                # closed form on the nodes (not the overlay): added after the backward pass
+                e_hold, hold_grad = self.hold.energy(emb)
+                terms["hold"] = e_hold
         except EmbeddingError as exc:
             return Evaluation(False, str(exc), seconds=seconds, overlay=overlay)
         t2 = time.perf_counter()
@@ -187,8 +199,10 @@ class Objective:
         if grad:
             total.backward()
             g = d.grad.numpy().copy()
+            if hold_grad is not None:
+                g += hold_grad
             seconds["backprop"] = time.perf_counter() - t2
-        energy = total.item()
+        energy = total.item() + terms.get("hold", 0.0)
         if not np.isfinite(energy):
             return Evaluation(False, "energy is not finite", seconds=seconds, overlay=overlay)
         return Evaluation(True, "", energy, terms, g, stats, seconds, overlay)

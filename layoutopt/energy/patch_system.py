@@ -301,29 +301,15 @@ class PatchSystem:
         self.corners = corners
         self.num_corners = ncorner
         self.side_ptr = side_ptr
-        self.side_faces = self._find_side_faces(bfrom, bto, side)
+        # faces with all three vertices on one side (see the module docstring)
+        self.side_faces = patch_kernels.side_faces(
+            self.face_copies, bfrom, bto, side, len(self.copy_vertex)
+        )
         # Boundary half-edges (and so boundary copies, one per half-edge start) in side order.
         self._bnd_from, self._bnd_to = bfrom[order], bto[order]
         self._bnd_side, self._bnd_rank = side[order], rank[order]
         self._max_side_len = int(self._bnd_rank.max()) + 1
         self._domains = DomainIndex(ncorner, side_ptr, self._bnd_side)
-
-    def _find_side_faces(self, bfrom: np.ndarray, bto: np.ndarray, side: np.ndarray) -> np.ndarray:
-        """Ids of the faces whose three vertices lie on one side (see the module docstring)."""
-        nc = len(self.copy_vertex)
-        # A copy lies on the side its outgoing boundary half-edge belongs to and on the side its
-        # incoming one belongs to (two different sides only at corners); -1 for interior copies.
-        s_out = -np.ones(nc, np.int64)
-        s_in = -np.ones(nc, np.int64)
-        s_out[bfrom] = side
-        s_in[bto] = side
-        fc = self.face_copies
-        on_b = self.is_boundary_copy[fc].all(axis=1)
-        o, i = s_out[fc], s_in[fc]
-        bad = np.zeros(len(fc), bool)
-        for s in (o[:, 0], i[:, 0]):
-            bad |= ((s == o[:, 1]) | (s == i[:, 1])) & ((s == o[:, 2]) | (s == i[:, 2]))
-        return np.flatnonzero(bad & on_b)
 
     def _build_laplacian(self) -> None:
         """Sparsity of the interior cotangent Laplacian and of its boundary right-hand side."""
@@ -364,14 +350,33 @@ class PatchSystem:
         self, t: torch.Tensor, side_knots: dict[int, tuple[np.ndarray, np.ndarray]]
     ) -> torch.Tensor:
         """``t`` (boundary half-edges in side order) mapped piecewise linearly on the sides of
-        ``side_knots`` (:meth:`harmonic_map`)."""
-        out = t.detach().numpy().copy()
+        ``side_knots`` (:meth:`harmonic_map`), differentiably: between two knots (the side's
+        ends or the half-edges of ``ranks``) by the arc length of the piece."""
         start = np.searchsorted(self._bnd_side, np.arange(self.num_sides + 1))
+        nb = len(t)
+        idx, lo, hi, g_lo, g_hi = [], [], [], [], []
         for sd, (ranks, g) in side_knots.items():
-            idx = np.arange(start[sd], start[sd + 1])
-            tk = out[idx[np.asarray(ranks)]]
-            out[idx] = np.interp(out[idx], [0.0, *tk, 1.0], [0.0, *g, 1.0])
-        return torch.from_numpy(out)
+            ids = np.arange(start[sd], start[sd + 1])
+            r = np.asarray(ranks, dtype=np.int64)
+            # Knot slots: the side's start (t = 0, slot nb), its knots, its end (t = 1, nb + 1).
+            knot = np.concatenate([[nb], ids[r], [nb + 1]])
+            gk = np.concatenate([[0.0], np.asarray(g, dtype=np.float64), [1.0]])
+            piece = np.searchsorted(r, np.arange(len(ids)), side="right")
+            idx.append(ids)
+            lo.append(knot[piece])
+            hi.append(knot[piece + 1])
+            g_lo.append(gk[piece])
+            g_hi.append(gk[piece + 1])
+        if not idx:
+            return t
+        idx_t = torch.from_numpy(np.concatenate(idx))
+        tt = torch.cat([t, t.new_tensor([0.0, 1.0])])
+        a = tt[torch.from_numpy(np.concatenate(lo))]
+        span = tt[torch.from_numpy(np.concatenate(hi))] - a
+        frac = (t[idx_t] - a) / torch.where(span > 0, span, torch.ones_like(span))
+        g0 = torch.from_numpy(np.concatenate(g_lo))
+        g1 = torch.from_numpy(np.concatenate(g_hi))
+        return t.index_put((idx_t,), g0 + (g1 - g0) * frac)
 
     def laplacian_values(self, cot: torch.Tensor) -> torch.Tensor:
         """``(nnz,)`` values of the interior cotangent Laplacian ``L_II`` on :attr:`pattern`.
@@ -434,8 +439,9 @@ class PatchSystem:
             ``{side: (ranks, g)}``: on these sides the boundary is parametrized piecewise
             linearly instead of by arc length as a whole, the half-edge of rank ``ranks[j]``
             starting at the fraction ``g[j]`` (increasing) of the side and arc length in
-            between (the quad extraction's T-junctions at their grid places,
-            :func:`~layoutopt.energy.grid_maps.patch_grid_maps`). Not differentiable there.
+            between (T-junctions at their grid places,
+            :func:`~layoutopt.energy.grid_maps.tjunction_knots`: the quad extraction's map and
+            the quantized stage's energy). Differentiable in ``X``.
 
         Returns
         -------

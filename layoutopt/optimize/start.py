@@ -138,9 +138,9 @@ def fails(
 
     Its energy is not finite; or it has flipped faces and the probe (module docstring) does not
     lower its energy or stalls. The probe runs with ``config`` as given (the optimizer's steps
-    do not read ``config.levels``), so a probe that passes is the run's first iterations; on
-    ``objective`` when given (the one ``evaluation`` came from), so that the field is not
-    solved again.
+    do not read ``config.levels``) and ``objective`` (``config.weights``' when omitted; the one
+    ``evaluation`` came from, so that the field is not solved again), so a probe that passes is
+    the run's first iterations.
     """
     if not evaluation.valid:
         why = "its energy is not finite" if evaluation.reason == "energy is not finite" else ""
@@ -148,7 +148,7 @@ def fails(
     flipped = int(evaluation.stats.get("flipped_faces", 0))
     if not flipped:
         return "", np.inf, None
-    probe = Optimizer(embedding, config, objective=objective)
+    probe = Optimizer(embedding, config, objective)
     # run() stops where the run would (its cap, its convergence test), so a probe that passes
     # is exactly the run's first iterations.
     probe.run(iterations=min(PROBE_ITERATIONS, config.iterations))
@@ -168,6 +168,7 @@ def optimizer_start(
     embedding: Embedding,
     config: OptimizerConfig | None = None,
     layout: Cage | Embedding | str | Path | None = None,
+    objective: Objective | None = None,
 ) -> OptimizerStart:
     """``embedding``, or when its map folds, a start made on a smoothed copy (module docstring).
 
@@ -183,6 +184,9 @@ def optimizer_start(
         that crosses); an embedding (the projection ``embedding`` was repaired from) is carried
         there when ``embedding`` itself crosses there. Without one, or when neither works,
         ``embedding``'s arcs are re-routed on the smoothed copy.
+    objective : Objective, optional
+        The run's objective on ``embedding``'s mesh (one with a corner hold, say); built from
+        ``config.weights`` when omitted. The smoothed copy gets the plain weights' objective.
 
     Returns
     -------
@@ -192,7 +196,7 @@ def optimizer_start(
         so) or when ``embedding`` is invalid (the optimizer's own check reports it).
     """
     cfg = config or OptimizerConfig()
-    objective = Objective(embedding.mesh, cfg.weights)
+    objective = objective or Objective(embedding.mesh, cfg.weights)
     ev = objective.evaluate(embedding, grad=False)
     given = OptimizerStart(embedding, energy_given=ev.energy if ev.valid else np.inf)
     given.energy = given.energy_given
