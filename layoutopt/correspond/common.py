@@ -44,7 +44,7 @@ from layoutopt.embedding.transfer import segment_polylines
 from layoutopt.energy.hold import CornerHold
 from layoutopt.energy.objective import Objective
 from layoutopt.errors import EmbeddingError, MeshError
-from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.optimizer import OptimizerConfig
 from layoutopt.optimize.start import optimizer_start
 from layoutopt.start.initial import initial_embedding
 from layoutopt.surface.mesh import TriMesh
@@ -311,6 +311,6 @@ def _optimized(
     begun = optimizer_start(emb, cfg, objective=objective)
     if begun.note:
         notes.append(f"{emb.mesh.name}: {begun.note}")
-    opt = begun.optimizer or Optimizer(begun.embedding, cfg, objective)
+    opt = begun.begin(cfg)
     history = opt.run()
     return opt.result.embedding, history
