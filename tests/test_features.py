@@ -15,11 +15,13 @@ from layoutopt.quads.features import (
 from layoutopt.quads.quality import quad_triangles
 from layoutopt.surface import shapes
 from layoutopt.surface.features import (
+    FEATURE_ANGLE,
     FeatureError,
     chain_features,
     detect_features,
     dihedral_angles,
     read_feature_edges,
+    significant_creases,
 )
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
@@ -159,6 +161,52 @@ def test_l_prism_creases_corners_and_chains():
 def test_smooth_sphere_has_no_crease():
     curves = detect_features(TriMesh(*shapes.icosphere(3)))
     assert curves.num_edges == 0 and curves.length == 0.0 and len(curves.chains) == 0
+
+
+def test_cad_shapes_keep_every_crease_through_the_fold_filter():
+    cells = np.zeros((2, 2, 1), bool)
+    cells[0, 0] = cells[1, 0] = cells[0, 1] = True
+    V, Q = voxel_quads(np.repeat(np.repeat(np.repeat(cells, 2, 0), 2, 1), 2, 2))
+    shapes_ = [triangulated(*cube_quads(2)), closed_cylinder()[0], triangulated(V / 2.0, Q)]
+    for mesh in shapes_:
+        # the reference: every edge above the threshold, no filter, chained by chain_features
+        ref = chain_features(mesh, mesh.E[dihedral_angles(mesh) > FEATURE_ANGLE])
+        got = detect_features(mesh)
+        assert ref.num_edges > 0 and edge_set(got.edges) == edge_set(ref.edges)
+        assert np.array_equal(got.corners, ref.corners) and len(got.chains) == len(ref.chains)
+
+
+def test_bumpy_sphere_folds_are_dropped_and_corners_recomputed():
+    mesh = TriMesh(*shapes.noisy(*shapes.icosphere(3), 0.3, seed=0))
+    # the noise does fold the sphere above the threshold: the filter has something to drop
+    assert (dihedral_angles(mesh) > FEATURE_ANGLE).sum() > 100
+    assert detect_features(mesh).num_edges == 0
+    raw = detect_features(mesh, min_length=0.0, min_mean_angle=0.0)
+    assert edge_set(raw.edges) == edge_set(mesh.E[dihedral_angles(mesh) > FEATURE_ANGLE])
+    # each rule drops pieces on its own: the noise's folds are short and blunt
+    assert detect_features(mesh, min_mean_angle=0.0).num_edges < raw.num_edges
+    assert detect_features(mesh, min_length=0.0).num_edges < raw.num_edges
+
+
+def test_a_short_sharp_piece_is_dropped_and_its_corners_with_it():
+    V, Q = cube_quads(3)
+    mesh = triangulated(V, Q)
+    diagonal = np.sqrt(3.0) * 3
+    # a box edge is 3 / diagonal = 0.577 diagonals; the twelve form one piece of 6.9
+    assert detect_features(mesh, min_length=6.9).num_edges == 36
+    assert detect_features(mesh, min_length=36.0 / diagonal + 1e-9).num_edges == 0
+    assert detect_features(mesh, min_mean_angle=90.0 + 1e-6).num_edges == 0
+    # one box edge alone is a piece of three crease edges, 3 long: kept at a minimum of exactly
+    # its length, dropped just above
+    edge = np.flatnonzero(dihedral_angles(mesh) > FEATURE_ANGLE)
+    X = mesh.V[mesh.E[edge]]
+    along_x = edge[(X[:, :, 1] == 0).all(axis=1) & (X[:, :, 2] == 0).all(axis=1)]
+    assert len(along_x) == 3
+    keep = significant_creases(mesh, along_x, np.full(3, 90.0), min_length=3.0 / diagonal)
+    assert keep.all()
+    keep = significant_creases(mesh, along_x, np.full(3, 90.0), min_length=3.0 / diagonal + 1e-9)
+    assert not keep.any()
+    assert significant_creases(mesh, along_x[:0], np.zeros(0)).shape == (0,)
 
 
 def test_turn_angle_splits_a_chain():

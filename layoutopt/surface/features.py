@@ -3,7 +3,10 @@
 A *crease* is an interior edge whose two faces' normals differ by more than a threshold angle.
 The crease edges form a graph on the mesh vertices; :func:`chain_features` cuts it into
 polylines between *feature corners* (vertices where the graph branches or ends, or where a
-polyline turns sharply) and keeps corner-free cycles as closed loops. The result,
+polyline turns sharply) and keeps corner-free cycles as closed loops. :func:`detect_features`
+first drops the connected pieces of the crease graph that are short or only just above the
+threshold (:func:`significant_creases`): the folds a scanned or remeshed smooth surface has
+(``docs/measurements.md``, "Crease detection"). The result,
 :class:`FeatureCurves`, is what later stages (layouts, embeddings and quads that follow creases,
 issue 22) and the measures of :mod:`layoutopt.quads.features` take.
 """
@@ -14,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from layoutopt.errors import LayoutoptError
 from layoutopt.io import NUMPY_READ_ERRORS
@@ -30,6 +35,18 @@ FEATURE_ANGLE = 35.0
 #: box edge meeting another box edge on a flat face's rim, while a tessellated circle (a cylinder's
 #: rim of 16 or more segments turns by at most 22.5 degrees per vertex) stays one curve.
 TURN_ANGLE = 60.0
+
+#: A connected piece of the crease graph shorter than this fraction of the bounding box diagonal
+#: is a fold, not a feature. Measured (``docs/measurements.md``, "Crease detection"): the folds
+#: sharp on average (60 degrees or more) of the bunny and spot remeshed to 6k faces and of a noisy
+#: icosphere are pieces of at most 0.24 diagonal, while a CAD part's creases join into long
+#: networks (fandisk: one piece of 9.1 diagonals; a box 6.9, a cylinder rim 1.8).
+MIN_FEATURE_LENGTH = 0.3
+
+#: A piece whose length-weighted mean dihedral angle is below this (degrees) is a fold. Measured:
+#: the long pieces of noise and scan folds average 39-53 degrees (a noisy icosphere at most 49,
+#: spot 52), machined edges about 90 (fandisk 87: its chamfers pull the mean down).
+MIN_FEATURE_MEAN_ANGLE = 60.0
 
 
 class FeatureError(LayoutoptError):
@@ -143,16 +160,68 @@ def vector_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def detect_features(
-    mesh: TriMesh, angle: float = FEATURE_ANGLE, turn_angle: float = TURN_ANGLE
+    mesh: TriMesh,
+    angle: float = FEATURE_ANGLE,
+    turn_angle: float = TURN_ANGLE,
+    min_length: float = MIN_FEATURE_LENGTH,
+    min_mean_angle: float = MIN_FEATURE_MEAN_ANGLE,
 ) -> FeatureCurves:
-    """The creases of ``mesh``: interior edges of dihedral angle above ``angle`` degrees, chained.
+    """The creases of ``mesh``: interior edges of dihedral angle above ``angle`` degrees, less the
+    folds (:func:`significant_creases`), chained; the corners are those of the kept edges.
 
     Examples
     --------
-    >>> curves = detect_features(mesh)  # FEATURE_ANGLE
+    >>> curves = detect_features(mesh)  # FEATURE_ANGLE, folds dropped
     >>> curves.length, len(curves.corners)
+    >>> detect_features(mesh, min_length=0, min_mean_angle=0)  # every edge above the angle
     """
-    return chain_features(mesh, mesh.E[dihedral_angles(mesh) > angle], turn_angle)
+    dihedral = dihedral_angles(mesh)
+    crease = np.flatnonzero(dihedral > angle)
+    keep = significant_creases(mesh, crease, dihedral[crease], min_length, min_mean_angle)
+    return chain_features(mesh, mesh.E[crease[keep]], turn_angle)
+
+
+def significant_creases(
+    mesh: TriMesh,
+    edges: np.ndarray,
+    dihedral: np.ndarray,
+    min_length: float = MIN_FEATURE_LENGTH,
+    min_mean_angle: float = MIN_FEATURE_MEAN_ANGLE,
+) -> np.ndarray:
+    """Which crease edges belong to a feature rather than a fold.
+
+    The crease edges are cut into connected pieces (sharing vertices); a piece is kept when it is
+    at least ``min_length`` bounding box diagonals long and its dihedral angles, weighted by edge
+    length, average at least ``min_mean_angle`` degrees.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+    edges : (k,) int
+        Indices into :attr:`TriMesh.E` of the crease edges.
+    dihedral : (k,) float
+        Their dihedral angles in degrees.
+    min_length, min_mean_angle : float
+        :data:`MIN_FEATURE_LENGTH`, :data:`MIN_FEATURE_MEAN_ANGLE` by default; 0 keeps all.
+
+    Returns
+    -------
+    (k,) bool
+    """
+    edges = np.asarray(edges, np.int64)
+    if not len(edges):
+        return np.zeros(0, bool)
+    E = mesh.E[edges]
+    n = mesh.num_vertices
+    graph = coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    _, piece = np.unique(label[E[:, 0]], return_inverse=True)
+    L = mesh.edge_lengths[edges]
+    length = np.bincount(piece, L)
+    mean_angle = np.bincount(piece, L * np.asarray(dihedral, np.float64)) / length
+    diagonal = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+    kept = (length >= min_length * diagonal) & (mean_angle >= min_mean_angle)
+    return kept[piece]
 
 
 def chain_features(
