@@ -38,15 +38,16 @@ TURN_ANGLE = 60.0
 
 #: A connected piece of the crease graph shorter than this fraction of the bounding box diagonal
 #: is a fold, not a feature. Measured (``docs/measurements.md``, "Crease detection"): the folds
-#: sharp on average (60 degrees or more) of the bunny and spot remeshed to 6k faces and of a noisy
-#: icosphere are pieces of at most 0.24 diagonal, while a CAD part's creases join into long
+#: sharp on average (60 degrees or more) of the bunny and spot remeshed to 2k-6k faces and of a
+#: noisy icosphere are pieces of at most 0.24 diagonal, while a CAD part's creases join into long
 #: networks (fandisk: one piece of 9.1 diagonals; a box 6.9, a cylinder rim 1.8).
 MIN_FEATURE_LENGTH = 0.3
 
 #: A piece whose length-weighted mean dihedral angle is below this (degrees) is a fold. Measured:
-#: the long pieces of noise and scan folds average 39-53 degrees (a noisy icosphere at most 49,
-#: spot 52), machined edges about 90 (fandisk 87: its chamfers pull the mean down).
-MIN_FEATURE_MEAN_ANGLE = 60.0
+#: the long pieces of scan and remeshing folds and of noise average at most 59 degrees (the
+#: pipeline's bunny 56 at 6k faces, 58 at 2k; spot 52; a noisy icosphere 49), machined edges
+#: about 90 (fandisk 87: its chamfers pull the mean down); 70 leaves a margin on both sides.
+MIN_FEATURE_MEAN_ANGLE = 70.0
 
 
 class FeatureError(LayoutoptError):
