@@ -176,7 +176,7 @@ def test_cad_shapes_keep_every_crease_through_the_fold_filter():
         assert np.array_equal(got.corners, ref.corners) and len(got.chains) == len(ref.chains)
 
 
-def test_bumpy_sphere_folds_are_dropped_and_corners_recomputed():
+def test_bumpy_sphere_has_no_crease_left():
     mesh = TriMesh(*shapes.noisy(*shapes.icosphere(3), 0.3, seed=0))
     # the noise does fold the sphere above the threshold: the filter has something to drop
     assert (dihedral_angles(mesh) > FEATURE_ANGLE).sum() > 100
@@ -188,7 +188,21 @@ def test_bumpy_sphere_folds_are_dropped_and_corners_recomputed():
     assert detect_features(mesh, min_length=0.0).num_edges < raw.num_edges
 
 
-def test_a_short_sharp_piece_is_dropped_and_its_corners_with_it():
+def test_a_blunt_fold_on_a_box_face_goes_with_its_corners():
+    V, Q = cube_quads(3)
+    box = triangulated(V, Q)
+    W = box.V.copy()
+    tip = np.flatnonzero((W == [1.5, 1.5, 3.0]).all(axis=1))  # the top face's middle centroid
+    W[tip, 2] += 0.3  # a tent: its four spokes fold by 42.7 degrees, a piece 3.07 long
+    mesh = TriMesh(W, box.F)
+    raw = detect_features(mesh, min_length=0.0, min_mean_angle=0.0)
+    assert raw.num_edges == 40 and len(raw.corners) == 13  # the tip and the spokes' ends
+    got, ref = detect_features(mesh), detect_features(box)
+    assert edge_set(got.edges) == edge_set(ref.edges) and np.array_equal(got.corners, ref.corners)
+    assert len(got.corners) == 8 and len(got.chains) == 12
+
+
+def test_piece_length_and_mean_angle_thresholds():
     V, Q = cube_quads(3)
     mesh = triangulated(V, Q)
     diagonal = np.sqrt(3.0) * 3
