@@ -381,6 +381,14 @@ def test_a_failed_optimize_leaves_no_folder(files, tmp_path, capsys):
     assert not (tmp_path / "a").exists()
 
 
+def test_a_failed_optimize_leaves_an_earlier_run_as_it_was(files, folder, capsys):
+    # the failure comes after the field's phase rewrote status.json (issue 25): it is put back
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    code, err = cli(capsys, *optimize(files, folder, "--perturb", 1, "--seed", 3))
+    assert code == 2 and err.startswith("layoutopt: error: initial embedding is invalid: ")
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+
+
 def test_a_write_failure_after_the_start_removes_the_folder_it_created(
     files, tmp_path, capsys, monkeypatch
 ):

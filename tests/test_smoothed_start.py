@@ -2,8 +2,11 @@
 smoothing keeps the faces, a start the optimizer can work from is returned as it is, one it
 cannot work from is begun on the smoothed copy and carried back valid and lower."""
 
+import re
+
 import numpy as np
 
+import layoutopt.optimize.run as run_module
 from layoutopt import TriMesh
 from layoutopt.cli import main
 from layoutopt.embedding.embedding import embed_cage
@@ -13,6 +16,7 @@ from layoutopt.layout.cage import save_cage
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.optimize import multires
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
+from layoutopt.optimize.run import STATUS
 from layoutopt.optimize.start import PROBE_ITERATIONS, optimizer_start
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.start.initial import initial_embedding
@@ -120,9 +124,9 @@ def test_a_coarse_to_fine_run_checks_its_start_on_the_coarsest_level(monkeypatch
     _, start = embed_cage(mesh, Vc, polys, transform=False)
     seen = []
 
-    def recording(embedding, config, layout=None):
+    def recording(embedding, config, layout=None, **kwargs):
         seen.append(embedding.mesh.num_faces)
-        return optimizer_start(embedding, config, layout)
+        return optimizer_start(embedding, config, layout, **kwargs)
 
     monkeypatch.setattr(multires, "optimizer_start", recording)
     cfg = OptimizerConfig(iterations=10, levels=(600, 1500), refine_iterations=5)
@@ -159,4 +163,47 @@ def test_optimize_says_when_it_begins_on_a_smoothed_copy(tmp_path, capsys):
     assert main(["optimize", *files, "--out", str(out), "--iterations", "20", "--quiet"]) == 0
     err = capsys.readouterr().err
     assert err.count("started on a smoothed copy of the surface") == 1
+    assert not re.search(r"^layoutopt: (start|optimize):", err, re.M)  # --quiet: no progress
     assert (out / "optimized.json").exists()
+
+
+def test_optimize_reports_the_phases_of_its_start(tmp_path, capsys, monkeypatch):
+    """The failing start above, from files, with progress in a log (issue 25): a line per phase
+    on stderr, in order, and status.json naming each phase as it happens."""
+    V, F = shapes.noisy(*shapes.icosphere(3), 2.0, seed=1)
+    write_mesh(tmp_path / "noisy.obj", V, F)
+    save_cage(tmp_path / "cube.obj", *cube_cage(k=1, fit_to=V))
+    phases = []
+    real = run_module.atomic_write_json
+
+    def record(path, data, *args):
+        if path.name == STATUS and (not phases or phases[-1] != (data["state"], data["phase"])):
+            phases.append((data["state"], data["phase"]))
+        real(path, data, *args)
+
+    monkeypatch.setattr(run_module, "atomic_write_json", record)
+    out = tmp_path / "run"
+    files = ["--mesh", str(tmp_path / "noisy.obj"), "--layout", str(tmp_path / "cube.obj")]
+    assert main(["optimize", *files, "--out", str(out), "--iterations", "20"]) == 0
+    assert phases == [
+        ("running", name)
+        for name in ("field", "start check", "probe", "smoothed start", "start files")
+        + ("iterations", "results")
+    ] + [("complete", "done")]
+    lines = capsys.readouterr().err.splitlines()
+    patterns = [
+        r"layoutopt: start: alignment field solved \([0-9.]+ s\)",
+        r"layoutopt: start: checked \(energy [0-9.e+]+, (\d+) flipped faces; [0-9.]+ s\)",
+        r"layoutopt: start: probing 20 iterations \(the map folds: (\d+) flipped faces\)",
+        r"layoutopt: start: probe failed \(energy .*, .* after 20 iterations; [0-9.]+ s\)",
+        r"layoutopt: start: making a start on a smoothed copy \((\d+) flipped faces; .*\)",
+        r"layoutopt: the start fails \(.*\); started on a smoothed copy of the surface .*",
+        r"layoutopt: start: before.png drawn \([0-9.]+ s\)",
+        r"layoutopt: optimize: optimizing, up to 20 iterations \(from 0\)",
+        r"layoutopt: optimize: done at iteration 20, energy [0-9.]+ \([0-9.]+ s\)",
+    ]
+    assert len(lines) == len(patterns), lines
+    found = [re.fullmatch(pattern, line) for line, pattern in zip(lines, patterns)]
+    assert all(found), list(zip(lines, patterns))
+    flipped = {found[k][1] for k in (1, 2, 4)}
+    assert len(flipped) == 1 and int(flipped.pop()) > 0  # one count, the start's

@@ -33,7 +33,7 @@ from layoutopt.embedding.embedding import Embedding
 from layoutopt.errors import MeshError
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.progress import Progress
-from layoutopt.optimize.start import optimizer_start
+from layoutopt.optimize.start import Phase, optimizer_start
 from layoutopt.start.creases import snap_to_creases
 from layoutopt.start.transfer import transfer_valid
 from layoutopt.surface.creases import attach_creases, creases_of
@@ -92,6 +92,7 @@ def coarse_to_fine(
     on_level: Callable[[int, TriMesh], None] | None = None,
     progress: Progress | None = None,
     notice: Callable[[str], None] | None = None,
+    phase: Phase | None = None,
 ) -> Optimizer:
     """Optimize on the coarse levels of ``config.levels``; return the input mesh's optimizer.
 
@@ -115,6 +116,10 @@ def coarse_to_fine(
         (:func:`~layoutopt.optimize.start.optimizer_start`: the optimizer starts there, so a
         start that folds is begun on a smoothed copy of that level) and, with crease
         constraints, a level whose snapped embedding would be invalid.
+    phase : callable, optional
+        Told each phase (:data:`~layoutopt.optimize.start.Phase`): the start's phases on the
+        coarsest level, ``"iterations"`` as each level's optimization begins and
+        ``"transfer"`` as the embedding moves to the input mesh.
 
     Returns
     -------
@@ -143,6 +148,7 @@ def coarse_to_fine(
     levels = check_levels(config.levels, fine)
     creased = creases_of(fine) is not None
     say = notice or (lambda line: None)
+    enter = phase or (lambda name, line: None)
 
     def moved_to(emb: Embedding, mesh: TriMesh) -> Embedding:
         moved = transfer_valid(emb, mesh)
@@ -167,7 +173,7 @@ def coarse_to_fine(
         progress.stage(f"level {k}: {mesh.num_faces} faces; moving the embedding there")
         moved = moved_to(current, mesh)
         if k == 0:
-            begun = optimizer_start(moved, coarse)
+            begun = optimizer_start(moved, coarse, phase=enter)
             if begun.note:
                 say(begun.note)
             opt = begun.begin(coarse, level=k)
@@ -175,11 +181,13 @@ def coarse_to_fine(
             opt = Optimizer(moved, coarse, level=k)
         history.extend(opt.history)  # a probe's iterations are the level's first ones
         opt.history = history
+        enter("iterations", "")
         with progress.iterations(f"level {k}", coarse.iterations, opt.schedule.iteration) as tick:
             opt.run(callback=_both(callback, tick))
         current = opt.result.embedding
     n = len(levels)
     progress.stage(f"level {n}: moving the embedding to the input mesh ({fine.num_faces} faces)")
+    enter("transfer", "")
     out = Optimizer(moved_to(current, fine), fine_config(config), level=n)
     out.history = history
     return out

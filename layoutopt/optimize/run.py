@@ -10,9 +10,12 @@ run's configuration, thread count, perturbation and the SHA-256 of its mesh and 
 
 One run at a time writes a folder: the run holds its lock (:class:`~layoutopt.lock.FolderLock`)
 from before it reads the checkpoint until ``status.json`` says ``complete``, ``failed`` or
-``interrupted``. While it runs, ``status.json`` follows the level, the iteration and the last
-checkpoint (:class:`RunStatus`, rewritten every ``checkpoint_every`` iterations). A failure
-before the run writes anything (bad input, a busy folder) leaves the folder as it was.
+``interrupted``. While it runs, ``status.json`` follows the phase, the level, the iteration and
+the last checkpoint (:class:`RunStatus`, rewritten at each phase and every ``checkpoint_every``
+iterations), and stderr gets a line per phase of the start (issue 25: on a 300,000-face surface
+the field solve, the start's check and its probe take minutes before the first iteration). A
+failure before the run writes its results (bad input, a busy folder) leaves the folder as it
+was: the ``status.json`` of the start's phases is put back.
 
 An invalid initial embedding is repaired first
 (:func:`~layoutopt.start.initial.initial_embedding`; one line on stderr says so). A start the
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -36,7 +40,7 @@ from layoutopt import __version__
 from layoutopt.embedding.embedding import Embedding, load_layout
 from layoutopt.energy.objective import mesh_field
 from layoutopt.errors import CheckpointError, EmbeddingError, LayoutError, LayoutoptError
-from layoutopt.files import atomic_write_json
+from layoutopt.files import atomic_write_bytes, atomic_write_json
 from layoutopt.interrupt import Interrupted, interruption, signal_of
 from layoutopt.layout.cage import save_cage
 from layoutopt.lock import LOCK, FolderLock
@@ -49,7 +53,7 @@ from layoutopt.optimize.checkpoint import (
 from layoutopt.optimize.multires import check_levels, coarse_to_fine, fine_config
 from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.optimize.progress import Progress
-from layoutopt.optimize.start import optimizer_start
+from layoutopt.optimize.start import Phase, optimizer_start
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.overlay.record import Overlay
 from layoutopt.render import render_embedding
@@ -81,6 +85,24 @@ RESULT_FILES = (
 )
 #: Files of the run's start, kept by a resumed run (the checkpoint vouches that they are its own).
 START_FILES = ("initial.json", "initial.obj", "before.png")
+#: The phases ``status.json`` names, in the order a run goes through them: the alignment field's
+#: solve, the start's check and the probe of a start with flipped faces
+#: (:func:`~layoutopt.optimize.start.optimizer_start`), its start on a smoothed copy, writing
+#: ``initial.*`` and ``before.png``, moving the embedding to a level of a coarse-to-fine run,
+#: the optimizer's iterations, writing the results; ``done`` once complete (``start`` before the
+#: first phase, and a resumed run's until its iterations).
+PHASES = (
+    "start",
+    "field",
+    "start check",
+    "probe",
+    "smoothed start",
+    "start files",
+    "transfer",
+    "iterations",
+    "results",
+    "done",
+)
 #: Largest ``perturb`` (unit-area units): a node moved further wraps around a small surface.
 MAX_PERTURB = 1.0
 
@@ -269,6 +291,12 @@ def optimize_run(
         raise OSError(exc.errno, f"cannot create folder {out}: {exc.strerror}") from None
     lock = FolderLock(out, "optimize")
     status = RunStatus(out, len(cfg.levels) + 1)
+
+    def phase(name: str, line: str) -> None:
+        status.enter_phase(name)
+        if line:
+            report.stage(line)
+
     try:
         lock.acquire()
         opt = _resumed(out, mesh, fine_config(cfg), run_info, restart_other) if resume else None
@@ -277,7 +305,12 @@ def optimize_run(
             if cfg.weights.w_align > 0:
                 # first, while the process holds the least: the solve's working memory (0.4 GB
                 # at 300,000 faces) would add to the embedding's and its overlay's (issue 25)
+                phase("field", "")
+                began = time.perf_counter()
                 mesh_field(mesh)
+                phase(
+                    "field", f"start: alignment field solved ({time.perf_counter() - began:.1f} s)"
+                )
             snapped = _snapped_projection(mesh, projected) if creases else None
             if snapped is not None:
                 emb, ids = snapped
@@ -296,14 +329,16 @@ def optimize_run(
             if cfg.levels:
                 # The start is checked on the coarsest level, where it runs; here it is only
                 # drawn (an optimizer on the input mesh would solve its field for nothing).
+                phase("start files", "")
                 opt, start, start_overlay = None, emb, build_overlay(emb)
             else:
-                begun = optimizer_start(emb, cfg, layout_path if tjunctions is None else projected)
+                layout = layout_path if tjunctions is None else projected
+                begun = optimizer_start(emb, cfg, layout, phase=phase)
                 _notify(begun.note)
                 opt = begun.begin(cfg)
                 start = begun.embedding
                 start_overlay = begun.evaluation.overlay if begun.evaluation else None
-            opt = _new_run(opt, cfg, start, start_overlay, out, pictures, status, report)
+            opt = _new_run(opt, cfg, start, start_overlay, out, pictures, status, report, phase)
         else:
             _continued_run(opt, out, mesh, pictures, status)
         opt.run_info = run_info
@@ -315,6 +350,8 @@ def optimize_run(
             if created is not None:
                 lock.release()
                 _remove_created(out, created)
+            else:
+                status.restore()
             raise
         if stop is None:
             if isinstance(exc, Exception):
@@ -365,19 +402,31 @@ def _resumed(
 
 class RunStatus:
     """``status.json`` of a run's folder, kept true while the run goes: its ``state``, the
-    ``level`` being optimized (of ``levels``; 0 without coarse levels), the ``iteration`` reached
-    on it and the iteration of the last ``checkpoint`` (``null``: none yet; coarse levels are not
-    checkpointed)."""
+    ``phase`` it is in (:data:`PHASES`), the ``level`` being optimized (of ``levels``; 0 without
+    coarse levels), the ``iteration`` reached on it and the iteration of the last ``checkpoint``
+    (``null``: none yet; coarse levels are not checkpointed)."""
 
     def __init__(self, out: Path, levels: int):
         self.out, self.levels = out, levels
         self.level, self.iteration, self.checkpoint = 0, 0, None
+        self.phase = "start"
         #: Whether this run has begun writing its results (a failure before leaves no trace).
         self.started = False
+        #: The folder's ``status.json`` before this run's first write (``None``: there was none),
+        #: read at that write, under the folder's lock.
+        self.previous: bytes | None = None
+        self._wrote = False
 
     def write(self, state: str, **extra) -> None:
+        if not self._wrote:
+            path = self.out / STATUS
+            self.previous = path.read_bytes() if path.is_file() else None
+            self._wrote = True
+        if state == "complete":
+            self.phase = "done"
         status = {
             "state": state,
+            "phase": self.phase,
             "level": self.level,
             "levels": self.levels,
             "iteration": self.iteration,
@@ -392,6 +441,21 @@ class RunStatus:
             if state in ("running", "complete"):
                 raise
 
+    def restore(self) -> None:
+        """Put back the ``status.json`` the folder had before this run wrote one (a run that
+        stops in its start's phases leaves the folder as it was)."""
+        if not self._wrote:
+            return
+        if self.previous is None:
+            (self.out / STATUS).unlink(missing_ok=True)
+        else:
+            atomic_write_bytes(self.out / STATUS, self.previous)
+
+    def enter_phase(self, name: str) -> None:
+        """The run enters phase ``name`` (:data:`PHASES`): say so."""
+        self.phase = name
+        self.write("running")
+
     def follow(self, opt: Optimizer) -> None:
         """Take the level, iteration and checkpoint of ``opt``."""
         self.level, self.iteration, self.checkpoint = (
@@ -401,9 +465,9 @@ class RunStatus:
         )
 
     def enter(self, level: int) -> None:
-        """A new level starts (iteration 0, no checkpoint): say so."""
+        """A new level starts (iteration 0, no checkpoint; the embedding moves there): say so."""
         self.level, self.iteration, self.checkpoint = level, 0, None
-        self.write("running")
+        self.enter_phase("transfer")
 
     def tracker(self, every: int, opt: Optimizer | None = None):
         """A run callback that follows each record (and ``opt``'s checkpoints, when given) and
@@ -439,19 +503,24 @@ def _new_run(
     pictures: bool,
     status: RunStatus,
     progress: Progress,
+    phase: Phase,
 ) -> Optimizer:
     """Start a new run of ``cfg`` in ``out`` from ``start`` (``overlay`` draws its patches):
     remove an earlier run's files, write the start (``initial.*``, ``before.png``) and, with
     coarse levels, run them; returns the input mesh's optimizer (``opt`` without levels, begun
     at ``start``; it may be some iterations in, see
-    :attr:`~layoutopt.optimize.start.OptimizerStart.optimizer`)."""
-    _remove(out, RESULT_FILES)
+    :attr:`~layoutopt.optimize.start.OptimizerStart.optimizer`). ``phase`` follows the phases
+    (:data:`PHASES`)."""
+    # status.json stays: it is rewritten at once, and a reader should not find it gone
+    _remove(out, [n for n in RESULT_FILES if n != STATUS])
     _remove_temporaries(out)
     status.started = True
-    status.write("running")
+    phase("start files", "")
     write_results(start, out, "initial")
     if pictures:
+        began = time.perf_counter()
         render(start, out / "before.png", overlay)
+        phase("start files", f"start: before.png drawn ({time.perf_counter() - began:.1f} s)")
     if not cfg.levels:
         return opt
     return coarse_to_fine(
@@ -461,6 +530,7 @@ def _new_run(
         on_level=lambda k, mesh: status.enter(k),
         progress=progress,
         notice=_notify,
+        phase=phase,
     )
 
 
@@ -488,7 +558,7 @@ def _finish(
     complete."""
     cfg = opt.config
     status.follow(opt)
-    status.write("running")
+    status.enter_phase("iterations")
     label = f"level {opt.level}" if status.levels > 1 else "optimize"
     track = status.tracker(cfg.checkpoint_every, opt)
     with progress.iterations(label, cfg.iterations, opt.schedule.iteration) as tick:
@@ -499,6 +569,7 @@ def _finish(
 
         opt.run(checkpoint=out, callback=both)
     status.follow(opt)
+    status.enter_phase("results")
     files = [n for n in START_FILES if (out / n).is_file()] + [CHECKPOINT]
     if cfg.weights.w_align > 0:
         vertices, indices = opt.objective.field.singularities()

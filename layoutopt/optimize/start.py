@@ -40,6 +40,8 @@ iterations, and a fold of the input mesh's start is of no concern to levels that
 from __future__ import annotations
 
 import dataclasses
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,6 +78,15 @@ BLENDS = (0.5, 0.75, 0.9)
 
 #: Iterations on each blend.
 BLEND_ITERATIONS = 5
+
+#: What :func:`optimizer_start` calls as it goes: ``phase(name, line)``, the phase it enters
+#: (``"start check"``, ``"probe"``, ``"smoothed start"``; for ``status.json``) and one line for
+#: the user (issue 25: the start of a 300,000-face run takes minutes).
+Phase = Callable[[str, str], None]
+
+
+def _quiet(name: str, line: str) -> None:
+    """The :data:`Phase` of a caller that does not follow the start."""
 
 
 @dataclass
@@ -131,6 +142,7 @@ def fails(
     evaluation: Evaluation,
     config: OptimizerConfig,
     objective: Objective | None = None,
+    phase: Phase = _quiet,
 ) -> tuple[str, float, Optimizer | None]:
     """Why the optimizer cannot work from an evaluated valid start (empty: it can), the
     energy it reaches in the probe (``inf`` without one) and the probe's optimizer (``None``
@@ -140,7 +152,7 @@ def fails(
     lower its energy or stalls. The probe runs with ``config`` as given (the optimizer's steps
     do not read ``config.levels``) and ``objective`` (``config.weights``' when omitted; the one
     ``evaluation`` came from, so that the field is not solved again), so a probe that passes is
-    the run's first iterations.
+    the run's first iterations. ``phase`` hears of the probe and its outcome.
     """
     if not evaluation.valid:
         why = "its energy is not finite" if evaluation.reason == "energy is not finite" else ""
@@ -148,10 +160,14 @@ def fails(
     flipped = int(evaluation.stats.get("flipped_faces", 0))
     if not flipped:
         return "", np.inf, None
+    length = min(PROBE_ITERATIONS, config.iterations)
+    phase("probe", f"start: probing {length} iterations (the map folds: {flipped} flipped faces)")
+    began = time.perf_counter()
     probe = Optimizer(embedding, config, objective)
     # run() stops where the run would (its cap, its convergence test), so a probe that passes
     # is exactly the run's first iterations.
-    probe.run(iterations=min(PROBE_ITERATIONS, config.iterations))
+    probe.run(iterations=length)
+    seconds = time.perf_counter() - began
     energies = [rec["energy"] for rec in probe.history]
     if not energies:  # a run of no iterations: nothing to judge
         return "", np.inf, probe
@@ -162,10 +178,12 @@ def fails(
     # near their anchors) stalls because it is near its optimum, not because it is stuck.
     unfolded = probe.history[-1]["flipped_faces"] == 0
     stalled = n >= PROBE_ITERATIONS and energies[-1] > (1 - PROBE_STALL) * tail
+    drop = f"energy {e0:.4g}, {energies[-1]:.4g} after {n} iterations"
     if energies[-1] < e0 and (unfolded or not stalled):
+        phase("probe", f"start: probe passed ({drop}; {seconds:.1f} s)")
         return "", end, probe
-    why = f"{flipped} flipped faces; energy {e0:.4g}, {energies[-1]:.4g} after {n} iterations"
-    return why, end, None
+    phase("probe", f"start: probe failed ({drop}; {seconds:.1f} s)")
+    return f"{flipped} flipped faces; {drop}", end, None
 
 
 def optimizer_start(
@@ -173,6 +191,7 @@ def optimizer_start(
     config: OptimizerConfig | None = None,
     layout: Cage | Embedding | str | Path | None = None,
     objective: Objective | None = None,
+    phase: Phase = _quiet,
 ) -> OptimizerStart:
     """``embedding``, or when its map folds, a start made on a smoothed copy (module docstring).
 
@@ -191,6 +210,9 @@ def optimizer_start(
     objective : Objective, optional
         The run's objective on ``embedding``'s mesh (one with a corner hold, say); built from
         ``config.weights`` when omitted. The smoothed copy gets the plain weights' objective.
+    phase : callable, optional
+        Told each phase as it begins or ends (:data:`Phase`): the check, the probe (when the
+        start has flipped faces), the start on the smoothed copy (when it fails).
 
     Returns
     -------
@@ -200,16 +222,26 @@ def optimizer_start(
         so) or when ``embedding`` is invalid (the optimizer's own check reports it).
     """
     cfg = config or OptimizerConfig()
+    phase("start check", "")
+    began = time.perf_counter()
     objective = objective or Objective(embedding.mesh, cfg.weights)
     ev = objective.evaluate(embedding, grad=False)
+    seconds = time.perf_counter() - began
+    if ev.valid:
+        flipped = int(ev.stats.get("flipped_faces", 0))
+        state = f"energy {ev.energy:.4g}, {flipped or 'no'} flipped faces"
+    else:
+        state = ev.reason
+    phase("start check", f"start: checked ({state}; {seconds:.1f} s)")
     given = OptimizerStart(embedding, energy_given=ev.energy if ev.valid else np.inf)
     given.energy = given.energy_given
     given.evaluation = ev if ev.valid else None
     given.objective = objective
-    what, probed, given.optimizer = fails(embedding, ev, cfg, objective)
+    what, probed, given.optimizer = fails(embedding, ev, cfg, objective, phase)
     if not what:
         return given
     given.folded = True
+    phase("smoothed start", f"start: making a start on a smoothed copy ({what})")
     try:
         moved = _smoothed(embedding, cfg, layout)
     except EmbeddingError as exc:
