@@ -77,13 +77,15 @@ def test_status_follows_level_iteration_and_checkpoint(tmp_path, monkeypatch):
     write_mesh(tmp_path / "sphere.obj", V, F)
     Vc, polys = cube_cage(k=1, samples_per_arc=1, fit_to=V)
     save_cage(tmp_path / "cube.obj", perturb_cage(Vc, polys, 0.3, seed=1), polys)
-    seen = []
+    seen, phases = [], []
     real = run_module.atomic_write_json
 
     def record(path, data, *args):
         if path.name == STATUS:
             seen.append((data["state"], data["level"], data["iteration"], data["checkpoint"]))
             assert data["levels"] == 2
+            if not phases or phases[-1] != (data["level"], data["phase"]):
+                phases.append((data["level"], data["phase"]))
         real(path, data, *args)
 
     monkeypatch.setattr(run_module, "atomic_write_json", record)
@@ -99,3 +101,15 @@ def test_status_follows_level_iteration_and_checkpoint(tmp_path, monkeypatch):
     assert seen[-1] == ("complete", 1, 20, 20)
     order = [(level, it) for _, level, it, _ in seen]
     assert order == sorted(order)  # never backwards
+    # the start is checked on the coarsest level, where it runs (no flipped faces: no probe)
+    assert phases == [
+        (0, "field"),
+        (0, "start files"),
+        (0, "transfer"),
+        (0, "start check"),
+        (0, "iterations"),
+        (0, "transfer"),  # to the input mesh
+        (1, "iterations"),
+        (1, "results"),
+        (1, "done"),
+    ]
