@@ -167,9 +167,12 @@ def final_files(out: Path) -> dict:
 
 
 def running(out: Path) -> bool | None:
-    """Whether ``status.json`` says ``running`` (``None`` while it cannot be read)."""
+    """Whether ``status.json`` says ``running`` past the start's phases, the run writing its
+    results (``None`` while it cannot be read). The phases before (the start's check, its
+    probe) are running too, but a kill there leaves the previous result (issue 25)."""
     try:
-        return status(out)["state"] == "running"
+        st = status(out)
+        return st["state"] == "running" and st["phase"] in ("start files", "iterations", "results")
     except (OSError, ValueError, KeyError):
         return None
 
