@@ -9,7 +9,8 @@ SIGTERM) after one line on stderr.
 
 The handler is installed when the command line is imported, so a signal during the imports
 that follow (torch and numba take a second) gives that one line, not a traceback
-(:func:`_excepthook`); after a command has returned, :func:`quiet_exit` ignores both signals, so
+(:func:`_excepthook`); a signal that arrives inside an import is delivered again once the
+import is done (an exception inside a C extension's initialization can abort the process); after a command has returned, :func:`quiet_exit` ignores both signals, so
 a Ctrl-C while the interpreter shuts down cannot print an atexit traceback.
 """
 
@@ -19,6 +20,7 @@ import atexit
 import os
 import signal
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -58,12 +60,34 @@ _depth = 0
 _raised: list[int] = []
 
 
+#: Seconds after which a signal that arrived during an import is sent again.
+REDELIVERY = 0.05
+
+
 def _raise(signum: int, frame) -> None:
     if _depth:
         _held.append(signum)
         return
+    if _importing(frame):
+        # An exception raised while a C extension initializes can abort the process: torch's
+        # pybind11 modules turn it into a C++ exception that ends in std::terminate ("terminate
+        # called after throwing an instance of 'pybind11::error_already_set'"). So the signal
+        # is sent again shortly, until it arrives outside any import.
+        timer = threading.Timer(REDELIVERY, os.kill, (os.getpid(), signum))
+        timer.daemon = True
+        timer.start()
+        return
     _raised.append(signum)
     raise Interrupted(signum)
+
+
+def _importing(frame) -> bool:
+    """Whether ``frame`` runs inside an import (a module's body, called by importlib)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
 
 
 _previous_hook = sys.excepthook
