@@ -99,6 +99,33 @@ def test_a_signal_held_back_by_deferred_arrives_after_the_block():
     assert arrived == ["inside", signal.SIGTERM]
 
 
+def test_a_signal_inside_an_import_arrives_after_the_import(tmp_path):
+    """A module whose body runs when the signal comes finishes its import (an exception raised
+    inside a C extension's initialization can abort the process); the signal then ends the
+    program with its one line and status."""
+    (tmp_path / "slow_module.py").write_text(
+        "import os, signal, time\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "time.sleep(0.3)\n"
+        "open('imported', 'w').close()\n"
+    )
+    script = (
+        "import time\nfrom layoutopt import interrupt\ninterrupt.install()\n"
+        "import slow_module\ntime.sleep(5)\nprint('not interrupted')\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert (tmp_path / "imported").exists()  # the module's body ran to its end
+    assert run.returncode == 143 and "not interrupted" not in run.stdout
+    assert run.stderr.strip() == "layoutopt: terminated (SIGTERM)"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_during_optimize_is_one_line_and_status_tells_the_truth(inputs, tmp_path, sig, code):
