@@ -10,8 +10,9 @@ SIGTERM) after one line on stderr.
 The handler is installed when the command line is imported, so a signal during the imports
 that follow (torch and numba take a second) gives that one line, not a traceback
 (:func:`_excepthook`); a signal that arrives inside an import is delivered again once the
-import is done (an exception inside a C extension's initialization can abort the process); after a command has returned, :func:`quiet_exit` ignores both signals, so
-a Ctrl-C while the interpreter shuts down cannot print an atexit traceback.
+import is done (an exception inside a C extension's initialization can abort the process);
+after a command has returned, :func:`quiet_exit` ignores both signals, so a Ctrl-C while the
+interpreter shuts down cannot print an atexit traceback.
 """
 
 from __future__ import annotations

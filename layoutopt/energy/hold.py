@@ -12,11 +12,12 @@ as a term of B's objective,
     E_hold = w * mean_c |x_c - a_c|^2 / s^2,    s^2 = area / num_patches,
 
 over the corners ``c`` (nodes of valence >= 3: T-junctions included, arc samples not, so arcs
-still straighten between them), ``a_c`` their anchor points, ``s`` the size of a mean patch. Like the distortion term, which
-integrates over the surface of unit area, the hold is a mean, so the balance of the two does not
-depend on the number of patches: every corner one patch size off its anchor costs ``w``, as much
-as a distortion of 1 everywhere. Its gradient is exact and closed-form: a node moves with its tangent displacement
-``d`` along its face's frame, ``x = x0 + d_0 e_0 + d_1 e_1``.
+still straighten between them), ``a_c`` their anchor points, ``s`` the size of a mean patch.
+Like the distortion term, which integrates over the surface of unit area, the hold is a mean,
+so the balance of the two does not depend on the number of patches: every corner one patch size
+off its anchor costs ``w``, as much as a distortion of 1 everywhere. Its gradient is exact and
+closed-form: a node moves with its tangent displacement ``d`` along its face's frame,
+``x = x0 + d_0 e_0 + d_1 e_1``.
 """
 
 from __future__ import annotations

@@ -27,10 +27,11 @@ flipped faces gets a probe: :data:`PROBE_ITERATIONS` iterations of the optimizer
 configuration. The start *fails* when the probe does not lower its energy, or its last
 :data:`PROBE_TAIL` iterations lower it by less than :data:`PROBE_STALL` while its map still
 folds (measured on the bunny: the working starts' tails drop 19% to 53%, the failing ones' 0%
-to 2.4%). Only then is the smoothed start made. A start without flipped faces and a finite energy is returned as it is
-without a probe; one with flipped faces that passes the probe is returned with the probe's
-optimizer (:attr:`OptimizerStart.optimizer`), whose iterations are the run's first ones: the run
-is then the one it was without this module, to the bit (the optimizer is deterministic).
+to 2.4%). Only then is the smoothed start made. A start without flipped faces and a finite
+energy is returned as it is without a probe; one with flipped faces that passes the probe is
+returned with the probe's optimizer (:attr:`OptimizerStart.optimizer`), whose iterations are
+the run's first ones: the run is then the one it was without this module, to the bit (the
+optimizer is deterministic).
 
 In a coarse-to-fine run the optimizer starts on the coarsest level, so that is where the start is
 checked (:func:`~layoutopt.optimize.multires.coarse_to_fine`): a probe there costs coarse
