@@ -83,9 +83,12 @@ def _raise(signum: int, frame) -> None:
 
 
 def _importing(frame) -> bool:
-    """Whether ``frame`` runs inside an import (a module's body, called by importlib)."""
+    """Whether ``frame`` runs inside an import (a module's body, called by importlib) or a
+    finalizer (``__del__``, where Python prints an exception and drops it: "Exception ignored
+    in ... __del__", llvmlite's at a numba compile)."""
     while frame is not None:
-        if frame.f_code.co_filename.startswith("<frozen importlib"):
+        code = frame.f_code
+        if code.co_filename.startswith("<frozen importlib") or code.co_name == "__del__":
             return True
         frame = frame.f_back
     return False
