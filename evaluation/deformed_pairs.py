@@ -34,9 +34,13 @@ Usage::
         [--deformations stretch,bend,twist,bulges,remeshed] [--patches 150] [--iterations 200]
         [--threads 1]
     python -m evaluation.deformed_pairs --out DIR --issue   # the issue's bent pair, 17k faces
+    python -m evaluation.deformed_pairs --out DIR --warp-only   # the warp alone, no layouts
 
 Writes ``DIR/deformed_pairs.json`` (after every pair, so an interrupted run keeps what it had;
-a rerun skips the pairs it has) and ``DIR/deformed_pairs.md`` (the table).
+a rerun skips the pairs it has) and ``DIR/deformed_pairs.md`` (the table). ``--warp-only``
+measures the warp alone, a few CPU seconds a pair: the closest points on B of A's warped
+vertices against their true images (the start B's projection gets), in
+``DIR/warp_only.json`` and ``DIR/warp_only.md``.
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ from layoutopt.correspond.align import Alignment
 from layoutopt.correspond.common import common_layout
 from layoutopt.correspond.map import map_pair
 from layoutopt.correspond.quads import error_stats
+from layoutopt.correspond.warp import fit_warp
 from layoutopt.errors import LayoutoptError
 from layoutopt.files import atomic_write_json, atomic_write_text
 from layoutopt.io import write_mesh
@@ -222,6 +227,51 @@ def run_pair(
     return row
 
 
+def warp_pair(mesh_a: TriMesh, mesh_b: TriMesh, truth: np.ndarray) -> dict:
+    """The warp of one pair alone (B aligned by the identity, as :func:`run_pair`): the error of
+    the closest points on B of A's warped vertices against their true images ``truth`` (``(n_A,
+    3)``, B's file coordinates), relative to the square root of B's area, its residual and its
+    CPU seconds."""
+    t0 = time.process_time()
+    warp = fit_warp(mesh_a, mesh_b, Alignment(np.eye(3), 1.0, np.zeros(3), 0.0, "identity"))
+    cpu = time.process_time() - t0
+    points, _ = locate(mesh_b, warp.apply(mesh_a.V))
+    err = np.linalg.norm(points.positions(mesh_b) - mesh_b.transform.apply(truth), axis=1)
+    return {
+        "error": error_stats(err / np.sqrt(mesh_b.total_area)),
+        "residual": warp.error,
+        "cpu_seconds": cpu,
+        "loadavg": os.getloadavg(),
+    }
+
+
+def run_warps(args) -> dict:
+    """:func:`warp_pair` on every pair of the family."""
+    out = Path(args.out)
+    result: dict = {"pairs": {}}
+    for shape in args.shapes.split(","):
+        V, F = SHAPES[shape]()
+        V = unit_frame(V)
+        write_mesh(out / f"{shape}.obj", V, F)
+        mesh_a = load_mesh(out / f"{shape}.obj")
+        for d in args.deformations.split(","):
+            Vb, Fb, truth = deformed(d, V, F)
+            write_mesh(out / f"{shape}_{d}.obj", Vb, Fb)
+            row = warp_pair(mesh_a, load_mesh(out / f"{shape}_{d}.obj"), truth)
+            result["pairs"][f"{shape}/{d}"] = row
+            print(shape, d, json.dumps(row["error"]))
+    atomic_write_json(out / "warp_only.json", result)
+    lines = ["| A | B | mean | p95 | max | residual | CPU s |", "|---|---|---|---|---|---|---|"]
+    for key, r in result["pairs"].items():
+        e = r["error"]
+        lines.append(
+            f"| {key.replace('/', ' | ')} | {e['mean']:.4f} | {e['p95']:.4f} | {e['max']:.4f} "
+            f"| {r['residual']:.4f} | {r['cpu_seconds']:.1f} |"
+        )
+    atomic_write_text(out / "warp_only.md", "\n".join(lines) + "\n")
+    return result
+
+
 def run_family(args) -> dict:
     out = Path(args.out)
     result_file = out / "deformed_pairs.json"
@@ -314,6 +364,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=OptimizerConfig().iterations)
     p.add_argument("--issue", action="store_true", help="only the issue's 17k-face bent pair")
     p.add_argument("--issue-patches", type=int, default=206)
+    p.add_argument("--warp-only", action="store_true", help="measure the warp alone, no layouts")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument(
         "--principal-axes",
@@ -325,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
     Path(args.out).mkdir(parents=True, exist_ok=True)
     if args.issue:
         run_issue(args)
+    elif args.warp_only:
+        run_warps(args)
     else:
         print(table(run_family(args)))
     return 0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from evaluation.correspondence import make_layout
-from evaluation.deformed_pairs import asymmetric, blob, deformed, run_pair, unit_frame
+from evaluation.deformed_pairs import asymmetric, blob, deformed, run_pair, unit_frame, warp_pair
 from layoutopt.io import write_mesh
 from layoutopt.optimize.optimizer import OptimizerConfig
 from layoutopt.surface import shapes
@@ -53,3 +53,19 @@ P95 = {
     ("cube", "stretch"): 0.035,
     ("cube", "bend"): 0.05,
 }
+
+
+def test_warp_pair_measures_in_b_normalized_frame(tmp_path):
+    """The warp of A onto itself is the identity (``tests/test_warp.py``), so against the true
+    images the error is zero, and against images moved by ``d`` in the file's coordinates it
+    is ``|d|`` in B's normalized frame, over the square root of B's area, at every vertex."""
+    V, F = asymmetric(*blob(2))
+    V = unit_frame(V)
+    write_mesh(tmp_path / "a.obj", V, F)
+    a = load_mesh(tmp_path / "a.obj")
+    assert warp_pair(a, a, V)["error"]["max"] < 1e-6
+    d = np.array([0.0, 0.03, 0.04])
+    row = warp_pair(a, a, V + d)
+    expected = a.transform.scale * 0.05 / np.sqrt(a.total_area)
+    assert row["error"]["mean"] == pytest.approx(expected, rel=1e-6)
+    assert row["error"]["max"] == pytest.approx(expected, rel=1e-6)
