@@ -75,13 +75,16 @@ from pipeline.tables import quality_markdown, runtime_markdown, runtime_row, wri
 #: The shared meshes, beside the repository (read in place).
 SHARED_MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
 
-#: Models of the report: source (a file name in the shared folder, or ``None`` for pymeshlab's
+#: Models of the report (and of :mod:`evaluation.quad_table`): source (a file name in the shared folder, or ``None`` for pymeshlab's
 #: bunny), expected genus, and the view direction of the renders (the meshes are y-up).
 MODELS = {
     "bunny": {"file": None, "genus": 0, "view": (0.3, 0.25, 1.0)},
     "spot": {"file": "spot.obj", "genus": 0, "view": (1.0, 0.35, 0.6)},
     "bob": {"file": "bob.obj", "genus": 1, "view": (0.8, 0.45, 1.0)},
     "kitten": {"file": "kitten_lowres.obj", "genus": 1, "view": (1.0, 0.3, 0.7)},
+    "fandisk": {"file": "fandisk.obj", "genus": 0, "view": (1.0, 0.5, 0.8)},
+    "rocker_arm": {"file": "rocker_arm.obj", "genus": 1, "view": (0.4, 1.0, 0.5)},
+    "fertility": {"file": "fertility.off", "genus": 4, "view": (0.2, 0.2, 1.0)},
 }
 
 #: The compared methods, in table order.
