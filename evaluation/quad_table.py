@@ -176,7 +176,8 @@ def table_model(
     for n in sorted({*counts, quads}):
         path = extract(n, False)
         landed = quad_count(path)
-        notice = [ln for ln in path.with_suffix(".log").read_text().splitlines() if "nearest" in ln]
+        log = path.with_suffix(".log").read_text().splitlines()
+        notice = [ln for ln in log if ln.startswith("layoutopt quads:") and "nearest" in ln]
         count_rows[n] = {
             "quads": landed,
             "relative_error": abs(landed - n) / n,
