@@ -53,6 +53,13 @@ def register(sub) -> None:
         help="weight of the grid domains against the free rectangles, 0 to 1 (default: "
         "layoutopt.quads.quantize.BLEND)",
     )
+    q.add_argument(
+        "--relax",
+        type=number(int, 0, high=1000),
+        help="rounds of guarded tangential relaxation of the quad mesh on the surface, 0 to 1000 "
+        "(default: layoutopt.quads.relax.ROUNDS; connectivity and chord integers unchanged; "
+        "correspond --quads does not relax, its meshes must keep corresponding vertices)",
+    )
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     add_max_memory(q)
     add_tjunctions(q)
@@ -103,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
     from layoutopt.limits import QUAD_BYTES, check_memory
     from layoutopt.quads.extract import extract_quads, sidecar_path
     from layoutopt.quads.quantize import BLEND, ITERATIONS, quantized_path, quantized_stage
+    from layoutopt.quads.relax import ROUNDS, relax_quads
     from layoutopt.quads.sizes import embedded_arc_lengths
     from layoutopt.surface.mesh import load_mesh
 
@@ -134,6 +142,13 @@ def run(args: argparse.Namespace) -> int:
             emb, sizes = stage.embedding, stage.sizes
         bar.set_description("extracting", refresh=False)
         quads = extract_quads(emb, sizes)
+        rounds = ROUNDS if args.relax is None else args.relax
+        quads.stats["relax"] = {"rounds": 0}
+        if rounds:
+            bar.set_description("relaxing", refresh=False)
+            relaxed = relax_quads(quads.V, quads.Q, emb.mesh, rounds)
+            quads.V = relaxed.V
+            quads.stats["relax"] = relaxed.report()
         creases = crease_check(quads, emb.mesh)
         if creases is not None:
             quads.stats["creases"] = creases
@@ -162,6 +177,9 @@ def run(args: argparse.Namespace) -> int:
             f"creases: {creases['coverage']:.1%} of their length on quad edges, "
             f"{creases['straddling']} quad(s) straddling one"
         )
+    if rounds:
+        moved = quads.stats["relax"]["moved"]
+        print(f"relaxed: {rounds} round(s), vertices moved per round {min(moved)} to {max(moved)}")
     if stage is not None:
         r = stage.report()
         print(
