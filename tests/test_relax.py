@@ -15,7 +15,7 @@ from layoutopt.io import read_obj_polygons, write_mesh
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.quads.extract import sidecar_path
 from layoutopt.quads.quality import quad_quality
-from layoutopt.quads.relax import FIXED, FREE, relax_quads
+from layoutopt.quads.relax import DEVIATION, FIXED, FREE, fitted_squares, relax_quads
 from layoutopt.surface import shapes
 from layoutopt.surface.creases import attach_creases
 from layoutopt.surface.features import detect_features
@@ -36,7 +36,7 @@ def distorted_unit_square(n: int) -> tuple[np.ndarray, np.ndarray]:
     boundary vertices lie on the square's boundary."""
     u = np.linspace(0.0, 1.0, n + 1)
     X, Y = np.meshgrid(u**2, u, indexing="ij")
-    X = X + 0.1 * np.sin(np.pi * X) * np.sin(np.pi * Y)
+    X = X + 0.2 * np.sin(np.pi * X) * np.sin(2.0 * np.pi * Y)
     _, Q = grid_quads(n)
     return np.stack([X, Y, np.zeros_like(X)], -1).reshape(-1, 3), Q
 
@@ -51,12 +51,12 @@ def test_relaxation_evens_a_distorted_grid_on_a_plane(square):
     before = quad_quality(V, Q)
     r = relax_quads(V, Q, square, rounds=10)
     after = quad_quality(r.V, Q)
-    assert after.aspect_ratio.mean() < before.aspect_ratio.mean() - 0.3  # 1.63 -> 1.15
+    assert after.aspect_ratio.mean() < before.aspect_ratio.mean() - 0.5  # 2.17 -> 1.40
     assert after.scaled_jacobian.mean() > before.scaled_jacobian.mean()
     assert after.scaled_jacobian.min() > before.scaled_jacobian.min()
     assert np.abs(r.V[:, 2]).max() == 0.0
     assert (r.V[:, :2] >= -1e-15).all() and (r.V[:, :2] <= 1.0 + 1e-15).all()
-    assert r.moved.tolist() == [117] * 10  # every vertex but the 4 corners, every round
+    assert r.moved.max() == 117  # every vertex but the 4 corners in some rounds
 
 
 def test_boundary_vertices_slide_along_the_boundary_and_corners_stay(square):
@@ -93,8 +93,9 @@ def test_vertices_stay_on_a_curved_surface_and_quality_improves():
 
 
 def test_the_guard_refuses_a_step_that_would_invert_a_quad(square):
-    # Vertex v's neighbour mean lies beyond its north neighbour: the plain step folds the two
-    # quads between them. v is in the first colour, so it moves before its neighbours.
+    # Vertex v's target (its corners of its quads' best-fit squares) lies beyond its north
+    # neighbour: the plain step folds the two quads between them. v is in the first colour, so
+    # it moves before its neighbours.
     n = 8
     idx, Q = grid_quads(n)
     h = 1.0 / n
@@ -102,12 +103,15 @@ def test_the_guard_refuses_a_step_that_would_invert_a_quad(square):
     X, Y = np.meshgrid(u, u, indexing="ij")
     V = np.stack([X, Y, np.zeros_like(X)], -1).reshape(-1, 3)
     v, east, west, north = idx[4, 4], idx[5, 4], idx[3, 4], idx[4, 5]
-    V[east, 1] += 0.8 * h
-    V[west, 1] += 0.8 * h
-    V[north, 1] -= 0.85 * h
+    V[east, 1] += 0.95 * h
+    V[west, 1] += 0.95 * h
+    V[north, 1] -= 0.95 * h
     assert quad_quality(V, Q).scaled_jacobian.min() > 0.0
+    at = np.flatnonzero((Q == v).any(axis=1))
+    corner = fitted_squares(V[Q[at]])[np.arange(len(at)), np.argmax(Q[at] == v, axis=1)]
     plain = V.copy()
-    plain[v] = V[[east, west, north, idx[4, 3]]].mean(axis=0)
+    plain[v] = corner.mean(axis=0)
+    assert plain[v, 1] > V[north, 1]
     assert quad_quality(plain, Q).scaled_jacobian.min() <= 0.0
     for rounds in (1, 3, 10):
         r = relax_quads(V, Q, square, rounds=rounds)
@@ -140,6 +144,45 @@ def test_crease_vertices_slide_along_their_crease_and_feature_corners_stay():
     assert moved[on_edge & ~corner].min() > 0.01
     before = quad_quality(V, Q).aspect_ratio.mean()
     assert quad_quality(r.V, Q).aspect_ratio.mean() < before
+
+
+def test_the_guard_keeps_quads_from_cutting_a_sharp_edge_without_a_crease_graph():
+    # A cube without crease graph: its edge vertices are free, and the neighbour mean would
+    # round the cube off; no quad may stray from the surface (centre, edge midpoints) beyond its
+    # own distance or DEVIATION mean edges.
+    n = 4
+    Vq, Q = cube_quads(n)
+    cube = TriMesh(Vq, np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]]), name="cube")
+    V = np.where(np.isin(Vq, (0.0, n)), Vq, n * (Vq / n) ** 1.5)
+
+    def stray(X):
+        P = X[Q]
+        M = np.concatenate([P.mean(axis=1)[:, None], 0.5 * (P + np.roll(P, -1, axis=1))], axis=1)
+        d2, _, _ = igl.point_mesh_squared_distance(M.reshape(-1, 3), cube.V, cube.F)
+        return np.sqrt(d2).reshape(-1, 5).max(axis=1)
+
+    r = relax_quads(V, Q, cube, rounds=5)
+    assert (r.kind == FREE).all() and r.moved.sum() > 0
+    mean_edge = np.linalg.norm(V[Q] - V[np.roll(Q, -1, axis=1)], axis=2).mean()
+    assert (stray(r.V) <= np.maximum(stray(V), DEVIATION * mean_edge) + 1e-12).all()
+    assert stray(V).max() < 1e-12 and stray(r.V).max() > 1e-3  # it did use the allowance
+
+
+def test_fitted_squares_are_squares_nearest_a_quad():
+    # a rectangle 2 x 1 tilted in 3D: its nearest square has the same centre and plane and side
+    # 1.5 (corners (+-1, +-0.5) against a (+-1, +-1): a = sum(1.5 +- 0.5 i) / 8 = 0.75)
+    R = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    c, s = np.cos(0.3), np.sin(0.3)
+    P = (R @ np.array([[1, 0, 0], [0, c, s], [0, -s, c]]))[None] + 5.0
+    S = fitted_squares(P)[0]
+    side = np.linalg.norm(np.roll(S, -1, axis=0) - S, axis=1)
+    assert np.allclose(side, side[0]) and np.isclose(side[0], 1.5)
+    assert np.allclose(S.mean(axis=0), P[0].mean(axis=0))
+    d1, d2 = S[2] - S[0], S[3] - S[1]
+    assert abs(d1 @ d2) < 1e-12 and np.isclose(np.linalg.norm(d1), np.linalg.norm(d2))
+    normal = np.cross(P[0, 1] - P[0, 0], P[0, 3] - P[0, 0])
+    assert np.allclose((S - P[0, 0]) @ normal, 0.0)
+    assert np.allclose(fitted_squares(S[None])[0], S)  # a square is its own
 
 
 def test_zero_rounds_keep_the_mesh_and_bad_input_is_refused(square):

@@ -5,9 +5,10 @@ distortion of each patch's harmonic map (not conformal, so a cell is a rectangle
 patch's own proportions rather than a square), and production quad meshers end with a
 relaxation of the quad mesh on the surface for the same reason (QuadWild, Instant Meshes;
 ``docs/evaluation.md``, "Relaxing the quad mesh"). Here a few rounds move every vertex towards the
-mean of its edge neighbours, the step made tangential (the surface normal's component
-removed) and projected back onto the surface by its closest point, so that every vertex stays
-on the surface to round-off. Connectivity never changes.
+mean of its corners of the squares that best fit its quads (:func:`fitted_squares`), the step
+made tangential (the surface normal's component removed) and projected back onto the surface by
+its closest point, so that every vertex stays on the surface to round-off. Connectivity never
+changes.
 
 *Constraints.* A vertex on the surface boundary slides along it: its target is the mean of its
 two neighbours along the quad mesh's boundary, projected onto the boundary loop it lies on. On a
@@ -17,9 +18,11 @@ feature corners, boundary vertices of one quad (corners of the boundary), and co
 vertices without two neighbours on their curve.
 
 *Guard.* A move is taken only where no incident quad's scaled Jacobian (Verdict's,
-:mod:`layoutopt.quads.quality`) drops below ``min(its value before, floor)``, no incident quad
-turns over (its normal against its normal before the relaxation) and the surface normal at the
-new place is not against the old one (a projection onto another sheet); otherwise the step is
+:mod:`layoutopt.quads.quality`) drops below ``min(its value before,`` :data:`FLOOR` ``)``, none
+turns over (its normal against its normal before the relaxation), none strays from the surface
+(:func:`deviations`) beyond ``max(its value before,`` :data:`DEVIATION` ``mean quad edges)``,
+and the surface normal at the new place is not against the old one (a projection onto another
+sheet); otherwise the step is
 halved, up to :data:`BACKTRACKS` times, and the vertex stays where it is when none passes. The
 vertices are coloured so that no two of one colour share a quad; a colour moves at once, each of
 its vertices checked with its neighbours fixed, so the guard is exact and the result
@@ -40,7 +43,12 @@ from layoutopt.surface.mesh import TriMesh
 ROUNDS = 0
 
 #: The guard lets a quad's scaled Jacobian fall to this floor, never below its own value under it.
-FLOOR = 0.5
+FLOOR = 0.7
+
+#: The guard lets a quad's deviation from the surface (:func:`deviations`) grow to this fraction
+#: of the mean quad edge, never beyond its own value above it (a sharp rim without a crease
+#: graph, like the bunny's base, is otherwise cut off).
+DEVIATION = 0.15
 
 #: Fraction of the way to the target a vertex tries first.
 STEP = 1.0
@@ -76,11 +84,12 @@ class Relaxation:
     moved: np.ndarray
 
     def report(self) -> dict:
-        """JSON-ready summary for the sidecar: rounds, the guard's floor, vertices per kind and
+        """JSON-ready summary for the sidecar: rounds, the guard's bounds, vertices per kind and
         moved per round."""
         return {
             "rounds": len(self.moved),
             "floor": FLOOR,
+            "deviation": DEVIATION,
             "fixed": int((self.kind == FIXED).sum()),
             "on_curves": int((self.kind >= 0).sum()),
             "moved": self.moved.tolist(),
@@ -126,8 +135,17 @@ def relax_quads(V: np.ndarray, Q: np.ndarray, mesh: TriMesh, rounds: int) -> Rel
     Q = Q.astype(np.int64)
     A, B, seg_curve = constraint_curves(mesh)
     kind, ends = _vertex_kinds(V, Q, A, B, seg_curve)
+    mean_edge = float(np.linalg.norm(V[Q] - V[np.roll(Q, -1, axis=1)], axis=2).mean())
     ctx = _Context(
-        mesh, Q, kind, ends, _mean_operator(Q, len(V)), _unit_normals(V[Q]), A, B, seg_curve
+        mesh,
+        Q,
+        kind,
+        ends,
+        _unit_normals(V[Q]),
+        A,
+        B,
+        seg_curve,
+        DEVIATION * mean_edge,
     )
     vq = _vertex_quads(Q, len(V))
     groups = [_Group.of(Q, vq, m[kind[m] != FIXED]) for m in _colours(Q, vq)]
@@ -230,6 +248,26 @@ def scaled_jacobians(P: np.ndarray) -> np.ndarray:
     return np.clip(s.min(axis=1), -1.0, 1.0)
 
 
+def deviations(P: np.ndarray, mesh: TriMesh) -> np.ndarray:
+    """How far quads stray from the surface: per quad the largest distance from ``mesh`` of its
+    centre and its edge midpoints, where a quad whose corners lie on the surface cuts across a
+    ridge or a rim (its corners alone are on the surface by construction).
+
+    Parameters
+    ----------
+    P : (m, 4, 3) array of float
+        Quad corners.
+    mesh : TriMesh
+
+    Returns
+    -------
+    (m,) float64
+    """
+    X = np.concatenate([P.mean(axis=1)[:, None], 0.5 * (P + np.roll(P, -1, axis=1))], axis=1)
+    d2, _, _ = mesh.aabb.squared_distance(mesh.V, mesh.F, X.reshape(-1, 3))
+    return np.sqrt(np.asarray(d2).reshape(len(P), 5).max(axis=1))
+
+
 def _unit_normals(P: np.ndarray) -> np.ndarray:
     """(m, 3) unit normals ``(e_0 - e_2) x (e_1 - e_3)`` of quads with corners ``P (m, 4, 3)``."""
     n = np.cross(P[:, 1] - P[:, 0] + P[:, 2] - P[:, 3], P[:, 2] - P[:, 1] + P[:, 3] - P[:, 0])
@@ -321,32 +359,21 @@ def _vertex_quads(Q: np.ndarray, n: int) -> list[np.ndarray]:
     return [order[a:b] // 4 for a, b in zip(ptr[:-1], ptr[1:])]
 
 
-def _mean_operator(Q: np.ndarray, n: int):
-    """(n, n) sparse: row ``v`` averages the edge neighbours of ``v``."""
-    from scipy.sparse import coo_matrix
-
-    E = np.unique(np.sort(np.stack([Q, np.roll(Q, -1, axis=1)], -1).reshape(-1, 2), 1), axis=0)
-    a = np.concatenate([E[:, 0], E[:, 1]])
-    b = np.concatenate([E[:, 1], E[:, 0]])
-    deg = np.bincount(a, minlength=n)
-    return coo_matrix((1.0 / deg[a], (a, b)), shape=(n, n)).tocsr()
-
-
 @dataclass(frozen=True)
 class _Context:
     """What every move reads: the surface, the quads, the vertex kinds and curve neighbours
-    (:func:`_vertex_kinds`), the neighbour mean, the quads' normals before the relaxation and
+    (:func:`_vertex_kinds`), the quads' normals before the relaxation and
     the curves' edges (:func:`constraint_curves`)."""
 
     mesh: TriMesh
     Q: np.ndarray
     kind: np.ndarray
     ends: np.ndarray
-    mean: object
     ref: np.ndarray
     A: np.ndarray
     B: np.ndarray
     seg_curve: np.ndarray
+    deviation: float
 
 
 @dataclass(frozen=True)
@@ -368,6 +395,52 @@ class _Group:
         return _Group(members, quads, owner, slot)
 
 
+def _targets(V: np.ndarray, ctx: _Context, g: _Group) -> np.ndarray:
+    """(k, 3) where the members of ``g`` head: the mean, over their quads, of their corner of the
+    quad's best-fitting square (:func:`fitted_squares`)."""
+    fit = fitted_squares(V[ctx.Q[g.quads]])[np.arange(len(g.quads)), g.slot]
+    out = np.zeros((len(g.members), 3))
+    np.add.at(out, g.owner, fit)
+    return out / np.bincount(g.owner, minlength=len(g.members))[:, None]
+
+
+def fitted_squares(P: np.ndarray) -> np.ndarray:
+    """The square closest to each quad in its own plane: corners ``(m, 4, 3)``.
+
+    In the quad's plane (normal ``(e_0 - e_2) x (e_1 - e_3)``, origin its centroid) the corners
+    are complex numbers ``z_k``; the square ``a s_k`` with ``s_k = (-1, -1), (1, -1), (1, 1),
+    (-1, 1)`` (counter-clockwise, like the quad) and ``a`` complex (rotation and scale) nearest
+    in least squares has ``a = sum conj(s_k) z_k / sum |s_k|^2``. A vertex heading for the mean of
+    its quads' squares makes every quad squarer (aspect, angles) at its own size and on its own
+    plane; it pulls vertices off ridges and rims far less than the mean of the edge neighbours
+    (``docs/evaluation.md``, "Relaxing the quad mesh").
+
+    Parameters
+    ----------
+    P : (m, 4, 3) array of float
+        Quad corners, counter-clockwise.
+
+    Returns
+    -------
+    (m, 4, 3) float64
+    """
+    c = P.mean(axis=1)
+    n = _unit_normals(P)
+    a = P[:, 1] - P[:, 0] + P[:, 2] - P[:, 3]
+    u = a - np.einsum("mj,mj->m", a, n)[:, None] * n
+    u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), np.finfo(float).tiny)
+    w = np.cross(n, u)
+    D = P - c[:, None]
+    z = np.einsum("mkj,mj->mk", D, u) + 1j * np.einsum("mkj,mj->mk", D, w)
+    s = _SQUARE[:, 0] + 1j * _SQUARE[:, 1]
+    f = ((np.conj(s)[None] * z).sum(axis=1) / 8.0)[:, None] * s[None]  # sum |s_k|^2 = 8
+    return c[:, None] + f.real[..., None] * u[:, None] + f.imag[..., None] * w[:, None]
+
+
+#: The reference square of :func:`fitted_squares`, counter-clockwise.
+_SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+
+
 def _move(V: np.ndarray, ctx: _Context, g: _Group) -> int:
     """Move the vertices of ``g`` (no two share a quad) with the guard, ``V`` in place; returns
     how many moved."""
@@ -376,7 +449,7 @@ def _move(V: np.ndarray, ctx: _Context, g: _Group) -> int:
         return 0
     X0 = V[members]
     on_curve = ctx.kind[members] >= 0
-    target = ctx.mean[members] @ V
+    target = _targets(V, ctx, g)
     target[on_curve] = V[ctx.ends[members[on_curve]]].mean(axis=1)
     _, face0, _ = mesh.aabb.squared_distance(mesh.V, mesh.F, X0)
     N0 = mesh.face_normals[face0]
@@ -385,6 +458,7 @@ def _move(V: np.ndarray, ctx: _Context, g: _Group) -> int:
     d[free] -= np.einsum("kj,kj->k", d[free], N0[free])[:, None] * N0[free]
     P = V[ctx.Q[g.quads]]
     bound = np.minimum(scaled_jacobians(P), FLOOR)
+    stray = np.maximum(deviations(P, mesh), ctx.deviation)
     ref = ctx.ref[g.quads]
     pending = np.ones(len(members), bool)
     step = STEP
@@ -407,8 +481,10 @@ def _move(V: np.ndarray, ctx: _Context, g: _Group) -> int:
         sel = pending[g.owner]
         Pn = P[sel].copy()
         Pn[np.arange(len(Pn)), g.slot[sel]] = cand[g.owner[sel]]
-        ok = (scaled_jacobians(Pn) >= bound[sel]) & (
-            np.einsum("kj,kj->k", _unit_normals(Pn), ref[sel]) > 0.0
+        ok = (
+            (scaled_jacobians(Pn) >= bound[sel])
+            & (np.einsum("kj,kj->k", _unit_normals(Pn), ref[sel]) > 0.0)
+            & (deviations(Pn, mesh) <= stray[sel])
         )
         np.logical_or.at(bad, g.owner[sel], ~ok)
         good = idx[~bad[idx]]
