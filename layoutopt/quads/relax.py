@@ -362,8 +362,9 @@ def _vertex_quads(Q: np.ndarray, n: int) -> list[np.ndarray]:
 @dataclass(frozen=True)
 class _Context:
     """What every move reads: the surface, the quads, the vertex kinds and curve neighbours
-    (:func:`_vertex_kinds`), the quads' normals before the relaxation and
-    the curves' edges (:func:`constraint_curves`)."""
+    (:func:`_vertex_kinds`), the quads' normals before the relaxation, the curves' edges
+    (:func:`constraint_curves`) and the deviation every quad may reach (:data:`DEVIATION` mean
+    quad edges)."""
 
     mesh: TriMesh
     Q: np.ndarray
