@@ -337,6 +337,34 @@ class Simplifier:
         for _ in range(2):
             self._rotate()
             self._smooth()
+        if self.creases is not None:
+            self._continue_chains()
+
+    def _continue_chains(self) -> None:
+        """Move the cage vertices beside the ends of crease chains onto the curves, one at a time
+        (:meth:`~layoutopt.layout.init.auto_creases.CreaseRules.beside`); a move that misshapes a
+        quad at the vertex, or leaves a tagged vertex unchained, is undone."""
+        em, cr = self.em, self.creases
+        refused: set[int] = set()
+        moved = 0
+        while (found := cr.beside(em, refused)) is not None:
+            y, p, c = found
+            quads = sorted(em.vf[y])
+            before = self.misshapen(quads, [y])
+            old = em.X[y].copy(), em.N[y].copy(), em.T[y].copy()
+            _, NY = self.project(p[None])
+            em.X[y], em.N[y], em.T[y] = p, NY[0], (float(c), -1.0)
+            around = {y} | em.neighbours(y)
+            if (self.misshapen(quads, [y]) & ~before).any() or not all(
+                cr.chained(em, v) for v in around
+            ):
+                em.X[y], em.N[y], em.T[y] = old
+                refused.add(y)
+                continue
+            self.vver[y] += 1
+            moved += 1
+        self.counts["chains_continued"] = moved
+        self.refresh()
 
     def repair(self, caps: np.ndarray, goal: int) -> None:
         """Add edge-length caps and run again from the last snapshot none of whose quads break
