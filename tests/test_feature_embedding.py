@@ -16,7 +16,7 @@ from layoutopt.optimize.optimizer import Optimizer, OptimizerConfig
 from layoutopt.overlay.overlay import build_overlay
 from layoutopt.quads.features import distance_to_segments
 from layoutopt.quads.quality import quad_triangles
-from layoutopt.start.creases import snap_to_creases
+from layoutopt.start.creases import snap_to_creases, snapped_embedding
 from layoutopt.surface.creases import attach_creases, creases_of
 from layoutopt.surface.features import detect_features
 from layoutopt.surface.mesh import TriMesh
@@ -99,6 +99,22 @@ def test_snapped_cube_layout_on_the_box_is_valid(box_emb):
     # some segments leave their crease node on the other side of its edge
     seg = emb.layout.segments
     assert (emb.paths.a.face != emb.nodes.face[seg[:, 0]]).any()
+
+
+def test_nodes_kept_off_the_creases_stay_where_they_are():
+    """What ``snap_to_creases`` does with the nodes of two arcs that would touch or cross once
+    snapped: the others snap, those stay put (their face and barycentric coordinates)."""
+    mesh = box_mesh()
+    attach_creases(mesh, detect_features(mesh))
+    _, emb = embed_cage(mesh, *cube_cage(k=2, fit_to=mesh.V), transform=False)
+    _, ids = snapped_embedding(emb, 1e-3)
+    keep = {int(ids[0]), int(ids[5])}
+    out, ids2 = snapped_embedding(emb, 1e-3, keep)
+    assert len(ids) == 12 and sorted(ids2.tolist()) == sorted(set(ids.tolist()) - keep)
+    for i in keep:
+        assert out.nodes.face[i] == emb.nodes.face[i]
+        assert np.array_equal(out.nodes.bary[i], emb.nodes.bary[i])
+    assert len(out.crease_nodes) == 10 and build_overlay(out).is_valid
 
 
 @pytest.mark.parametrize("weights", [ObjectiveWeights(w_align=0.0), ObjectiveWeights()])

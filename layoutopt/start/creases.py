@@ -18,6 +18,9 @@ from layoutopt.surface.points import NODE_MARGIN, SurfacePoints, push_inside
 #: coarse-to-fine run lands within the remeshing's deviation) snap onto it.
 CREASE_SNAP = 2e-3
 
+#: Rounds of :func:`snap_to_creases` leaving the nodes of a conflict unsnapped.
+MAX_UNSNAPS = 8
+
 
 def snap_to_creases(emb, tolerance: float = CREASE_SNAP):
     """Layout corners within ``tolerance`` of a feature corner at their face pinned there, and
@@ -25,34 +28,62 @@ def snap_to_creases(emb, tolerance: float = CREASE_SNAP):
     it, in the face of the edge nearest theirs (their sleeves extended around the vertex
     between), when the result is valid.
 
+    Where the snapped embedding is invalid, the snapped nodes of the arcs the overlay names
+    (two that touch or cross) stay where they were and the rest is snapped again, up to
+    :data:`MAX_UNSNAPS` times: one bad spot (two sleeves extended around one surface vertex)
+    would otherwise leave every node of a coarse-to-fine level off the creases.
+
     Returns
     -------
     Embedding, (k,) int64, str
-        The snapped embedding (``emb`` itself when nothing snapped or the result is invalid), the
+        The snapped embedding (``emb`` itself when nothing snapped or no result is valid), the
         ids of the snapped nodes, and a one-line notice (empty when all went well).
     """
     out, snapped = snapped_embedding(emb, tolerance)
     if out is None:
         return emb, snapped, ""
-    try:
-        overlay = build_overlay(out)
-    except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
-        ok, why = False, str(exc)
-    else:
-        ok, why = overlay.is_valid, overlay.reason
-    if not ok:
+    lay = emb.layout
+    near, left, first = len(snapped), set(), ""
+    for _ in range(MAX_UNSNAPS + 1):
+        try:
+            overlay = build_overlay(out)
+        except Exception as exc:  # noqa: BLE001  (any failure leaves the layout unsnapped)
+            ok, why, bad = False, str(exc), np.zeros(0, np.int64)
+        else:
+            ok, why, bad = overlay.is_valid, overlay.reason, overlay.conflict_segments
+        if ok:
+            break
+        first = first or why
+        arcs = np.unique(lay.segment_arc[bad])
+        on_bad = {int(x) for a in arcs for x in lay.arcs[a]} & set(snapped.tolist())
+        if not on_bad:
+            break
+        left |= on_bad
+        out, snapped = snapped_embedding(emb, tolerance, left)
+        if out is None:
+            break
+    if not ok or out is None:
         return (
             emb,
             np.zeros(0, np.int64),
-            f"layout not snapped onto the feature curves ({len(snapped)} node(s) near them): "
-            f"the snapped embedding would be invalid ({why})",
+            f"layout not snapped onto the feature curves ({near} node(s) near them): "
+            f"the snapped embedding would be invalid ({first})",
         )
-    return out, snapped, ""
+    notice = (
+        f"{len(left)} of {near} node(s) near the feature curves left off them: snapped, their "
+        f"arcs would be invalid ({first})"
+        if left
+        else ""
+    )
+    return out, snapped, notice
 
 
-def snapped_embedding(emb, tolerance: float = CREASE_SNAP):
+def snapped_embedding(
+    emb, tolerance: float = CREASE_SNAP, keep: frozenset[int] | set[int] = frozenset()
+):
     """:func:`snap_to_creases`'s moves, valid or not, and the ids of the moved nodes:
-    ``(None, ids)`` when the mesh has no creases attached or no node is near one."""
+    ``(None, ids)`` when the mesh has no creases attached or no node is near one. The nodes
+    ``keep`` stay where they are."""
     cg = creases_of(emb.mesh)
     if cg is None:
         return None, np.zeros(0, np.int64)
@@ -67,7 +98,9 @@ def snapped_embedding(emb, tolerance: float = CREASE_SNAP):
         for v in mesh.E[e]:
             at_vertex.setdefault(int(v), []).append(int(e))
     corner_of = dict.fromkeys(cg.corners.tolist(), True)
-    for i in np.flatnonzero(~pinned & emb.layout.is_corner):
+    stay = np.zeros(len(pinned), bool)
+    stay[list(keep)] = True
+    for i in np.flatnonzero(~pinned & emb.layout.is_corner & ~stay):
         # a layout corner at a feature corner (carried from another level of a coarse-to-fine
         # run lands beside it) is pinned there, written as a projected cage corner is
         f = int(face[i])
@@ -78,7 +111,7 @@ def snapped_embedding(emb, tolerance: float = CREASE_SNAP):
             bary[i] = push_inside(np.eye(3)[[k]], NODE_MARGIN)[0]
             snapped.append(int(i))
             pinned[i] = True
-    for i in np.flatnonzero((e_on < 0) & ~pinned):
+    for i in np.flatnonzero((e_on < 0) & ~pinned & ~stay):
         f = int(face[i])
         best = None
         # the crease edges at the face's vertices: a node beside a crease vertex sits in a face
