@@ -15,6 +15,15 @@ keeps them there while the mesh is simplified:
   embedding's crease paths of the two arcs overlap): where QuadriFlow's edges zigzag across a
   crease, the fine vertex hanging off the chain there is untagged (and put back), and no
   operation may break it. A chain may stop short of a gap; the arc across is no feature arc.
+* **Bridges.** Where QuadriFlow's edges leave a crease for a few edges (beside a feature corner,
+  where the crease turns across its field), the chain of tagged vertices has a gap; the fine
+  vertices within :data:`BRIDGE_REACH` of the curve that join its two sides, advancing along it,
+  are tagged too (:func:`_bridge_gaps`).
+* **Chain ends.** After the simplification a cage vertex beside the end of a chain that stops
+  short of the curve's corner (its edge to the chain's end within :data:`BESIDE` of the curve)
+  moves onto the curve (:meth:`CreaseRules.beside`): otherwise the cage edge one row of fine
+  quads beside the crease is the arc there, and the quads between fold over it. The moves are
+  dropped when the cage then fails the layout's check.
 * **Merges.** Vertices that merge (a diagonal collapse, a polychord's edge) take the position
   and tag of their tagged member; two tagged ones merge only along a crease edge (the curve
   loses a vertex) and never two corners; a tagged vertex never disappears otherwise (a doublet
