@@ -16,12 +16,7 @@ from layoutopt.embedding.embedding import embed_cage
 from layoutopt.io import write_mesh
 from layoutopt.layout.cage import check_cage, load_cage
 from layoutopt.layout.init.auto import auto_layout
-from layoutopt.layout.init.auto_creases import (
-    CREASE_REACH,
-    EDGE_MARGIN,
-    CreaseRules,
-    _tilings,
-)
+from layoutopt.layout.init.auto_creases import EDGE_MARGIN, CreaseRules, _tilings
 from layoutopt.layout.init.quadops import EditableQuadMesh
 from layoutopt.quads.features import distance_to_segments, feature_summary
 from layoutopt.start.creases import CREASE_SNAP, snap_to_creases
@@ -118,28 +113,6 @@ def test_removing_two_edge_vertices_leaves_a_closed_cage_with_the_new_crease_edg
 def edge_interior(V: np.ndarray) -> np.ndarray:
     """The three fine vertices inside the box edge ``x = y = 0`` (z = 1, 2, 3)."""
     return np.flatnonzero(np.isclose(V[:, 0], 0) & np.isclose(V[:, 1], 0) & (V[:, 2] % N > 0))
-
-
-def test_a_gap_in_a_chain_is_bridged_by_the_vertices_beside_it(box):
-    """QuadriFlow's edges leaving a crease for a few edges: the three vertices inside one edge
-    of the box moved 0.4 of an edge into a face, beyond CREASE_REACH, are tagged all the same
-    and put back on that edge's curve."""
-    mesh, curves, V, Q = box
-    inner = edge_interior(V)
-    X = V.copy()
-    X[inner, 0] += 0.4  # into the face y = 0
-    assert 0.4 > CREASE_REACH
-    rules = CreaseRules(mesh, curves, X, Q)
-    assert rules.bridged == 3
-    E = curves.edges
-    d = distance_to_segments(rules.X[inner], mesh.V[E[:, 0]], mesh.V[E[:, 1]])
-    assert d.max() < 1e-12 and np.abs(rules.X[inner, :2]).max() < 1e-12
-    assert len(set(rules.T[inner, 0].tolist())) == 1 and rules.T[inner, 0].min() >= 0
-    # the curve they got is the one of the edge's corners' other vertices: the whole edge
-    em = EditableQuadMesh(rules.X, Q, T=rules.T)
-    assert all(len(rules.crease_neighbours(em, int(v))) == 2 for v in inner)
-    # unmoved, there is no gap to bridge
-    assert CreaseRules(mesh, curves, V, Q).bridged == 0
 
 
 def test_a_cage_vertex_beside_a_chain_end_continues_the_chain(box):

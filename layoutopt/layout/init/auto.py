@@ -268,7 +268,6 @@ def auto_layout(
     if rules is not None:
         counts["feature_corners"] = len(features.corners)
         counts["corners_found"] = rules.corners_found
-        counts["crease_bridged"] = rules.bridged
         counts["corners_kept"] = rules.corners_kept(simp.em)
     return AutoLayout(
         Vc=Vc,

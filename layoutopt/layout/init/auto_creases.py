@@ -15,10 +15,6 @@ keeps them there while the mesh is simplified:
   embedding's crease paths of the two arcs overlap): where QuadriFlow's edges zigzag across a
   crease, the fine vertex hanging off the chain there is untagged (and put back), and no
   operation may break it. A chain may stop short of a gap; the arc across is no feature arc.
-* **Bridges.** Where QuadriFlow's edges leave a crease for a few edges (beside a feature corner,
-  where the crease turns across its field), the chain of tagged vertices has a gap; the fine
-  vertices within :data:`BRIDGE_REACH` of the curve that join its two sides, advancing along it,
-  are tagged too (:func:`_bridge_gaps`).
 * **Chain ends.** After the simplification a cage vertex beside the end of a chain that stops
   short of the curve's corner (its edge to the chain's end within :data:`BESIDE` of the curve)
   moves onto the curve (:meth:`CreaseRules.beside`): otherwise the cage edge one row of fine
@@ -48,7 +44,6 @@ keeps them there while the mesh is simplified:
 
 from __future__ import annotations
 
-import heapq
 import itertools
 
 import numpy as np
@@ -78,20 +73,9 @@ CHUNK = 256
 #: Tilings tried per removal along a curve (the lowest valence energy first).
 MAX_TILINGS = 3
 
-#: A gap in a curve's chain of tagged vertices is bridged by untagged fine vertices within this
-#: many mean fine edges of the curve.
-BRIDGE_REACH = 1.0
-
-#: Weight of a bridge vertex's distance to the curve against the bridge's length.
-BRIDGE_PULL = 4.0
-
 #: A cage vertex off the curves whose edge to the end of a chain runs beside a curve (the vertex
 #: within this fraction of the edge's length of it) moves onto it (:meth:`CreaseRules.beside`).
 BESIDE = 0.6
-
-#: Consecutive vertices of a bridge are this many mean fine edges apart along the curve at least
-#: (closer ones would make a sliver quad once on it).
-BRIDGE_STEP = 0.25
 
 
 class CreaseRules:
@@ -154,7 +138,6 @@ class CreaseRules:
                 X[j], T[j] = mesh.V[k], (-1.0, float(k))
                 corners.append(j)
         self.corners_found = len(corners)
-        self.bridged = _bridge_gaps(mesh, curves, X, Q, T, reach)
         self.T = _chained(self, EditableQuadMesh(X, Q, T=T))
         # a vertex untagged again goes back where QuadriFlow put it: on a crease, its edges
         # would run along the curve beside the crease edges
@@ -218,12 +201,11 @@ class CreaseRules:
 
         A chain of cage edges on a curve that stops short of the curve's next corner leaves the
         rest of it to cage edges one row of fine quads beside it (where QuadriFlow's edges left
-        the crease, :func:`_bridge_gaps` finding no fine vertices to follow it), and the quads
-        between fold over that arc (``docs/evaluation.md``, "Sharp features"). So at a chain's
-        end ``x`` (a corner, or a curve vertex with one crease neighbour ``x'`` or none), a neighbour
-        ``y`` whose closest point ``p`` on a curve ``c`` of ``x`` is within :data:`BESIDE` of
-        ``|x y|``, beyond ``x`` (away from ``x'``) by half ``|x y|`` at least, continues the chain
-        (the closest ratio first)."""
+        the crease), and the quads between fold over that arc (``docs/evaluation.md``, "Sharp
+        features"). So at a chain's end ``x`` (a corner, or a curve vertex with one crease
+        neighbour ``x'`` or none), a neighbour ``y`` whose closest point ``p`` on a curve ``c`` of
+        ``x`` is within :data:`BESIDE` of ``|x y|``, beyond ``x`` (away from ``x'``) by half
+        ``|x y|`` at least, continues the chain (the closest ratio first)."""
         best = None
         for x in np.flatnonzero((em.T >= 0).any(axis=1)).tolist():
             if not em.vf[x]:
@@ -378,101 +360,6 @@ def _chained(rules: CreaseRules, em: EditableQuadMesh) -> np.ndarray:
             count = {w: len(rules.crease_neighbours(em, w)) for w in nb}
             em.T[min(sorted(nb), key=count.get) if nb else v, 0] = -1.0
     return em.T
-
-
-def _bridge_gaps(
-    mesh: TriMesh, curves: FeatureCurves, X: np.ndarray, Q: np.ndarray, T: np.ndarray, reach: float
-) -> int:
-    """Tag fine vertices across the gaps of the curves' chains (in place: ``X`` moved onto the
-    curves, ``T`` their curve); returns how many.
-
-    Where QuadriFlow's edges leave a crease for a few edges (beside a feature corner, where the
-    crease turns across its field), no fine vertex is within :data:`CREASE_REACH` and the chain
-    of tagged vertices stops; the simplification then makes a cage edge one row of fine quads
-    beside the crease, and the quads between it and the crease fold over it
-    (``docs/evaluation.md``, "Sharp features"). Two tagged vertices consecutive along a curve
-    but not joined by a fine edge are joined by the path of untagged fine vertices within
-    :data:`BRIDGE_REACH` of the curve that minimizes its length plus :data:`BRIDGE_PULL` times
-    their distances to it, when its vertices advance along the curve by :data:`BRIDGE_STEP` at
-    least each; they move onto the curve.
-    """
-    nbr: list[set[int]] = [set() for _ in range(len(X))]
-    for i in range(4):
-        for a, b in zip(Q[:, i].tolist(), Q[:, (i + 1) % 4].tolist()):
-            nbr[a].add(b)
-            nbr[b].add(a)
-    done = 0
-    for c, ch in enumerate(curves.chains):
-        A, B = mesh.V[ch[:-1]], mesh.V[ch[1:]]
-        cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(B - A, axis=1))])
-        total = float(cum[-1])
-        P, e = _closest_on_edges(A, B, X)
-        dist = np.linalg.norm(P - X, axis=1)
-        s = cum[e] + np.linalg.norm(P - A[e], axis=1)
-        ends = [] if curves.closed[c] else [(int(ch[0]), 0.0), (int(ch[-1]), total)]
-        on = [(float(s[v]), v) for v in np.flatnonzero(T[:, 0] == c).tolist()]
-        for k, sk in ends:
-            on += [(sk, v) for v in np.flatnonzero(T[:, 1] == k).tolist()]
-        on.sort()
-        pairs = list(zip(on[:-1], on[1:]))
-        if curves.closed[c] and len(on) > 1:
-            pairs.append((on[-1], (on[0][0] + total, on[0][1])))
-        free = (T < 0).all(axis=1) & (dist <= BRIDGE_REACH * reach)
-        pull = BRIDGE_PULL * dist
-        for (s0, u), (s1, w) in pairs:
-            if w in nbr[u] or s1 - s0 < 2 * BRIDGE_STEP * reach:
-                continue
-            # the parameter along the curve from s0 on (a closed curve's wraps)
-            sv = np.where(s < s0, s + total, s) if curves.closed[c] else s
-            sv[w] = s1
-            path = _bridge(X, nbr, free, pull, sv, BRIDGE_STEP * reach, u, w)
-            if path is None:
-                continue
-            for v in path:
-                X[v], T[v, 0] = P[v], c
-                free[v] = False
-            done += len(path)
-    return done
-
-
-def _bridge(
-    X: np.ndarray,
-    nbr: list[set[int]],
-    free: np.ndarray,
-    pull: np.ndarray,
-    s: np.ndarray,
-    step: float,
-    u: int,
-    w: int,
-) -> list[int] | None:
-    """The inner vertices of the cheapest path ``u`` to ``w`` over ``free`` vertices, each edge
-    advancing by ``step`` at least along the curve (``s``: per vertex its parameter there) and
-    costing its length plus ``pull`` of its far end (but ``w``); ``None`` when there is none or
-    it is a single edge."""
-    best = {u: 0.0}
-    prev: dict[int, int] = {}
-    heap = [(0.0, u)]
-    while heap:
-        d, a = heapq.heappop(heap)
-        if a == w:
-            break
-        if d > best[a]:
-            continue
-        for b in nbr[a]:
-            if (b != w and not free[b]) or s[b] - s[a] < step:
-                continue
-            nd = d + float(np.linalg.norm(X[a] - X[b])) + (0.0 if b == w else float(pull[b]))
-            if nd < best.get(b, np.inf):
-                best[b], prev[b] = nd, a
-                heapq.heappush(heap, (nd, b))
-    if w not in prev:
-        return None
-    path = []
-    v = prev[w]
-    while v != u:
-        path.append(v)
-        v = prev[v]
-    return path[::-1] or None
 
 
 def _tilings(poly: list[int]) -> list[list[list[int]]]:
