@@ -110,33 +110,6 @@ def test_removing_two_edge_vertices_leaves_a_closed_cage_with_the_new_crease_edg
         em.rollback()
 
 
-def edge_interior(V: np.ndarray) -> np.ndarray:
-    """The three fine vertices inside the box edge ``x = y = 0`` (z = 1, 2, 3)."""
-    return np.flatnonzero(np.isclose(V[:, 0], 0) & np.isclose(V[:, 1], 0) & (V[:, 2] % N > 0))
-
-
-def test_a_cage_vertex_beside_a_chain_end_continues_the_chain(box):
-    """A vertex inside a box edge untagged and moved 0.4 of an edge into a face: the chain on
-    that edge stops at its neighbours, and ``beside`` puts it back on the edge's curve; with
-    the chains whole, no vertex is beside one (a corner's neighbours are all on curves, and a
-    vertex one row off a chain's inner vertex is no chain end's)."""
-    mesh, curves, V, Q = box
-    rules = CreaseRules(mesh, curves, V, Q)
-    em = EditableQuadMesh(rules.X, Q, T=rules.T)
-    assert rules.beside(em, set()) is None
-    y = int(edge_interior(V)[1])
-    c = int(em.T[y, 0])
-    em.T[y] = -1.0
-    em.X[y, 0] += 0.4
-    found = rules.beside(em, set())
-    assert found is not None
-    v, p, curve = found
-    assert v == y and curve == c
-    # on the edge, EDGE_MARGIN of a mesh edge from the surface vertex where it was
-    assert np.abs(p[:2]).max() < 1e-12 and abs(p[2] - V[y, 2]) <= EDGE_MARGIN + 1e-12
-    assert rules.beside(em, {y}) is None
-
-
 @pytest.mark.parametrize("sides, expected", [(4, 1), (6, 3), (8, 12), (10, 55)])
 def test_tilings_are_every_quadrangulation(sides, expected):
     # quadrangulations of a (2k + 2)-gon: comb(3k, k) / (2k + 1)

@@ -107,8 +107,7 @@ def _crease_note(counts: dict) -> str:
         return ""
     return (
         f"; feature corners kept {counts['corners_kept']} of {counts['feature_corners']}, "
-        f"{counts['crease_removals']} removals along creases, "
-        f"{counts['chains_continued']} cage vertices continuing chains"
+        f"{counts['crease_removals']} removals along creases"
     )
 
 

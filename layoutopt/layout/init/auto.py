@@ -347,10 +347,6 @@ def _repair_until_checked(
         Vc, Qc = simp.result()
         t = time.perf_counter()
         failure = None if check is None else check(Vc, Qc.tolist())
-        if failure is not None and simp.undo_chains():
-            # the crease chains continued were what broke it, or not: checked without them
-            Vc, Qc = simp.result()
-            failure = check(Vc, Qc.tolist())
         t_check += time.perf_counter() - t
         if failure is None:
             break

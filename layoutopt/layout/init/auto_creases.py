@@ -15,11 +15,6 @@ keeps them there while the mesh is simplified:
   embedding's crease paths of the two arcs overlap): where QuadriFlow's edges zigzag across a
   crease, the fine vertex hanging off the chain there is untagged (and put back), and no
   operation may break it. A chain may stop short of a gap; the arc across is no feature arc.
-* **Chain ends.** After the simplification a cage vertex beside the end of a chain that stops
-  short of the curve's corner (its edge to the chain's end within :data:`BESIDE` of the curve)
-  moves onto the curve (:meth:`CreaseRules.beside`): otherwise the cage edge one row of fine
-  quads beside the crease is the arc there, and the quads between fold over it. The moves are
-  dropped when the cage then fails the layout's check.
 * **Merges.** Vertices that merge (a diagonal collapse, a polychord's edge) take the position
   and tag of their tagged member; two tagged ones merge only along a crease edge (the curve
   loses a vertex) and never two corners; a tagged vertex never disappears otherwise (a doublet
@@ -73,10 +68,6 @@ CHUNK = 256
 #: Tilings tried per removal along a curve (the lowest valence energy first).
 MAX_TILINGS = 3
 
-#: A cage vertex off the curves whose edge to the end of a chain runs beside a curve (the vertex
-#: within this fraction of the edge's length of it) moves onto it (:meth:`CreaseRules.beside`).
-BESIDE = 0.6
-
 
 class CreaseRules:
     """The feature-curve rules of one simplification (see the module docstring).
@@ -127,7 +118,6 @@ class CreaseRules:
             on = np.linalg.norm(P - X[rows], axis=1) <= CREASE_REACH * reach
             X[rows[on]] = P[on]
             T[rows[on], 0] = ecurve[e[on]]
-        self._curve_edges = [(mesh.V[ch[:-1]], mesh.V[ch[1:]]) for ch in curves.chains]
         self.corners_found = 0
         corners = []
         for k in curves.corners.tolist():
@@ -194,44 +184,6 @@ class CreaseRules:
             mesh = self.mesh
             self._fans[k] = vertex_fan(mesh, k, np.flatnonzero((mesh.F == k).any(axis=1)))
         return self._fans[k]
-
-    def beside(self, em: EditableQuadMesh, refused: set[int]) -> tuple[int, np.ndarray, int] | None:
-        """The untagged live vertex (not in ``refused``) to put on a curve next, its point there
-        and the curve: ``(y, p, c)``, ``None`` when there is none.
-
-        A chain of cage edges on a curve that stops short of the curve's next corner leaves the
-        rest of it to cage edges one row of fine quads beside it (where QuadriFlow's edges left
-        the crease), and the quads between fold over that arc (``docs/evaluation.md``, "Sharp
-        features"). So at a chain's end ``x`` (a corner, or a curve vertex with one crease
-        neighbour ``x'`` or none), a neighbour ``y`` whose closest point ``p`` on a curve ``c`` of
-        ``x`` is within :data:`BESIDE` of ``|x y|``, beyond ``x`` (away from ``x'``) by half
-        ``|x y|`` at least, continues the chain (the closest ratio first)."""
-        best = None
-        for x in np.flatnonzero((em.T >= 0).any(axis=1)).tolist():
-            if not em.vf[x]:
-                continue
-            along = self.crease_neighbours(em, x)
-            if not self.is_corner(em, x) and len(along) > 1:
-                continue
-            for y in em.neighbours(x):
-                if y in refused or self.tagged(em, y):
-                    continue
-                for c in self.curves_of(em, x):
-                    A, B = self._curve_edges[c]
-                    P, _ = _closest_on_edges(A, B, em.X[[y]])
-                    p, L = P[0], float(np.linalg.norm(em.X[y] - em.X[x]))
-                    ratio = float(np.linalg.norm(p - em.X[y])) / L
-                    if ratio > BESIDE or np.linalg.norm(p - em.X[x]) < 0.5 * L:
-                        continue
-                    if any(
-                        (p - em.X[x]) @ (em.X[w] - em.X[x]) > 0
-                        for w in along
-                        if c in self.curves_of(em, w)
-                    ):
-                        continue
-                    if best is None or ratio < best[0]:
-                        best = (ratio, y, p, c)
-        return None if best is None else best[1:]
 
     # ------------------------------------------------------------------ merges
     def merge(self, em: EditableQuadMesh, keep: int, gone: int) -> tuple | None | bool:

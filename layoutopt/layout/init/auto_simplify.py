@@ -82,7 +82,6 @@ class Simplifier:
             self.em = EditableQuadMesh(creases.X, Q, self.project(creases.X)[1], creases.T)
         self.caps = np.zeros((0, 5))  # rows: centre (3), reach, largest edge length
         self.snapshots: list[tuple] = []
-        self._unchained: tuple | None = None
         self.vver = [0] * len(self.em.X)
         self.counts = {
             "polychord_collapses": 0,
@@ -338,48 +337,6 @@ class Simplifier:
         for _ in range(2):
             self._rotate()
             self._smooth()
-        if self.creases is not None:
-            self._continue_chains()
-
-    def _continue_chains(self) -> None:
-        """Move the cage vertices beside the ends of crease chains onto the curves, one at a time
-        (:meth:`~layoutopt.layout.init.auto_creases.CreaseRules.beside`); a move that misshapes a
-        quad at the vertex, or leaves a tagged vertex unchained, is undone."""
-        em, cr = self.em, self.creases
-        self._unchained = (em.state(), list(self.vver))
-        refused: set[int] = set()
-        moved = 0
-        while (found := cr.beside(em, refused)) is not None:
-            y, p, c = found
-            quads = sorted(em.vf[y])
-            before = self.misshapen(quads, [y])
-            old = em.X[y].copy(), em.N[y].copy(), em.T[y].copy()
-            _, NY = self.project(p[None])
-            em.X[y], em.N[y], em.T[y] = p, NY[0], (float(c), -1.0)
-            around = {y} | em.neighbours(y)
-            if (self.misshapen(quads, [y]) & ~before).any() or not all(
-                cr.chained(em, v) for v in around
-            ):
-                em.X[y], em.N[y], em.T[y] = old
-                refused.add(y)
-                continue
-            self.vver[y] += 1
-            moved += 1
-        self.counts["chains_continued"] = moved
-        self.refresh()
-
-    def undo_chains(self) -> bool:
-        """Go back to the state before :meth:`_continue_chains` (a moved vertex can make the
-        projected cage's arcs cross); ``False`` when there is none to go back to."""
-        if self._unchained is None or not self.counts.get("chains_continued"):
-            return False
-        state, vver = self._unchained
-        self.em.restore(state)
-        self.vver = vver
-        self._unchained = None
-        self.counts["chains_continued"] = 0
-        self.refresh()
-        return True
 
     def repair(self, caps: np.ndarray, goal: int) -> None:
         """Add edge-length caps and run again from the last snapshot none of whose quads break
