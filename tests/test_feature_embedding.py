@@ -117,6 +117,38 @@ def test_nodes_kept_off_the_creases_stay_where_they_are():
     assert len(out.crease_nodes) == 10 and build_overlay(out).is_valid
 
 
+def test_a_conflict_leaves_its_arcs_nodes_unsnapped_and_the_rest_snaps(monkeypatch):
+    """The snap's rounds: the first overlay is made to refuse one segment (as on fandisk, where
+    two snapped arcs passed one surface vertex); the snapped nodes of its arc stay off, the
+    others snap, and the real overlay of the result is valid."""
+    import layoutopt.start.creases as snap
+
+    mesh = box_mesh()
+    attach_creases(mesh, detect_features(mesh))
+    _, emb = embed_cage(mesh, *cube_cage(k=2, fit_to=mesh.V), transform=False)
+    _, ids = snapped_embedding(emb, 1e-3)
+    lay = emb.layout
+    s = int(np.flatnonzero(np.isin(lay.segments[:, 0], ids))[0])
+    off = {int(x) for x in lay.arcs[lay.segment_arc[s]]} & set(ids.tolist())
+    real, calls = snap.build_overlay, []
+
+    def refuse_first(e):
+        ov = real(e)
+        calls.append(ov.is_valid)
+        if len(calls) == 1:
+            ov.is_valid, ov.reason = False, "arcs touch (made up)"
+            ov.conflict_segments = np.array([s, s], np.int64)
+        return ov
+
+    monkeypatch.setattr(snap, "build_overlay", refuse_first)
+    out, got, notice = snap_to_creases(emb, 1e-3)
+    assert len(calls) == 2 and len(off) == 1
+    assert sorted(got.tolist()) == sorted(set(ids.tolist()) - off)
+    assert notice.startswith("1 of 12 node(s) near the feature curves left off them")
+    assert "arcs touch (made up)" in notice
+    assert build_overlay(out).is_valid
+
+
 @pytest.mark.parametrize("weights", [ObjectiveWeights(w_align=0.0), ObjectiveWeights()])
 def test_gradient_with_crease_nodes_is_along_the_curve_and_matches_differences(box_emb, weights):
     emb = box_emb
