@@ -11,10 +11,12 @@ For each model :func:`table_model` runs the pipeline's commands, one stage at a 
    ``optimized/``;
 4. ``layoutopt quads --quads N`` for every count of ``counts`` (``quads_<N>.obj``: the count
    item of the issue) and ``--quads N --quantize`` at the table's count
-   (``quads_<N>_quantized.obj``);
+   (``quads_<N>_quantized.obj``), and that mesh relaxed on the surface by :data:`RELAX` rounds
+   (``quads --relax``, same grids: ``quads_<N>_relaxed.obj``; docs/evaluation.md, "Relaxing the
+   quad mesh");
 5. QuadriFlow within 2% of our count at N (:func:`~layoutopt.quads.baselines.quadriflow_at_count`,
    ``quadriflow_<N>.obj``);
-6. ``layoutopt evaluate --json`` of the three table meshes (``<mesh>.eval.json``).
+6. ``layoutopt evaluate --json`` of the four table meshes (``<mesh>.eval.json``).
 
 A stage whose output exists is not rerun (a stopped run continues where it was); each stage's
 CPU time (user and system, of this process and its children) and wall time go to
@@ -42,6 +44,7 @@ from evaluation.compare import MODELS, SHARED_MESHES, remeshed, source_path
 from layoutopt.files import atomic_write_json, atomic_write_text
 from layoutopt.io import read_json, read_obj_polygons, write_obj
 from layoutopt.quads.baselines import quadriflow_at_count
+from layoutopt.quads.quantize import quantized_path
 from layoutopt.quads.sizes import QUAD_COUNT_TOLERANCE
 from layoutopt.surface.mesh import load_mesh
 
@@ -63,6 +66,10 @@ COLUMNS = (
     ("rms", "RMS", ".5f", False),
     ("hausdorff", "Hausdorff", ".4f", False),
 )
+
+#: Rounds of the relaxed row: the recommendation of docs/evaluation.md, "Relaxing the quad mesh"
+#: (aspect still falls at 20 and 30 rounds but SJ 1% no longer rises).
+RELAX = 10
 
 #: The issue's bounds against QuadriFlow: aspect mean within this of its, RMS at most this times.
 ASPECT_WITHIN = 0.05
@@ -128,7 +135,8 @@ def table_model(
     -------
     dict
         ``model``, ``faces``, ``quads`` (the table's count), ``summaries`` (``ours``,
-        ``ours + quantized``, ``QuadriFlow (2%)``: :func:`layoutopt.cli.evaluate` summaries),
+        ``ours + quantized``, the relaxed row, ``QuadriFlow (2%)``: :func:`layoutopt.cli.evaluate`
+        summaries),
         ``checks`` (the issue's bounds per ours method), ``counts`` (per requested N: landed
         count, within 2%, the command's notice), ``quadriflow`` (its runs) and ``cpu`` (per
         stage, see :func:`timed`).
@@ -185,6 +193,16 @@ def table_model(
             "notice": notice,
         }
     files = {"ours": out / f"quads_{quads}.obj", "ours + quantized": extract(quads, True)}
+    relaxed = out / f"quads_{quads}_relaxed.obj"
+    quantized = files["ours + quantized"]
+    argv = ["quads", "--mesh", str(mesh), "--embedding", str(quantized_path(quantized))]
+    argv += ["--same-grids-as", str(quantized), "--relax", str(RELAX), "--out", str(relaxed)]
+    cpu[relaxed.stem] = timed(
+        out / f"{relaxed.stem}.cpu.json",
+        relaxed,
+        lambda: cli(out / f"{relaxed.stem}.log", *argv, "--quiet"),
+    )
+    files[f"ours + quantized + relaxed ({RELAX})"] = relaxed
 
     qf = out / f"quadriflow_{quads}.obj"
     target = quad_count(files["ours"])
@@ -204,7 +222,7 @@ def table_model(
         "faces": int(len(read_obj_polygons(mesh)[1])),
         "quads": quads,
         "summaries": summaries,
-        "checks": {m: checks(summaries[m], summaries["QuadriFlow (2%)"]) for m in list(files)[:2]},
+        "checks": {m: checks(summaries[m], summaries["QuadriFlow (2%)"]) for m in list(files)[:3]},
         "counts": count_rows,
         "quadriflow": read_json(qf.with_suffix(".json"), "QuadriFlow report"),
         "cpu": cpu,
@@ -229,7 +247,7 @@ def checks(ours: dict, qf: dict) -> dict:
 
 
 def quality_table(results: Sequence[dict]) -> str:
-    """One markdown table, three rows per model; bold: the best of the rows in each column."""
+    """One markdown table, a row per method and model; bold: the best of the rows in each column."""
     lines = [
         "| model | method | " + " | ".join(h for _, h, _, _ in COLUMNS) + " |",
         "|" + " --- |" * (len(COLUMNS) + 2),
@@ -273,7 +291,7 @@ def cpu_table(results: Sequence[dict]) -> str:
 
     stages = [k for k in results[0]["cpu"] if k != "evaluate"]
     lines = [
-        "| model | " + " | ".join(stages) + " | evaluate (3) |",
+        "| model | " + " | ".join(stages) + f" | evaluate ({len(results[0]['cpu']['evaluate'])}) |",
         "|" + " --- |" * (len(stages) + 2),
     ]
     for r in results:
