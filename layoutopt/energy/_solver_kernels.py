@@ -100,6 +100,38 @@ def block_work(first, start):
     return work
 
 
+@njit(cache=True, inline="always")
+def _cholesky_block(L, first, ptr, lo, hi):
+    """Factor the rows ``lo .. hi - 1`` of one block in place; the row of the first pivot that is
+    not positive (or not finite), ``len(first)`` when there is none."""
+    for i in range(lo, hi):
+        fi = first[i]
+        oi = ptr[i] - fi
+        for j in range(fi, i):
+            fj = first[j]
+            oj = ptr[j] - fj
+            s = L[oi + j]
+            for k in range(max(fi, fj), j):
+                s -= L[oi + k] * L[oj + k]
+            L[oi + j] = s / L[oj + j]
+        s = L[oi + i]
+        for k in range(fi, i):
+            s -= L[oi + k] * L[oi + k]
+        if not (s > 0.0) or not np.isfinite(s):
+            return i
+        L[oi + i] = np.sqrt(s)
+    return len(first)
+
+
+@njit(cache=True)
+def _scatter_lower(values, lower, pos, n_envelope):
+    """The envelope storage with the pattern's lower-triangle values in place, zeros elsewhere."""
+    L = np.zeros(n_envelope)
+    for t in range(len(lower)):
+        L[pos[t]] = values[lower[t]]
+    return L
+
+
 @njit(cache=True, parallel=True, nogil=True)
 def cholesky(values, lower, pos, first, ptr, block_lo, block_hi):
     """``L`` in envelope storage from the pattern's values; the row of the first pivot that is not
@@ -107,33 +139,57 @@ def cholesky(values, lower, pos, first, ptr, block_lo, block_hi):
 
     The blocks of rows ``block_lo[b] .. block_hi[b] - 1`` (:func:`blocks`) are independent and factored in
     parallel; inside a block the order is fixed, so ``L`` is the same bit for bit whatever the
-    thread count."""
+    thread count (and the same as :func:`cholesky_serial`'s)."""
     n = len(first)
-    L = np.zeros(ptr[n])
-    for t in range(len(lower)):
-        L[pos[t]] = values[lower[t]]
+    L = _scatter_lower(values, lower, pos, ptr[n])
     nb = len(block_lo)
     bad = np.full(nb, n, np.int64)
     for b in prange(nb):
-        for i in range(block_lo[b], block_hi[b]):
-            fi = first[i]
-            oi = ptr[i] - fi
-            for j in range(fi, i):
-                fj = first[j]
-                oj = ptr[j] - fj
-                s = L[oi + j]
-                for k in range(max(fi, fj), j):
-                    s -= L[oi + k] * L[oj + k]
-                L[oi + j] = s / L[oj + j]
-            s = L[oi + i]
-            for k in range(fi, i):
-                s -= L[oi + k] * L[oi + k]
-            if not (s > 0.0) or not np.isfinite(s):
-                bad[b] = i
-                break
-            L[oi + i] = np.sqrt(s)
+        bad[b] = _cholesky_block(L, first, ptr, block_lo[b], block_hi[b])
     worst = bad.min() if nb > 0 else n
     return L, (worst if worst < n else -1)
+
+
+@njit(cache=True, nogil=True)
+def cholesky_serial(values, lower, pos, first, ptr, block_lo, block_hi):
+    """:func:`cholesky` block after block in the calling thread: at one thread, a parallel
+    launch costs more than the small blocks' work."""
+    n = len(first)
+    L = _scatter_lower(values, lower, pos, ptr[n])
+    worst = n
+    for b in range(len(block_lo)):
+        worst = min(worst, _cholesky_block(L, first, ptr, block_lo[b], block_hi[b]))
+    return L, (worst if worst < n else -1)
+
+
+@njit(cache=True, inline="always")
+def _solve_block(L, first, ptr, perm, lo, hi, b, x):
+    """Rows ``perm[lo:hi]`` of ``x`` from those of ``b`` (``(n, c)``) for one block."""
+    nc = b.shape[1]
+    y = np.empty((hi - lo, nc))
+    for i in range(lo, hi):
+        for q in range(nc):
+            y[i - lo, q] = b[perm[i], q]
+    for i in range(lo, hi):  # L y' = y
+        fi = first[i]
+        oi = ptr[i] - fi
+        for q in range(nc):
+            s = y[i - lo, q]
+            for k in range(fi, i):
+                s -= L[oi + k] * y[k - lo, q]
+            y[i - lo, q] = s / L[oi + i]
+    for i in range(hi - 1, lo - 1, -1):  # L^T x' = y'
+        fi = first[i]
+        oi = ptr[i] - fi
+        d = L[oi + i]
+        for q in range(nc):
+            xi = y[i - lo, q] / d
+            y[i - lo, q] = xi
+            for k in range(fi, i):
+                y[k - lo, q] -= L[oi + k] * xi
+    for i in range(lo, hi):
+        for q in range(nc):
+            x[perm[i], q] = y[i - lo, q]
 
 
 @njit(cache=True, parallel=True, nogil=True)
@@ -141,32 +197,32 @@ def solve(L, first, ptr, perm, block_lo, block_hi, b):
     """``x`` with ``A x = b`` for ``A = P^T L L^T P`` (``b`` (n, c), original order) on the blocks
     ``block_lo .. block_hi`` of :func:`cholesky`, block by block in parallel (each block's order fixed); the
     rows of other blocks are left undefined."""
-    n, nc = b.shape
-    x = np.empty((n, nc))
+    x = np.empty(b.shape)
     for blk in prange(len(block_lo)):
-        lo, hi = block_lo[blk], block_hi[blk]
-        y = np.empty((hi - lo, nc))
-        for i in range(lo, hi):
-            for q in range(nc):
-                y[i - lo, q] = b[perm[i], q]
-        for i in range(lo, hi):  # L y' = y
-            fi = first[i]
-            oi = ptr[i] - fi
-            for q in range(nc):
-                s = y[i - lo, q]
-                for k in range(fi, i):
-                    s -= L[oi + k] * y[k - lo, q]
-                y[i - lo, q] = s / L[oi + i]
-        for i in range(hi - 1, lo - 1, -1):  # L^T x' = y'
-            fi = first[i]
-            oi = ptr[i] - fi
-            d = L[oi + i]
-            for q in range(nc):
-                xi = y[i - lo, q] / d
-                y[i - lo, q] = xi
-                for k in range(fi, i):
-                    y[k - lo, q] -= L[oi + k] * xi
-        for i in range(lo, hi):
-            for q in range(nc):
-                x[perm[i], q] = y[i - lo, q]
+        _solve_block(L, first, ptr, perm, block_lo[blk], block_hi[blk], b, x)
     return x
+
+
+@njit(cache=True, nogil=True)
+def solve_serial(L, first, ptr, perm, block_lo, block_hi, b):
+    """:func:`solve` block after block in the calling thread (see :func:`cholesky_serial`)."""
+    x = np.empty(b.shape)
+    for blk in range(len(block_lo)):
+        _solve_block(L, first, ptr, perm, block_lo[blk], block_hi[blk], b, x)
+    return x
+
+
+@njit(cache=True)
+def value_gradient(lam, x, rows, cols):
+    """``-sum_c lam[rows[k], c] x[cols[k], c]`` per pattern entry ``k`` (``lam``, ``x``: ``(n, c)``,
+    ``c >= 1``), the columns summed left to right: the gradient of the matrix values in the
+    backward pass of a solve (:mod:`layoutopt.energy.sparse_solver`)."""
+    nc = lam.shape[1]
+    out = np.empty(len(rows))
+    for k in range(len(rows)):
+        r, c = rows[k], cols[k]
+        s = lam[r, 0] * x[c, 0]
+        for q in range(1, nc):
+            s += lam[r, q] * x[c, q]
+        out[k] = -s
+    return out

@@ -32,6 +32,7 @@ made indefinite, or a singular one, which SuperLU then reports).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
@@ -111,8 +112,6 @@ class SparsePattern:
         self._order = order
         self._indices = rows[order].astype(np.int32)
         self._indptr = np.searchsorted(cols[order], np.arange(n + 1)).astype(np.int32)
-        self._rows_t = torch.from_numpy(rows)
-        self._cols_t = torch.from_numpy(cols)
         self.symmetric = bool(symmetric)
         self._transpose = None
         self._envelope = None
@@ -150,7 +149,10 @@ class SparsePattern:
         if self.symmetric and self.n > 0:
             env = self._symbolic()
             if env is not None and np.array_equal(values, values[self._transpose]):
-                L, bad = solver_kernels.cholesky(
+                cholesky = (
+                    solver_kernels.cholesky if _parallel() else solver_kernels.cholesky_serial
+                )
+                L, bad = cholesky(
                     values, env.lower, env.pos, env.first, env.ptr, env.block_lo, env.block_hi
                 )
                 if bad < 0:
@@ -237,10 +239,18 @@ class EnvelopeCholesky:
         b = np.asarray(rhs, dtype=np.float64)
         b2 = np.ascontiguousarray(b.reshape(len(b), -1))
         e = self.envelope
-        x = solver_kernels.solve(self.L, e.first, e.ptr, e.perm, e.block_lo, e.block_hi, b2)
+        solve = solver_kernels.solve if _parallel() else solver_kernels.solve_serial
+        x = solve(self.L, e.first, e.ptr, e.perm, e.block_lo, e.block_hi, b2)
         for (unknowns, _, _), lu in zip(e.large, self.large):
             x[unknowns] = lu.solve(np.ascontiguousarray(b2[unknowns]))
         return x.reshape(b.shape)
+
+
+def _parallel() -> bool:
+    """Whether numba runs more than one thread: at one, the solver's kernels run their blocks in
+    the calling thread, which spares a parallel launch per call (the results are the same bit
+    for bit)."""
+    return numba.get_num_threads() > 1
 
 
 class _SparseSolve(torch.autograd.Function):
@@ -262,8 +272,12 @@ class _SparseSolve(torch.autograd.Function):
         lam = torch.from_numpy(ctx.lu.solve(np.ascontiguousarray(grad_x.numpy()), trans="T"))
         grad_values = None
         if ctx.needs_input_grad[0]:
-            prod = lam[pattern._rows_t] * x[pattern._cols_t]
-            grad_values = -(prod.sum(1) if prod.ndim == 2 else prod)
+            n = pattern.n
+            grad_values = torch.from_numpy(
+                solver_kernels.value_gradient(
+                    lam.numpy().reshape(n, -1), x.numpy().reshape(n, -1), pattern.rows, pattern.cols
+                )
+            )
         grad_rhs = lam if ctx.needs_input_grad[1] else None
         return grad_values, grad_rhs, None
 
