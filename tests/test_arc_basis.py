@@ -103,3 +103,21 @@ def test_gradient_in_the_new_variables_is_the_directional_derivative(dense_cube)
     plus = obj.evaluate(emb.moved(B.apply(e)), grad=False).energy
     minus = obj.evaluate(emb.moved(B.apply(-e)), grad=False).energy
     assert (plus - minus) / 2 == pytest.approx(np.vdot(B.transpose(g), e), rel=1e-4)
+
+
+def test_apply_and_transpose_match_their_dense_formulas():
+    rng = np.random.default_rng(7)
+    n, k = 40, 25
+    sample = rng.permutation(n)[:k]
+    corner = rng.integers(0, n, (k, 2))
+    B = ArcBasis(sample, corner, rng.normal(size=(k, 2, 2, 2)))
+    e, g = rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+    d = e.copy()
+    for s in range(k):
+        d[sample[s]] += B.T[s, 0] @ e[corner[s, 0]] + B.T[s, 1] @ e[corner[s, 1]]
+    assert np.allclose(B.apply(e), d, rtol=1e-14, atol=1e-14)
+    out = g.copy()
+    for s in range(k):
+        for j in range(2):
+            out[corner[s, j]] += B.T[s, j].T @ g[sample[s]]
+    assert np.allclose(B.transpose(g), out, rtol=1e-14, atol=1e-14)

@@ -183,3 +183,27 @@ def test_blocks_over_the_work_limit_go_to_superlu(monkeypatch):
     assert len(lu.envelope.block_lo) == 2 and [len(u) for u, _, _ in lu.envelope.large] == [144]
     assert np.allclose(lu.solve(b), np.linalg.solve(A, b), rtol=0, atol=1e-12)
     assert np.allclose(lu.solve(b[:, 1], trans="T"), np.linalg.solve(A, b[:, 1]), atol=1e-12)
+
+
+def test_serial_kernels_and_the_value_gradient_match_the_parallel_ones_bit_for_bit():
+    from layoutopt.energy import _solver_kernels as kernels
+
+    rng = np.random.default_rng(8)
+    rows, cols, n = interleaved_blocks((5, 7, 3), rng)
+    values = spd_values(rows, cols, n, rng)
+    env = SparsePattern(rows, cols, n, symmetric=True)._symbolic()
+    args = (values, env.lower, env.pos, env.first, env.ptr, env.block_lo, env.block_hi)
+    L, bad = kernels.cholesky(*args)
+    L1, bad1 = kernels.cholesky_serial(*args)
+    assert bad == bad1 == -1 and np.array_equal(L, L1)
+    b = rng.normal(size=(n, 2))
+    solve_args = (L, env.first, env.ptr, env.perm, env.block_lo, env.block_hi, b)
+    x = kernels.solve(*solve_args)
+    assert np.array_equal(x, kernels.solve_serial(*solve_args))
+    A = dense(torch.as_tensor(values), rows, cols, n).numpy()
+    assert np.allclose(x, np.linalg.solve(A, b), rtol=0, atol=1e-12)
+    lam = rng.normal(size=(n, 2))
+    for c in (1, 2):  # the torch expression the backward pass used before
+        ref = -(torch.from_numpy(lam[:, :c])[rows] * torch.from_numpy(x[:, :c])[cols]).sum(1)
+        got = kernels.value_gradient(lam[:, :c].copy(), x[:, :c].copy(), rows, cols)
+        assert np.array_equal(got, ref.numpy())

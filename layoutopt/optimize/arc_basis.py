@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from layoutopt.embedding.embedding import Embedding
+from layoutopt.optimize import _arc_basis_kernels as kernels
 
 
 @dataclass
@@ -75,22 +76,20 @@ class ArcBasis:
         # both corners' transports in one call: (2k, 2, 2), first corners then last corners
         k = len(sample)
         T = frame_transport(frames[corner.T.ravel()], frames[np.tile(sample, 2)])
-        T = T.reshape(2, k, 2, 2).transpose(1, 0, 2, 3)
+        T = np.ascontiguousarray(T.reshape(2, k, 2, 2).transpose(1, 0, 2, 3))
         T *= np.stack([1.0 - t, t], axis=1)[:, :, None, None]
         return cls(sample, corner, T)
 
     def apply(self, e: np.ndarray) -> np.ndarray:
         """``B e``: node displacements (N, 2) from the variables ``e`` (N, 2)."""
-        d = e.copy()
-        d[self.sample] += np.einsum("kjab,kjb->ka", self.T, e[self.corner])
-        return d
+        return kernels.apply(self.T, self.sample, self.corner, np.ascontiguousarray(e, np.float64))
 
     def transpose(self, g: np.ndarray) -> np.ndarray:
         """``B^T g``: the gradient w.r.t. the variables from the gradient ``g`` (N, 2) w.r.t. the
         node displacements."""
-        out = g.copy()
-        np.add.at(out, self.corner, np.einsum("kjba,kb->kja", self.T, g[self.sample]))
-        return out
+        return kernels.transpose(
+            self.T, self.sample, self.corner, np.ascontiguousarray(g, np.float64)
+        )
 
 
 def frame_transport(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -120,4 +119,6 @@ def frame_transport(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     R = np.eye(3) + K + (K @ K) * scale[:, None, None]
     x = src[:, 0]
     R[opposite] = 2.0 * np.einsum("ki,kj->kij", x[opposite], x[opposite]) - np.eye(3)
-    return np.einsum("kai,kij,kbj->kab", dst[:, :2], R, src[:, :2])
+    return kernels.transport(
+        np.ascontiguousarray(dst[:, :2]), np.ascontiguousarray(R), np.ascontiguousarray(src[:, :2])
+    )
