@@ -184,6 +184,8 @@ def test_resampling_keeps_corners_and_arc_topology(sphere_cube):
     # collapsing with a large threshold keeps the corners and at least one sample per arc
     c, keep = collapse_samples(r, min_length=0.5)
     assert c.layout.num_corners == 8 and all(len(a) == 3 for a in c.layout.arcs)
+    # the one kept is the middle sample of its arc
+    assert {int(keep[a[1]]) for a in c.layout.arcs} == {int(a[len(a) // 2]) for a in L.arcs}
     assert build_overlay(c).is_valid
     assert np.array_equal(c.nodes.bary, r.nodes.bary[keep])
     assert collapse_samples(c, min_length=1e-6)[0] is c

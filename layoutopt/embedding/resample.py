@@ -221,9 +221,15 @@ def collapse_samples(
             elif not drop[chain[j]]:
                 acc = 0.0
     if drop.any():
-        for chain in lay.arcs:
-            if len(chain) > 2 and drop[chain[1:-1]].all():
-                drop[chain[len(chain) // 2]] = False
+        # An arc left without samples keeps its middle one, chain[len(chain) // 2]: segments come
+        # grouped by arc, in order along it, and all but an arc's last one end at a sample.
+        seg, arc, na = lay.segments, lay.segment_arc, lay.num_arcs
+        first = np.searchsorted(arc, np.arange(na))
+        nseg = np.bincount(arc, minlength=na)
+        inner = np.flatnonzero(arc[1:] == arc[:-1])
+        kept = np.bincount(arc[inner], ~drop[seg[inner, 1]], na)
+        bare = np.flatnonzero((nseg > 1) & (kept == 0))
+        drop[seg[first[bare] + (nseg[bare] + 1) // 2 - 1, 1]] = False
     keep = np.flatnonzero(~drop)
     if not drop.any():
         return emb, keep
