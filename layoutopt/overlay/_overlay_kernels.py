@@ -370,6 +370,19 @@ def tessellate(
             g2l[pw[j]] = -1
 
 
+@njit(cache=True)
+def copy_faces(F, FE, edge_ptr, faces, rows, out_tri, out_eid):
+    """Write the target faces ``faces`` (untouched: no piece inside, no crossing on a side) as
+    they are into the rows ``rows`` of ``out_tri``, with their sides' overlay edge ids
+    (``edge_ptr[e] + e``: an edge without crossings is one piece) into ``out_eid``."""
+    for i in range(len(faces)):
+        f, r = faces[i], rows[i]
+        for k in range(3):
+            e = FE[f, k]
+            out_tri[r, k] = F[f, k]
+            out_eid[r, k] = edge_ptr[e] + e
+
+
 @njit(cache=True, inline="always")
 def _boundary_cycle(
     f, F, FE, E, V2, edge_ptr, cross_sorted, t, cross_vid, vertex_arc, cross_arc,

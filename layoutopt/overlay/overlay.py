@@ -287,9 +287,7 @@ def _tessellate(
     tri = np.full((nf, 3), -1, np.int64)
     teid = np.full((nf, 3), -1, np.int64)
     untouched = np.flatnonzero(~touched)
-    rows = tri_ptr[untouched]
-    tri[rows] = mesh.F[untouched]
-    teid[rows] = sp.ptr[FE[untouched]] + FE[untouched]
+    kern.copy_faces(mesh.F, FE, sp.ptr, untouched, tri_ptr[untouched], tri, teid)
 
     ninner = c_f[tfaces] + 3 * k_f[tfaces]
     int_ptr = np.zeros(len(tfaces) + 1, np.int64)
