@@ -320,7 +320,7 @@ class PatchSystem:
         slot = np.empty(nc, np.int64)
         slot[interior] = np.arange(n_int)
         slot[boundary] = n_int + np.arange(len(boundary))
-        self._slot = slot
+        self._slot = torch.from_numpy(slot)
         self.interior = interior
         entry, weight, sign, rows, cols, csc, rhs_row, rhs_w, rhs_bnd = patch_kernels.laplacian(
             self.face_copies, slot, n_int
@@ -477,28 +477,8 @@ class PatchSystem:
         lap = self.laplacian_values(cot)
         rhs = self.boundary_rhs(cot, uv_b)
         uv_i = self.solve_interior(lap, rhs)
-        uv = _CopyRows.apply(uv_i, uv_b, self._slot)
+        uv = torch.cat([uv_i, uv_b])[self._slot]
         return HarmonicMap(uv, side_length=side_len, **dom)
-
-
-class _CopyRows(torch.autograd.Function):
-    """``(uv_i (n_int, 2), uv_b (nb, 2)) -> (nc, 2)``: the rows of both, stacked, in the order
-    ``slot`` (a permutation), i.e. ``torch.cat([uv_i, uv_b])[slot]`` without the scatter-add of
-    an indexing's backward (each row has one image, so the gradient is a plain scatter)."""
-
-    @staticmethod
-    def forward(ctx, uv_i, uv_b, slot):
-        ctx.slot, ctx.n_int = slot, len(uv_i)
-        rows = np.concatenate([uv_i.detach().numpy(), uv_b.detach().numpy()])
-        return torch.from_numpy(rows[slot])
-
-    @staticmethod
-    @once_differentiable
-    def backward(ctx, g):
-        grad = np.zeros((len(ctx.slot), g.shape[1]))
-        # 0 + g, as the indexing's backward adds into zeros (a -0.0 becomes 0.0 the same way)
-        grad[ctx.slot] += g.numpy()
-        return torch.from_numpy(grad[: ctx.n_int]), torch.from_numpy(grad[ctx.n_int :]), None
 
 
 class _LaplacianValues(torch.autograd.Function):
