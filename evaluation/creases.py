@@ -1,16 +1,17 @@
 """Sharp features end to end on one model (issue 22): ours with crease constraints against
-QuadriFlow with its preserve-sharp flag on, at the same quad count.
+QuadriFlow with its preserve-sharp flag on, at the same quad count, both at the commands'
+defaults (features on: every command detects the creases above the feature angle).
 
 Steps, each a ``layoutopt`` command (``python -m layoutopt.cli``) run in ``OUT/``:
 
 1. ``pipeline/prepare_mesh.py``: the source remeshed to about ``--faces`` faces (``mesh.obj``);
-2. ``layout --method auto --creases`` (``layout.json``);
-3. ``optimize --crease-constraints`` with the pipeline's settings (``--iterations`` on a
-   ``--coarse-faces`` remesh, then ``--refine-iterations`` on the mesh; ``optimized/``, whose
-   pictures draw the creases);
+2. ``layout --method auto`` (``layout.json``; its cage follows the creases);
+3. ``optimize`` with the pipeline's settings (``--iterations`` on a ``--coarse-faces`` remesh,
+   then ``--refine-iterations`` on the mesh; ``optimized/``, whose pictures draw the creases;
+   crease constraints on);
 4. ``quads --quads`` (``quads_ours.obj``);
-5. ``baseline quadriflow --sharp --like`` ours: QuadriFlow with preserve-sharp on at our quad
-   count (``quads_quadriflow_sharp.obj``);
+5. ``baseline quadriflow --like`` ours: QuadriFlow at our quad count, preserve-sharp on since
+   the surface has creases (``quads_quadriflow_sharp.obj``);
 6. ``evaluate --json`` of both: crease coverage, folded quads, quads straddling a crease and the
    quality columns of ``docs/evaluation.md``.
 
@@ -99,13 +100,13 @@ def main(argv: list[str] | None = None) -> int:
             "layout",
             cli
             + ["layout", "--mesh", str(mesh), "--out", str(out / "layout.json")]
-            + ["--method", "auto", "--creases", "--seed", str(args.seed)],
+            + ["--method", "auto", "--seed", str(args.seed)],
         ),
         (
             "optimize",
             cli
             + ["optimize", "--mesh", str(mesh), "--layout", str(out / "layout.json")]
-            + ["--out", str(out / "optimized"), "--crease-constraints", "--quiet"]
+            + ["--out", str(out / "optimized"), "--quiet"]
             + ["--iterations", str(args.iterations), "--coarse-faces", str(args.coarse_faces)]
             + ["--refine-iterations", str(args.refine_iterations)],
         ),
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         (
             "quadriflow",
             cli
-            + ["baseline", "quadriflow", "--mesh", str(mesh), "--sharp"]
+            + ["baseline", "quadriflow", "--mesh", str(mesh)]
             + [
                 "--like",
                 str(out / "quads_ours.obj"),

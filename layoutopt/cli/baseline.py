@@ -15,7 +15,17 @@ from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import BOUNDS, add_max_memory, add_mesh_layout, add_threads, number
+from layoutopt.cli.options import (
+    BOUNDS,
+    FEATURES_ON,
+    add_deprecated,
+    add_features,
+    add_max_memory,
+    add_mesh_layout,
+    add_threads,
+    feature_curves,
+    number,
+)
 
 
 def register(sub) -> None:
@@ -45,12 +55,12 @@ def register(sub) -> None:
     count.add_argument("--like", help="a quad mesh OBJ whose quad count to match")
     qf.add_argument("--out", required=True, help="output quad mesh OBJ")
     qf.add_argument("--seed", type=number(int, 0), default=0)
-    qf.add_argument(
-        "--sharp",
-        action="store_true",
-        help="QuadriFlow's preserve-sharp flag: its edges follow the surface's creases (the "
-        "peer of optimize --crease-constraints)",
+    add_features(
+        qf,
+        "QuadriFlow's preserve-sharp flag is on when the surface has creases (its edges follow "
+        "them: the peer of a crease-constrained optimize); ",
     )
+    add_deprecated(qf, "--sharp", FEATURES_ON)
     add_max_memory(qf)
     add_threads(qf)
     qf.set_defaults(func=run_quadriflow)
@@ -102,10 +112,14 @@ def run_quadriflow(args: argparse.Namespace) -> int:
     from layoutopt.surface.mesh import load_mesh
 
     mesh = load_mesh(args.mesh)
-    Vq, Q, info = quadriflow_at_count(mesh, quads, seed=args.seed, sharp=args.sharp)
+    curves = feature_curves(args, mesh)
+    sharp = curves is not None and curves.num_edges > 0
+    Vq, Q, info = quadriflow_at_count(mesh, quads, seed=args.seed, sharp=sharp)
     # The report, written last, is the manifest: evaluate checks the mesh fingerprint with it.
     with StagedResult(out.parent, report.name, owned=(out.name,)) as result:
         write_mesh(result.path(out.name), mesh.transform.invert(Vq), Q)
-        result.commit({"target": quads, "mesh_fingerprint": mesh_fingerprint(mesh), **info})
-    print(f"wrote {out}: {len(Q)} quads for a target of {quads}")
+        fingerprint = mesh_fingerprint(mesh)
+        result.commit({"target": quads, "mesh_fingerprint": fingerprint, "sharp": sharp, **info})
+    kept = "; preserve-sharp on (the surface has creases)" if sharp else ""
+    print(f"wrote {out}: {len(Q)} quads for a target of {quads}{kept}")
     return 0

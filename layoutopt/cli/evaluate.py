@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from layoutopt.cli.options import add_feature_angle, add_threads
+from layoutopt.cli.options import add_features, add_threads, feature_curves
 
 
 def register(sub) -> None:
@@ -23,15 +23,7 @@ def register(sub) -> None:
         "--quads", required=True, help="closed quad mesh OBJ in the same coordinates as --mesh"
     )
     e.add_argument("--json", action="store_true", help="print the summary as JSON")
-    f = e.add_mutually_exclusive_group()
-    add_feature_angle(f)
-    f.add_argument(
-        "--features",
-        metavar="EDGES",
-        help="the feature edges instead of detected creases: vertex index pairs of --mesh, one "
-        "per line, or a (k, 2) .npy array",
-    )
-    f.add_argument("--no-features", action="store_true", help="no feature curves, no coverage")
+    add_features(e, "the creases whose coverage is measured: ", edges=True)
     add_threads(e)
     e.set_defaults(func=run)
 
@@ -59,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     if sides != {4}:
         raise MeshError(f"{args.quads}: not a pure quad mesh (faces with {sorted(sides)} sides)")
     _check_same_mesh(args.quads, mesh)
-    curves = _feature_curves(args, mesh)
+    curves = feature_curves(args, mesh)
     Q = np.array(polys, dtype=np.int64)
     s = quality_summary(V, Q, surface=(mesh.V, mesh.F))
     s |= feature_summary(V, Q, mesh.V, curves)
@@ -96,18 +88,6 @@ def run(args: argparse.Namespace) -> int:
     )
     _print_features(s)
     return 0
-
-
-def _feature_curves(args: argparse.Namespace, mesh):
-    """The feature curves ``evaluate`` measures against: None with ``--no-features``."""
-    from layoutopt.surface.features import FEATURE_ANGLE, detect_features, read_feature_edges
-
-    if args.no_features:
-        return None
-    if args.features is not None:
-        return read_feature_edges(args.features, mesh)
-    angle = FEATURE_ANGLE if args.feature_angle is None else args.feature_angle
-    return detect_features(mesh, angle)
 
 
 def _print_features(s: dict) -> None:

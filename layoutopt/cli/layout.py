@@ -11,7 +11,14 @@ from __future__ import annotations
 
 import argparse
 
-from layoutopt.cli.options import BOUNDS, add_feature_angle, add_threads, number
+from layoutopt.cli.options import (
+    BOUNDS,
+    FEATURES_ON,
+    add_deprecated,
+    add_features,
+    add_threads,
+    number,
+)
 from layoutopt.start.methods import METHODS, method_options
 
 
@@ -43,13 +50,12 @@ def register(sub) -> None:
         "the layout's global chords into local ones (more freedom for quads --quads; needs a "
         ".json --out)",
     )
-    p.add_argument(
-        "--creases",
-        action="store_true",
-        help="auto: the cage follows the surface's creases: its edges lie on them and every "
-        "feature corner is a corner (opt-in; for optimize --crease-constraints)",
+    add_features(
+        p,
+        "auto: the cage follows the surface's creases (its edges lie on them, every "
+        "feature corner is a corner) when it has some; ",
     )
-    add_feature_angle(p, "auto, with --creases: ")
+    add_deprecated(p, "--creases", FEATURES_ON)
     p.add_argument(
         "--k",
         type=BOUNDS["k"].parser(),

@@ -8,6 +8,9 @@ from pathlib import Path
 
 from layoutopt.cli.options import (
     BOUNDS,
+    FEATURES_ON,
+    add_deprecated,
+    add_features,
     add_mesh_layout,
     add_w_align,
     config_from,
@@ -94,13 +97,13 @@ def register(sub) -> None:
         help="with --resume: start over, with a notice, when the checkpoint is of another run or "
         "damaged (for pipelines) instead of refusing",
     )
-    o.add_argument(
-        "--crease-constraints",
-        action="store_true",
-        help="keep the layout on the surface's sharp features (detected creases): nodes near a "
-        "crease snap onto it and slide along it, nodes at feature corners stay put, arcs on a "
-        "crease follow it, on every level of a coarse-to-fine run (opt-in)",
+    add_features(
+        o,
+        "the layout keeps to the surface's creases when it has some (nodes near one snap onto it "
+        "and slide along it, nodes at feature corners stay put, arcs on one follow it, on every "
+        "level of a coarse-to-fine run); ",
     )
+    add_deprecated(o, "--crease-constraints", FEATURES_ON)
     o.add_argument("--quiet", action="store_true", help="no progress (bars, stage lines)")
     o.add_argument("--no-pictures", action="store_true", help="skip the before/after renders")
     o.set_defaults(func=run)
@@ -124,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         pictures=not args.no_pictures,
         threads=args.threads,
         tjunctions=parse_tjunctions(args.tjunctions),
-        creases=args.crease_constraints,
+        features=args.features,
+        feature_angle=args.feature_angle,
     )
     return 0

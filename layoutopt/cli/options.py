@@ -66,7 +66,8 @@ class Bound:
 #: ``rounds``: Laplacian smoothing rounds (``baseline laplacian``), a time bound: a round costs an
 #: overlay build (about 10 ms at 5k faces, growing with the mesh), the comparisons use 10, and
 #: smoothing a closed layout contracts it until its arcs cross within tens of rounds (25 on the
-#: perturbed test cube), or converges; a smoothing that does neither stops within 1000 rounds.
+#: perturbed test cube), or converges; a smoothing that does neither stops within 1000 rounds;
+#: ``feature_angle``: a dihedral angle in degrees.
 BOUNDS = {
     "threads": Bound(int, 1, 1024),
     "iterations": Bound(int, 1, 100_000),
@@ -80,6 +81,7 @@ BOUNDS = {
     "perturb": Bound(float, 0.0, 1.0),
     "segments": Bound(int, 1, 64),
     "rounds": Bound(int, 0, 1000),
+    "feature_angle": Bound(float, 0.0, 180.0),
 }
 
 
@@ -124,16 +126,75 @@ def add_threads(p: argparse.ArgumentParser) -> None:
     )
 
 
-def add_feature_angle(p, when: str = "") -> None:
-    """``--feature-angle DEG`` on parser or group ``p``; ``when`` starts its help (e.g. the
-    method it applies to)."""
-    p.add_argument(
+def add_features(p: argparse.ArgumentParser, when: str = "", edges: bool = False) -> None:
+    """The sharp-feature knobs every command that uses them shares (issue 22): features are on,
+    the creases detected above ``--feature-angle DEG``; ``--no-features`` turns them off; with
+    ``edges``, ``--features EDGES`` gives the user's edge list instead. ``when`` starts each help
+    (what the features do in this command). :func:`feature_curves` reads them."""
+    f = p.add_mutually_exclusive_group()
+    f.add_argument(
         "--feature-angle",
-        type=number(float, 0, high=180),
+        type=BOUNDS["feature_angle"].parser(),
         metavar="DEG",
-        help=f"{when}dihedral angle in degrees above which a mesh edge is a crease (default: "
-        "layoutopt.surface.features.FEATURE_ANGLE, 35)",
+        help=f"{when}dihedral angle in degrees above which a mesh edge is a crease, "
+        f"{BOUNDS['feature_angle'].text()} (default: layoutopt.surface.features.FEATURE_ANGLE, "
+        "35; folds are left out, docs/evaluation.md)",
     )
+    f.add_argument(
+        "--no-features",
+        dest="features",
+        action="store_false",
+        help="no sharp features: no crease is detected or used",
+    )
+    if edges:
+        f.add_argument(
+            "--features",
+            dest="feature_edges",
+            metavar="EDGES",
+            help="the feature edges instead of detected creases: vertex index pairs of --mesh, "
+            "one per line, or a (k, 2) .npy array",
+        )
+
+
+def feature_curves(args: argparse.Namespace, mesh):
+    """The feature curves of ``mesh`` that :func:`add_features`' options ask for: ``None`` with
+    ``--no-features``, the ``--features`` edge list, else the creases detected above
+    ``--feature-angle`` (possibly none: a smooth surface)."""
+    from layoutopt.surface.features import FEATURE_ANGLE, detect_features, read_feature_edges
+
+    if not args.features:
+        return None
+    if getattr(args, "feature_edges", None) is not None:
+        return read_feature_edges(args.feature_edges, mesh)
+    return detect_features(
+        mesh, FEATURE_ANGLE if args.feature_angle is None else args.feature_angle
+    )
+
+
+#: What the notice of a deprecated feature flag says (:func:`add_deprecated`).
+FEATURES_ON = "features are on by default (--no-features turns them off)"
+
+
+class _Deprecated(argparse.Action):
+    """A flag kept as a no-op: seeing it prints one notice on stderr."""
+
+    def __init__(self, option_strings, dest, note: str, **kwargs):
+        self.note = note
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import sys
+
+        print(
+            f"layoutopt: warning: {option_string} is deprecated and does nothing: {self.note}",
+            file=sys.stderr,
+        )
+
+
+def add_deprecated(p: argparse.ArgumentParser, flag: str, note: str) -> None:
+    """``flag``, accepted and ignored with a one-line notice ending in ``note`` (the features
+    became the default, issue 22)."""
+    p.add_argument(flag, action=_Deprecated, note=note, help=argparse.SUPPRESS)
 
 
 def add_mesh_layout(p: argparse.ArgumentParser) -> None:

@@ -11,7 +11,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from layoutopt.cli.options import add_max_memory, add_threads, add_tjunctions, number
+from layoutopt.cli.options import (
+    add_features,
+    add_max_memory,
+    add_threads,
+    add_tjunctions,
+    feature_curves,
+    number,
+)
 
 
 def register(sub) -> None:
@@ -52,6 +59,9 @@ def register(sub) -> None:
         type=number(float, 0, high=1),
         help="weight of the grid domains against the free rectangles, 0 to 1 (default: "
         "layoutopt.quads.quantize.BLEND)",
+    )
+    add_features(
+        q, "report the share of the creases on quad edges when the surface has some; ", edges=True
     )
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     add_max_memory(q)
@@ -116,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
         bar.set_description("loading", refresh=False)
         mesh = load_mesh(args.mesh)
         _, emb = load_layout(args.embedding, mesh, parse_tjunctions(args.tjunctions))
+        curves = feature_curves(args, mesh)  # a bad --features list is refused before any work
         lengths = embedded_arc_lengths(emb)
         bar.update()
         bar.set_description("chord sizes", refresh=False)
@@ -134,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
             emb, sizes = stage.embedding, stage.sizes
         bar.set_description("extracting", refresh=False)
         quads = extract_quads(emb, sizes)
-        creases = crease_check(quads, emb.mesh)
+        creases = crease_check(quads, mesh, curves)
         if creases is not None:
             quads.stats["creases"] = creases
         bar.update()
@@ -173,17 +184,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def crease_check(quads, mesh) -> dict | None:
-    """For an embedding with crease constraints (its mesh carries feature curves): the share of
-    the crease length on quad edges and the number of quads a crease runs through
-    (:func:`~layoutopt.quads.features.feature_summary`); None without."""
+def crease_check(quads, mesh, curves) -> dict | None:
+    """The share of the length of the feature curves ``curves`` of ``mesh`` on quad edges and the number of
+    quads a crease runs through (:func:`~layoutopt.quads.features.feature_summary`); None
+    without curves (``--no-features``, or a surface without creases)."""
     from layoutopt.quads.features import feature_summary
-    from layoutopt.surface.creases import creases_of
 
-    cg = creases_of(mesh)
-    if cg is None:
+    if curves is None:
         return None
-    s = feature_summary(quads.V, quads.Q, mesh.V, cg.curves)
+    s = feature_summary(quads.V, quads.Q, mesh.V, curves)
     if s["feature_coverage"] is None:
         return None
     return {"coverage": s["feature_coverage"], "straddling": s["straddling"]}

@@ -14,8 +14,8 @@ result moves to the fine mesh for a short refinement:
 3. the result moves level by level up to the input mesh, which gets
    ``config.refine_iterations``.
 
-With crease constraints (the input mesh carries feature curves, ``optimize
---crease-constraints``) every level gets its own: the remeshing keeps the creases, they are
+With crease constraints (the input mesh carries feature curves, ``optimize`` on a surface with
+creases) every level gets its own: the remeshing keeps the creases, they are
 detected again on the level and attached, and the moved embedding's nodes near them snap onto
 them (:func:`~layoutopt.start.creases.snap_to_creases`), so crease nodes slide and feature arcs
 follow the curves on every level.
@@ -37,7 +37,7 @@ from layoutopt.optimize.start import Phase, optimizer_start
 from layoutopt.start.creases import snap_to_creases
 from layoutopt.start.transfer import transfer_valid
 from layoutopt.surface.creases import attach_creases, creases_of
-from layoutopt.surface.features import detect_features
+from layoutopt.surface.features import FEATURE_ANGLE, detect_features
 from layoutopt.surface.mesh import TriMesh
 from layoutopt.surface.remesh import isotropic_remesh
 from layoutopt.surface.split import split_boundary
@@ -146,7 +146,10 @@ def coarse_to_fine(
     """
     fine = embedding.mesh
     levels = check_levels(config.levels, fine)
-    creased = creases_of(fine) is not None
+    graph = creases_of(fine)
+    creased = graph is not None
+    # each level detects its own creases at the input mesh's angle (given edges: the default)
+    angle = FEATURE_ANGLE if not creased or graph.curves.angle is None else graph.curves.angle
     say = notice or (lambda line: None)
     enter = phase or (lambda name, line: None)
 
@@ -167,7 +170,7 @@ def coarse_to_fine(
         progress.stage(f"level {k}: remeshing to about {faces} faces")
         mesh = remesh_level(fine, faces)
         if creased:
-            attach_creases(mesh, detect_features(mesh))
+            attach_creases(mesh, detect_features(mesh, angle))
         if on_level is not None:
             on_level(k, mesh)
         progress.stage(f"level {k}: {mesh.num_faces} faces; moving the embedding there")

@@ -60,7 +60,7 @@ from layoutopt.render import render_embedding
 from layoutopt.start.creases import crease_report, snap_to_creases
 from layoutopt.start.initial import initial_embedding, projected_start
 from layoutopt.surface.creases import attach_creases
-from layoutopt.surface.features import detect_features
+from layoutopt.surface.features import FEATURE_ANGLE, detect_features
 from layoutopt.surface.mesh import load_mesh
 
 #: The folder's status file, written first (``running``) and last (``complete``).
@@ -206,7 +206,8 @@ def optimize_run(
     threads: int = 1,
     restart_other: bool = False,
     tjunctions: list[int] | str | None = None,
-    creases: bool = False,
+    features: bool = True,
+    feature_angle: float | None = None,
 ) -> Optimizer:
     """Optimize an embedding and write everything into ``out``.
 
@@ -248,15 +249,20 @@ def optimize_run(
         option reruns the job and an interrupted job should continue.
     tjunctions : list of int or "auto", optional
         T-junctions to mark on an OBJ cage (:func:`~layoutopt.embedding.embedding.load_layout`).
-    creases : bool
-        Constrain the layout to the surface's sharp features (issue 22, opt-in): the detected
-        creases are attached to the mesh (:func:`~layoutopt.surface.creases.attach_creases`),
-        the layout's nodes within :data:`~layoutopt.start.creases.CREASE_SNAP` of a crease
-        snap onto it (:func:`~layoutopt.start.creases.snap_to_creases`; the projection snapped
-        when that is valid, before any repair), crease nodes slide along their
-        curves, nodes at feature corners stay put and arcs on a curve follow it, on every
-        level of a coarse-to-fine run; recorded in the checkpoint (only when on).
-
+    features : bool
+        Constrain the layout to the surface's sharp features (issue 22; on by default): the
+        creases detected above ``feature_angle`` degrees (default
+        :data:`~layoutopt.surface.features.FEATURE_ANGLE`) are attached to the mesh
+        (:func:`~layoutopt.surface.creases.attach_creases`), the layout's nodes within
+        :data:`~layoutopt.start.creases.CREASE_SNAP` of a crease snap onto it
+        (:func:`~layoutopt.start.creases.snap_to_creases`; the projection snapped when that is
+        valid, before any repair), crease nodes slide along their curves, nodes at feature
+        corners stay put and arcs on a curve follow it, on every level of a coarse-to-fine run;
+        recorded in the checkpoint (only when the surface has creases, with the angle when it
+        is not the default). A surface without creases runs as with ``features`` off, bit for
+        bit.
+    feature_angle : float, optional
+        The dihedral threshold of the creases, in degrees.
     Raises
     ------
     RunInterrupted
@@ -280,9 +286,12 @@ def optimize_run(
     mesh = load_mesh(mesh_path)
     check_levels(cfg.levels, mesh)
     run_info = run_description(mesh_path, layout_path, threads, seed, perturb, tjunctions)
+    angle = FEATURE_ANGLE if feature_angle is None else feature_angle
+    creases = attach_creases(mesh, detect_features(mesh, angle) if features else None) is not None
     if creases:
-        attach_creases(mesh, detect_features(mesh))
         run_info["creases"] = True
+        if angle != FEATURE_ANGLE:
+            run_info["feature_angle"] = angle
     report = Progress(enabled=progress)
     created = _missing_ancestor(out)
     try:
@@ -367,7 +376,7 @@ def optimize_run(
 
 def _snapped_projection(mesh, projected) -> tuple[Embedding, np.ndarray] | None:
     """The projected layout snapped onto the creases and the snapped nodes, when that is valid
-    (a layout made to follow them, ``layout --method auto --creases``: its arcs on a crease
+    (a layout made to follow them, ``layout --method auto`` on a surface with creases: its arcs on a crease
     become the crease's polyline, while unsnapped they run along the crease edges and may
     touch), else ``None``."""
     emb, ids, notice = snap_to_creases(projected_start(mesh, projected).embedding)

@@ -47,29 +47,29 @@ def _auto(
     max_deviation: float | None = None,
     local_chords: bool = False,
     seed: int = 0,
-    creases: bool = False,
+    features: bool = True,
     feature_angle: float | None = None,
 ) -> Cage:
     """:func:`~layoutopt.layout.init.auto.auto_layout` with its ``check`` wired to
     :func:`~layoutopt.start.validate.cage_conflicts` (and ``local_chords``: T-junctions); with
-    ``creases`` its cage follows the creases detected above ``feature_angle`` degrees (default
-    :data:`~layoutopt.surface.features.FEATURE_ANGLE`)."""
+    ``features`` (the default) its cage follows the creases detected above ``feature_angle``
+    degrees (default :data:`~layoutopt.surface.features.FEATURE_ANGLE`) when the surface has
+    some, and is the plain layout, bit for bit, when it has none."""
     from layoutopt.layout.init.auto import auto_layout
     from layoutopt.start.creases import CREASE_SNAP
     from layoutopt.start.validate import cage_conflicts
     from layoutopt.surface.creases import attach_creases
     from layoutopt.surface.features import FEATURE_ANGLE, detect_features
 
-    if feature_angle is not None and not creases:
-        raise LayoutError("feature_angle (--feature-angle) applies with creases (--creases)")
     # On the unit-area, centred surface, as the library's callers run it: the layout of a mesh
     # then does not depend on the units or the placement of its file.
     target = mesh.normalized()
     angle = FEATURE_ANGLE if feature_angle is None else feature_angle
-    features = detect_features(target, angle) if creases else None
+    curves = detect_features(target, angle) if features else None
     # with creases the check is of the start a crease-constrained run gets (snapped onto them)
-    attach_creases(target, features)
-    snap = CREASE_SNAP if creases else 0.0
+    graph = attach_creases(target, curves)
+    curves = None if graph is None else curves
+    snap = CREASE_SNAP if graph is not None else 0.0
     lay = auto_layout(
         target.V,
         target.F,
@@ -79,7 +79,7 @@ def _auto(
         check=lambda Vc, polys: cage_conflicts(target, Vc, polys, transform=False, snap=snap),
         local_chords=local_chords,
         name=mesh.name,
-        features=features,
+        features=curves,
     )
     valences = ", ".join(f"{c} of valence {v}" for v, c in lay.irregular_valence.items())
     note = (
@@ -207,9 +207,9 @@ def make_layout(
         In any frame (a file's coordinates, or normalized); the cage comes in the same one.
     method : str
         One of :data:`METHODS`: ``auto`` (``patches``, ``max_deviation``, ``local_chords``,
-        ``creases``, ``feature_angle``: a fine QuadriFlow mesh simplified under a deviation
+        ``features``, ``feature_angle``: a fine QuadriFlow mesh simplified under a deviation
         bound, checked to embed validly, with ``local_chords`` pairs of quads merged with
-        T-junctions, with ``creases`` following the surface's creases), ``quadriflow``
+        T-junctions, following the surface's creases unless ``features`` is off), ``quadriflow``
         (``patches``), ``cube`` and ``torus_grid`` (``k``), ``from_quads`` (``path`` of a quad
         mesh, ``spacing``, ``motorcycle``), ``file`` (``path`` of a cage OBJ or JSON).
     perturb : float

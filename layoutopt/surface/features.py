@@ -13,7 +13,7 @@ issue 22) and the measures of :mod:`layoutopt.quads.features` take.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +72,10 @@ class FeatureCurves:
         Feature corners, sorted: crease-graph valence other than 2, or a turn above the threshold.
     length : float
         Total length of the feature edges, in the mesh's units.
+    angle : float or None
+        The dihedral threshold in degrees they were detected above (:func:`detect_features`);
+        ``None`` for given edges. A remesh of the surface detects its own at the same angle
+        (:mod:`layoutopt.optimize.multires`).
     """
 
     edges: np.ndarray
@@ -79,6 +83,7 @@ class FeatureCurves:
     closed: np.ndarray
     corners: np.ndarray
     length: float
+    angle: float | None = None
 
     @property
     def num_edges(self) -> int:
@@ -179,7 +184,7 @@ def detect_features(
     dihedral = dihedral_angles(mesh)
     crease = np.flatnonzero(dihedral > angle)
     keep = significant_creases(mesh, crease, dihedral[crease], min_length, min_mean_angle)
-    return chain_features(mesh, mesh.E[crease[keep]], turn_angle)
+    return replace(chain_features(mesh, mesh.E[crease[keep]], turn_angle), angle=angle)
 
 
 def significant_creases(
