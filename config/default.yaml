@@ -8,6 +8,9 @@ results: results
 optimize: {iterations: 150}
 # Quad extraction: about this many quads per shape; QuadriFlow at the same count as a peer.
 quads: {quads: 3000, quadriflow: true}
+# Sharp features are on by default (creases above 35 degrees, folds left out; none on these
+# smooth shapes): `features: false` turns them off, `features: {angle: 40}` sets the angle, here
+# or per shape.
 
 shapes:
   bunny:

@@ -46,6 +46,8 @@ $defs:
       $ref: "#/$defs/optimize"
     quads:
       $ref: "#/$defs/quads"
+    features:
+      $ref: "#/$defs/features"
   shape:
     type: object
     additionalProperties: false
@@ -66,6 +68,21 @@ $defs:
       sample_spacing: {type: number, minimum: 0.001, maximum: 1}
       coarse_faces: {type: integer, minimum: 100, maximum: 10000000, description: optimize on a remesh this coarse first}
       refine_iterations: {type: integer, minimum: 1, maximum: 100000}
+  features:
+    description: >
+      sharp features, on by default (creases above 35 degrees, folds left out): false turns them
+      off, {angle: DEG} sets the dihedral angle; a shape's own entry replaces the top-level one.
+      Every command of the shape gets the same: layout method auto follows the creases, optimize
+      keeps the layout on them, quads and evaluate measure their coverage, and the QuadriFlow
+      peer runs preserve-sharp when the surface has creases
+    oneOf:
+      - type: boolean
+      - $ref: "#/$defs/feature_options"
+  feature_options:
+    type: object
+    additionalProperties: false
+    properties:
+      angle: {type: number, minimum: 0, maximum: 180, description: "dihedral angle in degrees above which a mesh edge is a crease (layoutopt --feature-angle)"}
   quads:
     type: object
     additionalProperties: false
@@ -89,6 +106,8 @@ properties:
     $ref: "#/$defs/optimize"
   quads:
     $ref: "#/$defs/quads"
+  features:
+    $ref: "#/$defs/features"
   shapes:
     type: object
     minProperties: 1

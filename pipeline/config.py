@@ -72,6 +72,17 @@ class Plan:
             **self.shapes[shape].get(group, {}),
         }
 
+    def feature_args(self, config: dict, shape: str) -> list[str]:
+        """The sharp-feature options every command of ``shape`` gets (``layoutopt
+        --no-features`` or ``--feature-angle DEG``; none: on at the default angle), from the
+        shape's own ``features`` entry, else the config's."""
+        spec = self.shapes[shape].get("features", config.get("features", True))
+        if spec is False:
+            return ["--no-features"]
+        if isinstance(spec, dict) and "angle" in spec:
+            return ["--feature-angle", str(spec["angle"])]
+        return []
+
     def pair(self, name: str) -> dict:
         """The pair's entry with the schema's defaults (``k``) filled in."""
         return {**self.defaults["pairs"], **self.pairs[name]}

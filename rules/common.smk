@@ -72,6 +72,11 @@ def options(values, keys):
     return words
 
 
+def feature_args(wildcards):
+    """The shape's sharp-feature options (``features``), the same for each of its commands."""
+    return PLAN.feature_args(config, wildcards.shape)
+
+
 def shape_file(name):
     """``name`` in the shape's results folder, as an input function."""
     return lambda wildcards: f"{OUT}/{wildcards.shape}/{name}"
@@ -118,6 +123,8 @@ def layout_command(wildcards, input, output, threads):
     if lay["method"] == "from_quads":
         words += ["--from-quads", lay["path"]]
     words += options(lay, ("patches", "max_deviation", "k", "perturb", "seed"))
+    if lay["method"] == "auto":  # the one method that follows the creases
+        words += feature_args(wildcards)
     return [*words, "--threads", str(threads)]
 
 
@@ -125,7 +132,7 @@ def layout_command(wildcards, input, output, threads):
 
 
 def optimize_args(wildcards):
-    return options(setting(wildcards.shape, "optimize"), OPTIMIZE_KEYS)
+    return [*options(setting(wildcards.shape, "optimize"), OPTIMIZE_KEYS), *feature_args(wildcards)]
 
 
 # ---- quads stage (rules/quads.smk)
@@ -134,8 +141,8 @@ def optimize_args(wildcards):
 def quads_args(wildcards):
     q = setting(wildcards.shape, "quads")
     if "edge_length" in q:
-        return ["--edge-length", str(q["edge_length"])]
-    return ["--quads", str(q["quads"])]
+        return ["--edge-length", str(q["edge_length"]), *feature_args(wildcards)]
+    return ["--quads", str(q["quads"]), *feature_args(wildcards)]
 
 
 def same_grid_embedding(wildcards):

@@ -9,6 +9,8 @@ rule evaluate:
         quads=f"{OUT}/{{shape}}/quads/{{method}}.obj",
     output:
         f"{OUT}/{{shape}}/evaluate/{{method}}.json",
+    params:
+        features=feature_args,
     log:
         f"{OUT}/{{shape}}/logs/evaluate_{{method}}.log",
     benchmark:
@@ -17,7 +19,7 @@ rule evaluate:
         ENV
     shell:
         "layoutopt evaluate --mesh {input.mesh:q} --quads {input.quads:q} --json"
-        " --threads {threads} > {output:q} 2> {log:q}"
+        " {params.features:q} --threads {threads} > {output:q} 2> {log:q}"
 
 
 rule figures:

@@ -34,6 +34,8 @@ rule quads_quantized:
         quads=f"{OUT}/{{shape}}/quads/quantized.obj",
         sidecar=f"{OUT}/{{shape}}/quads/quantized.quads.json",
         embedding=f"{OUT}/{{shape}}/quads/quantized.quantized.json",
+    params:
+        features=feature_args,
     log:
         f"{OUT}/{{shape}}/logs/quads_quantized.log",
     benchmark:
@@ -43,7 +45,7 @@ rule quads_quantized:
     shell:
         "layoutopt quads --mesh {input.mesh:q} --embedding {input.embedding:q}"
         " --out {output.quads:q} --same-grids-as {input.ours:q} --quantize"
-        " --threads {threads} --quiet > {log:q} 2>&1"
+        " {params.features:q} --threads {threads} --quiet > {log:q} 2>&1"
 
 
 rule baseline_laplacian:
@@ -79,6 +81,8 @@ rule quads_same_grids:
         sidecar=f"{OUT}/{{shape}}/quads/{{baseline}}.quads.json",
     wildcard_constraints:
         baseline="laplacian|unoptimized",
+    params:
+        features=feature_args,
     log:
         f"{OUT}/{{shape}}/logs/quads_{{baseline}}.log",
     benchmark:
@@ -87,8 +91,8 @@ rule quads_same_grids:
         ENV
     shell:
         "layoutopt quads --mesh {input.mesh:q} --embedding {input.embedding:q}"
-        " --out {output.quads:q} --same-grids-as {input.ours:q} --threads {threads} --quiet"
-        " > {log:q} 2>&1"
+        " --out {output.quads:q} --same-grids-as {input.ours:q} {params.features:q}"
+        " --threads {threads} --quiet > {log:q} 2>&1"
 
 
 rule quadriflow:
@@ -98,6 +102,9 @@ rule quadriflow:
     output:
         quads=f"{OUT}/{{shape}}/quads/quadriflow.obj",
         report=f"{OUT}/{{shape}}/quads/quadriflow.quadriflow.json",
+    params:
+        # preserve-sharp when the surface has creases: the fair peer of ours
+        features=feature_args,
     log:
         f"{OUT}/{{shape}}/logs/quadriflow.log",
     benchmark:
@@ -106,4 +113,4 @@ rule quadriflow:
         ENV
     shell:
         "layoutopt baseline quadriflow --mesh {input.mesh:q} --like {input.ours:q}"
-        " --out {output.quads:q} --threads {threads} > {log:q} 2>&1"
+        " --out {output.quads:q} {params.features:q} --threads {threads} > {log:q} 2>&1"

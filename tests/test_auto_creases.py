@@ -1,6 +1,6 @@
 """Automatic layouts that follow the creases (issue 22, item 2): the tags and merge rules of
 :class:`~layoutopt.layout.init.auto_creases.CreaseRules`, the removal of curve vertices by
-retiling, and ``auto_layout`` / ``layout --method auto --creases`` on generated CAD-like shapes
+retiling, and ``auto_layout`` / ``layout --method auto`` (features on by default) on generated CAD-like shapes
 whose creases are known."""
 
 from math import comb
@@ -205,26 +205,21 @@ def test_cli_layout_creases(tmp_path, capsys):
     write_mesh(path, mesh.V, mesh.F)
     out = tmp_path / "cage.obj"
     args = ["layout", "--mesh", str(path), "--out", str(out), "--patches", "24"]
-    assert main([*args, "--creases", "--feature-angle", "40"]) == 0
+    assert main([*args, "--feature-angle", "40"]) == 0
     assert "feature corners kept 8 of 8" in capsys.readouterr().out
     Vc, _ = load_cage(out)
     corners = mesh.V[detect_features(mesh).corners]  # the file holds mesh.V
     assert np.linalg.norm(Vc[:, None] - corners[None], axis=2).min(axis=0).max() < 1e-9
 
 
-def test_cli_feature_angle_needs_creases(tmp_path, capsys):
+def test_cli_layout_without_features_ignores_the_creases(tmp_path, capsys):
     path = tmp_path / "box.obj"
     box = triangulated(*cube_quads(1))
     write_mesh(path, box.V, box.F)
-    args = [
-        "layout",
-        "--mesh",
-        str(path),
-        "--out",
-        str(tmp_path / "c.obj"),
-        "--feature-angle",
-        "40",
-    ]
-    assert main(args) == 2
+    args = ["layout", "--mesh", str(path), "--out", str(tmp_path / "c.obj"), "--patches", "12"]
+    assert main([*args, "--no-features"]) == 0
+    assert "feature corners" not in capsys.readouterr().out
+    # the two knobs are one choice: an angle for no features is refused in one line
+    assert main([*args, "--no-features", "--feature-angle", "40"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "--feature-angle" in err and "--creases" in err and len(err.splitlines()) == 1
+    assert "--feature-angle" in err and "--no-features" in err and len(err.splitlines()) == 1

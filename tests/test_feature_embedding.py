@@ -367,9 +367,9 @@ def test_l_prism_keeps_its_edges_under_optimization():
 
 
 @pytest.mark.parametrize("flag", [False, True])
-def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, capsys, flag):
-    """``layoutopt optimize --crease-constraints`` keeps the box's edge arcs on its edges and
-    says what it snapped; without the flag nothing is snapped and the run is as before."""
+def test_optimize_cli_crease_constraints_are_on_by_default(tmp_path, capsys, flag):
+    """``layoutopt optimize`` keeps the box's edge arcs on its edges and says what it snapped;
+    with ``--no-features`` nothing is snapped and the run is the plain one."""
     from layoutopt.cli import main
     from layoutopt.embedding.embedding import Embedding
     from layoutopt.io import write_mesh
@@ -384,7 +384,7 @@ def test_optimize_cli_crease_constraints_are_opt_in(tmp_path, capsys, flag):
     out = tmp_path / "out"
     args = ["optimize", "--mesh", str(tmp_path / "box.obj"), "--layout", str(tmp_path / "cage.obj")]
     args += ["--out", str(out), "--iterations", "12", "--no-pictures", "--quiet"]
-    assert main(args + (["--crease-constraints"] if flag else [])) == 0
+    assert main(args + ([] if flag else ["--no-features"])) == 0
     attach_creases(mesh, detect_features(mesh))
     emb = Embedding.load(out / "optimized.json", mesh)
     said = capsys.readouterr().err
@@ -420,7 +420,7 @@ def test_a_crease_constrained_result_reads_back_in_every_command(tmp_path, capsy
     write_mesh(tmp_path / "box.obj", *quad_triangles(V, Q))
     save_cage(tmp_path / "cage.obj", *cube_cage(k=2, fit_to=V))
     common = ["--mesh", str(tmp_path / "box.obj")]
-    for name, extra in (("plain", []), ("creased", ["--crease-constraints"])):
+    for name, extra in (("plain", ["--no-features"]), ("creased", [])):
         args = ["optimize", *common, "--layout", str(tmp_path / "cage.obj"), "--out"]
         args += [str(tmp_path / name), "--iterations", "6", "--no-pictures", "--quiet", *extra]
         assert main(args) == 0
@@ -455,10 +455,10 @@ def test_crease_constrained_runs_resume_only_as_such(tmp_path, capsys):
     save_cage(tmp_path / "cage.obj", *cube_cage(k=2, fit_to=V))
     base = ["optimize", "--mesh", str(tmp_path / "box.obj"), "--layout", str(tmp_path / "cage.obj")]
     base += ["--out", str(tmp_path / "out"), "--no-pictures", "--quiet"]
-    assert main(base + ["--iterations", "6", "--crease-constraints"]) == 0
-    assert main(base + ["--iterations", "9", "--crease-constraints", "--resume"]) == 0
+    assert main(base + ["--iterations", "6"]) == 0
+    assert main(base + ["--iterations", "9", "--resume"]) == 0
     capsys.readouterr()
-    assert main(base + ["--iterations", "12", "--resume"]) == 2
+    assert main(base + ["--iterations", "12", "--no-features", "--resume"]) == 2
     err = capsys.readouterr().err.strip()
     assert "creases" in err and len(err.splitlines()) == 1
 
@@ -480,7 +480,7 @@ def test_crease_constraints_hold_on_every_level_of_a_coarse_to_fine_run(tmp_path
     save_cage(tmp_path / "cage.obj", *cube_cage(k=2, fit_to=V))
     out = tmp_path / "out"
     args = ["optimize", "--mesh", str(tmp_path / "box.obj"), "--layout", str(tmp_path / "cage.obj")]
-    args += ["--out", str(out), "--no-pictures", "--quiet", "--crease-constraints"]
+    args += ["--out", str(out), "--no-pictures", "--quiet"]
     assert (
         main(args + ["--coarse-faces", "1000", "--iterations", "8", "--refine-iterations", "4"])
         == 0

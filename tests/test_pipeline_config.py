@@ -31,6 +31,7 @@ SCHEMA_KEYS = {
     ("pairs", "k"): "segments",
     ("pairs", "iterations"): "iterations",
     ("pairs", "w_align"): "w_align",
+    ("$defs", "feature_options", "angle"): "feature_angle",
 }
 
 
@@ -100,6 +101,31 @@ def test_the_schemas_defaults_fill_what_the_config_leaves_out():
         "quantized": True,
     }
     assert plan.pair("p")["k"] == 8
+
+
+def test_every_command_of_a_shape_gets_its_features_setting():
+    """On by default (no option: the commands' own default angle); a shape's entry replaces the
+    top-level one; ``false`` and ``{angle: DEG}`` are the commands' two knobs."""
+    shapes = {
+        "ball": {"source": "builtin:sphere"},
+        "plain": {"source": "builtin:sphere", "features": False},
+        "sharp": {"source": "builtin:sphere", "features": {"angle": 50}},
+        "on": {"source": "builtin:sphere", "features": True},
+    }
+    for top, ball in (
+        (None, []),
+        (False, ["--no-features"]),
+        ({"angle": 40}, ["--feature-angle", "40"]),
+    ):
+        cfg = base_config(shapes=shapes, **({} if top is None else {"features": top}))
+        plan = read_config(cfg, SCHEMA)
+        assert plan.feature_args(cfg, "ball") == ball
+        assert plan.feature_args(cfg, "plain") == ["--no-features"]
+        assert plan.feature_args(cfg, "sharp") == ["--feature-angle", "50"]
+        assert plan.feature_args(cfg, "on") == []
+    for bad in ({"angle": 200}, {"angel": 30}, "yes"):
+        with pytest.raises(ConfigError, match="^features"):
+            read_config(base_config(features=bad), SCHEMA)
 
 
 def test_a_folder_of_meshes_becomes_shapes_and_a_broken_file_is_listed(tmp_path):

@@ -156,8 +156,8 @@ def orange(img):
 
 
 def test_render_embedding_draws_the_crease_constraints_curves(tmp_path):
-    """A box's edges are drawn like a boundary once its creases are attached (``optimize
-    --crease-constraints``), and not before."""
+    """A box's edges are drawn like a boundary once its creases are attached (``optimize`` with
+    features on), and not before."""
     from types import SimpleNamespace
 
     from quad_cases import cube_quads
