@@ -200,7 +200,7 @@ def render_embedding(emb, out: str | Path, overlay=None, **kwargs) -> Path:
     """
     P = np.asarray(emb.node_positions(), dtype=np.float64)
     corner = np.asarray(emb.layout.is_corner, dtype=bool)
-    # the crease constraints' curves (optimize --crease-constraints), in the mesh's vertices
+    # the crease constraints' curves (optimize on a surface with creases), in the mesh's vertices
     cg = creases_of(emb.mesh)
     creases = [] if cg is None else [emb.mesh.V[c] for c in cg.curves.chains]
     if overlay is not None:
