@@ -7,6 +7,7 @@ from math import comb
 
 import numpy as np
 import pytest
+from cli_helpers import cli
 from quad_cases import cube_quads
 from test_features import closed_cylinder, triangulated, voxel_quads
 
@@ -220,6 +221,6 @@ def test_cli_layout_without_features_ignores_the_creases(tmp_path, capsys):
     assert main([*args, "--no-features"]) == 0
     assert "feature corners" not in capsys.readouterr().out
     # the two knobs are one choice: an angle for no features is refused in one line
-    assert main([*args, "--no-features", "--feature-angle", "40"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "--feature-angle" in err and "--no-features" in err and len(err.splitlines()) == 1
+    code, err = cli(capsys, *args, "--no-features", "--feature-angle", "40")
+    assert code == 2 and "--feature-angle" in err and "--no-features" in err
+    assert len(err.strip().splitlines()) == 1
