@@ -345,7 +345,9 @@ def compare_model(
         qe = extract_quads(emb, same_sizes(sizes, emb.layout))
         qe.save(out / f"quads_{method}.obj")
         V_[method], Q_[method], patch_of[method] = qe.V, qe.Q, qe.quad_patch
-    Vq, Qq, qf_info = quadriflow_at_count(mesh, len(Q_["ours"]), seed=seed)
+    # preserve-sharp when ours ran with crease constraints (the surface has creases): the fair peer
+    sharp = bool(opt.run_info.get("creases"))
+    Vq, Qq, qf_info = quadriflow_at_count(mesh, len(Q_["ours"]), seed=seed, sharp=sharp)
     write_obj(out / "quads_quadriflow.obj", mesh.transform.invert(Vq), Qq)
     V_["quadriflow"], Q_["quadriflow"] = Vq, Qq
     sec["meshes"] = time.perf_counter() - t
