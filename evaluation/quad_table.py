@@ -54,6 +54,11 @@ TABLE_MODELS = ("bunny", "fandisk", "rocker_arm", "fertility", "spot", "bob", "k
 #: The pipeline's layout and optimization settings (config/default.yaml, the bunny's entry).
 PIPELINE = {"patches": 150, "seed": 0, "iterations": 150, "coarse_faces": 2000, "refine": 60}
 
+#: Sharp features off in ``layout`` and ``optimize``: the table weighs the typical quad against
+#: plain QuadriFlow; with features on (the default, fandisk's creases) the peer is QuadriFlow
+#: preserve-sharp, docs/evaluation.md "Sharp features". The table's rows were measured so.
+FEATURES = ("--no-features",)
+
 #: Columns of the table: summary key, header, format, whether higher is better.
 COLUMNS = (
     ("quads", "quads", ",d", None),
@@ -157,7 +162,7 @@ def table_model(
         layout,
         lambda: cli(
             out / "layout.log",
-            *("layout", "--mesh", str(mesh), "--method", "auto", "--local-chords"),
+            *("layout", "--mesh", str(mesh), "--method", "auto", "--local-chords", *FEATURES),
             *("--patches", str(p["patches"]), "--seed", str(p["seed"]), "--out", str(layout)),
         ),
     )
@@ -168,7 +173,7 @@ def table_model(
             out / "optimize.log",
             *("optimize", "--mesh", str(mesh), "--layout", str(layout), "--out", str(emb.parent)),
             *("--iterations", str(p["iterations"]), "--coarse-faces", str(p["coarse_faces"])),
-            *("--refine-iterations", str(p["refine"]), "--quiet", "--no-pictures"),
+            *("--refine-iterations", str(p["refine"]), "--quiet", "--no-pictures", *FEATURES),
         ),
     )
 

@@ -181,11 +181,20 @@ def test_bumpy_sphere_has_no_crease_left():
     # the noise does fold the sphere above the threshold: the filter has something to drop
     assert (dihedral_angles(mesh) > FEATURE_ANGLE).sum() > 100
     assert detect_features(mesh).num_edges == 0
-    raw = detect_features(mesh, min_length=0.0, min_mean_angle=0.0)
+    raw = detect_features(mesh, min_length=0.0, min_mean_angle=0.0, max_corner_fraction=1.0)
     assert edge_set(raw.edges) == edge_set(mesh.E[dihedral_angles(mesh) > FEATURE_ANGLE])
     # each rule drops pieces on its own: the noise's folds are short and blunt
     assert detect_features(mesh, min_mean_angle=0.0).num_edges < raw.num_edges
     assert detect_features(mesh, min_length=0.0).num_edges < raw.num_edges
+
+
+@pytest.mark.parametrize("noise", [1.5, 2.5])
+def test_heavy_noise_is_no_feature(noise):
+    mesh = TriMesh(*shapes.noisy(*shapes.icosphere(3), noise, seed=1))
+    # one long network, sharp on average: only the corner rule tells it from a CAD part's edges
+    kept = detect_features(mesh, max_corner_fraction=1.0)
+    assert kept.num_edges > 1000 and len(kept.corners) > 0.4 * len(np.unique(kept.edges))
+    assert detect_features(mesh).num_edges == 0
 
 
 def test_a_blunt_fold_on_a_box_face_goes_with_its_corners():
@@ -195,7 +204,7 @@ def test_a_blunt_fold_on_a_box_face_goes_with_its_corners():
     tip = np.flatnonzero((W == [1.5, 1.5, 3.0]).all(axis=1))  # the top face's middle centroid
     W[tip, 2] += 0.3  # a tent: its four spokes fold by 42.7 degrees, a piece 3.07 long
     mesh = TriMesh(W, box.F)
-    raw = detect_features(mesh, min_length=0.0, min_mean_angle=0.0)
+    raw = detect_features(mesh, min_length=0.0, min_mean_angle=0.0, max_corner_fraction=1.0)
     assert raw.num_edges == 40 and len(raw.corners) == 13  # the tip and the spokes' ends
     got, ref = detect_features(mesh), detect_features(box)
     assert edge_set(got.edges) == edge_set(ref.edges) and np.array_equal(got.corners, ref.corners)

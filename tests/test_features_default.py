@@ -84,7 +84,9 @@ def test_the_remeshed_bunny_gives_the_same_bytes_with_features_on_and_off(tmp_pa
 
     mesh = bunny_mesh(3000)
     # dihedral angles above 35 degrees exist, but only as folds the filter drops
-    assert detect_features(mesh, min_length=0, min_mean_angle=0).num_edges > 0
+    assert (
+        detect_features(mesh, min_length=0, min_mean_angle=0, max_corner_fraction=1).num_edges > 0
+    )
     assert detect_features(mesh).num_edges == 0
     write_mesh(tmp_path / "bunny.obj", mesh.V, mesh.F)
     on_and_off(tmp_path, capsys, tmp_path / "bunny.obj", patches=40)

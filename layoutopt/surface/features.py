@@ -49,6 +49,15 @@ MIN_FEATURE_LENGTH = 0.3
 #: about 90 (fandisk 87: its chamfers pull the mean down); 70 leaves a margin on both sides.
 MIN_FEATURE_MEAN_ANGLE = 70.0
 
+#: A piece more than this share of whose vertices are branch points (crease valence above 2) or
+#: sharp turns (above :data:`TURN_ANGLE`) is noise, not a feature: noise near the mean edge length
+#: folds a surface into one long network of sharp edges that branches or turns at most of its
+#: vertices. Measured (``docs/measurements.md``, "Crease detection"): noisy icospheres and
+#: bunnies at 0.5 to 2.5 times the mean edge length 0.61-0.92 (their mean dihedral reaches 79
+#: degrees, so the angle rule alone keeps them from 1.5 times on); a 3 x 3 box 0.25, an L-prism
+#: 0.20, a cylinder's rims 0, fandisk 0.03-0.10 (input, 6k and 2k faces).
+MAX_CORNER_FRACTION = 0.4
+
 
 class FeatureError(LayoutoptError):
     """A user's feature edge list is unreadable or names edges that are not the mesh's."""
@@ -171,6 +180,7 @@ def detect_features(
     turn_angle: float = TURN_ANGLE,
     min_length: float = MIN_FEATURE_LENGTH,
     min_mean_angle: float = MIN_FEATURE_MEAN_ANGLE,
+    max_corner_fraction: float = MAX_CORNER_FRACTION,
 ) -> FeatureCurves:
     """The creases of ``mesh``: interior edges of dihedral angle above ``angle`` degrees, less the
     folds (:func:`significant_creases`), chained; the corners are those of the kept edges.
@@ -179,11 +189,13 @@ def detect_features(
     --------
     >>> curves = detect_features(mesh)  # FEATURE_ANGLE, folds dropped
     >>> curves.length, len(curves.corners)
-    >>> detect_features(mesh, min_length=0, min_mean_angle=0)  # every edge above the angle
+    >>> detect_features(mesh, min_length=0, min_mean_angle=0, max_corner_fraction=1)  # all
     """
     dihedral = dihedral_angles(mesh)
     crease = np.flatnonzero(dihedral > angle)
-    keep = significant_creases(mesh, crease, dihedral[crease], min_length, min_mean_angle)
+    keep = significant_creases(
+        mesh, crease, dihedral[crease], min_length, min_mean_angle, max_corner_fraction, turn_angle
+    )
     return replace(chain_features(mesh, mesh.E[crease[keep]], turn_angle), angle=angle)
 
 
@@ -193,12 +205,15 @@ def significant_creases(
     dihedral: np.ndarray,
     min_length: float = MIN_FEATURE_LENGTH,
     min_mean_angle: float = MIN_FEATURE_MEAN_ANGLE,
+    max_corner_fraction: float = MAX_CORNER_FRACTION,
+    turn_angle: float = TURN_ANGLE,
 ) -> np.ndarray:
-    """Which crease edges belong to a feature rather than a fold.
+    """Which crease edges belong to a feature rather than a fold or noise.
 
     The crease edges are cut into connected pieces (sharing vertices); a piece is kept when it is
-    at least ``min_length`` bounding box diagonals long and its dihedral angles, weighted by edge
-    length, average at least ``min_mean_angle`` degrees.
+    at least ``min_length`` bounding box diagonals long, its dihedral angles, weighted by edge
+    length, average at least ``min_mean_angle`` degrees, and at most ``max_corner_fraction`` of
+    its vertices are corners (as :func:`chain_features` finds them, with ``turn_angle``).
 
     Parameters
     ----------
@@ -209,6 +224,10 @@ def significant_creases(
         Their dihedral angles in degrees.
     min_length, min_mean_angle : float
         :data:`MIN_FEATURE_LENGTH`, :data:`MIN_FEATURE_MEAN_ANGLE` by default; 0 keeps all.
+    max_corner_fraction : float
+        :data:`MAX_CORNER_FRACTION` by default; 1 keeps all.
+    turn_angle : float
+        Degrees of turn above which a valence-2 vertex is a corner.
 
     Returns
     -------
@@ -226,8 +245,28 @@ def significant_creases(
     length = np.bincount(piece, L)
     mean_angle = np.bincount(piece, L * np.asarray(dihedral, np.float64)) / length
     diagonal = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+    corners = _corner_share(mesh, E, label, turn_angle)[np.unique(label[E[:, 0]])]
     kept = (length >= min_length * diagonal) & (mean_angle >= min_mean_angle)
+    kept &= corners <= max_corner_fraction
     return kept[piece]
+
+
+def _corner_share(mesh: TriMesh, E: np.ndarray, label: np.ndarray, turn_angle: float) -> np.ndarray:
+    """Per connected-component label of the graph of edges ``E`` (k, 2): the share of its
+    vertices that are corners (valence other than 2, or a turn above ``turn_angle`` degrees)."""
+    n = mesh.num_vertices
+    valence = np.bincount(E.ravel(), minlength=n)
+    # the two neighbours of each valence-2 vertex: edge ends sorted by vertex
+    ends = np.concatenate([E, E[:, ::-1]])
+    ends = ends[np.argsort(ends[:, 0], kind="stable")]
+    pair = valence[ends[:, 0]] == 2
+    v, nb = ends[pair, 0][::2], ends[pair, 1].reshape(-1, 2)
+    P = mesh.V
+    corner = valence > 2
+    corner[v] = vector_angles(P[v] - P[nb[:, 0]], P[nb[:, 1]] - P[v]) > turn_angle
+    used = valence > 0
+    total = np.bincount(label[used], minlength=label.max() + 1)
+    return np.bincount(label[used], corner[used], minlength=label.max() + 1) / np.maximum(total, 1)
 
 
 def chain_features(
