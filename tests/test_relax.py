@@ -15,7 +15,14 @@ from layoutopt.io import read_obj_polygons, write_mesh
 from layoutopt.layout.init.procedural import cube_cage
 from layoutopt.quads.extract import sidecar_path
 from layoutopt.quads.quality import quad_quality
-from layoutopt.quads.relax import DEVIATION, FIXED, FREE, fitted_squares, relax_quads
+from layoutopt.quads.relax import (
+    DEVIATION,
+    FIXED,
+    FREE,
+    fitted_squares,
+    relax_quads,
+    scaled_jacobians,
+)
 from layoutopt.surface import shapes
 from layoutopt.surface.creases import attach_creases
 from layoutopt.surface.features import detect_features
@@ -166,6 +173,16 @@ def test_the_guard_keeps_quads_from_cutting_a_sharp_edge_without_a_crease_graph(
     mean_edge = np.linalg.norm(V[Q] - V[np.roll(Q, -1, axis=1)], axis=2).mean()
     assert (stray(r.V) <= np.maximum(stray(V), DEVIATION * mean_edge) + 1e-12).all()
     assert stray(V).max() < 1e-12 and stray(r.V).max() > 1e-3  # it did use the allowance
+
+
+def test_the_guards_scaled_jacobian_is_verdicts():
+    # non-planar, some inverted: the vectorized guard measures what `evaluate` (pyvista) reports
+    rng = np.random.default_rng(0)
+    square_corners = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    P = square_corners[None] + 0.3 * rng.standard_normal((200, 4, 3))
+    verdict = quad_quality(P.reshape(-1, 3), np.arange(800).reshape(-1, 4)).scaled_jacobian
+    assert (verdict < 0).any() and (verdict > 0.5).any()
+    assert np.allclose(scaled_jacobians(P), verdict, rtol=0, atol=1e-12)
 
 
 def test_fitted_squares_are_squares_nearest_a_quad():
