@@ -197,6 +197,14 @@ def test_heavy_noise_is_no_feature(noise):
     assert detect_features(mesh).num_edges == 0
 
 
+def test_a_coarse_box_whose_crease_vertices_are_all_corners_keeps_its_edges():
+    # one quad a side (a raw CAD export): every crease vertex is a corner, as in noise, but the
+    # faces beside the creases are flat
+    V, Q = cube_quads(1)
+    curves = detect_features(triangulated(V, Q))
+    assert curves.num_edges == 12 and len(curves.corners) == 8 and len(curves.chains) == 12
+
+
 def test_a_blunt_fold_on_a_box_face_goes_with_its_corners():
     V, Q = cube_quads(3)
     box = triangulated(V, Q)

@@ -49,14 +49,22 @@ MIN_FEATURE_LENGTH = 0.3
 #: about 90 (fandisk 87: its chamfers pull the mean down); 70 leaves a margin on both sides.
 MIN_FEATURE_MEAN_ANGLE = 70.0
 
-#: A piece more than this share of whose vertices are branch points (crease valence above 2) or
-#: sharp turns (above :data:`TURN_ANGLE`) is noise, not a feature: noise near the mean edge length
+#: A piece is noise, not a feature, when more than this share of its vertices are branch points
+#: (crease valence above 2) or sharp turns (above :data:`TURN_ANGLE`) *and* the mesh edges beside
+#: it bend by more than :data:`MAX_SURROUNDING_ANGLE` on average: noise near the mean edge length
 #: folds a surface into one long network of sharp edges that branches or turns at most of its
-#: vertices. Measured (``docs/measurements.md``, "Crease detection"): noisy icospheres and
-#: bunnies at 0.5 to 2.5 times the mean edge length 0.61-0.92 (their mean dihedral reaches 79
-#: degrees, so the angle rule alone keeps them from 1.5 times on); a 3 x 3 box 0.25, an L-prism
-#: 0.20, a cylinder's rims 0, fandisk 0.03-0.10 (input, 6k and 2k faces).
+#: vertices, on a surface rough everywhere, while a CAD part's creases separate flat or gently
+#: tessellated faces. Measured (``docs/measurements.md``, "Crease detection"), share and
+#: surroundings: noisy icospheres and bunnies at 0.5 to 2.5 times the mean edge length 0.54-0.92
+#: and 15-17.5 degrees (their mean dihedral reaches 79, so the angle rule alone keeps them from
+#: 1.5 times on); a box of one quad a side 1.0 and 0 degrees (every crease vertex a corner), an
+#: L-prism of unit cubes 0.75 and 0, a 3 x 3 box 0.25, fandisk 0.03-0.14 and 0.6-2.7 degrees
+#: (input, 6k, 1k faces), a 16-segment cylinder's rims 0 and 7.3 degrees.
 MAX_CORNER_FRACTION = 0.4
+
+#: See :data:`MAX_CORNER_FRACTION`: degrees, the length-weighted mean dihedral angle of the
+#: non-crease edges at a piece's vertices above which its surface is rough.
+MAX_SURROUNDING_ANGLE = 10.0
 
 
 class FeatureError(LayoutoptError):
@@ -212,8 +220,10 @@ def significant_creases(
 
     The crease edges are cut into connected pieces (sharing vertices); a piece is kept when it is
     at least ``min_length`` bounding box diagonals long, its dihedral angles, weighted by edge
-    length, average at least ``min_mean_angle`` degrees, and at most ``max_corner_fraction`` of
-    its vertices are corners (as :func:`chain_features` finds them, with ``turn_angle``).
+    length, average at least ``min_mean_angle`` degrees, and it is not noise: more than
+    ``max_corner_fraction`` of its vertices corners (branch points, or turns above
+    ``turn_angle``) on a rough surface (the non-crease edges at its vertices bending more than
+    :data:`MAX_SURROUNDING_ANGLE` on average).
 
     Parameters
     ----------
@@ -245,10 +255,31 @@ def significant_creases(
     length = np.bincount(piece, L)
     mean_angle = np.bincount(piece, L * np.asarray(dihedral, np.float64)) / length
     diagonal = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
-    corners = _corner_share(mesh, E, label, turn_angle)[np.unique(label[E[:, 0]])]
+    pieces = np.unique(label[E[:, 0]])
+    corners = _corner_share(mesh, E, label, turn_angle)[pieces]
+    rough = _surrounding_angle(mesh, edges, label)[pieces] > MAX_SURROUNDING_ANGLE
     kept = (length >= min_length * diagonal) & (mean_angle >= min_mean_angle)
-    kept &= corners <= max_corner_fraction
+    kept &= ~((corners > max_corner_fraction) & rough)
     return kept[piece]
+
+
+def _surrounding_angle(mesh: TriMesh, edges: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """Per connected-component label of the crease graph (crease ``edges``, indices into
+    :attr:`TriMesh.E`): the length-weighted mean dihedral angle (degrees) of the other mesh
+    edges with an end on one of its crease vertices; 0 where there is none."""
+    E = mesh.E
+    on = np.zeros(mesh.num_vertices, bool)
+    on[E[edges].ravel()] = True
+    beside = np.ones(len(E), bool)
+    beside[edges] = False
+    dihedral, length = dihedral_angles(mesh), mesh.edge_lengths
+    first, second = np.flatnonzero(beside & on[E[:, 0]]), np.flatnonzero(beside & on[E[:, 1]])
+    which = np.concatenate([first, second])
+    ends = np.concatenate([E[first, 0], E[second, 1]])
+    k = label.max() + 1
+    total = np.bincount(label[ends], length[which], minlength=k)
+    bent = np.bincount(label[ends], length[which] * dihedral[which], minlength=k)
+    return bent / np.maximum(total, np.finfo(float).tiny)
 
 
 def _corner_share(mesh: TriMesh, E: np.ndarray, label: np.ndarray, turn_angle: float) -> np.ndarray:
