@@ -263,6 +263,7 @@ def optimize_run(
         bit.
     feature_angle : float, optional
         The dihedral threshold of the creases, in degrees.
+
     Raises
     ------
     RunInterrupted
@@ -376,9 +377,9 @@ def optimize_run(
 
 def _snapped_projection(mesh, projected) -> tuple[Embedding, np.ndarray] | None:
     """The projected layout snapped onto the creases and the snapped nodes, when that is valid
-    (a layout made to follow them, ``layout --method auto`` on a surface with creases: its arcs on a crease
-    become the crease's polyline, while unsnapped they run along the crease edges and may
-    touch), else ``None``."""
+    (a layout made to follow them, ``layout --method auto`` on a surface with creases: its arcs
+    on a crease become the crease's polyline, while unsnapped they run along the crease edges
+    and may touch), else ``None``."""
     emb, ids, notice = snap_to_creases(projected_start(mesh, projected).embedding)
     return (emb, ids) if len(ids) and not notice else None
 
