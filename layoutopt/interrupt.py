@@ -185,6 +185,18 @@ def deferred() -> Iterator[None]:
             raise Interrupted(signum)
 
 
+def silence_finalizers() -> None:
+    """Drop the errors of finalizers from now on (``sys.unraisablehook``): after an
+    interruption the unwound frames free objects a signal left half-built (llvmlite's
+    ``ObjectRef.__del__`` of a pass builder the SIGTERM cut short raises ``AttributeError``), and
+    Python would print "Exception ignored in ..." after the command's one line."""
+    sys.unraisablehook = _drop
+
+
+def _drop(unraisable) -> None:
+    """An unraisable exception, dropped (:func:`silence_finalizers`)."""
+
+
 def quiet_exit() -> None:
     """Ignore SIGINT and SIGTERM from the interpreter's shutdown on (an atexit callback that runs
     before those registered earlier, torch's and numba's among them)."""

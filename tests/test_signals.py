@@ -126,6 +126,36 @@ def test_a_signal_inside_an_import_arrives_after_the_import(tmp_path):
     assert run.stderr.strip() == "layoutopt: terminated (SIGTERM)"
 
 
+def test_a_finalizer_that_fails_after_an_interruption_prints_nothing():
+    """An object a signal left half-built fails in its finalizer when the unwound frames free it
+    (llvmlite's ObjectRef.__del__ in CI's random kills): after the one line, nothing."""
+    script = (
+        "import gc, signal, sys\n"
+        "from layoutopt.cli import _failure\n"
+        "from layoutopt.interrupt import Interrupted\n"
+        "class HalfBuilt:\n"
+        "    def __del__(self):\n"
+        "        raise AttributeError('no _as_parameter_')\n"
+        "def command():\n"
+        "    held = HalfBuilt()\n"
+        "    raise Interrupted(signal.SIGTERM)\n"
+        "try:\n"
+        "    command()\n"
+        "except BaseException as exc:\n"
+        "    code = _failure(exc)\n"
+        "gc.collect()\n"
+        "sys.exit(code)\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert run.returncode == 143 and run.stderr == "layoutopt: terminated (SIGTERM)\n"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_during_optimize_is_one_line_and_status_tells_the_truth(inputs, tmp_path, sig, code):

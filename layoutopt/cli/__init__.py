@@ -118,6 +118,7 @@ def _failure(exc: BaseException) -> int:
     # cleanup that fails while it unwinds).
     stop = interrupt.interruption(exc)
     if stop is not None:
+        interrupt.silence_finalizers()
         # A run's interruption says where it stopped and how to resume; anything else just stops.
         print(f"layoutopt: {str(stop) or 'interrupted'}", file=sys.stderr)
         return interrupt.exit_status(stop)
